@@ -1,0 +1,50 @@
+# swarmtwin: `make demo` (sets up, then runs the main job on the shipped dataset) and `make test` (all tests).
+SHELL := /bin/bash
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+BIN := target/release/swarmtwin
+DEMO_OUT ?= out/demo
+APT_PACKAGES := mesa-vulkan-drivers libvulkan1 vulkan-tools fonts-dejavu-core
+
+.PHONY: setup apt venv build demo test lint test-rust test-python clean
+
+setup: apt venv build
+
+# Mesa's lavapipe Vulkan driver (wgpu on the CPU when there is no GPU) and a font for plots; installed when missing.
+apt:
+	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing:$$missing"; \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing >/dev/null; \
+	fi
+
+venv: $(VENV)/.installed
+
+$(VENV)/.installed: recon/pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e "recon[test]"
+	touch $@
+
+build:
+	cargo build --release --locked
+
+demo: setup
+	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT)
+
+lint:
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets --locked -- -D warnings
+
+test-rust:
+	SWARMTWIN_PYTHON=$(abspath $(PY)) cargo test --workspace --locked
+
+test-python:
+	cd recon && ../$(PY) -m pytest -q
+
+test: setup lint test-rust test-python
+
+clean:
+	rm -rf target $(VENV) out

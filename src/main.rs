@@ -1,0 +1,73 @@
+//! `swarmtwin`: drone photos -> reconstructed site -> UAV swarm validation. One subcommand per stage, plus `run`
+//! for the whole job. Thin: parse, call a library (or the Python stage), report.
+
+mod bench;
+mod python;
+mod reconstruct;
+mod run;
+mod simulate;
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "swarmtwin", version, about = "Drone photos -> reconstructed site -> UAV swarm simulator")]
+struct Cli {
+    /// More log output (-v: info from every stage, -vv: also COLMAP's own logs).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Stage 1: image folder -> metric, gravity-aligned COLMAP sparse model in SITE_DIR.
+    Reconstruct(reconstruct::Args),
+    /// Stage 5: run a swarm scenario (open world, or in a reconstructed site) and write metrics and plots.
+    Simulate(simulate::Args),
+    /// The whole job: reconstruct the photos, then simulate the default scenario in the site.
+    Run(run::Args),
+    /// Benchmarks: one JSON object per measurement with --json.
+    Bench(bench::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    init_logging(cli.verbose);
+    let result: Result<()> = match cli.command {
+        Command::Reconstruct(a) => reconstruct::run(a, cli.verbose).map(|_| ()),
+        Command::Simulate(a) => simulate::run(a).map(|_| ()),
+        Command::Run(a) => run::run(a, cli.verbose),
+        Command::Bench(a) => bench::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e}");
+        for cause in e.chain().skip(1) {
+            eprintln!("  caused by: {cause}");
+        }
+        std::process::exit(2);
+    }
+}
+
+fn init_logging(verbose: u8) {
+    let default = match verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_env("SWARMTWIN_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
+}
+
+/// The repository root this binary was built from (to find `.venv/` and shipped data from any directory).
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
