@@ -13,7 +13,11 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "swarmtwin", version, about = "Drone photos -> reconstructed site -> UAV swarm simulator")]
+#[command(
+    name = "swarmtwin",
+    version,
+    about = "Drone photos -> reconstructed site -> UAV swarm simulator"
+)]
 struct Cli {
     /// More log output (-v: info from every stage, -vv: also COLMAP's own logs).
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]

@@ -11,7 +11,10 @@ pub fn interpreter() -> Result<PathBuf> {
     if let Some(p) = std::env::var_os("SWARMTWIN_PYTHON") {
         let p = PathBuf::from(p);
         if !p.exists() {
-            bail!("SWARMTWIN_PYTHON={} does not exist; point it at the venv's bin/python", p.display());
+            bail!(
+                "SWARMTWIN_PYTHON={} does not exist; point it at the venv's bin/python",
+                p.display()
+            );
         }
         return Ok(p);
     }
@@ -19,13 +22,16 @@ pub fn interpreter() -> Result<PathBuf> {
     if let Ok(cwd) = std::env::current_dir() {
         candidates.extend(cwd.ancestors().map(|d| d.join(".venv/bin/python")));
     }
-    candidates.into_iter().find(|p| p.exists()).with_context(|| {
-        format!(
-            "no Python environment found at {}/.venv: run `make setup` in the repository, \
+    candidates
+        .into_iter()
+        .find(|p| p.exists())
+        .with_context(|| {
+            format!(
+                "no Python environment found at {}/.venv: run `make setup` in the repository, \
              or set SWARMTWIN_PYTHON to a Python with the `recon/` package installed",
-            crate::repo_root().display()
-        )
-    })
+                crate::repo_root().display()
+            )
+        })
 }
 
 /// Check that the interpreter can import the reconstruction package.
@@ -38,7 +44,10 @@ pub fn check(python: &PathBuf) -> Result<()> {
         bail!(
             "{} cannot import the reconstruction package ({}); run `make setup`",
             python.display(),
-            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
         );
     }
     Ok(())

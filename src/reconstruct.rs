@@ -48,9 +48,11 @@ impl Bars {
             }
             let b = self.multi.add(ProgressBar::new(total.max(1)));
             b.set_style(
-                ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} {elapsed_precise} {msg}")
-                    .expect("valid template")
-                    .progress_chars("=> "),
+                ProgressStyle::with_template(
+                    "{prefix:>8} [{bar:30}] {pos}/{len} {elapsed_precise} {msg}",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
             );
             b.set_prefix(step.to_string());
             self.current = Some((step.to_string(), b));
@@ -63,16 +65,25 @@ impl Bars {
 pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let python = crate::python::interpreter()?;
     crate::python::check(&python)?;
-    std::fs::create_dir_all(&a.output).with_context(|| format!("cannot create {}", a.output.display()))?;
+    std::fs::create_dir_all(&a.output)
+        .with_context(|| format!("cannot create {}", a.output.display()))?;
     let log_path = a.output.join("reconstruct.log");
-    let mut log = std::fs::File::create(&log_path).with_context(|| format!("cannot write {}", log_path.display()))?;
+    let mut log = std::fs::File::create(&log_path)
+        .with_context(|| format!("cannot write {}", log_path.display()))?;
     let mut cmd = Command::new(&python);
     cmd.args(["-m", "drone_sfm", "reconstruct"])
         .arg(&a.images)
         .arg("-o")
         .arg(&a.output)
         .args(["--max-image-size", &a.max_image_size.to_string()])
-        .args(["--matcher", &a.matcher, "--mapper", &a.mapper, "--camera-model", &a.camera_model])
+        .args([
+            "--matcher",
+            &a.matcher,
+            "--mapper",
+            &a.mapper,
+            "--camera-model",
+            &a.camera_model,
+        ])
         .args(["--seed", &a.seed.to_string(), "--progress", "json"]);
     if a.no_gps {
         cmd.arg("--no-gps");
@@ -146,21 +157,35 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         writeln!(log, "{l}").ok();
     }
     if let Some(e) = error {
-        let msg = e.get("message").and_then(Value::as_str).unwrap_or("reconstruction failed");
+        let msg = e
+            .get("message")
+            .and_then(Value::as_str)
+            .unwrap_or("reconstruction failed");
         let hint = e.get("hint").and_then(Value::as_str).unwrap_or("");
         bail!("{msg}\n  hint: {hint}");
     }
     if !status.success() {
-        let tail: Vec<&String> = stderr_lines.iter().rev().take(15).collect::<Vec<_>>().into_iter().rev().collect();
+        let tail: Vec<&String> = stderr_lines
+            .iter()
+            .rev()
+            .take(15)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .collect();
         bail!(
             "the reconstruction stage failed ({status}); last lines of {}:\n{}",
             log_path.display(),
-            tail.iter().map(|s| s.as_str()).collect::<Vec<_>>().join("\n")
+            tail.iter()
+                .map(|s| s.as_str())
+                .collect::<Vec<_>>()
+                .join("\n")
         );
     }
     let report_path = a.output.join("reconstruct.json");
     let report: Value = serde_json::from_str(
-        &std::fs::read_to_string(&report_path).with_context(|| format!("reading {}", report_path.display()))?,
+        &std::fs::read_to_string(&report_path)
+            .with_context(|| format!("reading {}", report_path.display()))?,
     )
     .with_context(|| format!("parsing {}", report_path.display()))?;
     let g = |k: &str| report.get(k).cloned().unwrap_or(Value::Null);
@@ -170,12 +195,22 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         g("images_total"),
         g("points3d"),
         g("mean_reprojection_error_px").as_f64().unwrap_or(f64::NAN),
-        g("frame").get("type").and_then(Value::as_str).unwrap_or("?"),
+        g("frame")
+            .get("type")
+            .and_then(Value::as_str)
+            .unwrap_or("?"),
         g("gps_rmse_m"),
         g("matcher").as_str().unwrap_or("?"),
         g("mapper").as_str().unwrap_or("?"),
-        g("seconds").get("total").and_then(Value::as_f64).unwrap_or(0.0),
+        g("seconds")
+            .get("total")
+            .and_then(Value::as_f64)
+            .unwrap_or(0.0),
     );
-    println!("site: {} (report: {})", a.output.display(), report_path.display());
+    println!(
+        "site: {} (report: {})",
+        a.output.display(),
+        report_path.display()
+    );
     Ok(report)
 }

@@ -1,1 +1,30 @@
+//! The swarm simulator (`shared/design/swarm-model.md`): UAVs with the autopilot model under a self-organised
+//! swarm controller, homing disturbances, the fission–fusion confrontation algorithm, the radio channel in the
+//! loop, metrics and plots. Runs in an open world (ground plane) or in a site (parry3d collision mesh).
+//!
+//! Frame: scene ENU (x east, y north, z up); lengths in the paper's units × `units.length_scale`.
+//! Owns: simulation state and its outputs. Does not touch: rendering, reconstruction, the AirSim wire format.
 
+pub mod autopilot;
+pub mod bench;
+pub mod config;
+pub mod controller;
+pub mod disturbance;
+mod error;
+pub mod fission;
+pub mod grid;
+pub mod guidance;
+pub mod metrics;
+pub mod output;
+pub mod plots;
+pub mod run;
+pub mod scenario;
+pub mod scenarios;
+pub mod world;
+
+pub use config::SimConfig;
+pub use error::SimError;
+pub use guidance::{LureHeuristic, SubswarmGuidance};
+pub use run::{RunResult, run_scenario};
+pub use scenario::{BUILTIN, Scenario, builtin, load};
+pub use world::World;

@@ -1,0 +1,72 @@
+//! `swarmtwin bench sim`: UAV-steps per second in an open world with flocking and disturbances.
+//! One UAV-step is one autopilot (physics) step of one UAV; the controller runs every `dt_swarm`.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::config::SimConfig;
+use crate::guidance::LureHeuristic;
+use crate::world::{World, grid_positions, stream};
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SimBench {
+    pub uavs: usize,
+    pub disturbances: usize,
+    pub threads: usize,
+    pub swarm_steps: usize,
+    pub uav_steps_per_second: f64,
+    pub uav_control_steps_per_second: f64,
+    pub seconds: f64,
+}
+
+/// Time `swarm_steps` steps of `n` UAVs in a grid with `n / 100 + 1` disturbances (flocking + disturbances).
+pub fn bench_world(n: usize, swarm_steps: usize) -> SimBench {
+    let mut cfg = SimConfig::default();
+    cfg.world.n_uavs = n;
+    cfg.fission.enabled = false; // pure flocking + disturbances, like the target
+    let cols = (n as f64).sqrt().ceil() as usize;
+    let positions = grid_positions(n, cols, cfg.swarm.d0, [0.0, 0.0, 10.0]);
+    let m = n / 100 + 1;
+    let side = cols as f64 * cfg.swarm.d0;
+    let mut rng = stream(1, 9, 0);
+    use rand::Rng;
+    let threats = (0..m)
+        .map(|_| {
+            [
+                (rng.random::<f64>() - 0.5) * side * 2.0,
+                (rng.random::<f64>() - 0.5) * side * 2.0,
+                10.0,
+            ]
+        })
+        .collect();
+    let guidance = Box::new(LureHeuristic {
+        cfg: cfg.fission.clone(),
+    });
+    let mut w = World::new(
+        cfg.clone(),
+        positions,
+        0.785,
+        0.5,
+        threats,
+        Arc::new(site::GroundPlane::default()),
+        guidance,
+    );
+    w.step(); // warm-up
+    let t = Instant::now();
+    for _ in 0..swarm_steps {
+        w.step();
+    }
+    let s = t.elapsed().as_secs_f64();
+    let control = (n * swarm_steps) as f64 / s;
+    SimBench {
+        uavs: n,
+        disturbances: m,
+        threads: rayon::current_num_threads(),
+        swarm_steps,
+        uav_steps_per_second: control * cfg.substeps() as f64,
+        uav_control_steps_per_second: control,
+        seconds: s,
+    }
+}

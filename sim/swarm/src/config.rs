@@ -1,0 +1,753 @@
+//! Every constant of the swarm model (`shared/design/swarm-model.md`), with the paper's Table 1 values as
+//! defaults. Serde + TOML; `deny_unknown_fields` so a typo names the field; [`SimConfig::validate`] names the field
+//! and the allowed range. Lengths and speeds are in the paper's units times `units.length_scale` (metres when a
+//! metric site is loaded).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{SimError, check};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    pub seed: u64,
+    pub time: TimeConfig,
+    pub units: UnitsConfig,
+    pub world: WorldConfig,
+    pub autopilot: AutopilotConfig,
+    pub swarm: SwarmConfig,
+    pub disturbance: DisturbanceConfig,
+    pub fission: FissionConfig,
+    pub channel: ChannelConfig,
+    pub metrics: MetricsConfig,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            time: TimeConfig::default(),
+            units: UnitsConfig::default(),
+            world: WorldConfig::default(),
+            autopilot: AutopilotConfig::default(),
+            swarm: SwarmConfig::default(),
+            disturbance: DisturbanceConfig::default(),
+            fission: FissionConfig::default(),
+            channel: ChannelConfig::default(),
+            metrics: MetricsConfig::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimeConfig {
+    /// Swarm-controller step (s); the paper's figures use 1 s.
+    pub dt_swarm: f64,
+    /// Autopilot (physics) step (s); must divide `dt_swarm`.
+    pub dt_autopilot: f64,
+    /// Simulated duration (s).
+    pub duration: f64,
+}
+
+impl Default for TimeConfig {
+    fn default() -> Self {
+        Self {
+            dt_swarm: 1.0,
+            dt_autopilot: 0.01,
+            duration: 120.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct UnitsConfig {
+    /// Multiplies every length and speed of Table 1 (maps the dimensionless setting onto a metric site).
+    pub length_scale: f64,
+}
+
+impl Default for UnitsConfig {
+    fn default() -> Self {
+        Self { length_scale: 1.0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WorldConfig {
+    pub n_uavs: usize,
+    /// Initial formation: `grid` (rows x cols at spacing d0) or `random` (uniform in a square of side `spread`).
+    pub formation: Formation,
+    pub grid_cols: usize,
+    /// Side of the random initial square (paper units).
+    pub spread: f64,
+    /// Initial altitude above the ground (paper units).
+    pub altitude: f64,
+    /// UAV radius for collisions with the site (paper units).
+    pub uav_radius: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Formation {
+    Grid,
+    Random,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        Self {
+            n_uavs: 20,
+            formation: Formation::Grid,
+            grid_cols: 5,
+            spread: 3.0,
+            altitude: 10.0,
+            uav_radius: 0.05,
+        }
+    }
+}
+
+/// How the four autopilot constants are read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ParamKind {
+    /// `(τ_v, τ_ψ, τ_ḣ, τ_h)` time constants.
+    TimeConstants,
+    /// `(τ_v, τ_ψ, a_ḣ, a_h)`: the altitude pair as gains `ḧ = −a_ḣ ḣ + a_h (h_c − h)`.
+    Gains,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AutopilotConfig {
+    pub v_min: f64,
+    /// Max horizontal velocity (Table 1: 0.86).
+    pub v_max: f64,
+    /// Max lateral overload (Table 1: 1.72 g).
+    pub n_max: f64,
+    pub g: f64,
+    /// Speed floor in the turn-rate limit.
+    pub v_eps: f64,
+    /// Max climb rate (Table 1: 0.2).
+    pub climb_max: f64,
+    /// Max sink rate (Table 1: 1.0).
+    pub sink_max: f64,
+    /// Table 1 autopilot control parameters, in the order (τ_v, τ_ψ, τ_ḣ, τ_h).
+    pub params: [f64; 4],
+    pub param_kind: ParamKind,
+}
+
+impl Default for AutopilotConfig {
+    fn default() -> Self {
+        Self {
+            v_min: 0.0,
+            v_max: 0.86,
+            n_max: 1.72,
+            g: 9.8,
+            v_eps: 0.05,
+            climb_max: 0.2,
+            sink_max: 1.0,
+            params: [0.70, 3.32, 0.5, 1.26],
+            param_kind: ParamKind::TimeConstants,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decay {
+    Distance,
+    Time,
+    Gaussian,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlRatio {
+    PerAxis,
+    PerBehaviour,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseKind {
+    Uniform,
+    Gaussian,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NavKind {
+    Constant,
+    Normalised,
+    Goal,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Neighbourhood {
+    Topological,
+    Metric,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Potential {
+    Synergy,
+    OlfatiSaber,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SwarmConfig {
+    /// Topological neighbours per UAV.
+    pub k: usize,
+    /// Probability of keeping each of the k neighbours (probabilistic topological interaction).
+    pub p_keep: f64,
+    pub neighbourhood: Neighbourhood,
+    /// Radius of the metric neighbourhood.
+    pub r_neighbour: f64,
+    /// Velocity-synergy weight c_v.
+    pub c_v: f64,
+    /// Position-synergy weight c_p.
+    pub c_p: f64,
+    /// Expected distance d0.
+    pub d0: f64,
+    /// Decay λ of the position synergy.
+    pub lambda: f64,
+    pub decay: Decay,
+    pub potential: Potential,
+    /// Invader elasticity k_e and its range R_c (also the perception/confrontation range).
+    pub k_e: f64,
+    pub r_c: f64,
+    /// Navigation force f_nav.
+    pub f_nav: [f64; 3],
+    pub nav: NavKind,
+    /// Goal point for `nav = "goal"` (paper units, relative to the initial centroid).
+    pub goal: [f64; 3],
+    /// Random disturbance amplitude a.
+    pub noise: f64,
+    pub noise_kind: NoiseKind,
+    /// Inertia w.
+    pub inertia: f64,
+    /// Input control ratio K.
+    pub control_ratio: [f64; 3],
+    pub control_ratio_kind: ControlRatio,
+    /// Short-range separation (model choice): `u_s = k_s Σ_{r < r_s} (r_s − r)/r · (p_i − p_j)` over the heard
+    /// neighbours, a sum so a single close neighbour is not averaged away, added to the desired velocity after
+    /// the speed clip (cruise at v_max would otherwise mask it). 0 disables it.
+    pub separation_gain: f64,
+    pub separation_radius: f64,
+    /// Olfati-Saber potential parameters (when `potential = "olfati_saber"`).
+    pub os_a: f64,
+    pub os_b: f64,
+    pub os_eps: f64,
+    pub os_h: f64,
+}
+
+impl Default for SwarmConfig {
+    fn default() -> Self {
+        Self {
+            k: 7,
+            p_keep: 1.0,
+            neighbourhood: Neighbourhood::Topological,
+            r_neighbour: 2.0,
+            c_v: 0.97,
+            c_p: 0.97,
+            d0: 0.3,
+            lambda: 0.03,
+            decay: Decay::Distance,
+            potential: Potential::Synergy,
+            k_e: 0.2,
+            r_c: 10.0,
+            f_nav: [1.0, 1.0, 0.0],
+            nav: NavKind::Constant,
+            goal: [100.0, 100.0, 0.0],
+            noise: 0.03,
+            noise_kind: NoiseKind::Uniform,
+            inertia: 0.8,
+            control_ratio: [0.2, 0.2, 0.15],
+            control_ratio_kind: ControlRatio::PerAxis,
+            separation_gain: 2.0,
+            separation_radius: 0.3,
+            os_a: 5.0,
+            os_b: 5.0,
+            os_eps: 0.1,
+            os_h: 0.2,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DisturbanceKinematics {
+    Holonomic,
+    FixedWing,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fallback {
+    ParentCentroid,
+    LastHeading,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DisturbanceConfig {
+    pub count: usize,
+    /// Perception radius R_p: homes on the nearest UAV inside it.
+    pub r_p: f64,
+    pub fallback: Fallback,
+    pub kinematics: DisturbanceKinematics,
+    /// Speed of holonomic disturbances (below v_max so a luring sub-swarm can disengage).
+    pub speed: f64,
+    /// Noise amplitude of holonomic disturbances.
+    pub noise: f64,
+    /// Fixed-wing limits.
+    pub fw_v_min: f64,
+    pub fw_v_max: f64,
+    pub fw_n_max: f64,
+    /// A UAV closer than this counts as hit (default d0).
+    pub r_hit: f64,
+}
+
+impl Default for DisturbanceConfig {
+    fn default() -> Self {
+        Self {
+            count: 3,
+            r_p: 10.0,
+            fallback: Fallback::ParentCentroid,
+            kinematics: DisturbanceKinematics::Holonomic,
+            speed: 0.7,
+            noise: 0.03,
+            fw_v_min: 0.6,
+            fw_v_max: 0.8,
+            fw_n_max: 1.0,
+            r_hit: 0.3,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConfrontMode {
+    Lure,
+    Trap,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LureDirection {
+    /// Straight away from the parent centroid (`p_o + 0.8 R_p unit(p_o − c_parent)`).
+    Away,
+    /// Away from the parent's path: the component of `p_o − c_parent` across the parent's heading.
+    Lateral,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FissionConfig {
+    pub enabled: bool,
+    /// Single-linkage radius grouping detected disturbances into threat groups.
+    pub group_radius: f64,
+    /// Sub-swarm size per threat group.
+    pub n_sub: usize,
+    /// Bounds of the size when a policy chooses it.
+    pub n_min: usize,
+    pub n_max: usize,
+    pub mode: ConfrontMode,
+    pub lure_direction: LureDirection,
+    /// Lure target distance beyond the disturbance, as a fraction of R_p.
+    pub lure_distance: f64,
+    /// With `lure_direction = "lateral"`: how far the lure direction tilts back against the parent's heading
+    /// (0 = straight across, 1 = 45° back, −1 = 45° forward).
+    pub lure_rearward: f64,
+    pub r_trap: f64,
+    /// Disengage when every disturbance is this far beyond R_c from c_parent (and no parent UAV within R_p)...
+    pub disengage_margin: f64,
+    /// ...or after this long (s).
+    pub t_confront_max: f64,
+    /// Merge when the sub-swarm centroid is this close to the parent's.
+    pub d_join: f64,
+    /// Scale of the parent's navigation force while a sub-swarm confronts (1 = fly on).
+    pub parent_nav_scale_split: f64,
+    /// Scale of the parent's navigation force while a sub-swarm returns to fuse (0 = wait for it).
+    pub parent_nav_scale_fuse: f64,
+}
+
+impl Default for FissionConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            group_radius: 5.0,
+            n_sub: 5,
+            n_min: 2,
+            n_max: 8,
+            mode: ConfrontMode::Lure,
+            lure_direction: LureDirection::Away,
+            lure_distance: 0.8,
+            lure_rearward: 0.5,
+            r_trap: 2.0,
+            disengage_margin: 5.0,
+            t_confront_max: 60.0,
+            d_join: 3.0,
+            parent_nav_scale_split: 1.0,
+            parent_nav_scale_fuse: 1.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChannelMode {
+    Paper,
+    Realistic,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Receiver {
+    ParentCentroid,
+    NearestNeighbour,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ChannelConfig {
+    pub mode: ChannelMode,
+    pub paper: radio::PaperSinr,
+    pub realistic: radio::RealisticChannel,
+    /// Jammer transmit power of a disturbance in realistic mode (dBm).
+    pub jammer_power_dbm: f64,
+    pub receiver: Receiver,
+    /// Neighbour information only over links whose SINR is at least `link_threshold_db`.
+    pub in_the_loop: bool,
+    pub link_threshold_db: f64,
+}
+
+impl Default for ChannelConfig {
+    fn default() -> Self {
+        Self {
+            mode: ChannelMode::Paper,
+            paper: radio::PaperSinr::default(),
+            realistic: radio::RealisticChannel::default(),
+            jammer_power_dbm: 20.0,
+            receiver: Receiver::ParentCentroid,
+            in_the_loop: true,
+            link_threshold_db: -15.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Differentiation {
+    Distance,
+    Fraction,
+    Components,
+    Depolarization,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CounterpointKind {
+    Safe,
+    SizeMatch,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MetricsConfig {
+    pub differentiation: Differentiation,
+    pub counterpoint: CounterpointKind,
+    /// Protected radius around the parent centroid.
+    pub r_safe: f64,
+    /// Cluster edge length.
+    pub r_cluster: f64,
+    /// UAV–UAV collision distance.
+    pub r_coll: f64,
+    /// Trajectory rows are written every this many swarm steps.
+    pub trajectory_every: usize,
+}
+
+impl Default for MetricsConfig {
+    fn default() -> Self {
+        Self {
+            differentiation: Differentiation::Distance,
+            counterpoint: CounterpointKind::Safe,
+            r_safe: 3.0,
+            r_cluster: 5.0,
+            r_coll: 0.15,
+            trajectory_every: 1,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Check every field against its allowed range; the error names the field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let t = &self.time;
+        check(
+            "time.dt_swarm",
+            t.dt_swarm,
+            t.dt_swarm > 0.0 && t.dt_swarm <= 10.0,
+            "0 < dt_swarm <= 10 s",
+        )?;
+        check(
+            "time.dt_autopilot",
+            t.dt_autopilot,
+            t.dt_autopilot > 0.0,
+            "> 0 s",
+        )?;
+        let ratio = t.dt_swarm / t.dt_autopilot;
+        check(
+            "time.dt_autopilot",
+            t.dt_autopilot,
+            (ratio - ratio.round()).abs() < 1e-6 && ratio >= 1.0,
+            "an integer divisor of time.dt_swarm",
+        )?;
+        check(
+            "time.duration",
+            t.duration,
+            t.duration > 0.0 && t.duration <= 1e6,
+            "0 < duration <= 1e6 s",
+        )?;
+        check(
+            "units.length_scale",
+            self.units.length_scale,
+            self.units.length_scale > 0.0,
+            "> 0",
+        )?;
+        let w = &self.world;
+        check(
+            "world.n_uavs",
+            w.n_uavs as f64,
+            w.n_uavs >= 1 && w.n_uavs <= 10_000_000,
+            "1..=10000000",
+        )?;
+        check(
+            "world.grid_cols",
+            w.grid_cols as f64,
+            w.grid_cols >= 1,
+            ">= 1",
+        )?;
+        check("world.spread", w.spread, w.spread > 0.0, "> 0")?;
+        check(
+            "world.uav_radius",
+            w.uav_radius,
+            w.uav_radius >= 0.0,
+            ">= 0",
+        )?;
+        let a = &self.autopilot;
+        check("autopilot.v_max", a.v_max, a.v_max > 0.0, "> 0")?;
+        check(
+            "autopilot.v_min",
+            a.v_min,
+            a.v_min >= 0.0 && a.v_min <= a.v_max,
+            "0 <= v_min <= v_max",
+        )?;
+        check("autopilot.n_max", a.n_max, a.n_max > 0.0, "> 0")?;
+        check("autopilot.g", a.g, a.g > 0.0, "> 0")?;
+        check("autopilot.v_eps", a.v_eps, a.v_eps > 0.0, "> 0")?;
+        check("autopilot.climb_max", a.climb_max, a.climb_max > 0.0, "> 0")?;
+        check("autopilot.sink_max", a.sink_max, a.sink_max > 0.0, "> 0")?;
+        for (i, p) in a.params.iter().enumerate() {
+            check(
+                &format!("autopilot.params[{i}]"),
+                *p,
+                *p > 0.0,
+                "> 0 (time constants or gains)",
+            )?;
+        }
+        let s = &self.swarm;
+        check("swarm.k", s.k as f64, s.k >= 1, ">= 1")?;
+        check(
+            "swarm.p_keep",
+            s.p_keep,
+            s.p_keep > 0.0 && s.p_keep <= 1.0,
+            "0 < p_keep <= 1",
+        )?;
+        check(
+            "swarm.r_neighbour",
+            s.r_neighbour,
+            s.r_neighbour > 0.0,
+            "> 0",
+        )?;
+        check("swarm.d0", s.d0, s.d0 > 0.0, "> 0")?;
+        check("swarm.lambda", s.lambda, s.lambda >= 0.0, ">= 0")?;
+        check("swarm.r_c", s.r_c, s.r_c > 0.0, "> 0")?;
+        check("swarm.k_e", s.k_e, s.k_e >= 0.0, ">= 0")?;
+        check(
+            "swarm.separation_gain",
+            s.separation_gain,
+            s.separation_gain >= 0.0,
+            ">= 0",
+        )?;
+        check(
+            "swarm.separation_radius",
+            s.separation_radius,
+            s.separation_radius >= 0.0,
+            ">= 0",
+        )?;
+        check("swarm.noise", s.noise, s.noise >= 0.0, ">= 0")?;
+        check(
+            "swarm.inertia",
+            s.inertia,
+            (0.0..1.0).contains(&s.inertia),
+            "0 <= inertia < 1",
+        )?;
+        for (i, v) in s.control_ratio.iter().enumerate() {
+            check(&format!("swarm.control_ratio[{i}]"), *v, *v >= 0.0, ">= 0")?;
+        }
+        for (i, v) in s.f_nav.iter().chain(s.goal.iter()).enumerate() {
+            check(&format!("swarm.f_nav/goal[{i}]"), *v, true, "finite")?;
+        }
+        let d = &self.disturbance;
+        check("disturbance.r_p", d.r_p, d.r_p > 0.0, "> 0")?;
+        check("disturbance.speed", d.speed, d.speed >= 0.0, ">= 0")?;
+        check("disturbance.r_hit", d.r_hit, d.r_hit >= 0.0, ">= 0")?;
+        check(
+            "disturbance.fw_v_min",
+            d.fw_v_min,
+            d.fw_v_min > 0.0 && d.fw_v_min <= d.fw_v_max,
+            "0 < fw_v_min <= fw_v_max",
+        )?;
+        let f = &self.fission;
+        check(
+            "fission.n_sub",
+            f.n_sub as f64,
+            f.n_sub >= 1 && f.n_sub < w.n_uavs.max(2),
+            "1 <= n_sub < world.n_uavs",
+        )?;
+        check(
+            "fission.n_min",
+            f.n_min as f64,
+            f.n_min >= 1 && f.n_min <= f.n_max,
+            "1 <= n_min <= n_max",
+        )?;
+        check(
+            "fission.group_radius",
+            f.group_radius,
+            f.group_radius >= 0.0,
+            ">= 0",
+        )?;
+        check(
+            "fission.lure_distance",
+            f.lure_distance,
+            f.lure_distance >= 0.0,
+            ">= 0",
+        )?;
+        check(
+            "fission.lure_rearward",
+            f.lure_rearward,
+            (-2.0..=2.0).contains(&f.lure_rearward),
+            "-2..=2 (negative tilts the lure forward)",
+        )?;
+        check(
+            "fission.t_confront_max",
+            f.t_confront_max,
+            f.t_confront_max > 0.0,
+            "> 0 s",
+        )?;
+        check("fission.d_join", f.d_join, f.d_join > 0.0, "> 0")?;
+        check(
+            "fission.parent_nav_scale_fuse",
+            f.parent_nav_scale_fuse,
+            (0.0..=1.0).contains(&f.parent_nav_scale_fuse),
+            "0..=1",
+        )?;
+        check(
+            "fission.parent_nav_scale_split",
+            f.parent_nav_scale_split,
+            (0.0..=1.0).contains(&f.parent_nav_scale_split),
+            "0..=1",
+        )?;
+        let m = &self.metrics;
+        check("metrics.r_safe", m.r_safe, m.r_safe >= 0.0, ">= 0")?;
+        check("metrics.r_cluster", m.r_cluster, m.r_cluster > 0.0, "> 0")?;
+        check("metrics.r_coll", m.r_coll, m.r_coll >= 0.0, ">= 0")?;
+        check(
+            "metrics.trajectory_every",
+            m.trajectory_every as f64,
+            m.trajectory_every >= 1,
+            ">= 1",
+        )?;
+        let c = &self.channel;
+        check("channel.paper.pn", c.paper.pn, c.paper.pn > 0.0, "> 0")?;
+        check(
+            "channel.paper.alpha",
+            c.paper.alpha,
+            c.paper.alpha > 0.0,
+            "> 0",
+        )?;
+        Ok(())
+    }
+
+    /// The config with every length and speed multiplied by `units.length_scale` (what the world runs with).
+    pub fn scaled(&self) -> SimConfig {
+        let s = self.units.length_scale;
+        let mut c = self.clone();
+        let a = &mut c.autopilot;
+        for v in [
+            &mut a.v_min,
+            &mut a.v_max,
+            &mut a.v_eps,
+            &mut a.climb_max,
+            &mut a.sink_max,
+            &mut a.g,
+        ] {
+            *v *= s;
+        }
+        let w = &mut c.swarm;
+        for v in [
+            &mut w.r_neighbour,
+            &mut w.d0,
+            &mut w.r_c,
+            &mut w.noise,
+            &mut w.separation_radius,
+        ] {
+            *v *= s;
+        }
+        w.lambda /= s;
+        w.f_nav = w.f_nav.map(|v| v * s);
+        w.goal = w.goal.map(|v| v * s);
+        let d = &mut c.disturbance;
+        for v in [
+            &mut d.r_p,
+            &mut d.speed,
+            &mut d.noise,
+            &mut d.fw_v_min,
+            &mut d.fw_v_max,
+            &mut d.r_hit,
+        ] {
+            *v *= s;
+        }
+        let f = &mut c.fission;
+        for v in [
+            &mut f.group_radius,
+            &mut f.r_trap,
+            &mut f.disengage_margin,
+            &mut f.d_join,
+        ] {
+            *v *= s;
+        }
+        let wo = &mut c.world;
+        for v in [&mut wo.spread, &mut wo.altitude, &mut wo.uav_radius] {
+            *v *= s;
+        }
+        let m = &mut c.metrics;
+        for v in [&mut m.r_safe, &mut m.r_cluster, &mut m.r_coll] {
+            *v *= s;
+        }
+        c.channel.paper.d_floor *= s;
+        c.channel.paper.jam_range *= s;
+        c
+    }
+
+    /// Number of autopilot steps per swarm step.
+    pub fn substeps(&self) -> usize {
+        (self.time.dt_swarm / self.time.dt_autopilot).round() as usize
+    }
+}

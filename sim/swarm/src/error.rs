@@ -1,0 +1,40 @@
+use std::path::PathBuf;
+
+/// Errors of the simulator. Each names the field or file and says what is allowed.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("config field `{field}` = {value} is out of range: {allowed}")]
+    OutOfRange {
+        field: String,
+        value: String,
+        allowed: String,
+    },
+    #[error("scenario file {path}: {message}")]
+    ScenarioFile { path: PathBuf, message: String },
+    #[error(
+        "unknown scenario {name:?}: built-in scenarios are {known}; or pass a .toml scenario file"
+    )]
+    UnknownScenario { name: String, known: String },
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("plotting {path}: {message}")]
+    Plot { path: PathBuf, message: String },
+    #[error(transparent)]
+    Site(#[from] site::SiteMeshError),
+}
+
+pub(crate) fn check(field: &str, value: f64, ok: bool, allowed: &str) -> Result<(), SimError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(SimError::OutOfRange {
+            field: field.to_string(),
+            value: value.to_string(),
+            allowed: allowed.to_string(),
+        })
+    }
+}

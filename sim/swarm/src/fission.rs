@@ -1,0 +1,142 @@
+//! The fission–fusion algorithm (§6, the paper's Algorithm 1): detect threats near the parent swarm, group them,
+//! split off the closest UAVs as a sub-swarm per group, confront (lure/trap), disengage, and fuse back.
+
+use serde::Serialize;
+
+use crate::config::FissionConfig;
+use crate::controller::{V3, norm, sub};
+use crate::grid::dist2;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    Confront,
+    Fuse,
+    Done,
+}
+
+#[derive(Debug, Clone)]
+pub struct Subswarm {
+    /// 1-based group id (0 is the parent swarm).
+    pub id: usize,
+    pub members: Vec<usize>,
+    pub disturbances: Vec<usize>,
+    pub phase: Phase,
+    pub t_fission: f64,
+    pub t_disengage: Option<f64>,
+    pub t_fusion: Option<f64>,
+    /// Path length of the sub-swarm centroid since fission (the PPO cost term).
+    pub centroid_path: f64,
+    pub last_centroid: Option<V3>,
+    /// The parent's mean velocity at fission: the reference heading of a lateral lure (kept fixed so the lure
+    /// does not chase the parent's own evasive turns).
+    pub parent_velocity_at_fission: V3,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Event {
+    pub t: f64,
+    pub kind: &'static str,
+    pub group: usize,
+    pub members: Vec<usize>,
+    pub disturbances: Vec<usize>,
+}
+
+/// Single-linkage grouping of points within `radius`; groups are returned as index lists, each sorted.
+pub fn single_linkage(points: &[V3], radius: f64) -> Vec<Vec<usize>> {
+    let n = points.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(p: &mut [usize], i: usize) -> usize {
+        let mut r = i;
+        while p[r] != r {
+            r = p[r];
+        }
+        let mut i = i;
+        while p[i] != r {
+            let next = p[i];
+            p[i] = r;
+            i = next;
+        }
+        r
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            if dist2(&points[i], &points[j]) <= radius * radius {
+                let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+                if a != b {
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+    }
+    let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for i in 0..n {
+        let r = find(&mut parent, i);
+        groups.entry(r).or_default().push(i);
+    }
+    groups.into_values().collect()
+}
+
+/// The `n` candidates closest to `point` (ties by index).
+pub fn closest(candidates: &[(usize, V3)], point: V3, n: usize) -> Vec<usize> {
+    let mut v: Vec<(f64, usize)> = candidates
+        .iter()
+        .map(|(i, p)| (norm(sub(*p, point)), *i))
+        .collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    v.into_iter().take(n).map(|e| e.1).collect()
+}
+
+/// Whether a confronting sub-swarm may disengage: every disturbance is at least `R_c + margin` from the parent
+/// centroid with no parent UAV within `R_p`, or the confrontation has lasted `t_confront_max`.
+pub fn may_disengage(
+    cfg: &FissionConfig,
+    r_c: f64,
+    elapsed: f64,
+    dist_to_parent: &[f64],
+    parent_uav_within_rp: &[bool],
+) -> bool {
+    elapsed >= cfg.t_confront_max
+        || (dist_to_parent
+            .iter()
+            .all(|&d| d >= r_c + cfg.disengage_margin)
+            && parent_uav_within_rp.iter().all(|&b| !b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grouping_and_selection() {
+        let pts = [
+            [0.0, 0.0, 0.0],
+            [4.0, 0.0, 0.0],
+            [20.0, 0.0, 0.0],
+            [8.5, 0.0, 0.0],
+        ];
+        assert_eq!(single_linkage(&pts, 5.0), vec![vec![0, 1, 3], vec![2]]);
+        let cands = [
+            (7, [1.0, 0.0, 0.0]),
+            (3, [1.0, 0.0, 0.0]),
+            (5, [0.5, 0.0, 0.0]),
+            (9, [9.0, 0.0, 0.0]),
+        ];
+        assert_eq!(closest(&cands, [0.0; 3], 3), vec![5, 3, 7]);
+    }
+
+    #[test]
+    fn disengage_rule() {
+        let c = FissionConfig::default();
+        assert!(!may_disengage(
+            &c,
+            10.0,
+            5.0,
+            &[16.0, 14.0],
+            &[false, false]
+        ));
+        assert!(may_disengage(&c, 10.0, 5.0, &[16.0, 15.0], &[false, false]));
+        assert!(!may_disengage(&c, 10.0, 5.0, &[16.0, 15.0], &[false, true]));
+        assert!(may_disengage(&c, 10.0, 60.0, &[1.0], &[true]));
+    }
+}

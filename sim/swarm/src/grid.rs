@@ -1,0 +1,194 @@
+//! A uniform 2-D cell grid over (x, y) for neighbour queries (k nearest, within a radius). Never all pairs:
+//! building is O(n log n), a query visits only the cells around the point. Distances are 3-D.
+
+use std::collections::HashMap;
+
+pub struct Grid {
+    cell: f64,
+    /// (cell key, index into `points`), sorted by key.
+    order: Vec<(u64, u32)>,
+    ranges: HashMap<u64, (u32, u32)>,
+    points: Vec<[f64; 3]>,
+}
+
+#[inline]
+fn key(ix: i64, iy: i64) -> u64 {
+    ((ix as i32 as u32 as u64) << 32) | (iy as i32 as u32 as u64)
+}
+
+#[inline]
+pub fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+}
+
+impl Grid {
+    pub fn new(points: Vec<[f64; 3]>, cell: f64) -> Self {
+        let cell = cell.max(1e-6);
+        let mut order: Vec<(u64, u32)> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                (
+                    key((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64),
+                    i as u32,
+                )
+            })
+            .collect();
+        order.sort_unstable();
+        let mut ranges = HashMap::with_capacity(order.len() / 2 + 1);
+        let mut start = 0usize;
+        for i in 1..=order.len() {
+            if i == order.len() || order[i].0 != order[start].0 {
+                ranges.insert(order[start].0, (start as u32, i as u32));
+                start = i;
+            }
+        }
+        Self {
+            cell,
+            order,
+            ranges,
+            points,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    pub fn point(&self, i: usize) -> &[f64; 3] {
+        &self.points[i]
+    }
+
+    #[inline]
+    fn cell_of(&self, p: &[f64; 3]) -> (i64, i64) {
+        (
+            (p[0] / self.cell).floor() as i64,
+            (p[1] / self.cell).floor() as i64,
+        )
+    }
+
+    #[inline]
+    fn visit_cell(&self, ix: i64, iy: i64, mut f: impl FnMut(usize)) {
+        if let Some(&(a, b)) = self.ranges.get(&key(ix, iy)) {
+            for &(_, i) in &self.order[a as usize..b as usize] {
+                f(i as usize);
+            }
+        }
+    }
+
+    /// Indices within `radius` of `p` (3-D), excluding `skip`; unsorted.
+    pub fn within(&self, p: &[f64; 3], radius: f64, skip: Option<usize>, out: &mut Vec<usize>) {
+        out.clear();
+        let r2 = radius * radius;
+        let (cx, cy) = self.cell_of(p);
+        let n = (radius / self.cell).ceil() as i64;
+        for ix in cx - n..=cx + n {
+            for iy in cy - n..=cy + n {
+                self.visit_cell(ix, iy, |i| {
+                    if Some(i) != skip && dist2(&self.points[i], p) <= r2 {
+                        out.push(i);
+                    }
+                });
+            }
+        }
+    }
+
+    /// The `k` nearest to `p` (3-D) within `max_radius`, excluding `skip`, sorted by (distance, index).
+    pub fn knn(
+        &self,
+        p: &[f64; 3],
+        k: usize,
+        max_radius: f64,
+        skip: Option<usize>,
+        out: &mut Vec<(f64, usize)>,
+    ) {
+        out.clear();
+        if k == 0 || self.points.is_empty() {
+            return;
+        }
+        let (cx, cy) = self.cell_of(p);
+        let max_ring = ((max_radius / self.cell).ceil() as i64).max(1);
+        let r2max = max_radius * max_radius;
+        for ring in 0..=max_ring {
+            let visit = |ix: i64, iy: i64, out: &mut Vec<(f64, usize)>| {
+                self.visit_cell(ix, iy, |i| {
+                    if Some(i) != skip {
+                        let d = dist2(&self.points[i], p);
+                        if d <= r2max {
+                            out.push((d, i));
+                        }
+                    }
+                });
+            };
+            if ring == 0 {
+                visit(cx, cy, out);
+            } else {
+                for ix in cx - ring..=cx + ring {
+                    visit(ix, cy - ring, out);
+                    visit(ix, cy + ring, out);
+                }
+                for iy in cy - ring + 1..=cy + ring - 1 {
+                    visit(cx - ring, iy, out);
+                    visit(cx + ring, iy, out);
+                }
+            }
+            if out.len() >= k {
+                out.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                let kth = out[k - 1].0;
+                let safe = ring as f64 * self.cell;
+                if kth <= safe * safe {
+                    out.truncate(k);
+                    break;
+                }
+            }
+        }
+        out.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        out.truncate(k);
+        for e in out.iter_mut() {
+            e.0 = e.0.sqrt();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn knn_and_within_match_brute_force() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let pts: Vec<[f64; 3]> = (0..2000)
+            .map(|_| {
+                [
+                    rng.random::<f64>() * 30.0 - 15.0,
+                    rng.random::<f64>() * 30.0,
+                    rng.random::<f64>(),
+                ]
+            })
+            .collect();
+        let g = Grid::new(pts.clone(), 0.7);
+        let mut out = Vec::new();
+        let mut w = Vec::new();
+        for q in 0..200 {
+            let p = pts[q];
+            g.knn(&p, 7, 100.0, Some(q), &mut out);
+            let mut brute: Vec<(f64, usize)> = (0..pts.len())
+                .filter(|&i| i != q)
+                .map(|i| (dist2(&pts[i], &p), i))
+                .collect();
+            brute.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            let want: Vec<usize> = brute[..7].iter().map(|e| e.1).collect();
+            assert_eq!(out.iter().map(|e| e.1).collect::<Vec<_>>(), want);
+            g.within(&p, 1.3, Some(q), &mut w);
+            w.sort();
+            let mut wb: Vec<usize> = brute.iter().filter(|e| e.0 <= 1.69).map(|e| e.1).collect();
+            wb.sort();
+            assert_eq!(w, wb);
+        }
+    }
+}

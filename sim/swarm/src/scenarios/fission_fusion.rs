@@ -1,0 +1,92 @@
+//! (a) Multi-disturbance confrontation, the paper's main case: 20 UAVs form a stable swarm from random initial
+//! positions and fly `f_nav`; 3 unknown homing disturbances approach together from ahead. Entering `R_c` they trigger
+//! fission into a 15-UAV parent and a 5-UAV sub-swarm that lures them off; after the confrontation the sub-swarm
+//! fuses back. The disturbances start `R_c + t_f (v_max + v_o)` ahead with `t_f = 34 s`, so contact comes near 34 s.
+
+use std::sync::Arc;
+
+use rand::Rng;
+use site::Obstacles;
+
+use crate::config::{Formation, LureDirection, SimConfig};
+use crate::controller::{add, scale, unit};
+use crate::scenario::Scenario;
+use crate::world::{World, grid_positions, random_positions, stream};
+
+pub struct FissionFusion {
+    cfg: SimConfig,
+    /// Time to first contact used to place the disturbances (s).
+    pub t_contact: f64,
+}
+
+impl FissionFusion {
+    /// The scenario's defaults: Table 1 plus the scenario choices below (all overridable in a scenario file).
+    pub fn default_config() -> SimConfig {
+        let mut c = SimConfig::default();
+        c.time.duration = 100.0;
+        c.world.formation = Formation::Random;
+        c.world.spread = 4.0;
+        c.fission.lure_direction = LureDirection::Lateral;
+        c.fission.parent_nav_scale_split = 0.55;
+        c
+    }
+
+    pub fn new(cfg: Option<SimConfig>) -> Self {
+        Self {
+            cfg: cfg.unwrap_or_else(Self::default_config),
+            t_contact: 34.0,
+        }
+    }
+}
+
+impl Scenario for FissionFusion {
+    fn name(&self) -> &str {
+        "fission_fusion"
+    }
+
+    fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+
+    fn with_config(&self, cfg: SimConfig) -> Box<dyn Scenario> {
+        Box::new(Self {
+            cfg,
+            t_contact: self.t_contact,
+        })
+    }
+
+    fn make_world(&self, obstacles: Arc<dyn Obstacles>) -> World {
+        let scaled = self.cfg.scaled();
+        let c = &scaled;
+        let mut rng = stream(c.seed, 0, 0);
+        let centre = [0.0, 0.0, c.world.altitude];
+        let positions = match c.world.formation {
+            Formation::Grid => {
+                grid_positions(c.world.n_uavs, c.world.grid_cols, c.swarm.d0, centre)
+            }
+            Formation::Random => {
+                random_positions(&mut rng, c.world.n_uavs, centre, c.world.spread, c.swarm.d0)
+            }
+        };
+        let heading = unit([c.swarm.f_nav[0], c.swarm.f_nav[1], 0.0]);
+        let psi0 = heading[1].atan2(heading[0]) + rng.random_range(-0.5..0.5);
+        let dist = c.swarm.r_c + self.t_contact * (c.autopilot.v_max + c.disturbance.speed);
+        let ahead = add(centre, scale(heading, dist));
+        let threats = (0..c.disturbance.count)
+            .map(|_| {
+                let a = rng.random::<f64>() * std::f64::consts::TAU;
+                let r = rng.random::<f64>() * 1.5 * c.units.length_scale;
+                [ahead[0] + r * a.cos(), ahead[1] + r * a.sin(), ahead[2]]
+            })
+            .collect();
+        World::new(
+            c.clone(),
+            positions,
+            psi0,
+            0.0,
+            threats,
+            obstacles,
+            self.heuristic_policy(),
+        )
+    }
+}

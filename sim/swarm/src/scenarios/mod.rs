@@ -1,0 +1,3 @@
+//! Built-in scenarios, one file each.
+pub mod fission_fusion;
+pub mod sea_reconnaissance;

@@ -1,0 +1,62 @@
+//! `swarmtwin bench <stage> [--json]`: one JSON object per measurement on stdout.
+
+use anyhow::{Result, bail};
+
+#[derive(clap::Args, Clone)]
+pub struct Args {
+    /// Which stage: sim.
+    pub stage: String,
+    /// Print one JSON object per measurement (otherwise a table).
+    #[arg(long)]
+    pub json: bool,
+    /// UAV counts to measure (sim).
+    #[arg(long, value_delimiter = ',', default_values_t = [20usize, 1_000, 10_000, 100_000])]
+    pub sizes: Vec<usize>,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    match a.stage.as_str() {
+        "sim" => bench_sim(&a),
+        other => bail!("unknown bench stage {other:?}; available: sim"),
+    }
+}
+
+fn bench_sim(a: &Args) -> Result<()> {
+    let mut points = Vec::new();
+    for &n in &a.sizes {
+        // Enough swarm steps for a stable figure, bounded in time.
+        let steps = (2_000_000 / n.max(1)).clamp(3, 500);
+        let b = swarm::bench::bench_world(n, steps);
+        if a.json {
+            println!("{}", serde_json::to_string(&b)?);
+        } else {
+            println!(
+                "{:>8} UAVs  {:>12.0} UAV-steps/s  ({:>10.0} control steps/s, {} threads)",
+                b.uavs, b.uav_steps_per_second, b.uav_control_steps_per_second, b.threads
+            );
+        }
+        points.push((n as f64, b.seconds / (b.swarm_steps as f64)));
+    }
+    // Scaling exponent: least-squares slope of log(time per step) on log(N) over N >= 1000.
+    let big: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|p| p.0 >= 1000.0)
+        .map(|p| (p.0.ln(), p.1.ln()))
+        .collect();
+    if big.len() >= 2 {
+        let n = big.len() as f64;
+        let mx = big.iter().map(|p| p.0).sum::<f64>() / n;
+        let my = big.iter().map(|p| p.1).sum::<f64>() / n;
+        let slope = big.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
+            / big.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+        if a.json {
+            println!(
+                "{}",
+                serde_json::json!({"measurement": "scaling_exponent", "exponent": slope, "sizes": big.len()})
+            );
+        } else {
+            println!("cost grows as N^{slope:.3}");
+        }
+    }
+    Ok(())
+}
