@@ -84,6 +84,9 @@ pub struct WorldConfig {
     pub spread: f64,
     /// Initial altitude above the ground (paper units).
     pub altitude: f64,
+    /// Random initial altitude offsets, uniform in ±this (paper units): a 3-D start lets separation use the fast
+    /// altitude loop as well as the slow heading loop.
+    pub altitude_jitter: f64,
     /// UAV radius for collisions with the site (paper units).
     pub uav_radius: f64,
 }
@@ -103,6 +106,7 @@ impl Default for WorldConfig {
             grid_cols: 5,
             spread: 3.0,
             altitude: 10.0,
+            altitude_jitter: 0.0,
             uav_radius: 0.05,
         }
     }
@@ -191,6 +195,16 @@ pub enum Neighbourhood {
     Metric,
 }
 
+/// Direction of the invader-elasticity push.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Elasticity {
+    /// Away from the invader as seen from each UAV (the design note's `(p_i − p_o)/r`).
+    Individual,
+    /// Away from the invader as seen from the group centroid: the group evades as one body.
+    Group,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Potential {
@@ -221,6 +235,7 @@ pub struct SwarmConfig {
     /// Invader elasticity k_e and its range R_c (also the perception/confrontation range).
     pub k_e: f64,
     pub r_c: f64,
+    pub elasticity: Elasticity,
     /// Navigation force f_nav.
     pub f_nav: [f64; 3],
     pub nav: NavKind,
@@ -239,6 +254,8 @@ pub struct SwarmConfig {
     /// the speed clip (cruise at v_max would otherwise mask it). 0 disables it.
     pub separation_gain: f64,
     pub separation_radius: f64,
+    /// Also separate on the offset predicted this far ahead (s) from the current velocities (0: off).
+    pub separation_lookahead: f64,
     /// Olfati-Saber potential parameters (when `potential = "olfati_saber"`).
     pub os_a: f64,
     pub os_b: f64,
@@ -261,6 +278,7 @@ impl Default for SwarmConfig {
             potential: Potential::Synergy,
             k_e: 0.2,
             r_c: 10.0,
+            elasticity: Elasticity::Individual,
             f_nav: [1.0, 1.0, 0.0],
             nav: NavKind::Constant,
             goal: [100.0, 100.0, 0.0],
@@ -270,7 +288,8 @@ impl Default for SwarmConfig {
             control_ratio: [0.2, 0.2, 0.15],
             control_ratio_kind: ControlRatio::PerAxis,
             separation_gain: 2.0,
-            separation_radius: 0.3,
+            separation_radius: 0.6,
+            separation_lookahead: 1.0,
             os_a: 5.0,
             os_b: 5.0,
             os_eps: 0.1,
@@ -346,6 +365,16 @@ pub enum LureDirection {
     Lateral,
 }
 
+/// What the parent does while a sub-swarm returns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ParentFuse {
+    /// Keep flying `f_nav` (scaled by `parent_nav_scale_fuse`).
+    Continue,
+    /// Turn to meet the returning sub-swarm (navigation toward its centroid, scaled by `parent_nav_scale_fuse`).
+    Meet,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FissionConfig {
@@ -367,14 +396,23 @@ pub struct FissionConfig {
     pub r_trap: f64,
     /// Disengage when every disturbance is this far beyond R_c from c_parent (and no parent UAV within R_p)...
     pub disengage_margin: f64,
+    /// ...and, when set, no sub-swarm UAV within R_p of them either (the threats lost it, so they do not follow
+    /// it home)...
+    pub disengage_requires_sub_clear: bool,
     /// ...or after this long (s).
     pub t_confront_max: f64,
     /// Merge when the sub-swarm centroid is this close to the parent's.
     pub d_join: f64,
     /// Scale of the parent's navigation force while a sub-swarm confronts (1 = fly on).
     pub parent_nav_scale_split: f64,
+    /// Whether returning members feel u_e from the threats they confronted (the design note: they skip it).
+    pub avoid_own_threats_when_fusing: bool,
+    /// What the parent does while a sub-swarm returns.
+    pub parent_fuse: ParentFuse,
     /// Scale of the parent's navigation force while a sub-swarm returns to fuse (0 = wait for it).
     pub parent_nav_scale_fuse: f64,
+    /// Stop waiting (fly on at full navigation) while a returning sub-swarm's threats are within R_c.
+    pub parent_flies_on_when_threatened: bool,
 }
 
 impl Default for FissionConfig {
@@ -391,10 +429,14 @@ impl Default for FissionConfig {
             lure_rearward: 0.5,
             r_trap: 2.0,
             disengage_margin: 5.0,
+            disengage_requires_sub_clear: false,
             t_confront_max: 60.0,
             d_join: 3.0,
             parent_nav_scale_split: 1.0,
+            avoid_own_threats_when_fusing: false,
+            parent_fuse: ParentFuse::Continue,
             parent_nav_scale_fuse: 1.0,
+            parent_flies_on_when_threatened: false,
         }
     }
 }
@@ -534,6 +576,12 @@ impl SimConfig {
             ">= 1",
         )?;
         check("world.spread", w.spread, w.spread > 0.0, "> 0")?;
+        check(
+            "world.altitude_jitter",
+            w.altitude_jitter,
+            w.altitude_jitter >= 0.0 && w.altitude_jitter < w.altitude,
+            "0 <= altitude_jitter < altitude",
+        )?;
         check(
             "world.uav_radius",
             w.uav_radius,
@@ -734,7 +782,12 @@ impl SimConfig {
             *v *= s;
         }
         let wo = &mut c.world;
-        for v in [&mut wo.spread, &mut wo.altitude, &mut wo.uav_radius] {
+        for v in [
+            &mut wo.spread,
+            &mut wo.altitude,
+            &mut wo.altitude_jitter,
+            &mut wo.uav_radius,
+        ] {
             *v *= s;
         }
         let m = &mut c.metrics;

@@ -5,7 +5,7 @@
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::config::{ControlRatio, Decay, NoiseKind, Potential, SwarmConfig};
+use crate::config::{ControlRatio, Decay, Elasticity, NoiseKind, Potential, SwarmConfig};
 
 pub type V3 = [f64; 3];
 
@@ -39,6 +39,8 @@ pub fn unit(a: V3) -> V3 {
 pub struct Inputs<'a> {
     pub p: V3,
     pub v: V3,
+    /// Centroid of the UAV's own (sub)swarm.
+    pub centroid: V3,
     /// Positions and velocities of the neighbours it hears.
     pub neighbours: &'a [(V3, V3)],
     /// Disturbances within R_c it reacts to (its own sub-swarm's targets excluded).
@@ -116,32 +118,43 @@ pub fn velocity_synergy(v: V3, neighbours: &[(V3, V3)]) -> V3 {
 }
 
 /// Short-range separation `u_s = k_s Σ_{r < r_s} (r_s − r)/r · (p_i − p_j)` (model choice, see config).
-pub fn separation(c: &SwarmConfig, p: V3, neighbours: &[(V3, V3)]) -> V3 {
+pub fn separation(c: &SwarmConfig, p: V3, v: V3, neighbours: &[(V3, V3)]) -> V3 {
     let mut u = [0.0; 3];
     if c.separation_gain == 0.0 {
         return u;
     }
-    for (pj, _) in neighbours {
-        let d = sub(p, *pj);
-        let r = norm(d).max(1e-9);
-        if r < c.separation_radius {
-            u = add(
-                u,
-                scale(d, c.separation_gain * (c.separation_radius - r) / r),
-            );
+    for (pj, vj) in neighbours {
+        // The offset now and, looking ahead, where the pair would be in `separation_lookahead` seconds.
+        for d in [
+            sub(p, *pj),
+            add(sub(p, *pj), scale(sub(v, *vj), c.separation_lookahead)),
+        ] {
+            let r = norm(d).max(1e-9);
+            if r < c.separation_radius {
+                u = add(
+                    u,
+                    scale(d, c.separation_gain * (c.separation_radius - r) / r),
+                );
+            }
         }
     }
     u
 }
 
 /// Invader elasticity `u_e = k_e Σ (R_c − r)(p_i − p_o)/r` over invaders closer than R_c.
-pub fn invader_elasticity(c: &SwarmConfig, p: V3, invaders: &[V3]) -> V3 {
+/// With `elasticity = "group"`, the push points away from the invader as seen from the group centroid
+/// (`centroid`), so a group evades as one body instead of parting around the invader.
+pub fn invader_elasticity(c: &SwarmConfig, p: V3, centroid: V3, invaders: &[V3]) -> V3 {
     let mut u = [0.0; 3];
     for po in invaders {
         let d = sub(p, *po);
         let r = norm(d).max(1e-9);
         if r < c.r_c {
-            u = add(u, scale(d, c.k_e * (c.r_c - r) / r));
+            let dir = match c.elasticity {
+                Elasticity::Individual => scale(d, 1.0 / r),
+                Elasticity::Group => unit(sub(centroid, *po)),
+            };
+            u = add(u, scale(dir, c.k_e * (c.r_c - r)));
         }
     }
     u
@@ -156,7 +169,7 @@ pub fn desired_velocity<R: Rng + ?Sized>(
 ) -> (V3, V3) {
     let up = position_synergy(c, x.p, x.neighbours, x.t);
     let uv = velocity_synergy(x.v, x.neighbours);
-    let ue = invader_elasticity(c, x.p, x.invaders);
+    let ue = invader_elasticity(c, x.p, x.centroid, x.invaders);
     let bracket: V3 = match c.control_ratio_kind {
         ControlRatio::PerAxis => {
             let b = add(
@@ -204,7 +217,7 @@ pub fn desired_velocity<R: Rng + ?Sized>(
     // Separation acts after the speed clip, so cruising at v_max does not mask it (a trailing UAV brakes).
     let vd = clip(add(
         clip(add(add(scale(x.v, c.inertia), bracket), eta)),
-        separation(c, x.p, x.neighbours),
+        separation(c, x.p, x.v, x.neighbours),
     ));
     (vd, sub(vd, scale(x.v, c.inertia)))
 }
@@ -239,10 +252,10 @@ mod tests {
     #[test]
     fn invaders_push_away_inside_range_only() {
         let c = SwarmConfig::default();
-        let u = invader_elasticity(&c, [0.0; 3], &[[5.0, 0.0, 0.0]]);
+        let u = invader_elasticity(&c, [0.0; 3], [0.0; 3], &[[5.0, 0.0, 0.0]]);
         assert!((u[0] - -0.2 * 5.0).abs() < 1e-12);
         assert_eq!(
-            invader_elasticity(&c, [0.0; 3], &[[11.0, 0.0, 0.0]]),
+            invader_elasticity(&c, [0.0; 3], [0.0; 3], &[[11.0, 0.0, 0.0]]),
             [0.0; 3]
         );
     }
@@ -260,6 +273,7 @@ mod tests {
             let x = Inputs {
                 p: [0.0; 3],
                 v,
+                centroid: [0.0; 3],
                 neighbours: &[],
                 invaders: &[],
                 nav: c.f_nav,

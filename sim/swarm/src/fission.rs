@@ -95,12 +95,14 @@ pub fn may_disengage(
     elapsed: f64,
     dist_to_parent: &[f64],
     parent_uav_within_rp: &[bool],
+    sub_uav_within_rp: &[bool],
 ) -> bool {
-    elapsed >= cfg.t_confront_max
-        || (dist_to_parent
-            .iter()
-            .all(|&d| d >= r_c + cfg.disengage_margin)
-            && parent_uav_within_rp.iter().all(|&b| !b))
+    let far = dist_to_parent
+        .iter()
+        .all(|&d| d >= r_c + cfg.disengage_margin);
+    let parent_clear = parent_uav_within_rp.iter().all(|&b| !b);
+    let sub_clear = !cfg.disengage_requires_sub_clear || sub_uav_within_rp.iter().all(|&b| !b);
+    elapsed >= cfg.t_confront_max || (far && parent_clear && sub_clear)
 }
 
 #[cfg(test)]
@@ -128,15 +130,37 @@ mod tests {
     #[test]
     fn disengage_rule() {
         let c = FissionConfig::default();
+        let f = [false, false];
+        assert!(!may_disengage(&c, 10.0, 5.0, &[16.0, 14.0], &f, &f));
+        assert!(may_disengage(
+            &c,
+            10.0,
+            5.0,
+            &[16.0, 15.0],
+            &f,
+            &[true, true]
+        ));
         assert!(!may_disengage(
             &c,
             10.0,
             5.0,
-            &[16.0, 14.0],
-            &[false, false]
+            &[16.0, 15.0],
+            &[false, true],
+            &f
         ));
-        assert!(may_disengage(&c, 10.0, 5.0, &[16.0, 15.0], &[false, false]));
-        assert!(!may_disengage(&c, 10.0, 5.0, &[16.0, 15.0], &[false, true]));
-        assert!(may_disengage(&c, 10.0, 60.0, &[1.0], &[true]));
+        assert!(may_disengage(&c, 10.0, 60.0, &[1.0], &[true], &[true]));
+        let strict = FissionConfig {
+            disengage_requires_sub_clear: true,
+            ..c
+        };
+        assert!(!may_disengage(
+            &strict,
+            10.0,
+            5.0,
+            &[16.0, 15.0],
+            &f,
+            &[false, true]
+        ));
+        assert!(may_disengage(&strict, 10.0, 5.0, &[16.0, 15.0], &f, &f));
     }
 }

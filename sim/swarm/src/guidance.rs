@@ -65,7 +65,12 @@ impl LureHeuristic {
                 unit(sub(side, scale(h, self.cfg.lure_rearward)))
             }
         };
-        add(o, scale(dir, self.cfg.lure_distance * v.r_p))
+        match self.cfg.lure_direction {
+            // The design note's rule: a point beyond the threats, away from the parent.
+            LureDirection::Away => add(o, scale(dir, self.cfg.lure_distance * v.r_p)),
+            // Run across (from where the sub-swarm is): it never flies through its threats, which follow it.
+            LureDirection::Lateral => add(v.c_sub, scale(dir, self.cfg.lure_distance * v.r_p)),
+        }
     }
 }
 

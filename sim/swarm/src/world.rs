@@ -233,7 +233,20 @@ impl World {
                             parent_pos.iter().any(|q| dist2(q, &p) < r_p * r_p)
                         })
                         .collect();
-                    if may_disengage(&fc, r_c, self.t - s.t_fission, &d, &near) {
+                    let sub_pos: Vec<V3> = s
+                        .members
+                        .iter()
+                        .map(|&m| self.uavs[m].s.position())
+                        .collect();
+                    let sub_near: Vec<bool> = s
+                        .disturbances
+                        .iter()
+                        .map(|&o| {
+                            let p = self.disturbances[o].position();
+                            sub_pos.iter().any(|q| dist2(q, &p) < r_p * r_p)
+                        })
+                        .collect();
+                    if may_disengage(&fc, r_c, self.t - s.t_fission, &d, &near, &sub_near) {
                         let s = &mut self.subswarms[k];
                         s.phase = Phase::Fuse;
                         s.t_disengage = Some(self.t);
@@ -273,7 +286,10 @@ impl World {
         }
         // Re-arm disturbances that have left the confrontation range.
         for d in self.disturbances.iter_mut() {
-            if !d.armed && d.group.is_none() && norm(sub(d.position(), c_parent)) >= r_c {
+            if !d.armed
+                && d.group.is_none()
+                && norm(sub(d.position(), c_parent)) >= r_c + fc.disengage_margin
+            {
                 d.armed = true;
             }
         }
@@ -407,10 +423,12 @@ impl World {
             .map(|m| Grid::new(m.iter().map(|&i| snapshot[i].0).collect(), cell))
             .collect();
         let dist_pos: Vec<V3> = self.disturbances.iter().map(|d| d.position()).collect();
-        // A disturbance's group, while that group confronts it (members skip u_e for their own targets only then).
+        // A disturbance's group while its members ignore it in u_e: while confronting, and while fusing unless
+        // `fission.avoid_own_threats_when_fusing`.
+        let avoid = self.cfg.fission.avoid_own_threats_when_fusing;
         let confronting_groups: Vec<usize> = self
             .active_subswarms()
-            .filter(|s| s.phase == Phase::Confront)
+            .filter(|s| s.phase == Phase::Confront || !avoid)
             .map(|s| s.id)
             .collect();
         let dist_group: Vec<Option<usize>> = self
@@ -427,10 +445,27 @@ impl World {
         let base = match sc.nav {
             NavKind::Constant => sc.f_nav,
             NavKind::Normalised => unit(sc.f_nav),
-            NavKind::Goal => scale(unit(sub(sc.goal, stats[0].centroid)), norm(sc.f_nav)),
+            NavKind::Goal => {
+                // Horizontal: toward the goal's (x, y) at the current altitude.
+                let to = sub(sc.goal, stats[0].centroid);
+                scale(unit([to[0], to[1], 0.0]), norm(sc.f_nav))
+            }
         };
         let fc = &self.cfg.fission;
-        let parent_scale = if fusing {
+        // Waiting for a returning sub-swarm stops when its former threats come within R_c: then the parent flies
+        // on (`fission.parent_flies_on_when_threatened`), out-running them (v_o < v_max) while the sub catches up.
+        let threatened = fc.parent_flies_on_when_threatened
+            && self
+                .active_subswarms()
+                .filter(|s| s.phase == Phase::Fuse)
+                .any(|s| {
+                    s.disturbances.iter().any(|&o| {
+                        norm(sub(self.disturbances[o].position(), stats[0].centroid)) < sc.r_c
+                    })
+                });
+        let parent_scale = if fusing && threatened {
+            1.0
+        } else if fusing {
             fc.parent_nav_scale_fuse
         } else if confronting {
             fc.parent_nav_scale_split
@@ -438,6 +473,18 @@ impl World {
             1.0
         };
         nav[0] = scale(base, parent_scale);
+        if fusing && fc.parent_fuse == crate::config::ParentFuse::Meet {
+            // Meet the nearest returning sub-swarm.
+            let c0 = stats[0].centroid;
+            let target = self
+                .active_subswarms()
+                .filter(|s| s.phase == Phase::Fuse)
+                .map(|s| stats[s.id].centroid)
+                .min_by(|a, b| norm(sub(*a, c0)).total_cmp(&norm(sub(*b, c0))));
+            if let Some(t) = target {
+                nav[0] = scale(unit(sub(t, c0)), norm(sc.f_nav) * fc.parent_nav_scale_fuse);
+            }
+        }
         let mut trap: Vec<bool> = vec![false; n_groups];
         for s in self.active_subswarms() {
             nav[s.id] = match s.phase {
@@ -544,6 +591,7 @@ impl World {
                     let x = Inputs {
                         p,
                         v,
+                        centroid: stats[g].centroid,
                         neighbours: heard,
                         invaders: &invaders,
                         nav: nav[g],

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use rand::Rng;
 use site::Obstacles;
 
-use crate::config::{Formation, LureDirection, SimConfig};
+use crate::config::{Elasticity, Formation, LureDirection, SimConfig};
 use crate::controller::{add, scale, unit};
 use crate::scenario::Scenario;
 use crate::world::{World, grid_positions, random_positions, stream};
@@ -21,13 +21,21 @@ pub struct FissionFusion {
 
 impl FissionFusion {
     /// The scenario's defaults: Table 1 plus the scenario choices below (all overridable in a scenario file).
+    /// The scenario's defaults: Table 1 plus these scenario choices (all overridable in a scenario file):
+    /// a random 3-D start; the parent evades as one body and hovers while its sub-swarm confronts and returns;
+    /// the sub-swarm lures the threats across and slightly back from the parent's heading; fusion at 4 units.
     pub fn default_config() -> SimConfig {
         let mut c = SimConfig::default();
-        c.time.duration = 100.0;
+        c.time.duration = 150.0;
         c.world.formation = Formation::Random;
-        c.world.spread = 4.0;
+        c.world.spread = 2.5;
+        c.world.altitude_jitter = 0.2;
+        c.swarm.elasticity = Elasticity::Group;
         c.fission.lure_direction = LureDirection::Lateral;
-        c.fission.parent_nav_scale_split = 0.55;
+        c.fission.lure_rearward = 0.25;
+        c.fission.parent_nav_scale_split = 0.0;
+        c.fission.parent_nav_scale_fuse = 0.0;
+        c.fission.d_join = 4.0;
         c
     }
 
@@ -68,6 +76,10 @@ impl Scenario for FissionFusion {
                 random_positions(&mut rng, c.world.n_uavs, centre, c.world.spread, c.swarm.d0)
             }
         };
+        let mut positions = positions;
+        for p in positions.iter_mut() {
+            p[2] += rng.random_range(-1.0..=1.0) * c.world.altitude_jitter;
+        }
         let heading = unit([c.swarm.f_nav[0], c.swarm.f_nav[1], 0.0]);
         let psi0 = heading[1].atan2(heading[0]) + rng.random_range(-0.5..0.5);
         let dist = c.swarm.r_c + self.t_contact * (c.autopilot.v_max + c.disturbance.speed);
@@ -79,7 +91,7 @@ impl Scenario for FissionFusion {
                 [ahead[0] + r * a.cos(), ahead[1] + r * a.sin(), ahead[2]]
             })
             .collect();
-        World::new(
+        let mut w = World::new(
             c.clone(),
             positions,
             psi0,
@@ -87,6 +99,11 @@ impl Scenario for FissionFusion {
             threats,
             obstacles,
             self.heuristic_policy(),
-        )
+        );
+        // The threats head for the swarm (matters for `fallback = "last_heading"`).
+        for d in w.disturbances.iter_mut() {
+            d.state.psi = (centre[1] - d.state.y).atan2(centre[0] - d.state.x);
+        }
+        w
     }
 }

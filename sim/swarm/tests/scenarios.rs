@@ -1,0 +1,132 @@
+//! Scenario tests that assert behaviour over the default seed set, not just that a run finished.
+
+use std::sync::Arc;
+
+use swarm::metrics::Summary;
+use swarm::{RunResult, run_scenario};
+
+/// The default seed set of the scenario tests (and of the closing note's distribution).
+const SEEDS: std::ops::Range<u64> = 0..20;
+
+fn run(name: &str, seed: u64) -> RunResult {
+    let s = swarm::load(name, Some(seed)).unwrap();
+    run_scenario(
+        s.as_ref(),
+        Arc::new(site::GroundPlane::default()),
+        |_, _| {},
+    )
+}
+
+#[test]
+fn fission_fusion_behaves_as_in_the_paper_over_the_seed_set() {
+    for seed in SEEDS {
+        let r = run("fission_fusion", seed);
+        let s: &Summary = &r.summary;
+        let ctx = format!("seed {seed}: {s:?}");
+        // The swarm forms before the threats arrive.
+        let tf = s
+            .fission_time_s
+            .unwrap_or_else(|| panic!("no fission; {ctx}"));
+        assert!(s.polarization_before_fission.unwrap() > 0.9, "{ctx}");
+        // Fission when the threats enter R_c (placed for first contact at 34 s), with the configured split.
+        assert!((tf - 34.0).abs() <= 4.0, "{ctx}");
+        assert_eq!(
+            r.world
+                .events
+                .iter()
+                .filter(|e| e.kind == "fission")
+                .count(),
+            1,
+            "{ctx}"
+        );
+        assert_eq!(
+            (s.parent_size, s.subswarm_sizes.clone()),
+            (15, vec![5]),
+            "{ctx}"
+        );
+        // Every threat was confronted and none reached the parent's protected radius.
+        assert!(s.min_parent_distance_m >= s.protected_radius_m, "{ctx}");
+        assert_eq!(s.counterpoint_accuracy, 1.0, "{ctx}");
+        // Fusion, then the swarm flies on polarised; nobody collided.
+        let tu = s
+            .fusion_time_s
+            .unwrap_or_else(|| panic!("no fusion; {ctx}"));
+        assert!(tu > tf);
+        assert_eq!(r.timeline.last().unwrap().parent_size, 20, "{ctx}");
+        assert!(s.final_polarization > 0.9, "{ctx}");
+        assert_eq!(s.collisions, 0, "{ctx}");
+    }
+}
+
+#[test]
+fn sea_reconnaissance_splits_into_two_lures_and_covers_the_target() {
+    let r = run("sea_reconnaissance", 0);
+    let s = &r.summary;
+    assert_eq!(s.subswarm_sizes, vec![4, 4], "{s:?}");
+    let fissions: Vec<_> = r
+        .world
+        .events
+        .iter()
+        .filter(|e| e.kind == "fission")
+        .collect();
+    assert_eq!(fissions.len(), 2);
+    assert_ne!(
+        fissions[0].disturbances, fissions[1].disturbances,
+        "one enemy per lure"
+    );
+    assert_eq!(r.extra["coverage_fraction"], 1.0, "{:?}", r.extra);
+    assert!(r.extra["time_to_coverage_s"].as_f64().is_some());
+    assert!(s.fusion_time_s.is_some(), "both lures rejoin: {s:?}");
+}
+
+#[test]
+fn same_seed_same_bytes_whatever_the_thread_count() {
+    let s = swarm::load("fission_fusion", Some(3)).unwrap();
+    let write = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let r = pool.install(|| {
+            run_scenario(
+                s.as_ref(),
+                Arc::new(site::GroundPlane::default()),
+                |_, _| {},
+            )
+        });
+        let d = tempfile::tempdir().unwrap();
+        swarm::output::write_run(d.path(), s.as_ref(), &r).unwrap();
+        let read = |f: &str| std::fs::read(d.path().join(f)).unwrap();
+        (
+            read("metrics.json"),
+            read("timeline.csv"),
+            read("trajectories.csv"),
+        )
+    };
+    let a = write(1);
+    let b = write(2);
+    assert!(a == b, "outputs differ between 1 and 2 threads");
+    let other = run("fission_fusion", 4);
+    assert_ne!(
+        serde_json::to_string(&other.summary).unwrap(),
+        serde_json::to_string(&run("fission_fusion", 3).summary).unwrap()
+    );
+}
+
+#[test]
+fn realistic_channel_mode_runs_and_reports_sinr() {
+    let mut cfg = swarm::load("fission_fusion", None)
+        .unwrap()
+        .config()
+        .clone();
+    cfg.channel.mode = swarm::config::ChannelMode::Realistic;
+    cfg.time.duration = 20.0;
+    let s = swarm::builtin("fission_fusion", Some(cfg)).unwrap();
+    let r = run_scenario(
+        s.as_ref(),
+        Arc::new(site::GroundPlane::default()),
+        |_, _| {},
+    );
+    let sinr = r.timeline.last().unwrap().mean_parent_sinr;
+    assert!(sinr.is_finite() && sinr > 0.0, "{sinr}");
+}
