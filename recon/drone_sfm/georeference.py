@@ -5,8 +5,9 @@ centres are aligned to the GPS positions by a RANSAC similarity; `gps_rmse_m` is
 aligned centres and GPS. The origin is the mean GPS latitude/longitude, at the altitude of the ground (median height
 of the sparse points), so the ground lies near z = 0.
 
-Without GPS: the scale stays arbitrary; the up direction is estimated from the cameras' up vectors, refined by the
-dominant ground plane of the points when that plane agrees with it, and the model is rotated so that up is +z.
+Without GPS: the scale stays arbitrary; up is the normal of the dominant (ground) plane of the points when the
+cameras look down onto it or stand upright above it, else the mean of the cameras' up vectors; the model is rotated
+so that up is +z.
 """
 
 import numpy as np
@@ -53,8 +54,8 @@ def _points(rec) -> np.ndarray:
     return np.array([p.xyz for p in rec.points3D.values()]) if rec.num_points3D() else np.zeros((0, 3))
 
 
-def ground_plane(points: np.ndarray, up: np.ndarray, seed: int, iters: int = 300):
-    """RANSAC plane whose normal is within 30° of `up`; returns the unit normal oriented along `up`, or None."""
+def dominant_plane(points: np.ndarray, seed: int, iters: int = 400):
+    """RANSAC plane through the most points: (unit normal, a point on it, inlier fraction), or None."""
     if len(points) < 30:
         return None
     rng = np.random.default_rng(seed)
@@ -67,27 +68,38 @@ def ground_plane(points: np.ndarray, up: np.ndarray, seed: int, iters: int = 300
         if np.linalg.norm(n) < 1e-12:
             continue
         n /= np.linalg.norm(n)
-        if abs(np.dot(n, up)) < np.cos(np.radians(30)):
-            continue
         cnt = int((np.abs((points - a) @ n) < thr).sum())
         if cnt > best_n:
-            best, best_n = n, cnt
-    if best is None or best_n < 0.2 * len(points):
+            best, best_n = (n, a), cnt
+    if best is None:
         return None
-    return best if np.dot(best, up) > 0 else -best
+    return best[0], best[1], best_n / len(points)
+
+
+def estimate_up(rec, seed: int) -> tuple[np.ndarray, str]:
+    """World up without GPS: the dominant (ground) plane's normal on the cameras' side when the cameras look down
+    onto it (aerial survey) or stand upright above it (a table, a street); else the mean camera up vector."""
+    ups = camera_up_vectors(rec)
+    u_cam = ups.mean(axis=0) if len(ups) else np.zeros(3)
+    fwd = np.array([im.cam_from_world().rotation.matrix()[2, :] for im in rec.images.values() if im.has_pose])
+    centres = np.array([im.projection_center() for im in rec.images.values() if im.has_pose])
+    plane = dominant_plane(_points(rec), seed)
+    if plane is not None and plane[2] >= 0.2:
+        n, p0, _ = plane
+        if np.mean((centres - p0) @ n) < 0:
+            n = -n  # the cameras are above the ground
+        looks_down = len(fwd) and np.mean(fwd @ n) < -0.5
+        upright = np.linalg.norm(u_cam) > 1e-6 and np.dot(n, u_cam / np.linalg.norm(u_cam)) > np.cos(np.radians(30))
+        if looks_down or upright:
+            return n, "ground_plane"
+    if np.linalg.norm(u_cam) > 1e-6:
+        return u_cam / np.linalg.norm(u_cam), "camera_up"
+    return np.array([0.0, 0.0, 1.0]), "none"
 
 
 def align_arbitrary(rec, seed: int) -> dict:
     """No GPS: rotate so the estimated up is +z and centre the points at the origin. Scale stays arbitrary."""
-    ups = camera_up_vectors(rec)
-    up = ups.mean(axis=0)
-    source = "camera_up"
-    if np.linalg.norm(up) < 1e-6:
-        up, source = np.array([0.0, 0.0, 1.0]), "none"
-    up /= np.linalg.norm(up)
-    plane = ground_plane(_points(rec), up, seed)
-    if plane is not None:
-        up, source = plane, "ground_plane"
+    up, source = estimate_up(rec, seed)
     rot = _rotation_to_z(up)
     pts = _points(rec)
     centre = pts.mean(axis=0) if len(pts) else np.zeros(3)

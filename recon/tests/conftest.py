@@ -37,7 +37,7 @@ def survey(tmp_path_factory) -> tuple[Path, dict]:
 @pytest.fixture(scope="session")
 def survey_no_gps(tmp_path_factory) -> tuple[Path, dict]:
     out = tmp_path_factory.mktemp("survey_nogps")
-    gt = make_survey(out, SurveySpec(gps=False, rows=3, cols=4, seed=2))
+    gt = make_survey(out, SurveySpec(gps=False, rows=4, cols=3, seed=2))
     return out / "images", gt
 
 

@@ -1,6 +1,8 @@
 """Each bad input gives a clear error naming the file and the fix (or a warning and a skip)."""
 
+import io
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -92,29 +94,41 @@ def test_cli_exit_code_and_json_error(tmp_path, capsys):
     assert '"code": "missing_folder"' in out[-1]
 
 
+SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "datasets"
+
+
 def test_downscale_keeps_focal_prior_right(tmp_path):
-    """A focal-plane-resolution camera downscaled 4x must still give COLMAP the right focal prior."""
+    """COLMAP's focal prior of a downscaled copy equals the original's, scaled (real camera EXIF: Nikon D3200)."""
     import pycolmap
 
     from drone_sfm.images import prepare_images
 
     from conftest import Recorder
 
-    src = tmp_path / "src"
-    src.mkdir()
-    w, h = 1600, 1200
-    ex = Image.Exif()
-    ex[0x010F], ex[0x0110] = "Canon", "Canon EOS 5D"
-    e = ex.get_ifd(0x8769)
-    # 20 mm lens, sensor 36 mm wide -> 1600 / 36 px per mm -> f = 888.9 px at full size.
-    e[0x920A] = 20.0
-    e[0xA20E] = w / 36.0 * 25.4  # FocalPlaneXResolution in pixels per inch
-    e[0xA20F] = w / 36.0 * 25.4
-    e[0xA210] = 2
-    e[0xA002], e[0xA003] = w, h
-    rng = np.random.default_rng(0)
-    Image.fromarray((rng.random((h, w, 3)) * 255).astype(np.uint8)).save(src / "a.jpg", exif=ex.tobytes())
+    originals = sorted((SHARED / "banana" / "images").glob("*.JPG"))[:2]
+    assert originals, f"the shared datasets are expected at {SHARED}"
+    src = copy_images(originals[0].parent, tmp_path / "src", {p.name for p in originals})
     prepare_images(src, tmp_path / "out", 400, 95, Recorder())
-    cam = pycolmap.infer_camera_from_image(str(tmp_path / "out/a.jpg"))
-    assert abs(cam.focal_length - 888.9 / 4) < 2.0, cam.focal_length
-    shutil.rmtree(tmp_path / "out")
+    for p in originals:
+        full = pycolmap.infer_camera_from_image(str(p))
+        small = pycolmap.infer_camera_from_image(str(tmp_path / "out" / p.name))
+        assert small.width == 400
+        assert abs(small.focal_length / small.width - full.focal_length / full.width) < 1e-3
+
+
+def test_rescaled_exif_scales_focal_plane_tags():
+    from drone_sfm.exif import rescaled_exif
+
+    ex = Image.Exif()
+    e = ex.get_ifd(0x8769)
+    e[0xA20E], e[0xA20F], e[0xA002], e[0xA003] = 1000.0, 1000.0, 1600, 1200
+    im = Image.new("RGB", (1600, 1200))
+    im.info["exif"] = ex.tobytes()
+    buf = io.BytesIO()
+    im.save(buf, format="JPEG", exif=ex.tobytes())
+    out = Image.Exif()
+    out.load(rescaled_exif(Image.open(io.BytesIO(buf.getvalue())), 0.25))
+    ifd = out.get_ifd(0x8769)
+    assert abs(float(ifd[0xA20E]) - 250.0) < 1e-6 and abs(float(ifd[0xA20F]) - 250.0) < 1e-6
+    assert (ifd[0xA002], ifd[0xA003]) == (400, 300)
+    assert out[0x0112] == 1

@@ -134,7 +134,7 @@ pub fn read_images_txt(path: &Path, text: &str) -> Result<BTreeMap<u32, Image>, 
         }
         let (pln, pline) = lines.next().unwrap_or((ln + 1, ""));
         let vals: Vec<&str> = pline.split_whitespace().collect();
-        if vals.len() % 3 != 0 {
+        if !vals.len().is_multiple_of(3) {
             return Err(malformed(
                 path,
                 pln,
@@ -185,7 +185,7 @@ pub fn read_points3d_txt(
         let rgb = [f.next("red")?, f.next("green")?, f.next("blue")?];
         let error = f.next("error")?;
         let rest = f.rest();
-        if rest.len() % 2 != 0 {
+        if !rest.len().is_multiple_of(2) {
             return Err(malformed(
                 path,
                 ln,

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{SimError, check};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     pub seed: u64,
@@ -20,23 +20,6 @@ pub struct SimConfig {
     pub fission: FissionConfig,
     pub channel: ChannelConfig,
     pub metrics: MetricsConfig,
-}
-
-impl Default for SimConfig {
-    fn default() -> Self {
-        Self {
-            seed: 0,
-            time: TimeConfig::default(),
-            units: UnitsConfig::default(),
-            world: WorldConfig::default(),
-            autopilot: AutopilotConfig::default(),
-            swarm: SwarmConfig::default(),
-            disturbance: DisturbanceConfig::default(),
-            fission: FissionConfig::default(),
-            channel: ChannelConfig::default(),
-            metrics: MetricsConfig::default(),
-        }
-    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

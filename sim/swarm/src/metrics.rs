@@ -61,8 +61,8 @@ pub fn clusters(ps: &[V3], r: f64) -> Vec<Vec<usize>> {
     }
     let grid = Grid::new(ps.to_vec(), r);
     let mut w = Vec::new();
-    for i in 0..n {
-        grid.within(&ps[i], r, Some(i), &mut w);
+    for (i, p) in ps.iter().enumerate() {
+        grid.within(p, r, Some(i), &mut w);
         for &j in &w {
             let (a, b) = (find(&mut parent, i), find(&mut parent, j));
             if a != b {

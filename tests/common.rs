@@ -1,0 +1,59 @@
+//! Helpers shared by the end-to-end tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn swarmtwin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_swarmtwin"))
+}
+
+pub fn run_ok(cmd: &mut Command) -> Output {
+    let out = cmd.output().expect("run swarmtwin");
+    assert!(
+        out.status.success(),
+        "command failed ({}):\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// The project's Python (`make setup` creates `.venv`; CI sets SWARMTWIN_PYTHON).
+pub fn python() -> PathBuf {
+    if let Some(p) = std::env::var_os("SWARMTWIN_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    assert!(
+        p.exists(),
+        "no Python environment at {}: run `make setup` first",
+        p.display()
+    );
+    p
+}
+
+pub fn py(code: &str) -> String {
+    let out = Command::new(python())
+        .args(["-c", code])
+        .output()
+        .expect("run python");
+    assert!(
+        out.status.success(),
+        "python failed:\n{}\n{}",
+        code,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// A small synthetic survey with GPS and known poses (rendered by `drone_sfm.synthetic`).
+pub fn synthetic_survey(dir: &Path, rows: usize, cols: usize) -> PathBuf {
+    py(&format!(
+        "from pathlib import Path\nfrom drone_sfm.synthetic import SurveySpec, make_survey\n\
+         make_survey(Path({:?}), SurveySpec(rows={rows}, cols={cols}))",
+        dir.to_str().unwrap()
+    ));
+    dir.join("images")
+}

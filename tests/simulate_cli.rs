@@ -1,0 +1,135 @@
+//! `swarmtwin simulate` and `swarmtwin bench sim` end to end.
+
+mod common;
+
+use common::{run_ok, swarmtwin};
+
+#[test]
+fn simulate_writes_the_run_folder_contract() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("run");
+    run_ok(
+        swarmtwin()
+            .args(["simulate", "fission_fusion", "--seed", "1", "-o"])
+            .arg(&out),
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    for key in [
+        "fission_time_s",
+        "fusion_time_s",
+        "parent_size",
+        "subswarm_sizes",
+        "counterpoint_accuracy",
+        "min_parent_distance_m",
+        "protected_radius_m",
+        "mean_parent_sinr",
+        "final_polarization",
+        "collisions",
+        "energy",
+        "path_length_m",
+    ] {
+        assert!(m.get(key).is_some(), "metrics.json lacks {key}: {m}");
+    }
+    assert_eq!(m["parent_size"], 15);
+    let keys: Vec<&String> = m.as_object().unwrap().keys().collect();
+    let mut sorted = keys.clone();
+    sorted.sort();
+    assert_eq!(keys, sorted, "keys are sorted");
+    let timeline = std::fs::read_to_string(out.join("timeline.csv")).unwrap();
+    assert!(timeline.starts_with("t,parent_size,"));
+    assert_eq!(timeline.lines().count(), 152, "header + t = 0..=150");
+    let traj = std::fs::read_to_string(out.join("trajectories.csv")).unwrap();
+    assert!(traj.lines().nth(1).unwrap().contains(",uav,"));
+    let cfg: swarm::SimConfig =
+        toml::from_str(&std::fs::read_to_string(out.join("config.toml")).unwrap()).unwrap();
+    assert_eq!(cfg.seed, 1);
+    for png in [
+        "trajectories_top.png",
+        "trajectories_3d.png",
+        "timeseries.png",
+    ] {
+        let bytes = std::fs::read(out.join(png)).unwrap();
+        assert_eq!(&bytes[..4], b"\x89PNG", "{png}");
+        assert!(bytes.len() > 10_000, "{png} is suspiciously small");
+    }
+    // Same seed, same bytes.
+    let again = d.path().join("again");
+    run_ok(
+        swarmtwin()
+            .args([
+                "simulate",
+                "fission_fusion",
+                "--seed",
+                "1",
+                "--no-plots",
+                "-o",
+            ])
+            .arg(&again),
+    );
+    for f in ["metrics.json", "timeline.csv", "trajectories.csv"] {
+        assert_eq!(
+            std::fs::read(out.join(f)).unwrap(),
+            std::fs::read(again.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+}
+
+#[test]
+fn bad_scenario_file_fails_naming_the_field() {
+    let d = tempfile::tempdir().unwrap();
+    let f = d.path().join("bad.toml");
+    std::fs::write(&f, "base = \"fission_fusion\"\n[swarm]\ninertia = 2.0\n").unwrap();
+    let out = swarmtwin()
+        .arg("simulate")
+        .arg(&f)
+        .arg("-o")
+        .arg(d.path().join("r"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("swarm.inertia") && err.contains("bad.toml"),
+        "{err}"
+    );
+    assert!(!d.path().join("r/metrics.json").exists());
+}
+
+#[test]
+fn missing_site_is_a_clear_error() {
+    let d = tempfile::tempdir().unwrap();
+    let out = swarmtwin()
+        .args(["simulate", "fission_fusion", "--site"])
+        .arg(d.path().join("nowhere"))
+        .arg("-o")
+        .arg(d.path().join("r"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("nowhere") && err.contains("swarmtwin reconstruct"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bench_sim_prints_one_json_object_per_size() {
+    let out = run_ok(swarmtwin().args(["bench", "sim", "--json", "--sizes", "20,300,1000"]));
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let sizes: Vec<u64> = lines
+        .iter()
+        .filter_map(|l| l.get("uavs").and_then(|v| v.as_u64()))
+        .collect();
+    assert_eq!(sizes, vec![20, 300, 1000]);
+    for l in lines.iter().filter(|l| l.get("uavs").is_some()) {
+        assert!(l["uav_steps_per_second"].as_f64().unwrap() > 0.0);
+        assert!(l["threads"].as_u64().unwrap() >= 1);
+    }
+}
