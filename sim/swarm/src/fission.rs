@@ -5,7 +5,6 @@ use serde::Serialize;
 
 use crate::config::FissionConfig;
 use crate::controller::{V3, norm, sub};
-use crate::grid::dist2;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -44,37 +43,7 @@ pub struct Event {
 
 /// Single-linkage grouping of points within `radius`; groups are returned as index lists, each sorted.
 pub fn single_linkage(points: &[V3], radius: f64) -> Vec<Vec<usize>> {
-    let n = points.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(p: &mut [usize], i: usize) -> usize {
-        let mut r = i;
-        while p[r] != r {
-            r = p[r];
-        }
-        let mut i = i;
-        while p[i] != r {
-            let next = p[i];
-            p[i] = r;
-            i = next;
-        }
-        r
-    }
-    for i in 0..n {
-        for j in i + 1..n {
-            if dist2(&points[i], &points[j]) <= radius * radius {
-                let (a, b) = (find(&mut parent, i), find(&mut parent, j));
-                if a != b {
-                    parent[a.max(b)] = a.min(b);
-                }
-            }
-        }
-    }
-    let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
-    for i in 0..n {
-        let r = find(&mut parent, i);
-        groups.entry(r).or_default().push(i);
-    }
-    groups.into_values().collect()
+    crate::grid::connected_components(points, radius)
 }
 
 /// The `n` candidates closest to `point` (ties by index).

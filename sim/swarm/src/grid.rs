@@ -154,6 +154,37 @@ impl Grid {
     }
 }
 
+/// Connected components of the graph whose edges join points at most `r` apart (grid-accelerated union–find).
+/// Components are sorted by their smallest index, and each lists its indices in increasing order.
+pub fn connected_components(ps: &[[f64; 3]], r: f64) -> Vec<Vec<usize>> {
+    let n = ps.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    let grid = Grid::new(ps.to_vec(), r);
+    let mut w = Vec::new();
+    for (i, p) in ps.iter().enumerate() {
+        grid.within(p, r, Some(i), &mut w);
+        for &j in &w {
+            let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+            if a != b {
+                parent[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for i in 0..n {
+        let root = find(&mut parent, i);
+        groups.entry(root).or_default().push(i);
+    }
+    groups.into_values().collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -48,34 +48,9 @@ pub fn angular_momentum(ps: &[V3], vs: &[V3]) -> f64 {
     norm(m) / ps.len() as f64
 }
 
-/// Connected components of the graph with edges shorter than `r` (grid-accelerated union–find).
+/// Clusters: connected components of the graph with edges of at most `r`.
 pub fn clusters(ps: &[V3], r: f64) -> Vec<Vec<usize>> {
-    let n = ps.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
-    }
-    let grid = Grid::new(ps.to_vec(), r);
-    let mut w = Vec::new();
-    for (i, p) in ps.iter().enumerate() {
-        grid.within(p, r, Some(i), &mut w);
-        for &j in &w {
-            let (a, b) = (find(&mut parent, i), find(&mut parent, j));
-            if a != b {
-                parent[a.max(b)] = a.min(b);
-            }
-        }
-    }
-    let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
-    for i in 0..n {
-        let root = find(&mut parent, i);
-        groups.entry(root).or_default().push(i);
-    }
-    groups.into_values().collect()
+    crate::grid::connected_components(ps, r)
 }
 
 /// Mean pairwise `v̂_i · v̂_j` inside clusters (Vásárhelyi et al.), via `Σ_{i≠j} v̂_i·v̂_j = ‖Σ v̂‖² − n`.
@@ -245,12 +220,6 @@ impl StepMetrics {
                 }
             }
         };
-        let parent_sinr: Vec<f64> = w
-            .uavs
-            .iter()
-            .filter(|u| u.group == 0)
-            .map(|u| u.sinr)
-            .collect();
         let cl = clusters(&ps, cfg.metrics.r_cluster);
         let sizes: Vec<usize> = cl.iter().map(|c| c.len()).collect();
         StepMetrics {
@@ -269,11 +238,7 @@ impl StepMetrics {
                 .iter()
                 .map(|d| norm(sub(d.position(), stats[0].centroid)))
                 .fold(f64::INFINITY, f64::min),
-            mean_parent_sinr: if parent_sinr.is_empty() {
-                0.0
-            } else {
-                parent_sinr.iter().sum::<f64>() / parent_sinr.len() as f64
-            },
+            mean_parent_sinr: w.mean_parent_sinr(),
             energy: w.uavs.iter().map(|u| u.energy).sum(),
             path_length: w.uavs.iter().map(|u| u.path).sum::<f64>() / n.max(1.0),
             collisions: w.uav_collisions + w.site_collisions,

@@ -72,17 +72,7 @@ pub fn default_observation(w: &World, agent: usize) -> Vec<f64> {
     }
     obs.extend(scale(sub(stats[0].centroid, c_sub), 1.0 / rc));
     obs.extend(scale(stats[agent].velocity, 1.0 / vmax));
-    let sinr: Vec<f64> = w
-        .uavs
-        .iter()
-        .filter(|u| u.group == 0)
-        .map(|u| u.sinr)
-        .collect();
-    obs.push(if sinr.is_empty() {
-        0.0
-    } else {
-        sinr.iter().sum::<f64>() / sinr.len() as f64
-    });
+    obs.push(w.mean_parent_sinr());
     obs.push((w.t - s.t_fission) / w.cfg.fission.t_confront_max);
     obs
 }
@@ -92,17 +82,7 @@ pub fn default_reward(w: &World, agent: usize) -> f64 {
     let Some(s) = w.subswarms.iter().find(|s| s.id == agent) else {
         return 0.0;
     };
-    let sinr: Vec<f64> = w
-        .uavs
-        .iter()
-        .filter(|u| u.group == 0)
-        .map(|u| u.sinr)
-        .collect();
-    let s_bar = if sinr.is_empty() {
-        0.0
-    } else {
-        sinr.iter().sum::<f64>() / sinr.len() as f64
-    };
+    let s_bar = w.mean_parent_sinr();
     let energy: f64 = s.members.iter().map(|&i| w.uavs[i].energy).sum::<f64>();
     let comm = s.members.len() as f64 / w.uavs.len() as f64;
     let y_max = 10.0 * w.cfg.units.length_scale;

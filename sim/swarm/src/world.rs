@@ -709,6 +709,16 @@ impl World {
         self.hits_now = hits;
     }
 
+    /// Mean linear SINR of the parent swarm's UAVs at the last step (0 when the parent is empty).
+    pub fn mean_parent_sinr(&self) -> f64 {
+        let (sum, n) = self
+            .uavs
+            .iter()
+            .filter(|u| u.group == 0)
+            .fold((0.0, 0usize), |(s, n), u| (s + u.sinr, n + 1));
+        if n == 0 { 0.0 } else { sum / n as f64 }
+    }
+
     /// UAV–UAV pairs in contact now, as a fraction of all pairs.
     pub fn contact_ratio(&self) -> f64 {
         let n = self.uavs.len() as f64;

@@ -1,0 +1,40 @@
+"""The real photo sets in ../shared/datasets, with the automatic choices and no flags (about 2.5 min on 2 cores)."""
+
+from pathlib import Path
+
+import pytest
+
+from drone_sfm.config import ReconOptions
+from drone_sfm.pipeline import reconstruct
+
+from conftest import Recorder
+
+SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "datasets"
+
+
+def _run(name, tmp_path):
+    images = SHARED / name / "images"
+    if not images.is_dir():
+        pytest.fail(f"the shared datasets are expected at {SHARED} (beside the repository)")
+    return reconstruct(images, tmp_path / name, ReconOptions(), Recorder())
+
+
+def test_brighton_beach_metric_enu(tmp_path):
+    rep = _run("brighton_beach", tmp_path)
+    assert rep["images_registered"] == rep["images_total"] == 18
+    assert rep["frame"]["type"] == "enu"
+    assert rep["gps_rmse_m"] <= 0.5
+    assert rep["mean_reprojection_error_px"] < 1.0
+
+
+def test_banana_all_registered(tmp_path):
+    rep = _run("banana", tmp_path)
+    assert rep["images_registered"] == rep["images_total"] == 16
+    assert rep["frame"]["type"] == "arbitrary"
+
+
+def test_lund_forward_motion_all_registered(tmp_path):
+    rep = _run("lund", tmp_path)
+    assert rep["images_registered"] == rep["images_total"] == 29
+    assert rep["matcher"] == "sequential"
+    assert rep["frame"]["type"] == "enu"

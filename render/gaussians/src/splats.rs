@@ -1,0 +1,83 @@
+//! The splat set as a struct of arrays (raw, pre-activation parameters).
+
+use glam::{Quat, Vec3};
+
+use crate::sh;
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Gaussians {
+    /// Means in the scene frame.
+    pub means: Vec<Vec3>,
+    /// Log scales per axis.
+    pub log_scales: Vec<Vec3>,
+    /// Rotations (unnormalised as stored; [`Gaussians::rotation`] normalises).
+    pub rotations: Vec<Quat>,
+    /// Opacity logits.
+    pub opacity_logits: Vec<f32>,
+    /// SH coefficients, `num_coeffs(sh_degree)` RGB triples per splat, k = 0 first (the DC term).
+    pub sh: Vec<[f32; 3]>,
+    pub sh_degree: u32,
+}
+
+impl Gaussians {
+    pub fn with_degree(sh_degree: u32) -> Self {
+        Self {
+            sh_degree,
+            ..Default::default()
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.means.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.means.is_empty()
+    }
+
+    pub fn coeffs_per_splat(&self) -> usize {
+        sh::num_coeffs(self.sh_degree)
+    }
+
+    /// The SH coefficients of splat `i`.
+    pub fn sh_of(&self, i: usize) -> &[[f32; 3]] {
+        let k = self.coeffs_per_splat();
+        &self.sh[i * k..(i + 1) * k]
+    }
+
+    /// Activated opacity `sigmoid(logit)`.
+    pub fn opacity(&self, i: usize) -> f32 {
+        1.0 / (1.0 + (-self.opacity_logits[i]).exp())
+    }
+
+    /// Activated scale `exp(log_scale)`.
+    pub fn scale(&self, i: usize) -> Vec3 {
+        self.log_scales[i].exp()
+    }
+
+    pub fn rotation(&self, i: usize) -> Quat {
+        self.rotations[i].normalize()
+    }
+
+    /// Append one splat (raw parameters); `sh` must hold `coeffs_per_splat()` triples.
+    pub fn push(
+        &mut self,
+        mean: Vec3,
+        log_scale: Vec3,
+        rotation: Quat,
+        opacity_logit: f32,
+        sh: &[[f32; 3]],
+    ) {
+        assert_eq!(
+            sh.len(),
+            self.coeffs_per_splat(),
+            "SH coefficient count of degree {}",
+            self.sh_degree
+        );
+        self.means.push(mean);
+        self.log_scales.push(log_scale);
+        self.rotations.push(rotation);
+        self.opacity_logits.push(opacity_logit);
+        self.sh.extend_from_slice(sh);
+    }
+}
