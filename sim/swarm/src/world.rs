@@ -643,9 +643,10 @@ impl World {
             .sum();
         self.step_energy = energy;
         // Disturbances home on the nearest UAV within R_p (else the parent centroid).
-        let all = Grid::new(self.positions(), cell);
-        let mut nn = Vec::new();
+        // A coarse grid (cells of R_p / 2): a nearest-UAV query then visits at most 5 x 5 cells.
         let r_p = self.cfg.disturbance.r_p;
+        let all = Grid::new(self.positions(), (r_p / 2.0).max(cell));
+        let mut nn = Vec::new();
         for d in self.disturbances.iter_mut() {
             all.knn(&d.position(), 1, r_p, None, &mut nn);
             let nearest = nn.first().map(|&(_, i)| *all.point(i));
