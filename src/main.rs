@@ -2,6 +2,7 @@
 //! for the whole job. Thin: parse, call a library (or the Python stage), report.
 
 mod bench;
+mod fit_channel;
 mod python;
 mod reconstruct;
 mod run;
@@ -34,6 +35,8 @@ enum Command {
     Simulate(simulate::Args),
     /// The whole job: reconstruct the photos, then simulate the default scenario in the site.
     Run(run::Args),
+    /// Fit a realistic radio-channel preset (log-distance + Rician K) from measured link data.
+    FitChannel(fit_channel::Args),
     /// Benchmarks: one JSON object per measurement with --json.
     Bench(bench::Args),
 }
@@ -45,6 +48,7 @@ fn main() {
         Command::Reconstruct(a) => reconstruct::run(a, cli.verbose).map(|_| ()),
         Command::Simulate(a) => simulate::run(a).map(|_| ()),
         Command::Run(a) => run::run(a, cli.verbose),
+        Command::FitChannel(a) => fit_channel::run(a),
         Command::Bench(a) => bench::run(a),
     };
     if let Err(e) = result {

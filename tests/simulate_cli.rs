@@ -133,3 +133,62 @@ fn bench_sim_prints_one_json_object_per_size() {
         assert!(l["threads"].as_u64().unwrap() >= 1);
     }
 }
+
+#[test]
+fn fit_channel_writes_a_preset_that_a_scenario_file_accepts() {
+    let d = tempfile::tempdir().unwrap();
+    let csv = d.path().join("links.csv");
+    let mut text = String::from("t,tx_x,tx_y,tx_z,rx_x,rx_y,rx_z,rx_power_dbm\n");
+    for k in 0..200 {
+        let dist = 1.0 + k as f64;
+        // Exact law: PL = 40 + 25 log10(d), tx 20 dBm.
+        text.push_str(&format!(
+            "{k},0,0,20,{dist},0,20,{}\n",
+            20.0 - 40.0 - 25.0 * dist.log10()
+        ));
+    }
+    std::fs::write(&csv, text).unwrap();
+    let preset = d.path().join("preset.toml");
+    run_ok(
+        swarmtwin()
+            .arg("fit-channel")
+            .arg(&csv)
+            .arg("-o")
+            .arg(&preset),
+    );
+    let t: toml::Table = toml::from_str(&std::fs::read_to_string(&preset).unwrap()).unwrap();
+    let model = &t["channel"]["realistic"]["model"];
+    assert!((model["n"].as_float().unwrap() - 2.5).abs() < 1e-9);
+    assert!((model["pl0_db"].as_float().unwrap() - 40.0).abs() < 1e-9);
+    let scenario = d.path().join("s.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "base = \"fission_fusion\"\n{}\n[time]\nduration = 5.0\n",
+            std::fs::read_to_string(&preset).unwrap()
+        ),
+    )
+    .unwrap();
+    run_ok(
+        swarmtwin()
+            .arg("simulate")
+            .arg(&scenario)
+            .arg("--no-plots")
+            .arg("-o")
+            .arg(d.path().join("run")),
+    );
+    let bad = d.path().join("bad.csv");
+    std::fs::write(&bad, "0,0,0,0,1,0,0,-50\n1,0,0,nope,1,0,0,-50\n").unwrap();
+    let out = swarmtwin()
+        .arg("fit-channel")
+        .arg(&bad)
+        .arg("-o")
+        .arg(&preset)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("line 2") && err.contains("bad.csv"),
+        "{err}"
+    );
+}

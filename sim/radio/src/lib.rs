@@ -8,6 +8,7 @@
 //! Units are explicit in names: `_db`, `_dbm`, `_m`, `_ghz`, `_hz`. Positions are scene ENU metres.
 
 mod fading;
+pub mod measurements;
 mod noise;
 mod paper;
 mod pathloss;
