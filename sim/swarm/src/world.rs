@@ -225,27 +225,23 @@ impl World {
                         .iter()
                         .map(|&o| norm(sub(self.disturbances[o].position(), c_parent)))
                         .collect();
-                    let near: Vec<bool> = s
-                        .disturbances
-                        .iter()
-                        .map(|&o| {
-                            let p = self.disturbances[o].position();
-                            parent_pos.iter().any(|q| dist2(q, &p) < r_p * r_p)
-                        })
-                        .collect();
+                    // For each of the group's threats: is any of `uavs` within R_p of it?
+                    let within_rp = |uavs: &[V3]| -> Vec<bool> {
+                        s.disturbances
+                            .iter()
+                            .map(|&o| {
+                                let p = self.disturbances[o].position();
+                                uavs.iter().any(|q| dist2(q, &p) < r_p * r_p)
+                            })
+                            .collect()
+                    };
                     let sub_pos: Vec<V3> = s
                         .members
                         .iter()
                         .map(|&m| self.uavs[m].s.position())
                         .collect();
-                    let sub_near: Vec<bool> = s
-                        .disturbances
-                        .iter()
-                        .map(|&o| {
-                            let p = self.disturbances[o].position();
-                            sub_pos.iter().any(|q| dist2(q, &p) < r_p * r_p)
-                        })
-                        .collect();
+                    let near = within_rp(&parent_pos);
+                    let sub_near = within_rp(&sub_pos);
                     if may_disengage(&fc, r_c, self.t - s.t_fission, &d, &near, &sub_near) {
                         let s = &mut self.subswarms[k];
                         s.phase = Phase::Fuse;
