@@ -19,8 +19,6 @@ class InputImage:
     source: Path
     width: int  # size of the copy COLMAP sees
     height: int
-    orig_width: int
-    orig_height: int
     exif: ExifInfo
 
     @property
@@ -28,8 +26,8 @@ class InputImage:
         return self.exif.camera_key(self.width, self.height)
 
 
-def scan_folder(folder: Path, progress) -> tuple[list[Path], list[dict]]:
-    """Image files of `folder` (sorted by name) and the files skipped as unreadable."""
+def scan_folder(folder: Path) -> list[Path]:
+    """Image files of `folder`, sorted by name (errors name the folder and the fix)."""
     if not folder.exists():
         raise ReconError("missing_folder", f"image folder {folder} does not exist",
                          "pass the folder that holds the photos", str(folder))
@@ -44,7 +42,7 @@ def scan_folder(folder: Path, progress) -> tuple[list[Path], list[dict]]:
     if not files:
         raise ReconError("no_images", f"image folder {folder} holds no images ({len(entries)} other files)",
                          "the folder must hold .jpg/.jpeg/.png/.tif photos", str(folder))
-    return files, []
+    return files
 
 
 def open_image(path: Path) -> tuple[Image.Image | None, str | None]:
@@ -65,7 +63,7 @@ def prepare_images(src_dir: Path, out_dir: Path, max_size: int, quality: int, pr
     Corrupt or truncated images are skipped with a warning. Copies that already exist with the right size are
     reused (resume). Each copy is written to a temporary name and renamed, so a half-written file never looks done.
     """
-    files, _ = scan_folder(src_dir, progress)
+    files = scan_folder(src_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     images: list[InputImage] = []
     skipped: list[dict] = []
@@ -93,7 +91,7 @@ def prepare_images(src_dir: Path, out_dir: Path, max_size: int, quality: int, pr
                 copy = copy.convert("RGB")
             copy.save(tmp, format=fmt or Image.registered_extensions().get(path.suffix.lower()), **kwargs)
             os.replace(tmp, dst)
-        images.append(InputImage(path.name, path, nw, nh, w, h, info))
+        images.append(InputImage(path.name, path, nw, nh, info))
         progress.progress("images", k + 1, len(files), path.name)
     if not images:
         raise ReconError("no_readable_images", f"none of the {len(files)} images in {src_dir} can be read",

@@ -16,7 +16,6 @@ import shutil
 import time
 from pathlib import Path
 
-import numpy as np
 import pycolmap
 
 from . import features, georeference, mapping, matching
@@ -179,7 +178,3 @@ def reconstruct(image_dir: Path, site: Path, opts: ReconOptions, progress) -> di
 
 def _opts_key(opts: ReconOptions) -> str:
     return json.dumps(opts.to_dict(), sort_keys=True)
-
-
-def model_centres(rec) -> dict[str, np.ndarray]:
-    return {im.name: im.projection_center() for im in rec.images.values() if im.has_pose}

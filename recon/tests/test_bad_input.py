@@ -1,7 +1,6 @@
 """Each bad input gives a clear error naming the file and the fix (or a warning and a skip)."""
 
 import io
-import shutil
 from pathlib import Path
 
 import numpy as np
