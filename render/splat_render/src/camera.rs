@@ -1,6 +1,6 @@
 //! A pinhole camera: COLMAP camera-from-world pose + intrinsics, in f32 for rendering.
 
-use glam::{Mat3, Vec3};
+use glam::{Mat3, Mat4, Vec3};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
@@ -37,6 +37,52 @@ impl Camera {
             width,
             height,
         }
+    }
+
+    /// The 4x4 camera-from-world matrix (OpenCV axes), `x_cam = V · (x_world, 1)`. This is what the GPU passes call
+    /// `view`; it is **not** an OpenGL view matrix (which looks down −z with y up).
+    pub fn view_matrix(&self) -> Mat4 {
+        Mat4::from_cols(
+            self.rot_cw.x_axis.extend(0.0),
+            self.rot_cw.y_axis.extend(0.0),
+            self.rot_cw.z_axis.extend(0.0),
+            self.t_cw.extend(1.0),
+        )
+    }
+
+    /// wgpu clip space of a camera-frame point, reversed-Z with an infinite far plane: `x_ndc` −1..1 left to right
+    /// over the image's pixel edges, `y_ndc` +1 at the top row, `z_ndc = near / z` (1 at the near plane, → 0 far
+    /// away). Depth tests use `Greater`.
+    pub fn clip_from_camera(&self, p: Vec3, near: f32) -> glam::Vec4 {
+        let u = self.fx * p.x + self.cx * p.z; // pixel x times z
+        let v = self.fy * p.y + self.cy * p.z;
+        glam::Vec4::new(
+            2.0 * u / self.width as f32 - p.z,
+            p.z - 2.0 * v / self.height as f32,
+            near,
+            p.z,
+        )
+    }
+
+    /// Check that intrinsics and pose are finite and the focal lengths positive (`index` names the camera).
+    pub fn validate(&self, index: usize) -> Result<(), crate::RenderError> {
+        let bad = |field| Err(crate::RenderError::BadCamera { index, field });
+        if !(self.fx.is_finite() && self.fx > 0.0) {
+            return bad("fx");
+        }
+        if !(self.fy.is_finite() && self.fy > 0.0) {
+            return bad("fy");
+        }
+        if !(self.cx.is_finite() && self.cy.is_finite()) {
+            return bad("cx/cy");
+        }
+        if !self.rot_cw.is_finite() || (self.rot_cw.determinant() - 1.0).abs() > 1e-3 {
+            return bad("rotation");
+        }
+        if !self.t_cw.is_finite() {
+            return bad("translation");
+        }
+        Ok(())
     }
 
     /// Camera centre in the world: `−Rᵀ t`.

@@ -1,12 +1,30 @@
-//! Rasterising Gaussian splats into camera images.
+//! Rasterising Gaussian splats (and opaque meshes) into camera images, headless, on any wgpu adapter.
 //!
 //! Conventions (pinned by tests): cameras are COLMAP's camera-from-world rigid transforms with OpenCV axes
 //! (x right, y down, z forward) and pinhole intrinsics in pixels; pixel `(i, j)` has its centre at
-//! `(i + 0.5, j + 0.5)`; the world is the scene frame. [`reference`] is the plain-Rust rasteriser that every GPU
-//! kernel is tested against (slow and clear, f32, the constants of `shared/design/splatting.md` §3).
+//! `(i + 0.5, j + 0.5)`; the world is the scene frame (metric ENU for georeferenced sites). The GPU passes take
+//! [`Camera::view_matrix`] (camera-from-world, *not* an OpenGL look-down-−z view matrix); the mesh pass maps camera
+//! points to wgpu clip space with [`Camera::clip_from_camera`] (reversed-Z, infinite far plane).
+//!
+//! * [`GpuContext`]: the adapter, picked from `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` (lavapipe works).
+//! * [`SplatRenderer`]: the tile-based compute rasteriser, for batches of cameras ([`forward`]).
+//! * [`mesh`]: triangle meshes depth-tested against the splats.
+//! * [`reference`]: the plain-Rust rasteriser that every GPU kernel is tested against (slow and clear).
+//! * [`cameras`]: camera files (`CAMERAS.json`, COLMAP models, trajectories).
 
 pub mod camera;
+
+pub mod context;
+pub mod error;
+pub mod forward;
+mod gpu_util;
+
+pub mod mesh;
 pub mod reference;
 
 pub use camera::Camera;
+pub use context::GpuContext;
+pub use error::RenderError;
+pub use forward::{GpuScene, SplatRenderer};
+pub use mesh::{MeshScene, TriangleMesh};
 pub use reference::{Frame, RenderSettings, render_reference};

@@ -1,5 +1,5 @@
 //! The reference rasteriser: per splat EWA projection (Jacobian clamp 1.3 · tan(FoV/2), low-pass 0.3, 3σ radius),
-//! depth sort, then per pixel front-to-back alpha blending (α ≤ 0.99, skip α < 1/255, stop before T < 1e-4).
+//! depth sort, then per pixel of each touched 16×16 tile front-to-back alpha blending (α ≤ 0.99, skip α < 1/255, stop before T < 1e-4).
 
 use gaussians::{Gaussians, sh};
 use glam::{Mat2, Mat3, Vec2, Vec3};
@@ -33,8 +33,42 @@ pub struct Frame {
     pub height: u32,
     pub rgb: Vec<Vec3>,
     pub alpha: Vec<f32>,
-    /// Expected camera-space depth `Σ α T z / (1 − T)` (0 where nothing was hit).
+    /// Expected camera-space depth `Σ α T z / (1 − T)` (0 where nothing was hit). With a mesh layer the mesh is an
+    /// opaque last layer: `Σ α T z + T z_mesh`.
     pub depth: Vec<f32>,
+    /// Median depth: the camera z of the splat (or mesh) at which the accumulated opacity first reaches ½; 0 where it
+    /// never does.
+    pub depth_median: Vec<f32>,
+}
+
+impl Frame {
+    /// Depth as distance from the camera centre (AirSim `DepthPerspective`) from camera-z depth (`DepthPlanar`).
+    pub fn perspective_depth(&self, cam: &Camera, planar: &[f32]) -> Vec<f32> {
+        (0..self.height)
+            .flat_map(|j| (0..self.width).map(move |i| (i, j)))
+            .zip(planar)
+            .map(|((i, j), z)| {
+                let x = (i as f32 + 0.5 - cam.cx) / cam.fx;
+                let y = (j as f32 + 0.5 - cam.cy) / cam.fy;
+                z * (x * x + y * y + 1.0).sqrt()
+            })
+            .collect()
+    }
+
+    /// 8-bit sRGB-less RGB bytes (values clamped to 0..1), row-major, top row first.
+    pub fn rgb8(&self) -> Vec<u8> {
+        self.rgb
+            .iter()
+            .flat_map(|c| c.to_array().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8))
+            .collect()
+    }
+}
+
+/// What an opaque mesh leaves at one pixel: its shaded colour and camera z.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshSample {
+    pub colour: Vec3,
+    pub z: f32,
 }
 
 /// A splat after projection.
@@ -111,6 +145,17 @@ pub fn covariance2d(p: &Projected) -> Mat2 {
 
 /// Render one camera.
 pub fn render_reference(g: &Gaussians, cam: &Camera, s: &RenderSettings) -> Frame {
+    render_reference_with_mesh(g, cam, s, None)
+}
+
+/// Render one camera over an opaque mesh layer (row-major, one optional sample per pixel): blending stops at the
+/// mesh's depth and the mesh takes the background's place.
+pub fn render_reference_with_mesh(
+    g: &Gaussians,
+    cam: &Camera,
+    s: &RenderSettings,
+    mesh: Option<&[Option<MeshSample>]>,
+) -> Frame {
     let (w, h) = (cam.width as usize, cam.height as usize);
     let mut splats: Vec<Projected> = (0..g.len()).filter_map(|i| project(g, i, cam, s)).collect();
     splats.sort_by(|a, b| a.depth.total_cmp(&b.depth).then(a.index.cmp(&b.index)));
@@ -118,15 +163,30 @@ pub fn render_reference(g: &Gaussians, cam: &Camera, s: &RenderSettings) -> Fram
     let mut depth = vec![0.0f32; w * h];
     let mut t = vec![1.0f32; w * h];
     let mut done = vec![false; w * h];
+    let mut median = vec![0.0f32; w * h];
+    let mesh_at = |k: usize| mesh.and_then(|m| m[k]);
     for sp in &splats {
-        let x0 = (sp.mean2d.x - sp.radius).floor().max(0.0) as usize;
-        let y0 = (sp.mean2d.y - sp.radius).floor().max(0.0) as usize;
-        let x1 = ((sp.mean2d.x + sp.radius).ceil() as usize).min(w);
-        let y1 = ((sp.mean2d.y + sp.radius).ceil() as usize).min(h);
+        // Every pixel of the 16×16 tiles the splat's 3σ square touches, as the tiled GPU rasteriser (and the
+        // reference 3DGS) evaluates them: opaque splats still pass the 1/255 cut a little beyond 3σ.
+        let tile = crate::forward::TILE as f32;
+        let tiles_x = w.div_ceil(crate::forward::TILE as usize) as f32;
+        let tiles_y = h.div_ceil(crate::forward::TILE as usize) as f32;
+        let tx0 = ((sp.mean2d.x - sp.radius) / tile).floor().clamp(0.0, tiles_x) as usize;
+        let ty0 = ((sp.mean2d.y - sp.radius) / tile).floor().clamp(0.0, tiles_y) as usize;
+        let tx1 = ((sp.mean2d.x + sp.radius) / tile).ceil().clamp(0.0, tiles_x) as usize;
+        let ty1 = ((sp.mean2d.y + sp.radius) / tile).ceil().clamp(0.0, tiles_y) as usize;
+        let t16 = crate::forward::TILE as usize;
+        let (x0, y0, x1, y1) = (tx0 * t16, ty0 * t16, (tx1 * t16).min(w), (ty1 * t16).min(h));
         for py in y0..y1 {
             for px in x0..x1 {
                 let k = py * w + px;
                 if done[k] {
+                    continue;
+                }
+                if let Some(m) = mesh_at(k)
+                    && sp.depth > m.z
+                {
+                    done[k] = true;
                     continue;
                 }
                 let d = sp.mean2d - Vec2::new(px as f32 + 0.5, py as f32 + 0.5);
@@ -146,18 +206,30 @@ pub fn render_reference(g: &Gaussians, cam: &Camera, s: &RenderSettings) -> Fram
                 }
                 rgb[k] += sp.colour * (alpha * t[k]);
                 depth[k] += sp.depth * (alpha * t[k]);
+                if t[k] >= 0.5 && next < 0.5 {
+                    median[k] = sp.depth;
+                }
                 t[k] = next;
             }
         }
     }
-    let alpha: Vec<f32> = t.iter().map(|t| 1.0 - t).collect();
+    let mut alpha: Vec<f32> = t.iter().map(|t| 1.0 - t).collect();
     for k in 0..w * h {
-        depth[k] = if alpha[k] > 1e-6 {
-            depth[k] / alpha[k]
+        if let Some(m) = mesh_at(k) {
+            if t[k] >= 0.5 {
+                median[k] = m.z;
+            }
+            depth[k] += t[k] * m.z;
+            alpha[k] = 1.0;
+            rgb[k] += m.colour * t[k];
         } else {
-            0.0
-        };
-        rgb[k] += s.background * t[k];
+            depth[k] = if alpha[k] > 1e-6 {
+                depth[k] / alpha[k]
+            } else {
+                0.0
+            };
+            rgb[k] += s.background * t[k];
+        }
     }
     Frame {
         width: cam.width,
@@ -165,5 +237,6 @@ pub fn render_reference(g: &Gaussians, cam: &Camera, s: &RenderSettings) -> Fram
         rgb,
         alpha,
         depth,
+        depth_median: median,
     }
 }

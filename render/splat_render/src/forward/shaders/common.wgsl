@@ -1,0 +1,51 @@
+// Shared declarations of the forward splat passes. Rust mirrors: `forward/gpu_types.rs` (sizes checked there).
+//
+// Frames: `view` maps the scene frame (metric ENU) to COLMAP/OpenCV camera axes (x right, y down, z forward);
+// pixel (i, j) has its centre at (i + 0.5, j + 0.5).
+
+struct Camera {
+    view: mat4x4<f32>,      // camera-from-world, column-major
+    centre: vec4<f32>,      // camera centre in the world (xyz)
+    focal: vec4<f32>,       // fx, fy, cx, cy in pixels
+    clip: vec4<f32>,        // near, far, low-pass variance (px^2), unused
+    tan_clamp: vec4<f32>,   // 1.3 tan(fov_x / 2), 1.3 tan(fov_y / 2), unused, unused
+    background: vec4<f32>,  // rgb, unused
+    size: vec4<u32>,        // width, height, tiles_x, tiles_y
+    scene: vec4<u32>,       // splat count, has_mesh (0/1), intersection capacity, unused
+}
+
+// One projected splat; radius 0 means culled.
+struct Projected {
+    xy_depth_opacity: vec4<f32>,  // mean2d (px), camera-space z, activated opacity
+    conic_radius: vec4<f32>,      // inverse 2-D covariance (a, b, c), radius in px
+    colour: vec4<f32>,            // rgb (SH evaluated for this camera), unused
+}
+
+struct KeyValue {
+    key: u32,
+    value: u32,
+}
+
+const TILE: u32 = 16u;
+const WORKGROUP: u32 = 256u;
+const CULLED: u32 = 0xffffffffu;
+
+// Linear invocation index of a 1-D dispatch split over x and y (x holds at most 65535 workgroups).
+fn linear_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return gid.x + gid.y * nwg.x * WORKGROUP;
+}
+
+// Tile rectangle [min, max) covered by a splat with centre `xy` and radius `r`.
+fn tile_rect(xy: vec2<f32>, r: f32, tiles: vec2<u32>) -> vec4<u32> {
+    let lo = vec2<u32>(clamp(floor((xy - vec2<f32>(r)) / f32(TILE)), vec2<f32>(0.0), vec2<f32>(tiles)));
+    let hi = vec2<u32>(clamp(ceil((xy + vec2<f32>(r)) / f32(TILE)), vec2<f32>(0.0), vec2<f32>(tiles)));
+    return vec4<u32>(lo, hi);
+}
+
+fn tile_count(p: Projected, tiles: vec2<u32>) -> u32 {
+    if p.conic_radius.w <= 0.0 {
+        return 0u;
+    }
+    let rect = tile_rect(p.xy_depth_opacity.xy, p.conic_radius.w, tiles);
+    return (rect.z - rect.x) * (rect.w - rect.y);
+}
