@@ -4,7 +4,7 @@ use anyhow::{Result, bail};
 
 #[derive(clap::Args, Clone)]
 pub struct Args {
-    /// Which stage: sim.
+    /// Which stage: sim | render.
     pub stage: String,
     /// Print one JSON object per measurement (otherwise a table).
     #[arg(long)]
@@ -12,12 +12,25 @@ pub struct Args {
     /// UAV counts to measure (sim).
     #[arg(long, value_delimiter = ',', default_values_t = [20usize, 1_000, 10_000, 100_000])]
     pub sizes: Vec<usize>,
+    /// Splat counts to measure (render).
+    #[arg(long, value_delimiter = ',', default_values_t = [10_000usize, 100_000, 1_000_000])]
+    pub splats: Vec<usize>,
+    /// Frame sizes WxH (render); 256x144 renders a batch of --cameras cameras, the others one camera.
+    #[arg(long, value_delimiter = ',', default_values_t = ["256x144".to_string(), "640x480".into(), "1920x1080".into()])]
+    pub resolutions: Vec<String>,
+    /// Cameras per batch at 256x144 (render).
+    #[arg(long, default_value_t = 20)]
+    pub cameras: usize,
+    /// Seconds to time each measurement for, at least (render).
+    #[arg(long, default_value_t = 2.0)]
+    pub min_seconds: f64,
 }
 
 pub fn run(a: Args) -> Result<()> {
     match a.stage.as_str() {
         "sim" => bench_sim(&a),
-        other => bail!("unknown bench stage {other:?}; available: sim"),
+        "render" => bench_render(&a),
+        other => bail!("unknown bench stage {other:?}; available: sim, render"),
     }
 }
 
@@ -56,6 +69,29 @@ fn bench_sim(a: &Args) -> Result<()> {
             );
         } else {
             println!("cost grows as N^{slope:.3}");
+        }
+    }
+    Ok(())
+}
+
+fn bench_render(a: &Args) -> Result<()> {
+    let ctx = splat_render::GpuContext::new()?;
+    eprintln!("adapter: {}", ctx.adapter_description());
+    for &n in &a.splats {
+        for res in &a.resolutions {
+            let Some((w, h)) = res.split_once('x').and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?))) else {
+                bail!("--resolutions takes WxH values such as 640x480, not {res:?}");
+            };
+            let cameras = if (w, h) == (256, 144) { a.cameras.max(1) } else { 1 };
+            let b = splat_render::bench::bench_render(&ctx, n, w, h, cameras, a.min_seconds)?;
+            if a.json {
+                println!("{}", serde_json::to_string(&b)?);
+            } else {
+                println!(
+                    "{:>9} splats  {:>4}x{:<4} x{:<3} {:>8.2} frames/s  ({})",
+                    b.splats, b.width, b.height, b.cameras, b.frames_per_second, b.adapter
+                );
+            }
         }
     }
     Ok(())

@@ -5,6 +5,7 @@ mod bench;
 mod fit_channel;
 mod python;
 mod reconstruct;
+mod render;
 mod run;
 mod simulate;
 
@@ -31,6 +32,8 @@ struct Cli {
 enum Command {
     /// Stage 1: image folder -> metric, gravity-aligned COLMAP sparse model in SITE_DIR.
     Reconstruct(reconstruct::Args),
+    /// Stage 3: render splats (and meshes) offscreen for a set of cameras: RGB + depth PNGs and render.json.
+    Render(render::Args),
     /// Stage 5: run a swarm scenario (open world, or in a reconstructed site) and write metrics and plots.
     Simulate(simulate::Args),
     /// The whole job: reconstruct the photos, then simulate the default scenario in the site.
@@ -46,6 +49,7 @@ fn main() {
     init_logging(cli.verbose);
     let result: Result<()> = match cli.command {
         Command::Reconstruct(a) => reconstruct::run(a, cli.verbose).map(|_| ()),
+        Command::Render(a) => render::run(a).map(|_| ()),
         Command::Simulate(a) => simulate::run(a).map(|_| ()),
         Command::Run(a) => run::run(a, cli.verbose),
         Command::FitChannel(a) => fit_channel::run(a),
@@ -61,9 +65,10 @@ fn main() {
 }
 
 fn init_logging(verbose: u8) {
+    // lampshade logs its (expected) choice of a slower scan path on CPU adapters as a warning.
     let default = match verbose {
-        0 => "warn",
-        1 => "info",
+        0 => "warn,lampshade=error",
+        1 => "info,lampshade=error",
         _ => "debug",
     };
     let filter = tracing_subscriber::EnvFilter::try_from_env("SWARMTWIN_LOG")
@@ -78,4 +83,11 @@ fn init_logging(verbose: u8) {
 /// The repository root this binary was built from (to find `.venv/` and shipped data from any directory).
 pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Write `bytes` to `path` through a temporary file and a rename, so readers never see half a file.
+pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)
 }

@@ -1,9 +1,12 @@
-//! `swarmtwin run IMAGES_DIR -o OUT`: the whole job. Reconstruct the site, then validate the default swarm
-//! scenario in it. Later stages (train, render, collision mesh) join here as they land.
+//! `swarmtwin run IMAGES_DIR -o OUT`: the whole job. Reconstruct the site, render a fly-through of its splats,
+//! then validate the default swarm scenario in it. Until the trainer lands, the splats are the trainer's
+//! initialisation from the sparse points (`SITE/splats_init.ply`); a trained `SITE/splats.ply` is used when present.
+//! Later stages (train, collision mesh) join here as they land.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Context, Result, bail};
+use glam::Vec3;
 
 #[derive(clap::Args, Clone)]
 pub struct Args {
@@ -19,6 +22,49 @@ pub struct Args {
     pub max_image_size: u32,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Frames of the rendered fly-through along the registered photos.
+    #[arg(long, default_value_t = 48)]
+    pub fly_through_frames: usize,
+    /// Width of the fly-through frames in pixels.
+    #[arg(long, default_value_t = 480)]
+    pub render_width: u32,
+}
+
+/// The site's trained splats, else splats initialised from its sparse points (written once, atomically).
+fn site_splats(site: &Path) -> Result<PathBuf> {
+    let trained = site.join("splats.ply");
+    if trained.is_file() {
+        return Ok(trained);
+    }
+    let init = site.join("splats_init.ply");
+    if init.is_file() {
+        return Ok(init);
+    }
+    let model_dir = site.join("sparse/0");
+    let model = sparse_model::SparseModel::read(&model_dir)
+        .with_context(|| format!("reading the site model {}", model_dir.display()))?;
+    if model.points3d.is_empty() {
+        bail!("the site model {} has no 3-D points to initialise splats from", model_dir.display());
+    }
+    let points: Vec<Vec3> = model.points3d.values().map(|p| p.xyz.as_vec3()).collect();
+    let colours: Vec<Vec3> = model
+        .points3d
+        .values()
+        .map(|p| Vec3::from_array(p.rgb.map(|c| c as f32 / 255.0)))
+        .collect();
+    // Opaque enough to read as a surface in the fly-through (the trainer starts from 0.1 and learns it).
+    let settings = gaussians::init::InitSettings {
+        init_opacity: 0.7,
+        sh_degree: 0,
+        ..Default::default()
+    };
+    let g = gaussians::init::from_points(&points, &colours, &settings);
+    gaussians::write_ply(
+        &init,
+        &g,
+        &["frame: the site frame of sparse/0", "splats initialised from the sparse points by swarmtwin run"],
+    )?;
+    Ok(init)
 }
 
 pub fn run(a: Args, verbose: u8) -> Result<()> {
@@ -37,6 +83,15 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
         },
         verbose,
     )?;
+    let splats = site_splats(&site)?;
+    let flythrough = site.join("render/flythrough");
+    crate::render::run(crate::render::Args::fly_through(
+        splats.clone(),
+        site.join("sparse/0"),
+        flythrough.clone(),
+        a.fly_through_frames,
+        a.render_width,
+    ))?;
     let run_dir = site.join("runs").join(&a.scenario);
     crate::simulate::run(crate::simulate::Args {
         scenario: a.scenario.clone(),
@@ -52,6 +107,8 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
         site.join("reconstruct.json").display()
     );
     println!("  sparse points   {}", site.join("points.ply").display());
+    println!("  splats          {}", splats.display());
+    println!("  fly-through     {}", flythrough.join("rgb").display());
     println!(
         "  swarm metrics   {}",
         run_dir.join("metrics.json").display()

@@ -9,6 +9,7 @@
 //! Owns the data model and its file format; knows nothing of GPUs.
 
 mod error;
+pub mod init;
 mod ply;
 pub mod sh;
 mod splats;

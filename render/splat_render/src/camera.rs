@@ -2,6 +2,32 @@
 
 use glam::{Mat3, Mat4, Vec3};
 
+/// Pinhole intrinsics in pixels (COLMAP pixel convention) and the image size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intrinsics {
+    pub fx: f32,
+    pub fy: f32,
+    pub cx: f32,
+    pub cy: f32,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Intrinsics {
+    /// Square pixels, centred principal point, horizontal field of view `fov_deg` (AirSim's default is 90°).
+    pub fn from_fov(width: u32, height: u32, fov_deg: f32) -> Self {
+        let f = 0.5 * width as f32 / (0.5 * fov_deg.to_radians()).tan();
+        Self {
+            fx: f,
+            fy: f,
+            cx: width as f32 / 2.0,
+            cy: height as f32 / 2.0,
+            width,
+            height,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
     /// Rotation world -> camera (OpenCV axes).
@@ -83,6 +109,25 @@ impl Camera {
             return bad("translation");
         }
         Ok(())
+    }
+
+    /// A camera at `centre` looking at `target`, with `up` (scene frame, e.g. +z) pointing up in the image.
+    /// Returns None when the viewing direction is zero or parallel to `up`.
+    pub fn look_at(centre: Vec3, target: Vec3, up: Vec3, intrinsics: Intrinsics) -> Option<Self> {
+        let z = (target - centre).try_normalize()?;
+        let x = z.cross(up).try_normalize()?; // image right
+        let y = z.cross(x); // image down
+        let rot_cw = Mat3::from_cols(x, y, z).transpose();
+        Some(Self {
+            rot_cw,
+            t_cw: -(rot_cw * centre),
+            fx: intrinsics.fx,
+            fy: intrinsics.fy,
+            cx: intrinsics.cx,
+            cy: intrinsics.cy,
+            width: intrinsics.width,
+            height: intrinsics.height,
+        })
     }
 
     /// Camera centre in the world: `−Rᵀ t`.

@@ -12,17 +12,20 @@
 //! * [`reference`]: the plain-Rust rasteriser that every GPU kernel is tested against (slow and clear).
 //! * [`cameras`]: camera files (`CAMERAS.json`, COLMAP models, trajectories).
 
+pub mod bench;
 pub mod camera;
+pub mod cameras;
 
 pub mod context;
 pub mod error;
 pub mod forward;
 mod gpu_util;
+pub mod image_io;
 
 pub mod mesh;
 pub mod reference;
 
-pub use camera::Camera;
+pub use camera::{Camera, Intrinsics};
 pub use context::GpuContext;
 pub use error::RenderError;
 pub use forward::{GpuScene, SplatRenderer};

@@ -126,3 +126,22 @@ fn bad_cameras_and_empty_scenes_are_errors() {
     let e = r.render(&scene, &[cam], &RenderSettings::default(), None).unwrap_err();
     assert!(e.to_string().contains("0x30"), "{e}");
 }
+
+#[test]
+fn chunked_splat_parameters_render_the_same() {
+    let ctx = gpu();
+    let g = random_scene(5000, 3, 21);
+    let cam = look_at(Vec3::new(1.0, -4.0, 1.0), Vec3::ZERO, 64, 48, 60.0);
+    let s = RenderSettings::default();
+    let mut whole = SplatRenderer::new(&ctx);
+    let scene = whole.upload(&g).unwrap();
+    assert_eq!(scene.num_chunks(), 1);
+    let a = whole.render(&scene, &[cam], &s, None).unwrap();
+    let mut chunked = SplatRenderer::new(&ctx);
+    // Degree 3 is 192 B of SH per splat: 64 KiB bindings hold 256 splats, so 5000 splats take 20 chunks.
+    chunked.set_chunk_limit(64 << 10);
+    let scene = chunked.upload(&g).unwrap();
+    assert_eq!(scene.num_chunks(), 20);
+    let b = chunked.render(&scene, &[cam], &s, None).unwrap();
+    assert_eq!(a, b);
+}

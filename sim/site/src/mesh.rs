@@ -130,6 +130,11 @@ impl SiteMesh {
         })
     }
 
+    /// Vertices (scene frame) and triangles, e.g. to draw the mesh.
+    pub fn triangles(&self) -> (Vec<glam::Vec3>, Vec<[u32; 3]>) {
+        (self.mesh.vertices().to_vec(), self.mesh.indices().to_vec())
+    }
+
     pub fn num_triangles(&self) -> usize {
         self.mesh.indices().len()
     }

@@ -103,6 +103,8 @@ pub struct SplatRenderer {
     work: Option<Work>,
     /// Intersections per splat the last frames needed (the next buffer size guess).
     intersections_per_splat: f32,
+    /// Largest splat-parameter binding in bytes (the adapter's limit unless lowered to test chunking).
+    chunk_limit: u64,
 }
 
 impl SplatRenderer {
@@ -152,6 +154,7 @@ impl SplatRenderer {
             mesh: MeshPass::new(ctx),
             work: None,
             intersections_per_splat: 4.0,
+            chunk_limit: ctx.max_binding(),
         }
     }
 
@@ -163,7 +166,13 @@ impl SplatRenderer {
     /// adapter's limit; the per-splat working buffers (48 B each) must fit one binding, which bounds a scene at about
     /// 2.8 M splats on lavapipe's 128 MiB.
     pub fn upload(&self, g: &gaussians::Gaussians) -> Result<GpuScene, RenderError> {
-        GpuScene::upload(&self.ctx, &self.pipelines.chunk_layout, g)
+        GpuScene::upload(&self.ctx, &self.pipelines.chunk_layout, g, self.chunk_limit)
+    }
+
+    /// Split splat parameters into chunks of at most `bytes` per binding (below the adapter's limit), e.g. to test
+    /// the chunked path with small scenes.
+    pub fn set_chunk_limit(&mut self, bytes: u64) {
+        self.chunk_limit = bytes.min(self.ctx.max_binding());
     }
 
     /// Render every camera; frames come back in camera order.

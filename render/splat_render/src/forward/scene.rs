@@ -38,6 +38,7 @@ impl GpuScene {
         ctx: &GpuContext,
         layout: &wgpu::BindGroupLayout,
         g: &Gaussians,
+        chunk_limit: u64,
     ) -> Result<Self, RenderError> {
         if g.is_empty() {
             return Err(RenderError::EmptyScene);
@@ -53,7 +54,7 @@ impl GpuScene {
         }
         let coeffs = g.coeffs_per_splat();
         let per_splat = (16u64).max(12 * coeffs as u64);
-        let chunk_len = ((limit / per_splat) as usize / 256 * 256).max(256);
+        let chunk_len = ((chunk_limit.min(limit) / per_splat) as usize / 256 * 256).max(256);
         let mut chunks = Vec::new();
         let mut offset = 0usize;
         while offset < g.len() {

@@ -1,0 +1,250 @@
+//! `swarmtwin render SPLATS.ply --cameras CAMERAS -o DIR`: offscreen RGB + depth for a set of cameras.
+//!
+//! Writes `DIR/rgb/<name>.png`, `DIR/depth/<name>.png` (16-bit, `--depth-units-m` metres per step, 0 = no hit;
+//! expected camera-z depth, AirSim's `DepthPlanar`), `DIR/render.json` and the resolved `DIR/render.toml`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use glam::Vec3;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use splat_render::cameras::{self, CameraSource, NamedCamera, TrajectoryCameras};
+use splat_render::{GpuContext, Intrinsics, MeshScene, RenderSettings, SplatRenderer, TriangleMesh, image_io};
+
+#[derive(clap::Args, Clone, Serialize)]
+pub struct Args {
+    /// Gaussian splats: a standard 3DGS PLY (INRIA, Brush, SuperSplat-style files all load).
+    pub splats: PathBuf,
+    /// Cameras: a CAMERAS.json file, a COLMAP model folder (e.g. SITE/sparse/0), or a trajectory .csv (the
+    /// simulator's trajectories.csv or any table with t,x,y,z columns).
+    ///
+    /// CAMERAS.json: {"cameras": [{"name", "width", "height", intrinsics "fx","fy","cx","cy" or "fov_deg",
+    /// pose "cam_from_world": {"rotation_wxyz", "translation"} (COLMAP camera-from-world) or "position" +
+    /// "look_at" (+ "up", default [0,0,1])}]}, scene frame (ENU metres for georeferenced sites).
+    #[arg(long)]
+    pub cameras: PathBuf,
+    /// Output folder.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// COLMAP models: scale the cameras down to at most this width. Trajectories: the image width.
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Trajectories: the image height.
+    #[arg(long, default_value_t = 144)]
+    pub height: u32,
+    /// Trajectories: horizontal field of view in degrees (AirSim's default camera: 90).
+    #[arg(long, default_value_t = 90.0)]
+    pub fov_deg: f32,
+    /// Trajectories: camera tilt below the heading, degrees.
+    #[arg(long, default_value_t = 20.0)]
+    pub pitch_deg: f32,
+    /// Trajectories from the simulator: the UAV to ride along with (default: the first).
+    #[arg(long)]
+    pub uav: Option<u32>,
+    /// Trajectories: keep every N-th point.
+    #[arg(long, default_value_t = 1)]
+    pub stride: usize,
+    /// COLMAP models: render N frames of a smooth fly-through along the registered images instead of the images.
+    #[arg(long)]
+    pub fly_through: Option<usize>,
+    /// Background colour r,g,b in 0..1.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.0f32, 0.0, 0.0])]
+    pub background: Vec<f32>,
+    /// Cameras per GPU submission.
+    #[arg(long, default_value_t = 20)]
+    pub batch: usize,
+    /// Depth PNG units: metres per 16-bit step (0.01: centimetres, up to 655 m).
+    #[arg(long, default_value_t = 0.01)]
+    pub depth_units_m: f32,
+    /// Skip the depth PNGs.
+    #[arg(long)]
+    pub no_depth: bool,
+    /// Draw this OBJ mesh (e.g. the site's collision.obj) depth-tested against the splats.
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
+    /// Near clipping distance in metres.
+    #[arg(long, default_value_t = 0.01)]
+    pub near: f32,
+}
+
+impl Args {
+    /// A fly-through of `frames` frames along a COLMAP model's images, `width` pixels wide, with default settings.
+    pub fn fly_through(splats: PathBuf, model: PathBuf, output: PathBuf, frames: usize, width: u32) -> Self {
+        Self {
+            splats,
+            cameras: model,
+            output,
+            width: Some(width),
+            height: 144,
+            fov_deg: 90.0,
+            pitch_deg: 20.0,
+            uav: None,
+            stride: 1,
+            fly_through: Some(frames),
+            background: vec![0.0; 3],
+            batch: 20,
+            depth_units_m: 0.01,
+            no_depth: false,
+            mesh: None,
+            near: 0.01,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Report {
+    frames: usize,
+    width: u32,
+    height: u32,
+    /// Frames per second of GPU rendering and read-back (PNG writing excluded).
+    frames_per_second: f64,
+    adapter: String,
+    splats: usize,
+    sh_degree: u32,
+    cameras: String,
+    /// Every distinct frame size when the cameras differ.
+    sizes: Vec<[u32; 2]>,
+    rgb_dir: String,
+    depth_dir: Option<String>,
+    depth: &'static str,
+    depth_png_units_m: f32,
+    background: [f32; 3],
+    seconds_render: f64,
+    seconds_total: f64,
+    names: Vec<String>,
+}
+
+pub fn load_cameras(a: &Args) -> Result<Vec<NamedCamera>> {
+    let source = CameraSource::detect(&a.cameras)?;
+    let cams = match &source {
+        CameraSource::Json(p) => cameras::read_cameras_json(p)?,
+        CameraSource::Colmap(p) => {
+            let cams = cameras::read_colmap_cameras(p, a.width)?;
+            match a.fly_through {
+                Some(n) if n >= 1 => cameras::fly_through(&cams, n),
+                Some(_) => bail!("--fly-through needs at least 1 frame"),
+                None => cams,
+            }
+        }
+        CameraSource::Trajectory(p) => {
+            let width = a.width.unwrap_or(256);
+            if !(a.fov_deg > 0.0 && a.fov_deg < 180.0) {
+                bail!("--fov-deg {} must be between 0 and 180", a.fov_deg);
+            }
+            cameras::read_trajectory(
+                p,
+                &TrajectoryCameras {
+                    intrinsics: Intrinsics::from_fov(width, a.height, a.fov_deg),
+                    pitch_deg: a.pitch_deg,
+                    uav: a.uav,
+                    stride: a.stride,
+                },
+            )?
+        }
+    };
+    if a.fly_through.is_some() && !matches!(source, CameraSource::Colmap(_)) {
+        bail!("--fly-through needs a COLMAP model folder as --cameras");
+    }
+    Ok(cams)
+}
+
+fn load_mesh(path: &Path) -> Result<TriangleMesh> {
+    let mesh = site::SiteMesh::load_obj(path)?;
+    let (positions, triangles) = mesh.triangles();
+    Ok(TriangleMesh {
+        positions,
+        triangles,
+        colour: Vec3::new(0.75, 0.75, 0.8),
+    })
+}
+
+pub fn run(a: Args) -> Result<serde_json::Value> {
+    let t0 = Instant::now();
+    if a.background.len() != 3 || a.background.iter().any(|v| !(0.0..=1.0).contains(v)) {
+        bail!("--background takes three values in 0..1, e.g. 0,0,0");
+    }
+    if !(a.depth_units_m > 0.0 && a.depth_units_m.is_finite()) {
+        bail!("--depth-units-m must be a positive number of metres");
+    }
+    if a.batch == 0 {
+        bail!("--batch must be at least 1");
+    }
+    let splats = gaussians::read_ply(&a.splats).with_context(|| format!("reading splats {}", a.splats.display()))?;
+    let cams = load_cameras(&a)?;
+    let ctx = GpuContext::new()?;
+    eprintln!("rendering {} cameras of {} splats on {}", cams.len(), splats.len(), ctx.adapter_description());
+    let mut renderer = SplatRenderer::new(&ctx);
+    let scene = renderer.upload(&splats)?;
+    let meshes = match &a.mesh {
+        Some(p) => Some(MeshScene::new(&ctx, &[load_mesh(p)?])),
+        None => None,
+    };
+    let settings = RenderSettings {
+        near: a.near,
+        background: Vec3::new(a.background[0], a.background[1], a.background[2]),
+        ..Default::default()
+    };
+    let rgb_dir = a.output.join("rgb");
+    let depth_dir = a.output.join("depth");
+    std::fs::create_dir_all(&rgb_dir).with_context(|| format!("creating {}", rgb_dir.display()))?;
+    if !a.no_depth {
+        std::fs::create_dir_all(&depth_dir)?;
+    }
+    let bar = ProgressBar::new(cams.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("render {bar:30} {pos}/{len} frames  {per_sec}  eta {eta}")
+            .expect("template"),
+    );
+    let mut render_seconds = 0.0;
+    for group in cams.chunks(a.batch) {
+        let cameras: Vec<_> = group.iter().map(|c| c.camera).collect();
+        let t = Instant::now();
+        let frames = renderer.render(&scene, &cameras, &settings, meshes.as_ref())?;
+        render_seconds += t.elapsed().as_secs_f64();
+        for (nc, f) in group.iter().zip(&frames) {
+            let png = rgb_dir.join(format!("{}.png", nc.name));
+            image_io::write_rgb_png(f, &png).with_context(|| format!("writing {}", png.display()))?;
+            if !a.no_depth {
+                let d = depth_dir.join(format!("{}.png", nc.name));
+                image_io::write_depth_png(&f.depth, f.width, f.height, a.depth_units_m, &d)
+                    .with_context(|| format!("writing {}", d.display()))?;
+            }
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    let mut sizes: Vec<[u32; 2]> = cams.iter().map(|c| [c.camera.width, c.camera.height]).collect();
+    sizes.sort();
+    sizes.dedup();
+    let report = Report {
+        frames: cams.len(),
+        width: cams[0].camera.width,
+        height: cams[0].camera.height,
+        frames_per_second: cams.len() as f64 / render_seconds.max(1e-9),
+        adapter: ctx.adapter_description(),
+        splats: splats.len(),
+        sh_degree: splats.sh_degree,
+        cameras: a.cameras.display().to_string(),
+        sizes,
+        rgb_dir: rgb_dir.display().to_string(),
+        depth_dir: (!a.no_depth).then(|| depth_dir.display().to_string()),
+        depth: "expected camera-space z (AirSim DepthPlanar), 16-bit PNG, 0 = no hit",
+        depth_png_units_m: a.depth_units_m,
+        background: [a.background[0], a.background[1], a.background[2]],
+        seconds_render: render_seconds,
+        seconds_total: t0.elapsed().as_secs_f64(),
+        names: cams.iter().map(|c| c.name.clone()).collect(),
+    };
+    let json = serde_json::to_value(&report)?;
+    crate::write_atomic(&a.output.join("render.toml"), toml::to_string(&a)?.as_bytes())?;
+    crate::write_atomic(&a.output.join("render.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+    eprintln!(
+        "{} frames at {:.1} frames/s -> {}",
+        report.frames,
+        report.frames_per_second,
+        a.output.join("render.json").display()
+    );
+    Ok(json)
+}

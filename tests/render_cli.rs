@@ -1,0 +1,172 @@
+//! `swarmtwin render` and `swarmtwin bench render` end to end (on lavapipe in CI).
+
+mod common;
+
+use std::path::Path;
+
+use common::{run_ok, swarmtwin};
+
+fn shared(rel: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets").join(rel)
+}
+
+fn psnr(a: &[u8], b: &[u8]) -> f64 {
+    let mse = a.iter().zip(b).map(|(x, y)| ((*x as f64 - *y as f64) / 255.0).powi(2)).sum::<f64>() / a.len() as f64;
+    10.0 * (1.0 / mse).log10()
+}
+
+fn report(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("render.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn rendering_brush_splats_reproduces_brushs_own_renders() {
+    let root = shared("banana_brush");
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("render");
+    run_ok(
+        swarmtwin()
+            .arg("render")
+            .arg(root.join("splats.ply"))
+            .arg("--cameras")
+            .arg(root.join("sparse/0"))
+            .arg("-o")
+            .arg(&out),
+    );
+    let r = report(&out);
+    for key in ["frames", "width", "height", "frames_per_second", "adapter"] {
+        assert!(r.get(key).is_some(), "render.json lacks {key}: {r}");
+    }
+    assert_eq!(r["frames"], 15);
+    assert_eq!((r["width"].as_u64(), r["height"].as_u64()), (Some(800), Some(532)));
+    assert!(r["frames_per_second"].as_f64().unwrap() > 0.0);
+    assert!(out.join("render.toml").is_file());
+    for name in ["DSC_0423", "DSC_0431"] {
+        let want = image::open(root.join(format!("reference_renders/{name}.png"))).unwrap().to_rgb8();
+        let ours = image::open(out.join(format!("rgb/{name}.png"))).unwrap();
+        let ours = ours.resize_exact(want.width(), want.height(), image::imageops::FilterType::Triangle).to_rgb8();
+        let p = psnr(ours.as_raw(), want.as_raw());
+        println!("{name}: {p:.2} dB");
+        assert!(p >= 25.0, "{name}: {p:.2} dB against Brush's own render");
+        let depth = image::open(out.join(format!("depth/{name}.png"))).unwrap().to_luma16();
+        assert_eq!(depth.dimensions(), (800, 532));
+        assert!(depth.pixels().filter(|p| p.0[0] > 0).count() > 100_000, "depth is mostly empty");
+    }
+}
+
+#[test]
+fn cameras_json_trajectories_and_meshes() {
+    let root = shared("banana_brush");
+    let d = tempfile::tempdir().unwrap();
+    // The banana model's frame is arbitrary; its cameras sit a few units from the object near the origin.
+    let cams = d.path().join("cameras.json");
+    std::fs::write(
+        &cams,
+        r#"{"cameras": [
+            {"name": "front", "width": 96, "height": 64, "fov_deg": 60, "position": [0, -6, 1], "look_at": [0, 0, 0]},
+            {"width": 48, "height": 32, "fx": 40, "fy": 40, "cx": 24, "cy": 16,
+             "cam_from_world": {"rotation_wxyz": [1, 0, 0, 0], "translation": [0, 0, 6]}}
+        ]}"#,
+    )
+    .unwrap();
+    let out = d.path().join("json");
+    run_ok(swarmtwin().arg("render").arg(root.join("splats.ply")).arg("--cameras").arg(&cams).arg("-o").arg(&out));
+    let r = report(&out);
+    assert_eq!(r["frames"], 2);
+    assert_eq!(r["sizes"], serde_json::json!([[48, 32], [96, 64]]));
+    assert!(out.join("rgb/front.png").is_file() && out.join("rgb/camera_0001.png").is_file());
+
+    // A simulator-style trajectory, and a box mesh in front of every camera position.
+    let traj = d.path().join("trajectories.csv");
+    std::fs::write(
+        &traj,
+        "t,kind,id,group,x,y,z,vx,vy,vz\n0,uav,0,0,0,-6,1,0,1,0\n0,uav,1,0,5,5,5,0,1,0\n1,uav,0,0,0,-5.5,1,0,1,0\n",
+    )
+    .unwrap();
+    let obj = d.path().join("wall.obj");
+    std::fs::write(&obj, "v -5 -4 -5\nv 5 -4 -5\nv 5 -4 5\nv -5 -4 5\nf 1 2 3 4\n").unwrap();
+    let out = d.path().join("traj");
+    run_ok(
+        swarmtwin()
+            .arg("render")
+            .arg(root.join("splats.ply"))
+            .arg("--cameras")
+            .arg(&traj)
+            .args(["--width", "64", "--height", "48", "--pitch-deg", "0", "--mesh"])
+            .arg(&obj)
+            .arg("-o")
+            .arg(&out),
+    );
+    let r = report(&out);
+    assert_eq!(r["frames"], 2, "UAV 0 only: {r}");
+    let img = image::open(out.join("rgb/t00000.000.png")).unwrap().to_rgb8();
+    // The wall fills the view: grey everywhere.
+    assert!(img.pixels().all(|p| p.0[0] > 100 && p.0[0] == p.0[1]), "the wall should hide the scene");
+    let depth = image::open(out.join("depth/t00000.000.png")).unwrap().to_luma16();
+    assert_eq!(depth.get_pixel(32, 24).0[0], 200, "wall 2 m ahead in centimetres");
+}
+
+#[test]
+fn bad_inputs_are_clear_errors() {
+    let root = shared("banana_brush");
+    let d = tempfile::tempdir().unwrap();
+    let bad = d.path().join("bad.json");
+    std::fs::write(&bad, r#"{"cameras": [{"width": 10, "height": 10, "position": [0,0,0], "look_at": [0,0,1]}]}"#).unwrap();
+    let out = swarmtwin()
+        .arg("render")
+        .arg(root.join("splats.ply"))
+        .arg("--cameras")
+        .arg(&bad)
+        .arg("-o")
+        .arg(d.path().join("o"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cameras[0]") && err.contains("fov_deg"), "{err}");
+
+    let ply = d.path().join("broken.ply");
+    std::fs::write(&ply, b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty float x\nend_header\n").unwrap();
+    let out = swarmtwin()
+        .arg("render")
+        .arg(&ply)
+        .arg("--cameras")
+        .arg(root.join("sparse/0"))
+        .arg("-o")
+        .arg(d.path().join("o"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("broken.ply"), "{err}");
+}
+
+#[test]
+fn bench_render_prints_one_json_object_per_measurement() {
+    let out = run_ok(swarmtwin().args([
+        "bench",
+        "render",
+        "--json",
+        "--splats",
+        "2000",
+        "--resolutions",
+        "256x144,64x48",
+        "--cameras",
+        "3",
+        "--min-seconds",
+        "0",
+    ]));
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    for l in &lines {
+        for key in ["splats", "width", "height", "cameras", "frames_per_second", "adapter"] {
+            assert!(l.get(key).is_some(), "{key} missing: {l}");
+        }
+    }
+    assert_eq!(lines[0]["cameras"], 3);
+    assert_eq!(lines[1]["cameras"], 1);
+}
