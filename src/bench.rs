@@ -79,10 +79,17 @@ fn bench_render(a: &Args) -> Result<()> {
     eprintln!("adapter: {}", ctx.adapter_description());
     for &n in &a.splats {
         for res in &a.resolutions {
-            let Some((w, h)) = res.split_once('x').and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?))) else {
+            let Some((w, h)) = res
+                .split_once('x')
+                .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+            else {
                 bail!("--resolutions takes WxH values such as 640x480, not {res:?}");
             };
-            let cameras = if (w, h) == (256, 144) { a.cameras.max(1) } else { 1 };
+            let cameras = if (w, h) == (256, 144) {
+                a.cameras.max(1)
+            } else {
+                1
+            };
             let b = splat_render::bench::bench_render(&ctx, n, w, h, cameras, a.min_seconds)?;
             if a.json {
                 println!("{}", serde_json::to_string(&b)?);

@@ -11,7 +11,9 @@ use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use splat_render::cameras::{self, CameraSource, NamedCamera, TrajectoryCameras};
-use splat_render::{GpuContext, Intrinsics, MeshScene, RenderSettings, SplatRenderer, TriangleMesh, image_io};
+use splat_render::{
+    GpuContext, Intrinsics, MeshScene, RenderSettings, SplatRenderer, TriangleMesh, image_io,
+};
 
 #[derive(clap::Args, Clone, Serialize)]
 pub struct Args {
@@ -71,7 +73,13 @@ pub struct Args {
 
 impl Args {
     /// A fly-through of `frames` frames along a COLMAP model's images, `width` pixels wide, with default settings.
-    pub fn fly_through(splats: PathBuf, model: PathBuf, output: PathBuf, frames: usize, width: u32) -> Self {
+    pub fn fly_through(
+        splats: PathBuf,
+        model: PathBuf,
+        output: PathBuf,
+        frames: usize,
+        width: u32,
+    ) -> Self {
         Self {
             splats,
             cameras: model,
@@ -171,10 +179,16 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
     if a.batch == 0 {
         bail!("--batch must be at least 1");
     }
-    let splats = gaussians::read_ply(&a.splats).with_context(|| format!("reading splats {}", a.splats.display()))?;
+    let splats = gaussians::read_ply(&a.splats)
+        .with_context(|| format!("reading splats {}", a.splats.display()))?;
     let cams = load_cameras(&a)?;
     let ctx = GpuContext::new()?;
-    eprintln!("rendering {} cameras of {} splats on {}", cams.len(), splats.len(), ctx.adapter_description());
+    eprintln!(
+        "rendering {} cameras of {} splats on {}",
+        cams.len(),
+        splats.len(),
+        ctx.adapter_description()
+    );
     let mut renderer = SplatRenderer::new(&ctx);
     let scene = renderer.upload(&splats)?;
     let meshes = match &a.mesh {
@@ -205,7 +219,8 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         render_seconds += t.elapsed().as_secs_f64();
         for (nc, f) in group.iter().zip(&frames) {
             let png = rgb_dir.join(format!("{}.png", nc.name));
-            image_io::write_rgb_png(f, &png).with_context(|| format!("writing {}", png.display()))?;
+            image_io::write_rgb_png(f, &png)
+                .with_context(|| format!("writing {}", png.display()))?;
             if !a.no_depth {
                 let d = depth_dir.join(format!("{}.png", nc.name));
                 image_io::write_depth_png(&f.depth, f.width, f.height, a.depth_units_m, &d)
@@ -215,7 +230,10 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         }
     }
     bar.finish_and_clear();
-    let mut sizes: Vec<[u32; 2]> = cams.iter().map(|c| [c.camera.width, c.camera.height]).collect();
+    let mut sizes: Vec<[u32; 2]> = cams
+        .iter()
+        .map(|c| [c.camera.width, c.camera.height])
+        .collect();
     sizes.sort();
     sizes.dedup();
     let report = Report {
@@ -238,8 +256,14 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         names: cams.iter().map(|c| c.name.clone()).collect(),
     };
     let json = serde_json::to_value(&report)?;
-    crate::write_atomic(&a.output.join("render.toml"), toml::to_string(&a)?.as_bytes())?;
-    crate::write_atomic(&a.output.join("render.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+    crate::write_atomic(
+        &a.output.join("render.toml"),
+        toml::to_string(&a)?.as_bytes(),
+    )?;
+    crate::write_atomic(
+        &a.output.join("render.json"),
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )?;
     eprintln!(
         "{} frames at {:.1} frames/s -> {}",
         report.frames,

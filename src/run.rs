@@ -44,7 +44,10 @@ fn site_splats(site: &Path) -> Result<PathBuf> {
     let model = sparse_model::SparseModel::read(&model_dir)
         .with_context(|| format!("reading the site model {}", model_dir.display()))?;
     if model.points3d.is_empty() {
-        bail!("the site model {} has no 3-D points to initialise splats from", model_dir.display());
+        bail!(
+            "the site model {} has no 3-D points to initialise splats from",
+            model_dir.display()
+        );
     }
     let points: Vec<Vec3> = model.points3d.values().map(|p| p.xyz.as_vec3()).collect();
     let colours: Vec<Vec3> = model
@@ -58,11 +61,22 @@ fn site_splats(site: &Path) -> Result<PathBuf> {
         sh_degree: 0,
         ..Default::default()
     };
-    let g = gaussians::init::from_points(&points, &colours, &settings);
+    let mut g = gaussians::init::from_points(&points, &colours, &settings);
+    // Isolated points (sky, far outliers) get huge neighbour scales that would blur the preview: cap at the 90th
+    // percentile.
+    let mut sizes: Vec<f32> = g.log_scales.iter().map(|s| s.x).collect();
+    sizes.sort_by(f32::total_cmp);
+    let cap = sizes[(sizes.len() * 9 / 10).min(sizes.len() - 1)];
+    for s in &mut g.log_scales {
+        *s = s.min(Vec3::splat(cap));
+    }
     gaussians::write_ply(
         &init,
         &g,
-        &["frame: the site frame of sparse/0", "splats initialised from the sparse points by swarmtwin run"],
+        &[
+            "frame: the site frame of sparse/0",
+            "splats initialised from the sparse points by swarmtwin run",
+        ],
     )?;
     Ok(init)
 }

@@ -7,11 +7,18 @@ use std::path::Path;
 use common::{run_ok, swarmtwin};
 
 fn shared(rel: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/datasets")
+        .join(rel)
 }
 
 fn psnr(a: &[u8], b: &[u8]) -> f64 {
-    let mse = a.iter().zip(b).map(|(x, y)| ((*x as f64 - *y as f64) / 255.0).powi(2)).sum::<f64>() / a.len() as f64;
+    let mse = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| ((*x as f64 - *y as f64) / 255.0).powi(2))
+        .sum::<f64>()
+        / a.len() as f64;
     10.0 * (1.0 / mse).log10()
 }
 
@@ -38,19 +45,62 @@ fn rendering_brush_splats_reproduces_brushs_own_renders() {
         assert!(r.get(key).is_some(), "render.json lacks {key}: {r}");
     }
     assert_eq!(r["frames"], 15);
-    assert_eq!((r["width"].as_u64(), r["height"].as_u64()), (Some(800), Some(532)));
+    assert_eq!(
+        (r["width"].as_u64(), r["height"].as_u64()),
+        (Some(800), Some(532))
+    );
     assert!(r["frames_per_second"].as_f64().unwrap() > 0.0);
     assert!(out.join("render.toml").is_file());
     for name in ["DSC_0423", "DSC_0431"] {
-        let want = image::open(root.join(format!("reference_renders/{name}.png"))).unwrap().to_rgb8();
+        let want = image::open(root.join(format!("reference_renders/{name}.png")))
+            .unwrap()
+            .to_rgb8();
         let ours = image::open(out.join(format!("rgb/{name}.png"))).unwrap();
-        let ours = ours.resize_exact(want.width(), want.height(), image::imageops::FilterType::Triangle).to_rgb8();
+        let ours = ours
+            .resize_exact(
+                want.width(),
+                want.height(),
+                image::imageops::FilterType::Triangle,
+            )
+            .to_rgb8();
         let p = psnr(ours.as_raw(), want.as_raw());
         println!("{name}: {p:.2} dB");
         assert!(p >= 25.0, "{name}: {p:.2} dB against Brush's own render");
-        let depth = image::open(out.join(format!("depth/{name}.png"))).unwrap().to_luma16();
+        let depth = image::open(out.join(format!("depth/{name}.png")))
+            .unwrap()
+            .to_luma16();
         assert_eq!(depth.dimensions(), (800, 532));
-        assert!(depth.pixels().filter(|p| p.0[0] > 0).count() > 100_000, "depth is mostly empty");
+        assert!(
+            depth.pixels().filter(|p| p.0[0] > 0).count() > 100_000,
+            "depth is mostly empty"
+        );
+    }
+    // At Brush's own training resolution (the model's cameras scaled to 200 px) the match is much closer: the
+    // full-size render differs mainly by resampling splats that were fitted at 200 px.
+    let small = d.path().join("small");
+    run_ok(
+        swarmtwin()
+            .arg("render")
+            .arg(root.join("splats.ply"))
+            .arg("--cameras")
+            .arg(root.join("sparse/0"))
+            .args(["--width", "200", "--no-depth", "-o"])
+            .arg(&small),
+    );
+    for name in ["DSC_0423", "DSC_0431"] {
+        let want = image::open(root.join(format!("reference_renders/{name}.png")))
+            .unwrap()
+            .to_rgb8();
+        let ours = image::open(small.join(format!("rgb/{name}.png")))
+            .unwrap()
+            .to_rgb8();
+        assert_eq!(ours.dimensions(), want.dimensions());
+        let p = psnr(ours.as_raw(), want.as_raw());
+        println!("{name} at 200 px: {p:.2} dB");
+        assert!(
+            p >= 35.0,
+            "{name} at 200 px: {p:.2} dB against Brush's own render"
+        );
     }
 }
 
@@ -70,7 +120,15 @@ fn cameras_json_trajectories_and_meshes() {
     )
     .unwrap();
     let out = d.path().join("json");
-    run_ok(swarmtwin().arg("render").arg(root.join("splats.ply")).arg("--cameras").arg(&cams).arg("-o").arg(&out));
+    run_ok(
+        swarmtwin()
+            .arg("render")
+            .arg(root.join("splats.ply"))
+            .arg("--cameras")
+            .arg(&cams)
+            .arg("-o")
+            .arg(&out),
+    );
     let r = report(&out);
     assert_eq!(r["frames"], 2);
     assert_eq!(r["sizes"], serde_json::json!([[48, 32], [96, 64]]));
@@ -84,7 +142,11 @@ fn cameras_json_trajectories_and_meshes() {
     )
     .unwrap();
     let obj = d.path().join("wall.obj");
-    std::fs::write(&obj, "v -5 -4 -5\nv 5 -4 -5\nv 5 -4 5\nv -5 -4 5\nf 1 2 3 4\n").unwrap();
+    std::fs::write(
+        &obj,
+        "v -5 -4 -5\nv 5 -4 -5\nv 5 -4 5\nv -5 -4 5\nf 1 2 3 4\n",
+    )
+    .unwrap();
     let out = d.path().join("traj");
     run_ok(
         swarmtwin()
@@ -92,18 +154,37 @@ fn cameras_json_trajectories_and_meshes() {
             .arg(root.join("splats.ply"))
             .arg("--cameras")
             .arg(&traj)
-            .args(["--width", "64", "--height", "48", "--pitch-deg", "0", "--mesh"])
+            .args([
+                "--width",
+                "64",
+                "--height",
+                "48",
+                "--pitch-deg",
+                "0",
+                "--mesh",
+            ])
             .arg(&obj)
             .arg("-o")
             .arg(&out),
     );
     let r = report(&out);
     assert_eq!(r["frames"], 2, "UAV 0 only: {r}");
-    let img = image::open(out.join("rgb/t00000.000.png")).unwrap().to_rgb8();
+    let img = image::open(out.join("rgb/t00000.000.png"))
+        .unwrap()
+        .to_rgb8();
     // The wall fills the view: grey everywhere.
-    assert!(img.pixels().all(|p| p.0[0] > 100 && p.0[0] == p.0[1]), "the wall should hide the scene");
-    let depth = image::open(out.join("depth/t00000.000.png")).unwrap().to_luma16();
-    assert_eq!(depth.get_pixel(32, 24).0[0], 200, "wall 2 m ahead in centimetres");
+    assert!(
+        img.pixels().all(|p| p.0[0] > 100 && p.0[0] == p.0[1]),
+        "the wall should hide the scene"
+    );
+    let depth = image::open(out.join("depth/t00000.000.png"))
+        .unwrap()
+        .to_luma16();
+    assert_eq!(
+        depth.get_pixel(32, 24).0[0],
+        200,
+        "wall 2 m ahead in centimetres"
+    );
 }
 
 #[test]
@@ -111,7 +192,11 @@ fn bad_inputs_are_clear_errors() {
     let root = shared("banana_brush");
     let d = tempfile::tempdir().unwrap();
     let bad = d.path().join("bad.json");
-    std::fs::write(&bad, r#"{"cameras": [{"width": 10, "height": 10, "position": [0,0,0], "look_at": [0,0,1]}]}"#).unwrap();
+    std::fs::write(
+        &bad,
+        r#"{"cameras": [{"width": 10, "height": 10, "position": [0,0,0], "look_at": [0,0,1]}]}"#,
+    )
+    .unwrap();
     let out = swarmtwin()
         .arg("render")
         .arg(root.join("splats.ply"))
@@ -123,10 +208,17 @@ fn bad_inputs_are_clear_errors() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("cameras[0]") && err.contains("fov_deg"), "{err}");
+    assert!(
+        err.contains("cameras[0]") && err.contains("fov_deg"),
+        "{err}"
+    );
 
     let ply = d.path().join("broken.ply");
-    std::fs::write(&ply, b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty float x\nend_header\n").unwrap();
+    std::fs::write(
+        &ply,
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty float x\nend_header\n",
+    )
+    .unwrap();
     let out = swarmtwin()
         .arg("render")
         .arg(&ply)
@@ -163,7 +255,14 @@ fn bench_render_prints_one_json_object_per_measurement() {
         .collect();
     assert_eq!(lines.len(), 2);
     for l in &lines {
-        for key in ["splats", "width", "height", "cameras", "frames_per_second", "adapter"] {
+        for key in [
+            "splats",
+            "width",
+            "height",
+            "cameras",
+            "frames_per_second",
+            "adapter",
+        ] {
             assert!(l.get(key).is_some(), "{key} missing: {l}");
         }
     }

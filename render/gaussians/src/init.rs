@@ -43,7 +43,11 @@ pub fn from_points(points: &[Vec3], colours: &[Vec3], s: &InitSettings) -> Gauss
         // The point itself comes back first at distance 0.
         let nn = tree.nearest_n::<SquaredEuclidean>(&p.to_array(), 4);
         let d2: Vec<f32> = nn.iter().skip(1).map(|n| n.distance).collect();
-        let mean_d2 = if d2.is_empty() { 1.0 } else { d2.iter().sum::<f32>() / d2.len() as f32 };
+        let mean_d2 = if d2.is_empty() {
+            1.0
+        } else {
+            d2.iter().sum::<f32>() / d2.len() as f32
+        };
         let scale = (mean_d2.max(1e-14).sqrt() * s.init_scale).max(1e-7);
         coeffs[0] = sh::rgb_to_dc(*c).to_array();
         g.push(*p, Vec3::splat(scale.ln()), Quat::IDENTITY, logit, &coeffs);

@@ -6,7 +6,11 @@ use splat_render::{Camera, GpuContext, Intrinsics, RenderSettings, SplatRenderer
 
 fn main() {
     let ctx = GpuContext::new().expect("a wgpu adapter");
-    for (n, w, h) in [(10_000usize, 1920u32, 1080u32), (100_000, 640, 480), (1_000_000, 640, 480)] {
+    for (n, w, h) in [
+        (10_000usize, 1920u32, 1080u32),
+        (100_000, 640, 480),
+        (1_000_000, 640, 480),
+    ] {
         let g = synthetic_scene(n, 3, 1);
         let mut r = SplatRenderer::new(&ctx);
         let scene = r.upload(&g).expect("upload");
@@ -25,7 +29,10 @@ fn main() {
             for _ in 0..3 {
                 r.render(&scene, &[c], &s, None).expect("render");
             }
-            println!("{n} splats {w}x{h} {name}: {:.3} s/frame", t.elapsed().as_secs_f64() / 3.0);
+            println!(
+                "{n} splats {w}x{h} {name}: {:.3} s/frame",
+                t.elapsed().as_secs_f64() / 3.0
+            );
         }
     }
 }

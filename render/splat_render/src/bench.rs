@@ -57,7 +57,13 @@ pub fn orbit_cameras(count: usize, width: u32, height: u32) -> Vec<Camera> {
         .map(|i| {
             let a = i as f32 / count as f32 * std::f32::consts::TAU;
             let c = Vec3::new(30.0 * a.cos(), 30.0 * a.sin(), 8.0);
-            Camera::look_at(c, Vec3::ZERO, Vec3::Z, Intrinsics::from_fov(width, height, 60.0)).expect("orbit camera")
+            Camera::look_at(
+                c,
+                Vec3::ZERO,
+                Vec3::Z,
+                Intrinsics::from_fov(width, height, 60.0),
+            )
+            .expect("orbit camera")
         })
         .collect()
 }

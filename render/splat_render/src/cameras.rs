@@ -68,10 +68,13 @@ fn file_error(path: &Path, detail: impl Into<String>) -> RenderError {
 /// Read a `CAMERAS.json` file (format in the module docs).
 pub fn read_cameras_json(path: &Path) -> Result<Vec<NamedCamera>, RenderError> {
     let text = std::fs::read_to_string(path).map_err(|e| file_error(path, e.to_string()))?;
-    let file: CamerasFile =
-        serde_json::from_str(&text).map_err(|e| file_error(path, format!("{e} (format: see `swarmtwin render --help`)")))?;
+    let file: CamerasFile = serde_json::from_str(&text)
+        .map_err(|e| file_error(path, format!("{e} (format: see `swarmtwin render --help`)")))?;
     if file.cameras.is_empty() {
-        return Err(file_error(path, "\"cameras\" is empty; list at least one camera"));
+        return Err(file_error(
+            path,
+            "\"cameras\" is empty; list at least one camera",
+        ));
     }
     file.cameras
         .into_iter()
@@ -99,8 +102,10 @@ pub fn read_cameras_json(path: &Path) -> Result<Vec<NamedCamera>, RenderError> {
                 (Some(p), None, None) => {
                     let [w, x, y, z] = p.rotation_wxyz;
                     let q = Quat::from_xyzw(x, y, z, w);
-                    if !(q.length() > 1e-6) {
-                        return Err(at("cam_from_world.rotation_wxyz is not a rotation (zero length)"));
+                    if q.length().is_nan() || q.length() <= 1e-6 {
+                        return Err(at(
+                            "cam_from_world.rotation_wxyz is not a rotation (zero length)",
+                        ));
                     }
                     Camera {
                         rot_cw: glam::Mat3::from_quat(q.normalize()),
@@ -115,8 +120,15 @@ pub fn read_cameras_json(path: &Path) -> Result<Vec<NamedCamera>, RenderError> {
                 }
                 (None, Some(pos), Some(target)) => {
                     let up = Vec3::from_array(e.up.unwrap_or([0.0, 0.0, 1.0]));
-                    Camera::look_at(Vec3::from_array(pos), Vec3::from_array(target), up, intrinsics)
-                        .ok_or_else(|| at("position equals look_at, or the view direction is parallel to up"))?
+                    Camera::look_at(
+                        Vec3::from_array(pos),
+                        Vec3::from_array(target),
+                        up,
+                        intrinsics,
+                    )
+                    .ok_or_else(|| {
+                        at("position equals look_at, or the view direction is parallel to up")
+                    })?
                 }
                 _ => return Err(at("give either cam_from_world or position + look_at")),
             };
@@ -131,7 +143,10 @@ pub fn read_cameras_json(path: &Path) -> Result<Vec<NamedCamera>, RenderError> {
 
 /// The registered images of a COLMAP model folder (e.g. `SITE/sparse/0`), sorted by image name, at their own size
 /// or, when `max_width` is given and smaller, scaled down to it. Distortion is dropped (render undistorted views).
-pub fn read_colmap_cameras(dir: &Path, max_width: Option<u32>) -> Result<Vec<NamedCamera>, RenderError> {
+pub fn read_colmap_cameras(
+    dir: &Path,
+    max_width: Option<u32>,
+) -> Result<Vec<NamedCamera>, RenderError> {
     let model = sparse_model::SparseModel::read(dir).map_err(|e| file_error(dir, e.to_string()))?;
     let images = model.images_by_name();
     if images.is_empty() {
@@ -143,7 +158,10 @@ pub fn read_colmap_cameras(dir: &Path, max_width: Option<u32>) -> Result<Vec<Nam
             let cam = model.camera_of(img);
             let (w, h) = (cam.width as u32, cam.height as u32);
             let (w, h) = match max_width {
-                Some(mw) if mw < w => (mw, ((h as u64 * mw as u64) as f64 / w as f64).round().max(1.0) as u32),
+                Some(mw) if mw < w => (
+                    mw,
+                    ((h as u64 * mw as u64) as f64 / w as f64).round().max(1.0) as u32,
+                ),
                 _ => (w, h),
             };
             NamedCamera {
@@ -171,13 +189,24 @@ pub struct TrajectoryCameras {
 /// Cameras along a trajectory CSV with a header. Needs columns `x, y, z` (scene frame); uses `t` for names, `vx, vy`
 /// for the heading when present (else the direction to the next point), and in the simulator's format (`kind`,
 /// `id` columns) follows one UAV.
-pub fn read_trajectory(path: &Path, opts: &TrajectoryCameras) -> Result<Vec<NamedCamera>, RenderError> {
+pub fn read_trajectory(
+    path: &Path,
+    opts: &TrajectoryCameras,
+) -> Result<Vec<NamedCamera>, RenderError> {
     let text = std::fs::read_to_string(path).map_err(|e| file_error(path, e.to_string()))?;
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header: Vec<&str> = lines.next().ok_or_else(|| file_error(path, "empty file"))?.split(',').map(str::trim).collect();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| file_error(path, "empty file"))?
+        .split(',')
+        .map(str::trim)
+        .collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
     let (Some(cx), Some(cy), Some(cz)) = (col("x"), col("y"), col("z")) else {
-        return Err(file_error(path, format!("needs columns x, y, z; the header has {}", header.join(","))));
+        return Err(file_error(
+            path,
+            format!("needs columns x, y, z; the header has {}", header.join(",")),
+        ));
     };
     let (ct, cvx, cvy, ckind, cid) = (col("t"), col("vx"), col("vy"), col("kind"), col("id"));
     let mut rows: Vec<(String, Vec3, Option<Vec3>)> = Vec::new();
@@ -188,7 +217,16 @@ pub fn read_trajectory(path: &Path, opts: &TrajectoryCameras) -> Result<Vec<Name
             f.get(c)
                 .and_then(|v| v.parse::<f32>().ok())
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| file_error(path, format!("line {}: column {} is not a finite number", n + 2, header[c])))
+                .ok_or_else(|| {
+                    file_error(
+                        path,
+                        format!(
+                            "line {}: column {} is not a finite number",
+                            n + 2,
+                            header[c]
+                        ),
+                    )
+                })
         };
         if let Some(k) = ckind
             && f.get(k) != Some(&"uav")
@@ -227,8 +265,14 @@ pub fn read_trajectory(path: &Path, opts: &TrajectoryCameras) -> Result<Vec<Name
     let mut out = Vec::new();
     for i in 0..rows.len() {
         let (name, p, v) = &rows[i];
-        let towards_next = rows.get(i + 1).map(|n| n.1 - *p).map(|d| Vec3::new(d.x, d.y, 0.0));
-        if let Some(h) = v.filter(|v| v.length() > 1e-3).or(towards_next.filter(|d| d.length() > 1e-4)) {
+        let towards_next = rows
+            .get(i + 1)
+            .map(|n| n.1 - *p)
+            .map(|d| Vec3::new(d.x, d.y, 0.0));
+        if let Some(h) = v
+            .filter(|v| v.length() > 1e-3)
+            .or(towards_next.filter(|d| d.length() > 1e-4))
+        {
             heading = h.normalize();
         }
         if i % opts.stride.max(1) != 0 {
@@ -292,7 +336,12 @@ impl CameraSource {
         if path.is_dir() {
             return Ok(Self::Colmap(path.to_path_buf()));
         }
-        match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
             Some("json") => Ok(Self::Json(path.to_path_buf())),
             Some("csv") => Ok(Self::Trajectory(path.to_path_buf())),
             _ if !path.exists() => Err(file_error(path, "does not exist")),

@@ -38,7 +38,9 @@ impl GpuContext {
         let limits = wgpu::Limits {
             max_storage_buffer_binding_size: supported.max_storage_buffer_binding_size,
             max_buffer_size: supported.max_buffer_size,
-            max_storage_buffers_per_shader_stage: supported.max_storage_buffers_per_shader_stage.min(16),
+            max_storage_buffers_per_shader_stage: supported
+                .max_storage_buffers_per_shader_stage
+                .min(16),
             max_compute_workgroups_per_dimension: supported.max_compute_workgroups_per_dimension,
             max_texture_dimension_2d: supported.max_texture_dimension_2d,
             ..wgpu::Limits::default().using_resolution(supported.clone())
@@ -79,7 +81,7 @@ impl GpuContext {
 
     /// Largest storage binding in bytes (128 MiB on lavapipe).
     pub fn max_binding(&self) -> u64 {
-        self.limits.max_storage_buffer_binding_size as u64
+        self.limits.max_storage_buffer_binding_size
     }
 
     /// Block until all submitted work is done.

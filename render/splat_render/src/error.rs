@@ -16,18 +16,29 @@ pub enum RenderError {
         "{count} splats need {bytes} bytes in one storage binding, over this adapter's {limit}-byte limit; \
          render fewer splats (prune the scene) or use a GPU adapter with larger storage bindings"
     )]
-    TooManySplats { count: usize, bytes: u64, limit: u64 },
+    TooManySplats {
+        count: usize,
+        bytes: u64,
+        limit: u64,
+    },
     #[error(
         "camera {index} is {width}x{height}: sizes must be between 1 and {max} pixels per side; fix the camera's \
          width/height"
     )]
-    BadCameraSize { index: usize, width: u32, height: u32, max: u32 },
+    BadCameraSize {
+        index: usize,
+        width: u32,
+        height: u32,
+        max: u32,
+    },
     #[error(
         "one camera needs {count} splat-tile intersections, over the {limit} one storage binding holds on this \
          adapter; render at a lower resolution, with fewer or smaller splats, or on a GPU with larger bindings"
     )]
     TooManyIntersections { count: u64, limit: u64 },
-    #[error("camera {index} has a non-finite or non-positive intrinsic or pose value ({field}); fix the camera file")]
+    #[error(
+        "camera {index} has a non-finite or non-positive intrinsic or pose value ({field}); fix the camera file"
+    )]
     BadCamera { index: usize, field: &'static str },
     #[error("the scene has no splats; nothing to render")]
     EmptyScene,

@@ -103,11 +103,13 @@ pub fn bind_group(
             binding: i as u32,
             resource: match r {
                 Resource::Buffer(b) => b.as_entire_binding(),
-                Resource::BufferHead(b, size) => wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                    buffer: b,
-                    offset: 0,
-                    size: wgpu::BufferSize::new(*size),
-                }),
+                Resource::BufferHead(b, size) => {
+                    wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: b,
+                        offset: 0,
+                        size: wgpu::BufferSize::new(*size),
+                    })
+                }
                 Resource::Texture(v) => wgpu::BindingResource::TextureView(v),
             },
         })
@@ -120,7 +122,12 @@ pub fn bind_group(
 }
 
 /// A zeroed storage buffer of at least 16 bytes that can be copied from and to.
-pub fn storage(device: &wgpu::Device, label: &str, bytes: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
+pub fn storage(
+    device: &wgpu::Device,
+    label: &str,
+    bytes: u64,
+    extra: wgpu::BufferUsages,
+) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
         size: bytes.max(16).next_multiple_of(16),
@@ -140,7 +147,11 @@ pub fn groups_1d(n: u32) -> (u32, u32) {
 }
 
 /// Map `buffer` (MAP_READ) after the queue has finished, and return its bytes.
-pub fn read_back(ctx: &crate::GpuContext, buffer: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>, RenderError> {
+pub fn read_back(
+    ctx: &crate::GpuContext,
+    buffer: &wgpu::Buffer,
+    bytes: u64,
+) -> Result<Vec<u8>, RenderError> {
     let slice = buffer.slice(0..bytes);
     let (tx, rx) = std::sync::mpsc::channel();
     slice.map_async(wgpu::MapMode::Read, move |r| {

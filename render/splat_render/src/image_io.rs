@@ -21,8 +21,9 @@ where
 
 /// The frame's colour as an 8-bit PNG (values clamped to 0..1).
 pub fn write_rgb_png(frame: &Frame, path: &Path) -> std::io::Result<()> {
-    let img: ImageBuffer<Rgb<u8>, Vec<u8>> = ImageBuffer::from_raw(frame.width, frame.height, frame.rgb8())
-        .ok_or_else(|| std::io::Error::other("frame size does not match its pixels"))?;
+    let img: ImageBuffer<Rgb<u8>, Vec<u8>> =
+        ImageBuffer::from_raw(frame.width, frame.height, frame.rgb8())
+            .ok_or_else(|| std::io::Error::other("frame size does not match its pixels"))?;
     save_atomic(&img, path)
 }
 
@@ -41,9 +42,16 @@ pub fn depth_to_u16(depth: &[f32], units_m: f32) -> Vec<u16> {
         .collect()
 }
 
-pub fn write_depth_png(depth: &[f32], width: u32, height: u32, units_m: f32, path: &Path) -> std::io::Result<()> {
-    let img: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_raw(width, height, depth_to_u16(depth, units_m))
-        .ok_or_else(|| std::io::Error::other("depth size does not match the frame"))?;
+pub fn write_depth_png(
+    depth: &[f32],
+    width: u32,
+    height: u32,
+    units_m: f32,
+    path: &Path,
+) -> std::io::Result<()> {
+    let img: ImageBuffer<Luma<u16>, Vec<u16>> =
+        ImageBuffer::from_raw(width, height, depth_to_u16(depth, units_m))
+            .ok_or_else(|| std::io::Error::other("depth size does not match the frame"))?;
     save_atomic(&img, path)
 }
 
@@ -53,7 +61,10 @@ mod tests {
 
     #[test]
     fn depth_quantises_and_saturates() {
-        assert_eq!(depth_to_u16(&[0.0, 0.004, 1.234, 1e9, f32::NAN], 0.01), vec![0, 1, 123, 65535, 0]);
+        assert_eq!(
+            depth_to_u16(&[0.0, 0.004, 1.234, 1e9, f32::NAN], 0.01),
+            vec![0, 1, 123, 65535, 0]
+        );
     }
 
     #[test]

@@ -24,6 +24,7 @@ pub mod image_io;
 
 pub mod mesh;
 pub mod reference;
+pub mod reference_backward;
 
 pub use camera::{Camera, Intrinsics};
 pub use context::GpuContext;

@@ -31,7 +31,8 @@ pub struct TriangleMesh {
 impl TriangleMesh {
     /// A regular octahedron (a UAV or disturbance marker) of circumradius `radius` around `centre`.
     pub fn octahedron(centre: Vec3, radius: f32, colour: Vec3) -> Self {
-        let p = [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z].map(|d| centre + d * radius);
+        let p =
+            [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z].map(|d| centre + d * radius);
         let triangles = vec![
             [0, 2, 4],
             [2, 1, 4],
@@ -58,7 +59,9 @@ impl TriangleMesh {
                 if z { max.z } else { min.z },
             )
         };
-        let positions = (0..8).map(|i| c(i & 1 != 0, i & 2 != 0, i & 4 != 0)).collect();
+        let positions = (0..8)
+            .map(|i| c(i & 1 != 0, i & 2 != 0, i & 4 != 0))
+            .collect();
         let triangles = vec![
             [0, 2, 1],
             [1, 2, 3],
@@ -84,7 +87,10 @@ impl TriangleMesh {
     pub fn vertices(&self) -> Vec<MeshVertex> {
         let mut out = Vec::with_capacity(self.triangles.len() * 3);
         for t in &self.triangles {
-            let Some(p) = t.iter().map(|&i| self.positions.get(i as usize).copied()).collect::<Option<Vec<_>>>()
+            let Some(p) = t
+                .iter()
+                .map(|&i| self.positions.get(i as usize).copied())
+                .collect::<Option<Vec<_>>>()
             else {
                 continue;
             };
@@ -111,11 +117,12 @@ impl MeshScene {
     pub fn new(ctx: &GpuContext, meshes: &[TriangleMesh]) -> Self {
         let vertices: Vec<MeshVertex> = meshes.iter().flat_map(|m| m.vertices()).collect();
         let buffer = (!vertices.is_empty()).then(|| {
-            ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("mesh vertices"),
-                contents: bytemuck::cast_slice(&vertices),
-                usage: wgpu::BufferUsages::VERTEX,
-            })
+            ctx.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("mesh vertices"),
+                    contents: bytemuck::cast_slice(&vertices),
+                    usage: wgpu::BufferUsages::VERTEX,
+                })
         });
         Self {
             vertices: buffer,
@@ -218,10 +225,9 @@ impl MeshPass {
         {
             return;
         }
-        let (w, h) = self
-            .target
-            .as_ref()
-            .map_or((width, height), |(t, _, _)| (t.width().max(width), t.height().max(height)));
+        let (w, h) = self.target.as_ref().map_or((width, height), |(t, _, _)| {
+            (t.width().max(width), t.height().max(height))
+        });
         let size = wgpu::Extent3d {
             width: w,
             height: h,
@@ -244,7 +250,11 @@ impl MeshPass {
             LAYER_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
         );
-        let depth = make("mesh depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let depth = make(
+            "mesh depth",
+            DEPTH_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
         let layer_view = layer.create_view(&Default::default());
         let depth_view = depth.create_view(&Default::default());
         self.target = Some((layer, layer_view, depth_view));
@@ -271,7 +281,10 @@ impl MeshPass {
             &self.device,
             "mesh camera",
             &self.layout,
-            &[Resource::BufferHead(cameras, size_of::<CameraUniform>() as u64)],
+            &[Resource::BufferHead(
+                cameras,
+                size_of::<CameraUniform>() as u64,
+            )],
         );
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("mesh"),

@@ -59,7 +59,10 @@ impl Frame {
     pub fn rgb8(&self) -> Vec<u8> {
         self.rgb
             .iter()
-            .flat_map(|c| c.to_array().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8))
+            .flat_map(|c| {
+                c.to_array()
+                    .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+            })
             .collect()
     }
 }
@@ -171,10 +174,18 @@ pub fn render_reference_with_mesh(
         let tile = crate::forward::TILE as f32;
         let tiles_x = w.div_ceil(crate::forward::TILE as usize) as f32;
         let tiles_y = h.div_ceil(crate::forward::TILE as usize) as f32;
-        let tx0 = ((sp.mean2d.x - sp.radius) / tile).floor().clamp(0.0, tiles_x) as usize;
-        let ty0 = ((sp.mean2d.y - sp.radius) / tile).floor().clamp(0.0, tiles_y) as usize;
-        let tx1 = ((sp.mean2d.x + sp.radius) / tile).ceil().clamp(0.0, tiles_x) as usize;
-        let ty1 = ((sp.mean2d.y + sp.radius) / tile).ceil().clamp(0.0, tiles_y) as usize;
+        let tx0 = ((sp.mean2d.x - sp.radius) / tile)
+            .floor()
+            .clamp(0.0, tiles_x) as usize;
+        let ty0 = ((sp.mean2d.y - sp.radius) / tile)
+            .floor()
+            .clamp(0.0, tiles_y) as usize;
+        let tx1 = ((sp.mean2d.x + sp.radius) / tile)
+            .ceil()
+            .clamp(0.0, tiles_x) as usize;
+        let ty1 = ((sp.mean2d.y + sp.radius) / tile)
+            .ceil()
+            .clamp(0.0, tiles_y) as usize;
         let t16 = crate::forward::TILE as usize;
         let (x0, y0, x1, y1) = (tx0 * t16, ty0 * t16, (tx1 * t16).min(w), (ty1 * t16).min(h));
         for py in y0..y1 {

@@ -107,3 +107,50 @@ fn front_to_back_order_and_background() {
     let empty = render_reference(&Gaussians::with_degree(0), &cam, &s);
     assert!(empty.rgb.iter().all(|&p| p == Vec3::new(0.0, 0.0, 1.0)));
 }
+
+#[test]
+fn view_matrix_and_clip_space_agree_with_the_pixel_projection() {
+    use glam::Vec4Swizzles;
+    let mut cam = nadir(Vec3::new(3.0, -2.0, 40.0), 256, 144);
+    cam.cx = 120.3;
+    cam.cy = 75.9;
+    cam.fy = 104.0;
+    for world in [
+        Vec3::new(1.0, 2.0, 0.0),
+        Vec3::new(-20.0, 7.0, 5.0),
+        Vec3::new(3.0, -2.0, 39.0),
+    ] {
+        let p = cam.to_camera(world);
+        // The GPU's camera-from-world matrix is the COLMAP pose, OpenCV axes.
+        let v = cam.view_matrix() * world.extend(1.0);
+        assert!((v.xyz() - p).length() < 1e-4, "{v} vs {p}");
+        // Clip space: NDC x runs −1..1 over the pixel edges left to right, y is +1 on the top row, and
+        // z = near / depth (reversed Z).
+        let clip = cam.clip_from_camera(p, 0.01);
+        let ndc = clip.xyz() / clip.w;
+        let (u, w) = cam.project(p);
+        assert!((ndc.x - (2.0 * u / 256.0 - 1.0)).abs() < 1e-5, "{ndc} {u}");
+        assert!((ndc.y - (1.0 - 2.0 * w / 144.0)).abs() < 1e-5, "{ndc} {w}");
+        assert!((ndc.z - 0.01 / p.z).abs() < 1e-7);
+    }
+}
+
+#[test]
+fn look_at_puts_the_target_at_the_principal_point_with_up_at_the_top() {
+    let intr = splat_render::Intrinsics::from_fov(200, 100, 90.0);
+    assert!((intr.fx - 100.0).abs() < 1e-4);
+    let cam = Camera::look_at(
+        Vec3::new(0.0, -10.0, 2.0),
+        Vec3::new(0.0, 0.0, 2.0),
+        Vec3::Z,
+        intr,
+    )
+    .unwrap();
+    let (u, v) = cam.project(cam.to_camera(Vec3::new(0.0, 0.0, 2.0)));
+    assert!((u - 100.0).abs() < 1e-4 && (v - 50.0).abs() < 1e-4);
+    // Higher in the world is higher in the image (smaller row); east is to the right when looking north.
+    let (_, v_up) = cam.project(cam.to_camera(Vec3::new(0.0, 0.0, 3.0)));
+    let (u_east, _) = cam.project(cam.to_camera(Vec3::new(1.0, 0.0, 2.0)));
+    assert!(v_up < 50.0 && u_east > 100.0);
+    assert!(Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Z, intr).is_none());
+}

@@ -16,15 +16,31 @@ fn flat(f: &splat_render::Frame) -> Vec<f32> {
 fn assert_close(gpu: &splat_render::Frame, cpu: &splat_render::Frame, what: &str) {
     let (g, c) = (flat(gpu), flat(cpu));
     let mean = mean_abs(&g, &c);
-    let off = g.iter().zip(&c).filter(|(a, b)| (*a - *b).abs() > 1e-3).count();
+    let off = g
+        .iter()
+        .zip(&c)
+        .filter(|(a, b)| (*a - *b).abs() > 1e-3)
+        .count();
     assert!(mean < 2e-5, "{what}: mean |rgb diff| {mean}");
-    assert!(off * 1000 <= g.len(), "{what}: {off} of {} channels differ by > 1e-3", g.len());
+    assert!(
+        off * 1000 <= g.len(),
+        "{what}: {off} of {} channels differ by > 1e-3",
+        g.len()
+    );
     let ma = mean_abs(&gpu.alpha, &cpu.alpha);
     assert!(ma < 2e-5, "{what}: mean |alpha diff| {ma}");
     let md = mean_abs(&gpu.depth, &cpu.depth);
     assert!(md < 2e-3, "{what}: mean |depth diff| {md}");
-    let mm = gpu.depth_median.iter().zip(&cpu.depth_median).filter(|(a, b)| (*a - *b).abs() > 1e-3).count();
-    assert!(mm * 200 <= gpu.depth_median.len(), "{what}: {mm} median depths differ");
+    let mm = gpu
+        .depth_median
+        .iter()
+        .zip(&cpu.depth_median)
+        .filter(|(a, b)| (*a - *b).abs() > 1e-3)
+        .count();
+    assert!(
+        mm * 200 <= gpu.depth_median.len(),
+        "{what}: {mm} median depths differ"
+    );
 }
 
 #[test]
@@ -36,7 +52,13 @@ fn gpu_matches_reference_on_random_scenes() {
         let scene = r.upload(&g).unwrap();
         let cams = [
             look_at(Vec3::new(0.0, -4.0, 1.0), Vec3::ZERO, 96, 64, 80.0),
-            look_at(Vec3::new(3.0, 2.5, 2.0), Vec3::new(0.2, 0.0, 0.0), 50, 37, 45.0),
+            look_at(
+                Vec3::new(3.0, 2.5, 2.0),
+                Vec3::new(0.2, 0.0, 0.0),
+                50,
+                37,
+                45.0,
+            ),
         ];
         let s = RenderSettings {
             background: Vec3::new(0.1, 0.2, 0.3),
@@ -45,7 +67,11 @@ fn gpu_matches_reference_on_random_scenes() {
         let frames = r.render(&scene, &cams, &s, None).unwrap();
         for (cam, f) in cams.iter().zip(&frames) {
             let cpu = render_reference(&g, cam, &s);
-            assert_close(f, &cpu, &format!("seed {seed} degree {degree} {}x{}", cam.width, cam.height));
+            assert_close(
+                f,
+                &cpu,
+                &format!("seed {seed} degree {degree} {}x{}", cam.width, cam.height),
+            );
         }
     }
 }
@@ -60,7 +86,13 @@ fn a_batch_equals_one_camera_at_a_time_and_repeats_bit_identically() {
     let cams: Vec<_> = (0..20)
         .map(|i| {
             let a = i as f32 * std::f32::consts::TAU / 20.0;
-            look_at(Vec3::new(4.0 * a.cos(), 4.0 * a.sin(), 1.5), Vec3::ZERO, 256, 144, 128.0)
+            look_at(
+                Vec3::new(4.0 * a.cos(), 4.0 * a.sin(), 1.5),
+                Vec3::ZERO,
+                256,
+                144,
+                128.0,
+            )
         })
         .collect();
     let s = RenderSettings::default();
@@ -68,11 +100,18 @@ fn a_batch_equals_one_camera_at_a_time_and_repeats_bit_identically() {
     assert_eq!(batch.len(), 20);
     for i in [0usize, 7, 19] {
         let single = r.render(&scene, &cams[i..=i], &s, None).unwrap();
-        assert_eq!(single[0], batch[i], "camera {i}: batch and single render differ");
+        assert_eq!(
+            single[0], batch[i],
+            "camera {i}: batch and single render differ"
+        );
     }
     let again = r.render(&scene, &cams, &s, None).unwrap();
     assert_eq!(again, batch, "repeat render is not bit-identical");
-    assert_close(&batch[3], &render_reference(&g, &cams[3], &s), "batch camera 3");
+    assert_close(
+        &batch[3],
+        &render_reference(&g, &cams[3], &s),
+        "batch camera 3",
+    );
 }
 
 #[test]
@@ -101,7 +140,13 @@ fn cameras_inside_or_facing_away_render_background() {
         background: Vec3::new(0.0, 1.0, 0.0),
         ..Default::default()
     };
-    let away = look_at(Vec3::new(0.0, -5.0, 0.0), Vec3::new(0.0, -10.0, 0.0), 40, 30, 30.0);
+    let away = look_at(
+        Vec3::new(0.0, -5.0, 0.0),
+        Vec3::new(0.0, -10.0, 0.0),
+        40,
+        30,
+        30.0,
+    );
     let f = r.render(&scene, &[away], &s, None).unwrap();
     assert!(f[0].rgb.iter().all(|c| *c == Vec3::new(0.0, 1.0, 0.0)));
     assert!(f[0].alpha.iter().all(|a| *a == 0.0));
@@ -119,11 +164,15 @@ fn bad_cameras_and_empty_scenes_are_errors() {
     let scene = r.upload(&random_scene(10, 0, 1)).unwrap();
     let mut cam = look_at(Vec3::new(0.0, -5.0, 0.0), Vec3::ZERO, 40, 30, 30.0);
     cam.fx = f32::NAN;
-    let e = r.render(&scene, &[cam], &RenderSettings::default(), None).unwrap_err();
+    let e = r
+        .render(&scene, &[cam], &RenderSettings::default(), None)
+        .unwrap_err();
     assert!(e.to_string().contains("fx"), "{e}");
     cam.fx = 30.0;
     cam.width = 0;
-    let e = r.render(&scene, &[cam], &RenderSettings::default(), None).unwrap_err();
+    let e = r
+        .render(&scene, &[cam], &RenderSettings::default(), None)
+        .unwrap_err();
     assert!(e.to_string().contains("0x30"), "{e}");
 }
 

@@ -32,25 +32,63 @@ fn a_wall_in_front_hides_the_splat_and_a_wall_behind_shows_around_it() {
     let centre = 32 * 64 + 32;
     let corner = 2 * 64 + 2;
 
-    let wall = |y: f32| TriangleMesh::cuboid(Vec3::new(-5.0, y, -5.0), Vec3::new(5.0, y + 0.1, 5.0), Vec3::new(0.0, 0.0, 1.0));
+    let wall = |y: f32| {
+        TriangleMesh::cuboid(
+            Vec3::new(-5.0, y, -5.0),
+            Vec3::new(5.0, y + 0.1, 5.0),
+            Vec3::new(0.0, 0.0, 1.0),
+        )
+    };
     let front = MeshScene::new(&ctx, &[wall(-2.0)]);
     let f = &r.render(&scene, &[cam], &s, Some(&front)).unwrap()[0];
-    assert!(f.rgb[centre].x < 0.01 && f.rgb[centre].z > 0.5, "wall in front: {:?}", f.rgb[centre]);
-    assert!((f.depth[centre] - 3.0).abs() < 1e-3, "depth {}", f.depth[centre]);
+    assert!(
+        f.rgb[centre].x < 0.01 && f.rgb[centre].z > 0.5,
+        "wall in front: {:?}",
+        f.rgb[centre]
+    );
+    assert!(
+        (f.depth[centre] - 3.0).abs() < 1e-3,
+        "depth {}",
+        f.depth[centre]
+    );
     assert_eq!(f.alpha[centre], 1.0);
 
     let back = MeshScene::new(&ctx, &[wall(2.0)]);
     let f = &r.render(&scene, &[cam], &s, Some(&back)).unwrap()[0];
-    assert!(f.rgb[centre].x > 0.9 && f.rgb[centre].z < 0.05, "splat in front: {:?}", f.rgb[centre]);
-    assert!((f.depth[centre] - 5.0).abs() < 0.05, "depth {}", f.depth[centre]);
-    assert!(f.rgb[corner].z > 0.5 && f.rgb[corner].x < 0.01, "wall around: {:?}", f.rgb[corner]);
-    assert!((f.depth[corner] - 7.0).abs() < 0.1, "corner depth {}", f.depth[corner]);
+    assert!(
+        f.rgb[centre].x > 0.9 && f.rgb[centre].z < 0.05,
+        "splat in front: {:?}",
+        f.rgb[centre]
+    );
+    assert!(
+        (f.depth[centre] - 5.0).abs() < 0.05,
+        "depth {}",
+        f.depth[centre]
+    );
+    assert!(
+        f.rgb[corner].z > 0.5 && f.rgb[corner].x < 0.01,
+        "wall around: {:?}",
+        f.rgb[corner]
+    );
+    assert!(
+        (f.depth[corner] - 7.0).abs() < 0.1,
+        "corner depth {}",
+        f.depth[corner]
+    );
     // Head-light shading: 0.35 + 0.65 cos(angle between the face normal and the viewing ray).
     let shade = |i: u32, j: u32| {
-        let (x, y) = ((i as f32 + 0.5 - 32.0) / 64.0, (j as f32 + 0.5 - 32.0) / 64.0);
+        let (x, y) = (
+            (i as f32 + 0.5 - 32.0) / 64.0,
+            (j as f32 + 0.5 - 32.0) / 64.0,
+        );
         0.35 + 0.65 / (1.0 + x * x + y * y).sqrt()
     };
-    assert!((f.rgb[corner].z - shade(2, 2)).abs() < 1e-3, "{:?} vs {}", f.rgb[corner], shade(2, 2));
+    assert!(
+        (f.rgb[corner].z - shade(2, 2)).abs() < 1e-3,
+        "{:?} vs {}",
+        f.rgb[corner],
+        shade(2, 2)
+    );
 }
 
 #[test]
@@ -63,19 +101,33 @@ fn composite_matches_the_reference_given_the_same_mesh_layer() {
     let s = RenderSettings::default();
     // A head-on wall through the middle of the cloud at y = 0.2 (camera z = 4.2): analytic layer.
     let colour = Vec3::new(0.2, 0.8, 0.4);
-    let walls = MeshScene::new(&ctx, &[TriangleMesh::cuboid(Vec3::new(-9.0, 0.2, -9.0), Vec3::new(9.0, 0.3, 9.0), colour)]);
+    let walls = MeshScene::new(
+        &ctx,
+        &[TriangleMesh::cuboid(
+            Vec3::new(-9.0, 0.2, -9.0),
+            Vec3::new(9.0, 0.3, 9.0),
+            colour,
+        )],
+    );
     let gpu = &r.render(&scene, &[cam], &s, Some(&walls)).unwrap()[0];
     let layer: Vec<Option<MeshSample>> = (0..80 * 60)
         .map(|k| {
             let (x, y) = ((k % 80) as f32 + 0.5 - 40.0, (k / 80) as f32 + 0.5 - 30.0);
             let shade = 0.35 + 0.65 / (1.0 + (x * x + y * y) / (70.0 * 70.0)).sqrt();
-            Some(MeshSample { colour: colour * shade, z: 4.2 })
+            Some(MeshSample {
+                colour: colour * shade,
+                z: 4.2,
+            })
         })
         .collect();
     let cpu = render_reference_with_mesh(&g, &cam, &s, Some(&layer));
     let a: Vec<f32> = gpu.rgb.iter().flat_map(|c| c.to_array()).collect();
     let b: Vec<f32> = cpu.rgb.iter().flat_map(|c| c.to_array()).collect();
-    let off = a.iter().zip(&b).filter(|(x, y)| (*x - *y).abs() > 1e-3).count();
+    let off = a
+        .iter()
+        .zip(&b)
+        .filter(|(x, y)| (*x - *y).abs() > 1e-3)
+        .count();
     assert!(off * 200 <= a.len(), "{off} of {} channels differ", a.len());
     assert!(mean_abs(&gpu.depth, &cpu.depth) < 1e-3);
 }
@@ -90,7 +142,9 @@ fn uav_markers_show_up_where_they_project() {
     let cam = look_at(Vec3::new(0.0, -5.0, 0.0), Vec3::ZERO, 64, 64, 64.0);
     let uav = Vec3::new(1.0, 0.0, 0.0); // 1 m east at 5 m: 12.8 px right of centre
     let marker = MeshScene::new(&ctx, &[TriangleMesh::octahedron(uav, 0.2, Vec3::ONE)]);
-    let f = &r.render(&scene, &[cam], &RenderSettings::default(), Some(&marker)).unwrap()[0];
+    let f = &r
+        .render(&scene, &[cam], &RenderSettings::default(), Some(&marker))
+        .unwrap()[0];
     let (u, v) = cam.project(cam.to_camera(uav));
     let k = v as usize * 64 + u as usize;
     assert!(f.rgb[k].min_element() > 0.3, "marker pixel {:?}", f.rgb[k]);

@@ -3,9 +3,17 @@
 fn validate(name: &str, source: &str) {
     let module = naga::front::wgsl::parse_str(source)
         .unwrap_or_else(|e| panic!("{name}.wgsl does not parse:\n{}", e.emit_to_string(source)));
-    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("{name}.wgsl does not validate:\n{}", e.emit_to_string(source)));
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::empty(),
+    )
+    .validate(&module)
+    .unwrap_or_else(|e| {
+        panic!(
+            "{name}.wgsl does not validate:\n{}",
+            e.emit_to_string(source)
+        )
+    });
 }
 
 #[test]
@@ -28,11 +36,20 @@ fn every_wgsl_file_is_covered() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/src/forward/shaders");
     let mut files: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().trim_end_matches(".wgsl").to_string())
+        .map(|e| {
+            e.unwrap()
+                .file_name()
+                .to_string_lossy()
+                .trim_end_matches(".wgsl")
+                .to_string()
+        })
         .filter(|n| n != "common")
         .collect();
     files.sort();
-    let mut named: Vec<String> = splat_render::forward::shader_sources().into_iter().map(|(n, _)| n.to_string()).collect();
+    let mut named: Vec<String> = splat_render::forward::shader_sources()
+        .into_iter()
+        .map(|(n, _)| n.to_string())
+        .collect();
     named.sort();
     assert_eq!(files, named);
 }

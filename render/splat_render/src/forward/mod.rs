@@ -35,7 +35,10 @@ pub fn shader_sources() -> Vec<(&'static str, String)> {
     [
         ("project", include_str!("shaders/project.wgsl")),
         ("count_tiles", include_str!("shaders/count_tiles.wgsl")),
-        ("emit_intersections", include_str!("shaders/emit_intersections.wgsl")),
+        (
+            "emit_intersections",
+            include_str!("shaders/emit_intersections.wgsl"),
+        ),
         ("tile_ranges", include_str!("shaders/tile_ranges.wgsl")),
         ("rasterize", include_str!("shaders/rasterize.wgsl")),
     ]
@@ -112,32 +115,92 @@ impl SplatRenderer {
         let device = &ctx.device;
         let cs = wgpu::ShaderStages::COMPUTE;
         use Binding::*;
-        let project_layout = gpu_util::layout(device, "project", cs, &[DynamicUniform, StorageReadWrite, StorageReadWrite]);
+        let project_layout = gpu_util::layout(
+            device,
+            "project",
+            cs,
+            &[DynamicUniform, StorageReadWrite, StorageReadWrite],
+        );
         let chunk_layout = scene::chunk_layout(device);
-        let count_layout =
-            gpu_util::layout(device, "count_tiles", cs, &[DynamicUniform, StorageRead, StorageRead, StorageReadWrite]);
+        let count_layout = gpu_util::layout(
+            device,
+            "count_tiles",
+            cs,
+            &[DynamicUniform, StorageRead, StorageRead, StorageReadWrite],
+        );
         let emit_layout = gpu_util::layout(
             device,
             "emit_intersections",
             cs,
-            &[DynamicUniform, StorageRead, StorageRead, StorageRead, StorageRead, StorageReadWrite, StorageReadWrite],
+            &[
+                DynamicUniform,
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageReadWrite,
+                StorageReadWrite,
+            ],
         );
-        let ranges_layout =
-            gpu_util::layout(device, "tile_ranges", cs, &[DynamicUniform, StorageRead, StorageRead, StorageReadWrite]);
+        let ranges_layout = gpu_util::layout(
+            device,
+            "tile_ranges",
+            cs,
+            &[DynamicUniform, StorageRead, StorageRead, StorageReadWrite],
+        );
         let raster_layout = gpu_util::layout(
             device,
             "rasterize",
             cs,
-            &[DynamicUniform, StorageRead, StorageRead, StorageRead, StorageReadWrite, StorageReadWrite, Texture],
+            &[
+                DynamicUniform,
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageReadWrite,
+                StorageReadWrite,
+                Texture,
+            ],
         );
         let sources = shader_sources();
-        let src = |name: &str| sources.iter().find(|(n, _)| *n == name).map(|(_, s)| s.as_str()).unwrap_or("");
+        let src = |name: &str| {
+            sources
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, s)| s.as_str())
+                .unwrap_or("")
+        };
         let pipelines = Pipelines {
-            project: gpu_util::compute_pipeline(device, "project", src("project"), &[&project_layout, &chunk_layout]),
-            count_tiles: gpu_util::compute_pipeline(device, "count_tiles", src("count_tiles"), &[&count_layout]),
-            emit: gpu_util::compute_pipeline(device, "emit_intersections", src("emit_intersections"), &[&emit_layout]),
-            ranges: gpu_util::compute_pipeline(device, "tile_ranges", src("tile_ranges"), &[&ranges_layout]),
-            raster: gpu_util::compute_pipeline(device, "rasterize", src("rasterize"), &[&raster_layout]),
+            project: gpu_util::compute_pipeline(
+                device,
+                "project",
+                src("project"),
+                &[&project_layout, &chunk_layout],
+            ),
+            count_tiles: gpu_util::compute_pipeline(
+                device,
+                "count_tiles",
+                src("count_tiles"),
+                &[&count_layout],
+            ),
+            emit: gpu_util::compute_pipeline(
+                device,
+                "emit_intersections",
+                src("emit_intersections"),
+                &[&emit_layout],
+            ),
+            ranges: gpu_util::compute_pipeline(
+                device,
+                "tile_ranges",
+                src("tile_ranges"),
+                &[&ranges_layout],
+            ),
+            raster: gpu_util::compute_pipeline(
+                device,
+                "rasterize",
+                src("rasterize"),
+                &[&raster_layout],
+            ),
             project_layout,
             count_layout,
             emit_layout,
@@ -184,7 +247,7 @@ impl SplatRenderer {
         meshes: Option<&MeshScene>,
     ) -> Result<Vec<Frame>, RenderError> {
         let max_side = self.ctx.limits.max_texture_dimension_2d.min(1 << 14);
-        let max_pixels = (self.ctx.max_binding() / RGBA_BYTES) as u64;
+        let max_pixels = self.ctx.max_binding() / RGBA_BYTES;
         for (index, cam) in cameras.iter().enumerate() {
             if cam.width == 0
                 || cam.height == 0
@@ -259,7 +322,11 @@ impl SplatRenderer {
         meshes: Option<&MeshScene>,
     ) -> Result<(Vec<Frame>, u64), RenderError> {
         let n = scene.len();
-        let max_pixels = cameras.iter().map(|c| c.width * c.height).max().unwrap_or(1);
+        let max_pixels = cameras
+            .iter()
+            .map(|c| c.width * c.height)
+            .max()
+            .unwrap_or(1);
         let max_tiles = cameras
             .iter()
             .map(|c| {
@@ -269,7 +336,8 @@ impl SplatRenderer {
             .max()
             .unwrap_or(1);
         let limit = (self.ctx.max_binding() / KEY_VALUE_BYTES) as u32;
-        let want = ((n as f32 * self.intersections_per_splat) as u64).clamp(1 << 14, limit as u64) as u32;
+        let want =
+            ((n as f32 * self.intersections_per_splat) as u64).clamp(1 << 14, limit as u64) as u32;
         self.ensure_work(n, want, max_pixels, max_tiles, cameras.len() as u32);
         let has_mesh = meshes.is_some_and(|m| !m.is_empty());
         let (mesh_w, mesh_h) = if has_mesh {
@@ -292,7 +360,11 @@ impl SplatRenderer {
             uniforms[at..at + size_of::<CameraUniform>()].copy_from_slice(bytemuck::bytes_of(&u));
         }
         self.ctx.queue.write_buffer(&work.cameras, 0, &uniforms);
-        if work.raster_group.as_ref().is_none_or(|(_, size)| *size != (mesh_w, mesh_h)) {
+        if work
+            .raster_group
+            .as_ref()
+            .is_none_or(|(_, size)| *size != (mesh_w, mesh_h))
+        {
             let g = gpu_util::bind_group(
                 &self.ctx.device,
                 "rasterize",
@@ -318,7 +390,10 @@ impl SplatRenderer {
                 Some(at)
             })
             .collect();
-        let total_pixels: u64 = cameras.iter().map(|c| c.width as u64 * c.height as u64).sum();
+        let total_pixels: u64 = cameras
+            .iter()
+            .map(|c| c.width as u64 * c.height as u64)
+            .sum();
         let staging_bytes = total_pixels * (RGBA_BYTES + DEPTH_BYTES) + 4 * cameras.len() as u64;
         let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("frames read-back"),
@@ -338,7 +413,8 @@ impl SplatRenderer {
             encoder.clear_buffer(&work.totals, 0, None);
             encoder.clear_buffer(&work.ranges, 0, None);
             if has_mesh && let Some(m) = meshes {
-                self.mesh.record(&mut encoder, &work.cameras, offset[0], cam, m);
+                self.mesh
+                    .record(&mut encoder, &work.cameras, offset[0], cam, m);
             }
             {
                 let mut pass = encoder.begin_compute_pass(&Default::default());
@@ -414,7 +490,8 @@ impl SplatRenderer {
         let totals: &[u32] = bytemuck::cast_slice(&bytes[totals_base as usize..]);
         let worst = totals[..cameras.len()].iter().copied().max().unwrap_or(0) as u64;
         let rgba: &[[f32; 4]] = bytemuck::cast_slice(&bytes[..depth_base as usize]);
-        let depth: &[[f32; 2]] = bytemuck::cast_slice(&bytes[depth_base as usize..totals_base as usize]);
+        let depth: &[[f32; 2]] =
+            bytemuck::cast_slice(&bytes[depth_base as usize..totals_base as usize]);
         let frames = cameras
             .iter()
             .enumerate()
@@ -438,7 +515,14 @@ impl SplatRenderer {
 
     /// Make sure the working buffers hold `num_splats` splats, `capacity` intersections, `max_pixels` pixels and
     /// `max_tiles` tiles per camera, and `max_cameras` camera uniforms; (re)create what is too small.
-    fn ensure_work(&mut self, num_splats: u32, capacity: u32, max_pixels: u32, max_tiles: u32, max_cameras: u32) {
+    fn ensure_work(
+        &mut self,
+        num_splats: u32,
+        capacity: u32,
+        max_pixels: u32,
+        max_tiles: u32,
+        max_cameras: u32,
+    ) {
         if let Some(w) = &self.work
             && w.num_splats == num_splats
             && w.capacity >= capacity
@@ -467,14 +551,20 @@ impl SplatRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let projected = gpu_util::storage(d, "projected", n * size_of::<ProjectedGpu>() as u64, none);
+        let projected =
+            gpu_util::storage(d, "projected", n * size_of::<ProjectedGpu>() as u64, none);
         let depth_keys = gpu_util::storage(d, "depth keys", n * KEY_VALUE_BYTES, none);
         let depth_sorted = gpu_util::storage(d, "depth sorted", n * KEY_VALUE_BYTES, none);
         let tile_counts = gpu_util::storage(d, "tile counts", n * 4, none);
         let tile_offsets = gpu_util::storage(d, "tile offsets", n * 4, none);
-        let intersections = gpu_util::storage(d, "intersections", capacity as u64 * KEY_VALUE_BYTES, none);
-        let intersections_sorted =
-            gpu_util::storage(d, "intersections sorted", capacity as u64 * KEY_VALUE_BYTES, none);
+        let intersections =
+            gpu_util::storage(d, "intersections", capacity as u64 * KEY_VALUE_BYTES, none);
+        let intersections_sorted = gpu_util::storage(
+            d,
+            "intersections sorted",
+            capacity as u64 * KEY_VALUE_BYTES,
+            none,
+        );
         let totals = gpu_util::storage(d, "totals", 16, wgpu::BufferUsages::INDIRECT);
         let ranges = gpu_util::storage(d, "tile ranges", max_tiles as u64 * 8, none);
         let out_rgba = gpu_util::storage(d, "out rgba", max_pixels as u64 * RGBA_BYTES, none);
@@ -485,13 +575,22 @@ impl SplatRenderer {
             d,
             "project",
             &p.project_layout,
-            &[cam(), Resource::Buffer(&projected), Resource::Buffer(&depth_keys)],
+            &[
+                cam(),
+                Resource::Buffer(&projected),
+                Resource::Buffer(&depth_keys),
+            ],
         );
         let count_group = gpu_util::bind_group(
             d,
             "count_tiles",
             &p.count_layout,
-            &[cam(), Resource::Buffer(&projected), Resource::Buffer(&depth_sorted), Resource::Buffer(&tile_counts)],
+            &[
+                cam(),
+                Resource::Buffer(&projected),
+                Resource::Buffer(&depth_sorted),
+                Resource::Buffer(&tile_counts),
+            ],
         );
         let emit_group = gpu_util::bind_group(
             d,
@@ -511,7 +610,12 @@ impl SplatRenderer {
             d,
             "tile_ranges",
             &p.ranges_layout,
-            &[cam(), Resource::Buffer(&intersections_sorted), Resource::Buffer(&totals), Resource::Buffer(&ranges)],
+            &[
+                cam(),
+                Resource::Buffer(&intersections_sorted),
+                Resource::Buffer(&totals),
+                Resource::Buffer(&ranges),
+            ],
         );
         // Lavapipe reports reads of never-written memory: start every buffer cleared.
         let mut encoder = d.create_command_encoder(&Default::default());

@@ -94,7 +94,11 @@ impl GpuScene {
                 })
             };
             let storage = wgpu::BufferUsages::STORAGE;
-            let info_buf = init("chunk info", bytemuck::bytes_of(&info), wgpu::BufferUsages::UNIFORM);
+            let info_buf = init(
+                "chunk info",
+                bytemuck::bytes_of(&info),
+                wgpu::BufferUsages::UNIFORM,
+            );
             let means_buf = init("means", bytemuck::cast_slice(&means), storage);
             let scales_buf = init("log scales", bytemuck::cast_slice(&scales), storage);
             let quats_buf = init("rotations", bytemuck::cast_slice(&quats), storage);

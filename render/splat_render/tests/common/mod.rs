@@ -53,7 +53,13 @@ pub fn random_scene(n: usize, degree: u32, seed: u64) -> Gaussians {
                 [0, 1, 2].map(|_| rng.random_range(-s..s))
             })
             .collect();
-        g.push(mean, log_scale, rotation, rng.random_range(-2.0..4.0), &coeffs);
+        g.push(
+            mean,
+            log_scale,
+            rotation,
+            rng.random_range(-2.0..4.0),
+            &coeffs,
+        );
     }
     g
 }
@@ -65,7 +71,10 @@ pub fn gpu() -> GpuContext {
 
 /// Largest absolute difference between two slices.
 pub fn max_abs(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
 }
 
 /// Mean absolute difference.
