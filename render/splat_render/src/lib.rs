@@ -12,6 +12,7 @@
 //! * [`reference`]: the plain-Rust rasteriser that every GPU kernel is tested against (slow and clear).
 //! * [`cameras`]: camera files (`CAMERAS.json`, COLMAP models, trajectories).
 
+pub mod backward;
 pub mod bench;
 pub mod camera;
 pub mod cameras;

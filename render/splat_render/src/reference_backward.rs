@@ -76,7 +76,6 @@ struct Proj {
     p: DVec3,
     mean2d: DVec2,
     conic: DVec3,
-    cov2d: DVec3,
     radius: f64,
     colour: DVec3,
     /// Which colour channels were clamped at 0.
@@ -159,7 +158,6 @@ fn project(g: &Gaussians, i: usize, c: &CamD, cam: &Camera, s: &RenderSettings) 
         p,
         mean2d,
         conic: DVec3::new(cc / det, -b / det, a / det),
-        cov2d: DVec3::new(a, b, cc),
         radius,
         colour: raw.max(DVec3::ZERO),
         clamped: [raw.x < 0.0, raw.y < 0.0, raw.z < 0.0],
@@ -311,7 +309,6 @@ pub fn backward_f64(
             g,
             sp,
             &c,
-            s,
             d_mean2d[si],
             d_conic[si],
             d_colour[si],
@@ -327,7 +324,6 @@ fn project_backward(
     g: &Gaussians,
     sp: &Proj,
     c: &CamD,
-    s: &RenderSettings,
     d_mean2d: DVec2,
     d_conic: DVec3,
     d_colour: DVec3,
@@ -359,7 +355,6 @@ fn project_backward(
         DVec2::new(0.5 * d_conic.y, d_conic.z),
     );
     let d_cov2d = -(q * gq * q); // symmetric, entries are dL/dA, dL/dB / 2, dL/dC
-    let _ = s;
     // Σ2D = J Σc Jᵀ (+ low-pass, no gradient).
     let p = sp.p;
     let tx_c = (p.x / p.z).clamp(-c.lim_x, c.lim_x);

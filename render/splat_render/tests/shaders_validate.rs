@@ -26,6 +26,15 @@ fn every_forward_shader_validates() {
 }
 
 #[test]
+fn every_backward_shader_validates() {
+    let sources = splat_render::backward::shader_sources();
+    assert_eq!(sources.len(), 3);
+    for (name, source) in &sources {
+        validate(name, source);
+    }
+}
+
+#[test]
 fn the_mesh_shader_validates() {
     validate("mesh", splat_render::mesh::shader_source());
 }
@@ -33,6 +42,30 @@ fn the_mesh_shader_validates() {
 #[test]
 fn every_wgsl_file_is_covered() {
     // A new shader file must be added to `shader_sources` (and so to this test).
+    let files = |dir: &str| -> Vec<String> {
+        let mut f: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| {
+                e.unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .trim_end_matches(".wgsl")
+                    .to_string()
+            })
+            .filter(|n| n != "common")
+            .collect();
+        f.sort();
+        f
+    };
+    let named = |v: Vec<(&str, String)>| -> Vec<String> {
+        let mut n: Vec<String> = v.into_iter().map(|(n, _)| n.to_string()).collect();
+        n.sort();
+        n
+    };
+    assert_eq!(
+        files(concat!(env!("CARGO_MANIFEST_DIR"), "/src/backward/shaders")),
+        named(splat_render::backward::shader_sources())
+    );
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/src/forward/shaders");
     let mut files: Vec<String> = std::fs::read_dir(dir)
         .unwrap()

@@ -54,7 +54,7 @@ const KEY_VALUE_BYTES: u64 = 8;
 /// Cameras' outputs read back per submission at most (bytes), so huge batches are split.
 const STAGING_BUDGET: u64 = 256 << 20;
 
-struct Pipelines {
+pub(crate) struct Pipelines {
     project: wgpu::ComputePipeline,
     count_tiles: wgpu::ComputePipeline,
     emit: wgpu::ComputePipeline,
@@ -65,45 +65,50 @@ struct Pipelines {
     emit_layout: wgpu::BindGroupLayout,
     ranges_layout: wgpu::BindGroupLayout,
     raster_layout: wgpu::BindGroupLayout,
-    chunk_layout: wgpu::BindGroupLayout,
+    pub(crate) chunk_layout: wgpu::BindGroupLayout,
 }
 
 /// Working buffers for one camera at a time, reused across the cameras of a batch and across calls.
-struct Work {
-    num_splats: u32,
-    capacity: u32,
-    max_pixels: u32,
-    max_tiles: u32,
-    max_cameras: u32,
-    cameras: wgpu::Buffer,
-    projected: wgpu::Buffer,
-    depth_keys: wgpu::Buffer,
-    depth_sorted: wgpu::Buffer,
-    tile_counts: wgpu::Buffer,
-    tile_offsets: wgpu::Buffer,
-    intersections: wgpu::Buffer,
-    intersections_sorted: wgpu::Buffer,
-    totals: wgpu::Buffer,
-    ranges: wgpu::Buffer,
-    out_rgba: wgpu::Buffer,
-    out_depth: wgpu::Buffer,
-    project_group: wgpu::BindGroup,
-    count_group: wgpu::BindGroup,
-    emit_group: wgpu::BindGroup,
-    ranges_group: wgpu::BindGroup,
+pub(crate) struct Work {
+    pub(crate) num_splats: u32,
+    pub(crate) capacity: u32,
+    pub(crate) max_pixels: u32,
+    pub(crate) max_tiles: u32,
+    pub(crate) max_cameras: u32,
+    pub(crate) cameras: wgpu::Buffer,
+    pub(crate) projected: wgpu::Buffer,
+    pub(crate) depth_keys: wgpu::Buffer,
+    pub(crate) depth_sorted: wgpu::Buffer,
+    pub(crate) tile_counts: wgpu::Buffer,
+    pub(crate) tile_offsets: wgpu::Buffer,
+    pub(crate) intersections: wgpu::Buffer,
+    pub(crate) intersections_sorted: wgpu::Buffer,
+    pub(crate) totals: wgpu::Buffer,
+    pub(crate) ranges: wgpu::Buffer,
+    pub(crate) out_rgba: wgpu::Buffer,
+    pub(crate) out_depth: wgpu::Buffer,
+    pub(crate) isect_splat: wgpu::Buffer,
+    pub(crate) out_last: wgpu::Buffer,
+    pub(crate) project_group: wgpu::BindGroup,
+    pub(crate) count_group: wgpu::BindGroup,
+    pub(crate) emit_group: wgpu::BindGroup,
+    pub(crate) ranges_group: wgpu::BindGroup,
     /// Raster bind group and the mesh layer size it was made with.
-    raster_group: Option<(wgpu::BindGroup, (u32, u32))>,
+    pub(crate) raster_group: Option<(wgpu::BindGroup, (u32, u32))>,
 }
 
 /// Renders splat scenes (and optional meshes) for batches of cameras.
 pub struct SplatRenderer {
-    ctx: GpuContext,
-    pipelines: Pipelines,
+    pub(crate) ctx: GpuContext,
+    pub(crate) pipelines: Pipelines,
+    pub(crate) backward: Option<crate::backward::BackwardPass>,
+    /// The single camera of the last render (what a backward pass differentiates).
+    pub(crate) last_single: Option<(Camera, u32)>,
     depth_sorter: KeyValueSorter,
     tile_sorter: KeyValueSorter,
     scanner: Scanner,
     mesh: MeshPass,
-    work: Option<Work>,
+    pub(crate) work: Option<Work>,
     /// Intersections per splat the last frames needed (the next buffer size guess).
     intersections_per_splat: f32,
     /// Largest splat-parameter binding in bytes (the adapter's limit unless lowered to test chunking).
@@ -140,6 +145,7 @@ impl SplatRenderer {
                 StorageRead,
                 StorageReadWrite,
                 StorageReadWrite,
+                StorageReadWrite,
             ],
         );
         let ranges_layout = gpu_util::layout(
@@ -160,6 +166,8 @@ impl SplatRenderer {
                 StorageReadWrite,
                 StorageReadWrite,
                 Texture,
+                StorageReadWrite,
+                StorageRead,
             ],
         );
         let sources = shader_sources();
@@ -216,6 +224,8 @@ impl SplatRenderer {
             scanner: Scanner::new_for_adapter(device, &ctx.queue, &ctx.adapter_info),
             mesh: MeshPass::new(ctx),
             work: None,
+            backward: None,
+            last_single: None,
             intersections_per_splat: 4.0,
             chunk_limit: ctx.max_binding(),
         }
@@ -282,6 +292,8 @@ impl SplatRenderer {
             frames.extend(self.render_group(scene, &cameras[start..end], settings, meshes)?);
             start = end;
         }
+        self.last_single = (cameras.len() == 1 && meshes.is_none_or(|m| m.is_empty()))
+            .then(|| (cameras[0], scene.len()));
         Ok(frames)
     }
 
@@ -377,6 +389,8 @@ impl SplatRenderer {
                     Resource::Buffer(&work.out_rgba),
                     Resource::Buffer(&work.out_depth),
                     Resource::Texture(self.mesh.layer_view()),
+                    Resource::Buffer(&work.out_last),
+                    Resource::Buffer(&work.isect_splat),
                 ],
             );
             work.raster_group = Some((g, (mesh_w, mesh_h)));
@@ -565,6 +579,8 @@ impl SplatRenderer {
             capacity as u64 * KEY_VALUE_BYTES,
             none,
         );
+        let isect_splat = gpu_util::storage(d, "intersection splats", capacity as u64 * 4, none);
+        let out_last = gpu_util::storage(d, "out last", max_pixels as u64 * 4, none);
         let totals = gpu_util::storage(d, "totals", 16, wgpu::BufferUsages::INDIRECT);
         let ranges = gpu_util::storage(d, "tile ranges", max_tiles as u64 * 8, none);
         let out_rgba = gpu_util::storage(d, "out rgba", max_pixels as u64 * RGBA_BYTES, none);
@@ -604,6 +620,7 @@ impl SplatRenderer {
                 Resource::Buffer(&tile_offsets),
                 Resource::Buffer(&intersections),
                 Resource::Buffer(&totals),
+                Resource::Buffer(&isect_splat),
             ],
         );
         let ranges_group = gpu_util::bind_group(
@@ -631,6 +648,8 @@ impl SplatRenderer {
             &ranges,
             &out_rgba,
             &out_depth,
+            &isect_splat,
+            &out_last,
         ] {
             encoder.clear_buffer(b, 0, None);
         }
@@ -653,6 +672,8 @@ impl SplatRenderer {
             ranges,
             out_rgba,
             out_depth,
+            isect_splat,
+            out_last,
             project_group,
             count_group,
             emit_group,

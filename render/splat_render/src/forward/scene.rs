@@ -8,7 +8,7 @@ use crate::context::GpuContext;
 use crate::error::RenderError;
 use crate::gpu_util::{self, Binding, Resource};
 
-pub(super) struct Chunk {
+pub(crate) struct Chunk {
     pub count: u32,
     pub bind_group: wgpu::BindGroup,
 }
@@ -145,7 +145,7 @@ impl GpuScene {
         self.chunks.len()
     }
 
-    pub(super) fn chunks(&self) -> &[Chunk] {
+    pub(crate) fn chunks(&self) -> &[Chunk] {
         &self.chunks
     }
 }

@@ -1,4 +1,4 @@
-// Stage 2b: one (tile id, splat id) intersection per covered tile, written in depth order at the splat's
+// Stage 2b: one (tile id, slot) intersection per covered tile, written in depth order at the splat's
 // exclusive-prefix offset, so a stable sort by tile keeps depth order inside each tile. Also writes the total
 // intersection count (the counted sort's length, clamped to the capacity by the sort) and the indirect dispatch
 // of the tile-range pass.
@@ -12,6 +12,9 @@
 // [0] total intersections (may exceed capacity: the host then grows the buffers and renders again),
 // [1..4] indirect dispatch (x, y, z) for the range pass.
 @group(0) @binding(6) var<storage, read_write> totals: array<u32>;
+// The splat of each intersection slot; the tile sort carries the slot, so the backward pass can write
+// per-intersection gradients where each splat's slots are contiguous.
+@group(0) @binding(7) var<storage, read_write> isect_splat: array<u32>;
 
 @compute @workgroup_size(256)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -40,7 +43,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     for (var ty = rect.y; ty < rect.w; ty++) {
         for (var tx = rect.x; tx < rect.z; tx++) {
             if k < capacity {
-                intersections[k] = KeyValue(ty * cam.size.z + tx, splat);
+                intersections[k] = KeyValue(ty * cam.size.z + tx, k);
+                isect_splat[k] = splat;
             }
             k++;
         }

@@ -11,6 +11,9 @@
 // expected depth, median depth (camera z; 0 where nothing was hit)
 @group(0) @binding(5) var<storage, read_write> out_depth: array<vec2<f32>>;
 @group(0) @binding(6) var mesh_layer: texture_2d<f32>;
+// Per pixel: 1 + the sorted index of the last splat blended (0: none), for the backward pass.
+@group(0) @binding(7) var<storage, read_write> out_last: array<u32>;
+@group(0) @binding(8) var<storage, read> isect_splat: array<u32>;
 
 var<workgroup> batch_xy_opacity: array<vec4<f32>, 256>;  // mean2d, depth, opacity
 var<workgroup> batch_conic: array<vec4<f32>, 256>;
@@ -42,6 +45,7 @@ fn main(
     var depth_sum = 0.0;
     var median = 0.0;
     var done = !inside;
+    var last = 0u;
     if lindex == 0u {
         atomicStore(&done_count, 0u);
     }
@@ -58,7 +62,7 @@ fn main(
         }
         let k = start + lindex;
         if k < range.y {
-            let p = projected[sorted[k].value];
+            let p = projected[isect_splat[sorted[k].value]];
             batch_xy_opacity[lindex] = p.xy_depth_opacity;
             batch_conic[lindex] = p.conic_radius;
             batch_colour[lindex] = p.colour;
@@ -89,6 +93,7 @@ fn main(
                 break;
             }
             rgb += batch_colour[j].xyz * (alpha * t);
+            last = start + j + 1u;
             depth_sum += xyo.z * (alpha * t);
             if t >= 0.5 && next < 0.5 {
                 median = xyo.z;
@@ -113,5 +118,6 @@ fn main(
         let idx = pix.y * width + pix.x;
         out_rgba[idx] = vec4<f32>(rgb + t * mesh.xyz, alpha);
         out_depth[idx] = vec2<f32>(depth, median);
+        out_last[idx] = last;
     }
 }

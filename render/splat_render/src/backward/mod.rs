@@ -1,0 +1,306 @@
+//! The GPU backward pass (`shared/design/splatting.md` §4): from `dL/d(colour image)` of the last single-camera
+//! render to gradients of every raw splat parameter.
+//!
+//! 1. `rasterize_backward`: per tile, each pixel's blended splats back to front; per-intersection gradients of
+//!    mean2d, conic, opacity and colour, summed over the tile's pixels in a fixed order;
+//! 2. `reduce_grads`: each splat's intersections (contiguous slots) summed in order;
+//! 3. `project_backward` (per chunk): to means, log-scales, quaternions, opacity logits and SH.
+//!
+//! No float atomics anywhere: the same inputs give bit-identical gradients on every run (the project's
+//! determinism rule). `reference_backward.rs` is the f64 oracle.
+
+use glam::Vec3;
+
+use crate::error::RenderError;
+use crate::forward::{CameraUniform, GpuScene, SplatRenderer, tiles};
+use crate::gpu_util::{self, Binding, Resource};
+
+/// Gradients of the loss for every splat, in the layout of [`GpuScene`]'s inputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SplatGrads {
+    /// dL/d mean (xyz) and dL/d opacity logit (w).
+    pub means_opacity: Vec<[f32; 4]>,
+    /// dL/d log-scale (xyz) and |dL/d mean2d| in NDC units (w; what densification accumulates).
+    pub log_scales_grad2d: Vec<[f32; 4]>,
+    /// dL/d quaternion (w, x, y, z) before normalisation.
+    pub rotations: Vec<[f32; 4]>,
+    /// dL/d SH, `[splat][coefficient][rgb]`.
+    pub sh: Vec<f32>,
+}
+
+pub fn shader_sources() -> Vec<(&'static str, String)> {
+    let common = include_str!("../forward/shaders/common.wgsl");
+    [
+        (
+            "rasterize_backward",
+            include_str!("shaders/rasterize_backward.wgsl"),
+        ),
+        ("reduce_grads", include_str!("shaders/reduce_grads.wgsl")),
+        (
+            "project_backward",
+            include_str!("shaders/project_backward.wgsl"),
+        ),
+    ]
+    .into_iter()
+    .map(|(name, body)| (name, format!("{common}\n{body}")))
+    .collect()
+}
+
+pub(crate) struct BackwardPass {
+    raster: wgpu::ComputePipeline,
+    reduce: wgpu::ComputePipeline,
+    project: wgpu::ComputePipeline,
+    raster_layout: wgpu::BindGroupLayout,
+    reduce_layout: wgpu::BindGroupLayout,
+    project_layout: wgpu::BindGroupLayout,
+}
+
+impl BackwardPass {
+    fn new(device: &wgpu::Device, chunk_layout: &wgpu::BindGroupLayout) -> Self {
+        use Binding::*;
+        let cs = wgpu::ShaderStages::COMPUTE;
+        let raster_layout = gpu_util::layout(
+            device,
+            "rasterize_backward",
+            cs,
+            &[
+                DynamicUniform,
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageReadWrite,
+            ],
+        );
+        let reduce_layout = gpu_util::layout(
+            device,
+            "reduce_grads",
+            cs,
+            &[
+                DynamicUniform,
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageReadWrite,
+            ],
+        );
+        let project_layout = gpu_util::layout(
+            device,
+            "project_backward",
+            cs,
+            &[
+                DynamicUniform,
+                StorageRead,
+                StorageRead,
+                StorageReadWrite,
+                StorageReadWrite,
+                StorageReadWrite,
+                StorageReadWrite,
+            ],
+        );
+        let sources = shader_sources();
+        let src = |name: &str| {
+            sources
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, s)| s.as_str())
+                .unwrap_or("")
+        };
+        Self {
+            raster: gpu_util::compute_pipeline(
+                device,
+                "rasterize_backward",
+                src("rasterize_backward"),
+                &[&raster_layout],
+            ),
+            reduce: gpu_util::compute_pipeline(
+                device,
+                "reduce_grads",
+                src("reduce_grads"),
+                &[&reduce_layout],
+            ),
+            project: gpu_util::compute_pipeline(
+                device,
+                "project_backward",
+                src("project_backward"),
+                &[&project_layout, chunk_layout],
+            ),
+            raster_layout,
+            reduce_layout,
+            project_layout,
+        }
+    }
+}
+
+impl SplatRenderer {
+    /// Gradients of a loss whose derivative with respect to the last render's colour image is `dl_drgb`
+    /// (row-major, one RGB per pixel). The last [`SplatRenderer::render`] call must have rendered exactly one camera
+    /// of `scene` without meshes.
+    pub fn backward(
+        &mut self,
+        scene: &GpuScene,
+        dl_drgb: &[Vec3],
+    ) -> Result<SplatGrads, RenderError> {
+        let Some((cam, n)) = self.last_single else {
+            return Err(RenderError::Gpu(
+                "backward needs a render of exactly one camera (and no meshes) just before it"
+                    .into(),
+            ));
+        };
+        if n != scene.len() || dl_drgb.len() != (cam.width * cam.height) as usize {
+            return Err(RenderError::Gpu(format!(
+                "backward: the gradient image has {} pixels for a {}x{} render of {} splats (scene has {})",
+                dl_drgb.len(),
+                cam.width,
+                cam.height,
+                n,
+                scene.len()
+            )));
+        }
+        let coeffs = (scene.sh_degree() + 1).pow(2) as u64;
+        let limit = self.ctx.max_binding();
+        if n as u64 * coeffs * 12 > limit {
+            return Err(RenderError::TooManySplats {
+                count: n as usize,
+                bytes: n as u64 * coeffs * 12,
+                limit,
+            });
+        }
+        if self.backward.is_none() {
+            self.backward = Some(BackwardPass::new(
+                &self.ctx.device,
+                &self.pipelines.chunk_layout,
+            ));
+        }
+        let pass = self.backward.as_ref().expect("backward pipelines");
+        let work = self.work.as_ref().expect("a render happened");
+        let d = &self.ctx.device;
+        let none = wgpu::BufferUsages::empty();
+        let capacity = work.capacity as u64;
+        if capacity * 48 > limit {
+            return Err(RenderError::TooManyIntersections {
+                count: capacity,
+                limit: limit / 48,
+            });
+        }
+        let pixels = dl_drgb.len() as u64;
+        let dl: Vec<[f32; 4]> = dl_drgb.iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
+        let dl_buf = gpu_util::storage(d, "dL/drgb", pixels * 16, none);
+        self.ctx
+            .queue
+            .write_buffer(&dl_buf, 0, bytemuck::cast_slice(&dl));
+        let grad_isect = gpu_util::storage(d, "intersection grads", capacity * 48, none);
+        let grad2d = gpu_util::storage(d, "splat 2-D grads", n as u64 * 48, none);
+        let g_means = gpu_util::storage(d, "mean grads", n as u64 * 16, none);
+        let g_scales = gpu_util::storage(d, "scale grads", n as u64 * 16, none);
+        let g_quats = gpu_util::storage(d, "rotation grads", n as u64 * 16, none);
+        let g_sh = gpu_util::storage(d, "sh grads", n as u64 * coeffs * 12, none);
+        let cam_res = || Resource::BufferHead(&work.cameras, size_of::<CameraUniform>() as u64);
+        let raster_group = gpu_util::bind_group(
+            d,
+            "rasterize_backward",
+            &pass.raster_layout,
+            &[
+                cam_res(),
+                Resource::Buffer(&work.projected),
+                Resource::Buffer(&work.intersections_sorted),
+                Resource::Buffer(&work.ranges),
+                Resource::Buffer(&work.isect_splat),
+                Resource::Buffer(&work.out_rgba),
+                Resource::Buffer(&work.out_last),
+                Resource::Buffer(&dl_buf),
+                Resource::Buffer(&grad_isect),
+            ],
+        );
+        let reduce_group = gpu_util::bind_group(
+            d,
+            "reduce_grads",
+            &pass.reduce_layout,
+            &[
+                cam_res(),
+                Resource::Buffer(&work.depth_sorted),
+                Resource::Buffer(&work.tile_counts),
+                Resource::Buffer(&work.tile_offsets),
+                Resource::Buffer(&grad_isect),
+                Resource::Buffer(&grad2d),
+            ],
+        );
+        let project_group = gpu_util::bind_group(
+            d,
+            "project_backward",
+            &pass.project_layout,
+            &[
+                cam_res(),
+                Resource::Buffer(&work.projected),
+                Resource::Buffer(&grad2d),
+                Resource::Buffer(&g_means),
+                Resource::Buffer(&g_scales),
+                Resource::Buffer(&g_quats),
+                Resource::Buffer(&g_sh),
+            ],
+        );
+        let sizes = [
+            n as u64 * 16,
+            n as u64 * 16,
+            n as u64 * 16,
+            n as u64 * coeffs * 12,
+        ];
+        let total: u64 = sizes.iter().sum();
+        let staging = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("grads read-back"),
+            size: total.next_multiple_of(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let offset = [0u32];
+        let mut encoder = d.create_command_encoder(&Default::default());
+        encoder.clear_buffer(&grad_isect, 0, None);
+        {
+            let mut p = encoder.begin_compute_pass(&Default::default());
+            p.set_pipeline(&pass.raster);
+            p.set_bind_group(0, &raster_group, &offset);
+            let (tx, ty) = tiles(cam.width, cam.height);
+            p.dispatch_workgroups(tx, ty, 1);
+        }
+        {
+            let mut p = encoder.begin_compute_pass(&Default::default());
+            p.set_pipeline(&pass.reduce);
+            p.set_bind_group(0, &reduce_group, &offset);
+            let (gx, gy) = gpu_util::groups_1d(n);
+            p.dispatch_workgroups(gx, gy, 1);
+        }
+        {
+            let mut p = encoder.begin_compute_pass(&Default::default());
+            p.set_pipeline(&pass.project);
+            p.set_bind_group(0, &project_group, &offset);
+            for chunk in scene.chunks() {
+                p.set_bind_group(1, &chunk.bind_group, &[]);
+                let (gx, gy) = gpu_util::groups_1d(chunk.count);
+                p.dispatch_workgroups(gx, gy, 1);
+            }
+        }
+        let mut at = 0;
+        for (buf, size) in [&g_means, &g_scales, &g_quats, &g_sh]
+            .into_iter()
+            .zip(sizes)
+        {
+            encoder.copy_buffer_to_buffer(buf, 0, &staging, at, size);
+            at += size;
+        }
+        self.ctx.queue.submit([encoder.finish()]);
+        let bytes = gpu_util::read_back(&self.ctx, &staging, total)?;
+        let (a, rest) = bytes.split_at(sizes[0] as usize);
+        let (b, rest) = rest.split_at(sizes[1] as usize);
+        let (c, e) = rest.split_at(sizes[2] as usize);
+        Ok(SplatGrads {
+            means_opacity: bytemuck::pod_collect_to_vec(a),
+            log_scales_grad2d: bytemuck::pod_collect_to_vec(b),
+            rotations: bytemuck::pod_collect_to_vec(c),
+            sh: bytemuck::pod_collect_to_vec(e),
+        })
+    }
+}

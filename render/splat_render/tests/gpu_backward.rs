@@ -1,0 +1,144 @@
+//! The GPU backward pass against the f64 reference backward (with the renderer's thresholds), and determinism.
+
+mod common;
+
+use common::*;
+use glam::{DVec3, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use splat_render::RenderSettings;
+use splat_render::reference_backward::{Thresholds, backward_f64};
+use splat_render::{Camera, SplatRenderer};
+
+fn setup(n: usize, degree: u32, seed: u64) -> (gaussians::Gaussians, Camera, Vec<Vec3>) {
+    let mut g = random_scene(n, degree, seed);
+    for s in &mut g.log_scales {
+        *s += Vec3::splat(0.5);
+    }
+    let cam = look_at(Vec3::new(0.4, -3.5, 0.9), Vec3::ZERO, 56, 40, 40.0);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
+    let dl = (0..56 * 40)
+        .map(|_| {
+            Vec3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+        })
+        .collect();
+    (g, cam, dl)
+}
+
+/// |a − b| within `rel` of the group's largest magnitude (per-group scale, so tiny entries compare loosely).
+fn close(name: &str, gpu: &[f64], cpu: &[f64], rel: f64) {
+    let scale = cpu.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-12);
+    let worst = gpu
+        .iter()
+        .zip(cpu)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let mean = gpu.iter().zip(cpu).map(|(a, b)| (a - b).abs()).sum::<f64>() / gpu.len() as f64;
+    assert!(
+        worst <= rel * scale,
+        "{name}: worst |gpu - cpu| {worst:.3e} vs scale {scale:.3e} (mean {mean:.3e})"
+    );
+}
+
+#[test]
+fn gpu_gradients_match_the_reference_backward() {
+    let ctx = gpu();
+    let mut r = SplatRenderer::new(&ctx);
+    for (n, degree, seed) in [(200usize, 0u32, 1u64), (600, 1, 2), (300, 3, 3)] {
+        let (g, cam, dl) = setup(n, degree, seed);
+        let s = RenderSettings {
+            background: Vec3::new(0.3, 0.2, 0.1),
+            ..Default::default()
+        };
+        let scene = r.upload(&g).unwrap();
+        r.render(&scene, &[cam], &s, None).unwrap();
+        let gg = r.backward(&scene, &dl).unwrap();
+        let dl64: Vec<DVec3> = dl.iter().map(|v| v.as_dvec3()).collect();
+        let cpu = backward_f64(&g, &cam, &s, &Thresholds::RENDER, &dl64);
+        let what = |w: &str| format!("{w} (n {n}, degree {degree})");
+        let flat4 = |v: &[[f32; 4]], range: std::ops::Range<usize>| -> Vec<f64> {
+            v.iter()
+                .flat_map(|x| {
+                    x[range.clone()]
+                        .iter()
+                        .map(|&y| y as f64)
+                        .collect::<Vec<_>>()
+                })
+                .collect()
+        };
+        close(
+            &what("means"),
+            &flat4(&gg.means_opacity, 0..3),
+            &cpu.means
+                .iter()
+                .flat_map(|v| v.to_array())
+                .collect::<Vec<_>>(),
+            2e-3,
+        );
+        close(
+            &what("opacity"),
+            &flat4(&gg.means_opacity, 3..4),
+            &cpu.opacity_logits,
+            2e-3,
+        );
+        close(
+            &what("log_scales"),
+            &flat4(&gg.log_scales_grad2d, 0..3),
+            &cpu.log_scales
+                .iter()
+                .flat_map(|v| v.to_array())
+                .collect::<Vec<_>>(),
+            2e-3,
+        );
+        let cpu_q: Vec<f64> = cpu
+            .rotations
+            .iter()
+            .flat_map(|q| [q.w, q.x, q.y, q.z])
+            .collect();
+        close(
+            &what("rotations"),
+            &flat4(&gg.rotations, 0..4),
+            &cpu_q,
+            2e-3,
+        );
+        let gpu_sh: Vec<f64> = gg.sh.iter().map(|&v| v as f64).collect();
+        close(
+            &what("sh"),
+            &gpu_sh,
+            &cpu.sh.iter().flat_map(|c| *c).collect::<Vec<_>>(),
+            2e-3,
+        );
+        // The NDC screen gradient norm densification uses.
+        let ndc: Vec<f64> = cpu
+            .mean2d
+            .iter()
+            .map(|m| (m * glam::DVec2::new(28.0, 20.0)).length())
+            .collect();
+        close(
+            &what("grad2d"),
+            &flat4(&gg.log_scales_grad2d, 3..4),
+            &ndc,
+            2e-3,
+        );
+    }
+}
+
+#[test]
+fn gradients_repeat_bit_identically_and_need_a_single_camera_render() {
+    let ctx = gpu();
+    let mut r = SplatRenderer::new(&ctx);
+    let (g, cam, dl) = setup(800, 2, 5);
+    let s = RenderSettings::default();
+    let scene = r.upload(&g).unwrap();
+    r.render(&scene, &[cam], &s, None).unwrap();
+    let a = r.backward(&scene, &dl).unwrap();
+    r.render(&scene, &[cam], &s, None).unwrap();
+    let b = r.backward(&scene, &dl).unwrap();
+    assert_eq!(a, b);
+    r.render(&scene, &[cam, cam], &s, None).unwrap();
+    assert!(r.backward(&scene, &dl).is_err());
+}
