@@ -21,6 +21,12 @@ pub struct Args {
     /// Cameras per batch at 256x144 (render).
     #[arg(long, default_value_t = 20)]
     pub cameras: usize,
+    /// Training steps for the synthetic scene (train).
+    #[arg(long, default_value_t = 600)]
+    pub synthetic_steps: u32,
+    /// Training steps on the banana photos (train; 0 skips it).
+    #[arg(long, default_value_t = 1000)]
+    pub banana_steps: u32,
     /// Seconds to time each measurement for, at least (render).
     #[arg(long, default_value_t = 2.0)]
     pub min_seconds: f64,
@@ -30,7 +36,8 @@ pub fn run(a: Args) -> Result<()> {
     match a.stage.as_str() {
         "sim" => bench_sim(&a),
         "render" => bench_render(&a),
-        other => bail!("unknown bench stage {other:?}; available: sim, render"),
+        "train" => bench_train(&a),
+        other => bail!("unknown bench stage {other:?}; available: sim, render, train"),
     }
 }
 
@@ -100,6 +107,81 @@ fn bench_render(a: &Args) -> Result<()> {
                 );
             }
         }
+    }
+    Ok(())
+}
+
+/// A site folder for the banana photos with the COLMAP model Brush trained from (`shared/datasets/banana_brush`).
+fn banana_site(dir: &std::path::Path) -> Result<std::path::PathBuf> {
+    let shared = crate::repo_root().join("../shared/datasets");
+    let model = shared.join("banana_brush/sparse/0");
+    let images = shared.join("banana/images");
+    if !model.is_dir() || !images.is_dir() {
+        bail!(
+            "the banana data is not at {} (shared/datasets beside the repository)",
+            shared.display()
+        );
+    }
+    let site = dir.join("banana_site");
+    std::fs::create_dir_all(site.join("sparse/0"))?;
+    for f in std::fs::read_dir(&model)? {
+        let f = f?;
+        std::fs::copy(f.path(), site.join("sparse/0").join(f.file_name()))?;
+    }
+    if !site.join("images").exists() {
+        std::os::unix::fs::symlink(images.canonicalize()?, site.join("images"))?;
+    }
+    std::fs::write(
+        site.join("reconstruct.json"),
+        r#"{"frame": {"type": "arbitrary"}}"#,
+    )?;
+    Ok(site)
+}
+
+fn bench_train(a: &Args) -> Result<()> {
+    let ctx = splat_render::GpuContext::new()?;
+    eprintln!("adapter: {}", ctx.adapter_description());
+    let print = |b: &serde_json::Value| {
+        if a.json {
+            println!("{b}");
+        } else {
+            println!(
+                "{:<28} {}x{}  {} steps  {} splats  {:.2} steps/s  held-out {:.2} dB / {:.3} SSIM",
+                b["scene"].as_str().unwrap_or(""),
+                b["width"],
+                b["height"],
+                b["steps"],
+                b["splats"],
+                b["steps_per_second"].as_f64().unwrap_or(0.0),
+                b["psnr_eval"].as_f64().unwrap_or(f64::NAN),
+                b["ssim_eval"].as_f64().unwrap_or(f64::NAN)
+            );
+        }
+    };
+    let b = splat_train::bench::synthetic_run(&ctx, 128, a.synthetic_steps, 0)?;
+    print(&serde_json::to_value(&b)?);
+    if a.banana_steps > 0 {
+        let tmp = tempfile::tempdir()?;
+        let site = banana_site(tmp.path())?;
+        let cfg = splat_train::TrainConfig {
+            steps: a.banana_steps,
+            max_resolution: 200,
+            seed: 42,
+            ..Default::default()
+        };
+        let r = splat_train::site::train_site(&ctx, &site, &cfg, &Default::default(), &mut |_| {})?;
+        print(&serde_json::json!({
+            "scene": "banana (Brush's COLMAP model)",
+            "width": r["width"],
+            "height": r["height"],
+            "steps": r["steps"],
+            "splats": r["splats"],
+            "steps_per_second": r["steps_per_second"],
+            "psnr_eval": r["psnr_eval"],
+            "ssim_eval": r["ssim_eval"],
+            "adapter": r["adapter"],
+            "seconds": r["seconds"],
+        }));
     }
     Ok(())
 }

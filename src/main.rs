@@ -8,6 +8,7 @@ mod reconstruct;
 mod render;
 mod run;
 mod simulate;
+mod train;
 
 use std::path::PathBuf;
 
@@ -32,6 +33,8 @@ struct Cli {
 enum Command {
     /// Stage 1: image folder -> metric, gravity-aligned COLMAP sparse model in SITE_DIR.
     Reconstruct(reconstruct::Args),
+    /// Stage 2: train Gaussian splats on a reconstructed site -> SITE_DIR/splats.ply and train.json.
+    Train(train::Args),
     /// Stage 3: render splats (and meshes) offscreen for a set of cameras: RGB + depth PNGs and render.json.
     Render(render::Args),
     /// Stage 5: run a swarm scenario (open world, or in a reconstructed site) and write metrics and plots.
@@ -49,6 +52,7 @@ fn main() {
     init_logging(cli.verbose);
     let result: Result<()> = match cli.command {
         Command::Reconstruct(a) => reconstruct::run(a, cli.verbose).map(|_| ()),
+        Command::Train(a) => train::run(a).map(|_| ()),
         Command::Render(a) => render::run(a).map(|_| ()),
         Command::Simulate(a) => simulate::run(a).map(|_| ()),
         Command::Run(a) => run::run(a, cli.verbose),

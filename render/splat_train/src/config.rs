@@ -1,0 +1,206 @@
+//! Every hyper-parameter of a training run, with the INRIA / gsplat defaults (`shared/design/splatting.md` §2).
+//! Kept apart from running state; saved beside the output (`train.json`).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::TrainError;
+
+/// Which densification strategy runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StrategyKind {
+    /// Gradient-threshold clone/split, opacity and size pruning, periodic opacity reset (3DGS).
+    Default,
+    /// MCMC-style relocation and growth under a splat budget (Kheradmand et al.).
+    Mcmc,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Optimisation steps (one view per step).
+    pub steps: u32,
+    /// Longest image side in pixels for training (images are undistorted, then downscaled to it).
+    pub max_resolution: u32,
+    pub seed: u64,
+    /// Every `holdout_every`-th image (by name, index mod n = 0) is held out for evaluation; 0 keeps all for
+    /// training.
+    pub holdout_every: usize,
+    /// Evaluate on the held-out views every this many steps (0: only at the end).
+    pub eval_every: u32,
+    /// Write a resumable checkpoint every this many steps.
+    pub checkpoint_every: u32,
+    /// Highest SH degree; the active degree grows by one every `sh_degree_interval` steps.
+    pub sh_degree: u32,
+    pub sh_degree_interval: u32,
+    /// Weight of D-SSIM in `(1 − λ) L1 + λ (1 − SSIM)`.
+    pub lambda_dssim: f32,
+    /// Background colour the renders are composited on (black, as the photos' losses assume).
+    pub background: [f32; 3],
+    /// Position learning rate at the start and end, times the scene scale (exponential decay over `steps`).
+    pub lr_position: f32,
+    pub lr_position_final: f32,
+    pub lr_sh0: f32,
+    /// Higher SH bands (INRIA: sh0 / 20).
+    pub lr_sh_rest: f32,
+    pub lr_opacity: f32,
+    pub lr_scale: f32,
+    pub lr_rotation: f32,
+    pub adam_beta1: f32,
+    pub adam_beta2: f32,
+    pub adam_eps: f32,
+    /// Initialisation: opacity and the multiplier of the nearest-neighbour scale.
+    pub init_opacity: f32,
+    pub init_scale: f32,
+    pub strategy: StrategyKind,
+    pub densify: DefaultStrategyConfig,
+    pub mcmc: McmcConfig,
+}
+
+/// gsplat `DefaultStrategy`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DefaultStrategyConfig {
+    pub refine_start: u32,
+    pub refine_stop: u32,
+    pub refine_every: u32,
+    /// Mean ‖dL/d mean2d‖ (NDC) over the views that saw a splat above which it grows.
+    pub grow_grad2d: f32,
+    /// Max scale (× scene scale) at or below which a growing splat is duplicated, above which it is split.
+    pub grow_scale3d: f32,
+    pub prune_opacity: f32,
+    /// After the first opacity reset, splats larger than this (× scene scale) are pruned.
+    pub prune_scale3d: f32,
+    pub reset_every: u32,
+}
+
+/// gsplat `MCMCStrategy`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct McmcConfig {
+    pub cap_max: usize,
+    pub refine_start: u32,
+    pub refine_stop: u32,
+    pub refine_every: u32,
+    pub min_opacity: f32,
+    /// Growth factor per refine, up to `cap_max`.
+    pub grow_rate: f32,
+    pub noise_lr: f32,
+    pub opacity_reg: f32,
+    pub scale_reg: f32,
+}
+
+impl Default for DefaultStrategyConfig {
+    fn default() -> Self {
+        Self {
+            refine_start: 500,
+            refine_stop: 15_000,
+            refine_every: 100,
+            grow_grad2d: 0.0002,
+            grow_scale3d: 0.01,
+            prune_opacity: 0.005,
+            prune_scale3d: 0.1,
+            reset_every: 3000,
+        }
+    }
+}
+
+impl Default for McmcConfig {
+    fn default() -> Self {
+        Self {
+            cap_max: 1_000_000,
+            refine_start: 500,
+            refine_stop: 25_000,
+            refine_every: 100,
+            min_opacity: 0.005,
+            grow_rate: 1.05,
+            noise_lr: 5e5,
+            opacity_reg: 0.01,
+            scale_reg: 0.01,
+        }
+    }
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            steps: 30_000,
+            max_resolution: 1600,
+            seed: 0,
+            holdout_every: 8,
+            eval_every: 0,
+            checkpoint_every: 500,
+            sh_degree: 3,
+            sh_degree_interval: 1000,
+            lambda_dssim: 0.2,
+            background: [0.0; 3],
+            lr_position: 1.6e-4,
+            lr_position_final: 1.6e-6,
+            lr_sh0: 2.5e-3,
+            lr_sh_rest: 2.5e-3 / 20.0,
+            lr_opacity: 5e-2,
+            lr_scale: 5e-3,
+            lr_rotation: 1e-3,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_eps: 1e-15,
+            init_opacity: 0.1,
+            init_scale: 1.0,
+            strategy: StrategyKind::Default,
+            densify: DefaultStrategyConfig::default(),
+            mcmc: McmcConfig::default(),
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Reject impossible values, naming the field and its allowed range.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        let bad = |field: &'static str, why: String| Err(TrainError::Config { field, why });
+        if self.steps == 0 {
+            return bad("steps", "must be at least 1".into());
+        }
+        if !(8..=16_384).contains(&self.max_resolution) {
+            return bad(
+                "max_resolution",
+                format!("{} is outside 8..=16384 pixels", self.max_resolution),
+            );
+        }
+        if self.sh_degree > 3 {
+            return bad("sh_degree", format!("{} is above 3", self.sh_degree));
+        }
+        if !(0.0..=1.0).contains(&self.lambda_dssim) {
+            return bad("lambda_dssim", "must be in 0..=1".into());
+        }
+        if !(self.init_opacity > 0.0 && self.init_opacity < 1.0) {
+            return bad("init_opacity", "must be in (0, 1)".into());
+        }
+        for (field, v) in [
+            ("lr_position", self.lr_position),
+            ("lr_position_final", self.lr_position_final),
+            ("lr_sh0", self.lr_sh0),
+            ("lr_sh_rest", self.lr_sh_rest),
+            ("lr_opacity", self.lr_opacity),
+            ("lr_scale", self.lr_scale),
+            ("lr_rotation", self.lr_rotation),
+            ("init_scale", self.init_scale),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(field, format!("{v} must be a positive number"));
+            }
+        }
+        if !(0.0..1.0).contains(&self.adam_beta1) || !(0.0..1.0).contains(&self.adam_beta2) {
+            return bad("adam_beta1/adam_beta2", "must be in [0, 1)".into());
+        }
+        if self.checkpoint_every == 0 {
+            return bad("checkpoint_every", "must be at least 1".into());
+        }
+        if self.densify.refine_every == 0 || self.mcmc.refine_every == 0 {
+            return bad("refine_every", "must be at least 1".into());
+        }
+        if self.mcmc.grow_rate < 1.0 {
+            return bad("mcmc.grow_rate", "must be at least 1".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,29 @@
+//! Stage 2: Gaussian-splatting training. Sparse model + photos -> splats in the site's frame.
+//!
+//! The renderer's GPU forward and backward passes ([`splat_render`]) do the per-pixel work; the loss
+//! (L1 + λ D-SSIM), Adam and densification run on the CPU over the splat arrays, which are small next to the
+//! images for the scenes this tool trains (tens of thousands to a few hundred thousand splats).
+//!
+//! * [`config`]: every hyper-parameter with its default;
+//! * [`data`]: views from a site, undistorted and downscaled, with the every-8th hold-out;
+//! * [`loss`]: the photometric loss with its gradient, PSNR and SSIM;
+//! * [`model`]: parameters and per-group Adam state;
+//! * [`strategy`]: the densification strategies (default and MCMC);
+//! * [`trainer`]: the loop; [`checkpoint`]: resumable state;
+//! * [`site`]: training a site folder end to end; [`synthetic`]: scenes with known poses for tests and benches.
+
+pub mod bench;
+pub mod checkpoint;
+pub mod config;
+pub mod data;
+pub mod error;
+pub mod loss;
+pub mod model;
+pub mod site;
+pub mod strategy;
+pub mod synthetic;
+pub mod trainer;
+
+pub use config::{StrategyKind, TrainConfig};
+pub use error::TrainError;
+pub use trainer::{StepReport, TrainResult, train};

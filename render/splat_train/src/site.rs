@@ -1,0 +1,171 @@
+//! Training a site folder: `SITE/sparse/0` + `SITE/images` -> `SITE/splats.ply`, `SITE/train.json`,
+//! `SITE/train/checkpoint.bin` and optionally `SITE/train/eval/<name>.png` (render | photo, side by side).
+
+use std::path::{Path, PathBuf};
+
+use gaussians::init::{InitSettings, from_points};
+use glam::Vec3;
+use image::RgbImage;
+use serde_json::json;
+use splat_render::GpuContext;
+
+use crate::checkpoint;
+use crate::config::TrainConfig;
+use crate::data::{self, View};
+use crate::error::TrainError;
+use crate::trainer::{RunFiles, StepReport, train};
+
+/// Options of a site run beyond the hyper-parameters.
+#[derive(Debug, Clone, Default)]
+pub struct SiteRun {
+    /// Continue from `SITE/train/checkpoint.bin` when it exists.
+    pub resume: bool,
+    /// Write held-out renders next to their photos.
+    pub save_eval_renders: bool,
+}
+
+fn write_side_by_side(path: &Path, view: &View, render: &[Vec3]) -> Result<(), TrainError> {
+    let (w, h) = (view.camera.width, view.camera.height);
+    let mut img = RgbImage::new(2 * w, h);
+    let px = |c: Vec3| {
+        image::Rgb(
+            c.to_array()
+                .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8),
+        )
+    };
+    for j in 0..h {
+        for i in 0..w {
+            let k = (j * w + i) as usize;
+            img.put_pixel(i, j, px(render[k]));
+            img.put_pixel(w + i, j, px(view.pixels[k]));
+        }
+    }
+    let tmp = path.with_extension("png.tmp");
+    img.save_with_format(&tmp, image::ImageFormat::Png)
+        .map_err(|e| TrainError::Image {
+            path: path.to_path_buf(),
+            detail: e.to_string(),
+        })?;
+    std::fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))
+}
+
+/// Train `site` and write its outputs; returns the `train.json` report.
+pub fn train_site(
+    ctx: &GpuContext,
+    site: &Path,
+    cfg: &TrainConfig,
+    run: &SiteRun,
+    progress: &mut dyn FnMut(&StepReport),
+) -> Result<serde_json::Value, TrainError> {
+    cfg.validate()?;
+    let model_dir = site.join("sparse/0");
+    let model = sparse_model::SparseModel::read(&model_dir).map_err(|e| TrainError::NoModel {
+        path: site.to_path_buf(),
+        detail: e.to_string(),
+    })?;
+    if model.points3d.is_empty() {
+        return Err(TrainError::NoPoints { path: model_dir });
+    }
+    let frame = sparse_model::Site::open(site).map(|s| s.frame).ok();
+    let data = data::load(
+        &site.join("images"),
+        &model,
+        cfg.max_resolution,
+        cfg.holdout_every,
+    )?;
+    let points: Vec<Vec3> = model.points3d.values().map(|p| p.xyz.as_vec3()).collect();
+    let colours: Vec<Vec3> = model
+        .points3d
+        .values()
+        .map(|p| Vec3::from_array(p.rgb.map(|c| c as f32 / 255.0)))
+        .collect();
+    let init = from_points(
+        &points,
+        &colours,
+        &InitSettings {
+            init_scale: cfg.init_scale,
+            init_opacity: cfg.init_opacity,
+            sh_degree: cfg.sh_degree,
+        },
+    );
+    let train_dir = site.join("train");
+    std::fs::create_dir_all(&train_dir).map_err(|e| TrainError::io(&train_dir, e))?;
+    let ckpt: PathBuf = train_dir.join("checkpoint.bin");
+    let resume = if run.resume && ckpt.is_file() {
+        let c = checkpoint::load(&ckpt)?;
+        if c.config.seed != cfg.seed || c.config.strategy != cfg.strategy {
+            tracing::warn!(
+                "resuming a checkpoint made with another seed or strategy; its state is used as is"
+            );
+        }
+        Some(c)
+    } else {
+        None
+    };
+    let resumed_from = resume.as_ref().map(|c| c.step);
+    let result = train(
+        ctx,
+        cfg,
+        &data,
+        init,
+        RunFiles {
+            checkpoint: Some(ckpt.clone()),
+            resume,
+            stop_after: None,
+        },
+        progress,
+    )?;
+    let ply = site.join("splats.ply");
+    let frame_comment = match frame {
+        Some(f) if f.is_metric() => "frame ENU z-up metres (site sparse/0)".to_string(),
+        _ => "frame: the site's sparse/0 frame (arbitrary scale)".to_string(),
+    };
+    let degree_comment = format!("sh_degree {}", result.model.splats.sh_degree);
+    gaussians::write_ply(
+        &ply,
+        &result.model.splats,
+        &[
+            &frame_comment,
+            &degree_comment,
+            "trained by swarmtwin train",
+        ],
+    )?;
+    if run.save_eval_renders {
+        let dir = train_dir.join("eval");
+        std::fs::create_dir_all(&dir).map_err(|e| TrainError::io(&dir, e))?;
+        for (v, r) in data.eval.iter().zip(&result.eval_renders) {
+            let stem = Path::new(&v.name)
+                .file_stem()
+                .map_or(v.name.clone(), |s| s.to_string_lossy().into_owned());
+            write_side_by_side(&dir.join(format!("{stem}.png")), v, r)?;
+        }
+    }
+    let last = result.evaluations.last();
+    let report = json!({
+        "steps": cfg.steps,
+        "splats": result.model.len(),
+        "psnr_eval": last.map(|e| e.psnr),
+        "ssim_eval": last.map(|e| e.ssim),
+        "steps_per_second": result.steps_run as f64 / result.seconds.max(1e-9),
+        "seconds": result.seconds,
+        "config": cfg,
+        "evaluations": result.evaluations,
+        "adapter": result.adapter,
+        "train_views": data.train.len(),
+        "eval_views": data.eval.len(),
+        "width": data.train[0].camera.width,
+        "height": data.train[0].camera.height,
+        "scene_scale": data.scene_scale,
+        "final_loss": result.final_loss,
+        "resumed_from_step": resumed_from,
+        "splats_ply": ply.display().to_string(),
+        "checkpoint": ckpt.display().to_string(),
+    });
+    let path = site.join("train.json");
+    let tmp = path.with_extension("json.tmp");
+    let text =
+        serde_json::to_string_pretty(&report).map_err(|e| TrainError::io(&path, e.into()))?;
+    std::fs::write(&tmp, text).map_err(|e| TrainError::io(&path, e))?;
+    std::fs::rename(&tmp, &path).map_err(|e| TrainError::io(&path, e))?;
+    Ok(report)
+}

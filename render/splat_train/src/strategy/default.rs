@@ -1,0 +1,155 @@
+//! The 3DGS densification (gsplat `DefaultStrategy`): accumulate ‖dL/d mean2d‖ over the views that saw each splat;
+//! every `refine_every` steps in `(refine_start, refine_stop)`, duplicate small splats with a high mean gradient,
+//! split large ones in two (positions drawn from the splat, scales / 1.6), prune transparent ones (and, after the
+//! first opacity reset, huge ones); every `reset_every` steps clamp opacities to `2 · prune_opacity`.
+
+use glam::{Mat3, Vec3};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use splat_render::backward::SplatGrads;
+
+use super::{RefineReport, StepInfo, Strategy, logit, sigmoid};
+use crate::config::DefaultStrategyConfig;
+use crate::model::Model;
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct Stats {
+    grad2d: Vec<f32>,
+    count: Vec<u32>,
+}
+
+pub struct DefaultStrategy {
+    cfg: DefaultStrategyConfig,
+    stats: Stats,
+}
+
+impl DefaultStrategy {
+    pub fn new(cfg: DefaultStrategyConfig) -> Self {
+        Self {
+            cfg,
+            stats: Stats::default(),
+        }
+    }
+
+    fn refine(&mut self, info: &StepInfo, model: &mut Model, rng: &mut ChaCha8Rng) -> RefineReport {
+        let c = &self.cfg;
+        let n = model.len();
+        let g = &model.splats;
+        let max_scale = |i: usize| g.scale(i).max_element();
+        let high = |i: usize| {
+            self.stats.count[i] > 0
+                && self.stats.grad2d[i] / self.stats.count[i] as f32 > c.grow_grad2d
+        };
+        let small = |i: usize| max_scale(i) <= c.grow_scale3d * info.scene_scale;
+        let dup: Vec<usize> = (0..n).filter(|&i| high(i) && small(i)).collect();
+        let split: Vec<usize> = (0..n).filter(|&i| high(i) && !small(i)).collect();
+        let after_reset = info.step > c.reset_every;
+        let prune = |i: usize| {
+            sigmoid(g.opacity_logits[i]) < c.prune_opacity
+                || (after_reset && max_scale(i) > c.prune_scale3d * info.scene_scale)
+        };
+        let is_split: Vec<bool> = {
+            let mut v = vec![false; n];
+            for &i in &split {
+                v[i] = true;
+            }
+            v
+        };
+        // Survivors (not split, not pruned), then duplicates, then two samples per split splat.
+        let mut rows: Vec<usize> = (0..n).filter(|&i| !is_split[i] && !prune(i)).collect();
+        let kept = rows.len();
+        rows.extend(&dup);
+        let pruned = n - kept - split.len();
+        for &i in &split {
+            rows.push(i);
+            rows.push(i);
+        }
+        let mut next = model.gather(&rows);
+        let fresh: Vec<usize> = (kept..rows.len()).collect();
+        next.reset_state(&fresh);
+        // Split children: mean + R S ε, scale / 1.6.
+        let shrink = 1.6f32.ln();
+        for (j, &i) in split.iter().enumerate() {
+            let r = Mat3::from_quat(g.rotation(i));
+            let s = g.scale(i);
+            for child in 0..2 {
+                let at = kept + dup.len() + 2 * j + child;
+                let eps = Vec3::new(
+                    StandardNormal.sample(rng),
+                    StandardNormal.sample(rng),
+                    StandardNormal.sample(rng),
+                );
+                next.splats.means[at] = g.means[i] + r * (s * eps);
+                next.splats.log_scales[at] = g.log_scales[i] - Vec3::splat(shrink);
+            }
+        }
+        *model = next;
+        self.stats = Stats {
+            grad2d: vec![0.0; model.len()],
+            count: vec![0; model.len()],
+        };
+        RefineReport {
+            duplicated: dup.len(),
+            split: split.len(),
+            pruned,
+            ..Default::default()
+        }
+    }
+}
+
+impl Strategy for DefaultStrategy {
+    fn name(&self) -> &'static str {
+        "default"
+    }
+
+    fn post_backward(
+        &mut self,
+        info: &StepInfo,
+        model: &mut Model,
+        grads: &SplatGrads,
+        rng: &mut ChaCha8Rng,
+    ) -> RefineReport {
+        let c = self.cfg.clone();
+        let n = model.len();
+        if self.stats.grad2d.len() != n {
+            self.stats = Stats {
+                grad2d: vec![0.0; n],
+                count: vec![0; n],
+            };
+        }
+        let mut report = RefineReport::default();
+        if info.step >= c.refine_stop {
+            return report;
+        }
+        for (i, gr) in grads.log_scales_grad2d.iter().enumerate().take(n) {
+            if gr[3] > 0.0 {
+                self.stats.grad2d[i] += gr[3];
+                self.stats.count[i] += 1;
+            }
+        }
+        if info.step > c.refine_start && info.step % c.refine_every == 0 {
+            report = self.refine(info, model, rng);
+        }
+        if info.step % c.reset_every == 0 {
+            let cap = logit(2.0 * c.prune_opacity);
+            for o in &mut model.splats.opacity_logits {
+                *o = o.min(cap);
+            }
+            let opacity_state = &mut model.adam[3];
+            opacity_state.m.fill(0.0);
+            opacity_state.v.fill(0.0);
+            report.opacity_reset = true;
+        }
+        report
+    }
+
+    fn state(&self) -> serde_json::Value {
+        serde_json::to_value(&self.stats).unwrap_or_default()
+    }
+
+    fn restore(&mut self, state: &serde_json::Value) -> Result<(), String> {
+        self.stats = serde_json::from_value(state.clone()).map_err(|e| e.to_string())?;
+        Ok(())
+    }
+}

@@ -1,0 +1,256 @@
+//! The training loop, top to bottom: pick a view, render it (GPU), the photometric loss (CPU), backward (GPU),
+//! strategy hooks around the Adam step, evaluation, checkpoints. Every random draw comes from a ChaCha stream
+//! seeded by `(seed, step)` or `(seed, epoch)`, so a run resumed from a checkpoint continues exactly as the
+//! uninterrupted run would.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use gaussians::Gaussians;
+use glam::Vec3;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use splat_render::{GpuContext, RenderSettings, SplatRenderer};
+
+use crate::checkpoint;
+use crate::config::{StrategyKind, TrainConfig};
+use crate::data::{Dataset, View};
+use crate::error::TrainError;
+use crate::loss;
+use crate::model::Model;
+use crate::strategy::{DefaultStrategy, McmcStrategy, RefineReport, StepInfo, Strategy};
+
+/// Shown after every step (the CLI draws it as a progress bar).
+#[derive(Debug, Clone, Copy)]
+pub struct StepReport {
+    pub step: u32,
+    pub steps: u32,
+    pub loss: f32,
+    /// PSNR of this step's training view, dB.
+    pub psnr: f32,
+    pub splats: usize,
+    pub steps_per_second: f32,
+    pub refine: RefineReport,
+}
+
+/// Held-out quality at one step.
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    pub step: u32,
+    pub psnr: f32,
+    pub ssim: f32,
+    pub splats: usize,
+}
+
+pub struct TrainResult {
+    pub model: Model,
+    pub evaluations: Vec<Evaluation>,
+    /// Steps run in this process (a resumed run counts from its checkpoint).
+    pub steps_run: u32,
+    pub seconds: f64,
+    pub adapter: String,
+    pub final_loss: f32,
+    /// The held-out renders of the last evaluation (same order as the dataset's eval views).
+    pub eval_renders: Vec<Vec<Vec3>>,
+}
+
+/// Where the loop saves checkpoints, and what it resumes from.
+pub struct RunFiles {
+    pub checkpoint: Option<PathBuf>,
+    pub resume: Option<checkpoint::Checkpoint>,
+    /// Stop after this step as if the process were killed there (tests of resuming).
+    pub stop_after: Option<u32>,
+}
+
+fn strategy(cfg: &TrainConfig) -> Box<dyn Strategy> {
+    match cfg.strategy {
+        StrategyKind::Default => Box::new(DefaultStrategy::new(cfg.densify.clone())),
+        StrategyKind::Mcmc => Box::new(McmcStrategy::new(cfg.mcmc.clone())),
+    }
+}
+
+fn settings(cfg: &TrainConfig) -> RenderSettings {
+    RenderSettings {
+        background: Vec3::from_array(cfg.background),
+        ..Default::default()
+    }
+}
+
+/// Render every eval view with the whole model and score it.
+pub fn evaluate(
+    renderer: &mut SplatRenderer,
+    model: &Model,
+    degree: u32,
+    views: &[View],
+    cfg: &TrainConfig,
+) -> Result<(f32, f32, Vec<Vec<Vec3>>), TrainError> {
+    if views.is_empty() {
+        return Ok((f32::NAN, f32::NAN, Vec::new()));
+    }
+    let scene = renderer.upload(&model.at_degree(degree))?;
+    let cams: Vec<_> = views.iter().map(|v| v.camera).collect();
+    let frames = renderer.render(&scene, &cams, &settings(cfg), None)?;
+    let (mut p, mut s) = (0.0, 0.0);
+    let mut renders = Vec::new();
+    for (v, f) in views.iter().zip(frames) {
+        let clamped: Vec<Vec3> = f
+            .rgb
+            .iter()
+            .map(|c| c.clamp(Vec3::ZERO, Vec3::ONE))
+            .collect();
+        p += loss::psnr(&clamped, &v.pixels);
+        s += loss::ssim(
+            &clamped,
+            &v.pixels,
+            f.width as usize,
+            f.height as usize,
+            false,
+        )
+        .0;
+        renders.push(clamped);
+    }
+    let n = views.len() as f32;
+    Ok((p / n, s / n, renders))
+}
+
+fn active_degree(cfg: &TrainConfig, step: u32) -> u32 {
+    ((step.saturating_sub(1)) / cfg.sh_degree_interval.max(1)).min(cfg.sh_degree)
+}
+
+/// Train `init` on `data` for `cfg.steps` steps (from the checkpoint's step when resuming).
+pub fn train(
+    ctx: &GpuContext,
+    cfg: &TrainConfig,
+    data: &Dataset,
+    init: Gaussians,
+    files: RunFiles,
+    progress: &mut dyn FnMut(&StepReport),
+) -> Result<TrainResult, TrainError> {
+    cfg.validate()?;
+    let mut renderer = SplatRenderer::new(ctx);
+    let mut strategy = strategy(cfg);
+    let (mut model, start) = match files.resume {
+        Some(c) => {
+            strategy
+                .restore(&c.strategy_state)
+                .map_err(|detail| TrainError::Checkpoint {
+                    path: files.checkpoint.clone().unwrap_or_default(),
+                    detail,
+                })?;
+            (c.model, c.step)
+        }
+        None => (Model::new(init), 0),
+    };
+    let settings = settings(cfg);
+    let n_train = data.train.len();
+    let mut evaluations = Vec::new();
+    let mut eval_renders = Vec::new();
+    let t0 = Instant::now();
+    let mut final_loss = f32::NAN;
+    let mut last_good = files
+        .checkpoint
+        .as_ref()
+        .filter(|p| p.is_file())
+        .map(|p| p.display().to_string())
+        .unwrap_or_else(|| "(none yet)".into());
+    let mut order: Vec<usize> = Vec::new();
+    let mut order_epoch = u64::MAX;
+    for step in start + 1..=cfg.steps {
+        // The view: a fresh permutation of the training views every epoch.
+        let epoch = (step as u64 - 1) / n_train as u64;
+        if epoch != order_epoch {
+            order = (0..n_train).collect();
+            order.shuffle(&mut ChaCha8Rng::seed_from_u64(
+                cfg.seed ^ (epoch << 20) ^ 0x5eed,
+            ));
+            order_epoch = epoch;
+        }
+        let view = &data.train[order[(step as u64 - 1) as usize % n_train]];
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(cfg.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ step as u64);
+        let degree = active_degree(cfg, step).min(model.splats.sh_degree);
+        let lr_position = data.scene_scale
+            * cfg.lr_position
+            * (cfg.lr_position_final / cfg.lr_position).powf((step - 1) as f32 / cfg.steps as f32);
+        let info = StepInfo {
+            step,
+            scene_scale: data.scene_scale,
+            lr_position,
+        };
+
+        let scene = renderer.upload(&model.at_degree(degree))?;
+        let frame = renderer
+            .render(&scene, &[view.camera], &settings, None)?
+            .remove(0);
+        let (w, h) = (frame.width as usize, frame.height as usize);
+        let l = loss::photometric(&frame.rgb, &view.pixels, w, h, cfg.lambda_dssim);
+        let mut grads = renderer.backward(&scene, &l.grad)?;
+        strategy.pre_backward(&info, &model, &mut grads);
+        let checkpoint_name = || last_good.clone();
+        if !l.value.is_finite() {
+            return Err(TrainError::NotFinite {
+                step,
+                what: "loss".into(),
+                checkpoint: checkpoint_name(),
+            });
+        }
+        model.adam_step(&grads, degree, lr_position, cfg, step);
+        let refine = strategy.post_backward(&info, &mut model, &grads, &mut rng);
+        if let Some((group, i)) = model.first_non_finite() {
+            return Err(TrainError::NotFinite {
+                step,
+                what: format!("{group} of splat {i}"),
+                checkpoint: checkpoint_name(),
+            });
+        }
+        final_loss = l.value;
+
+        if (cfg.eval_every > 0 && step % cfg.eval_every == 0) || step == cfg.steps {
+            let (psnr, ssim, renders) = evaluate(&mut renderer, &model, degree, &data.eval, cfg)?;
+            tracing::info!(
+                step,
+                psnr,
+                ssim,
+                splats = model.len(),
+                "held-out evaluation"
+            );
+            evaluations.push(Evaluation {
+                step,
+                psnr,
+                ssim,
+                splats: model.len(),
+            });
+            eval_renders = renders;
+        }
+        if let Some(path) = &files.checkpoint
+            && (step % cfg.checkpoint_every == 0 || step == cfg.steps)
+        {
+            checkpoint::save(path, step, &model, strategy.name(), strategy.state(), cfg)?;
+            last_good = path.display().to_string();
+        }
+        let elapsed = t0.elapsed().as_secs_f32().max(1e-6);
+        progress(&StepReport {
+            step,
+            steps: cfg.steps,
+            loss: l.value,
+            psnr: loss::psnr(&frame.rgb, &view.pixels),
+            splats: model.len(),
+            steps_per_second: (step - start) as f32 / elapsed,
+            refine,
+        });
+        if files.stop_after == Some(step) {
+            break;
+        }
+    }
+    Ok(TrainResult {
+        model,
+        evaluations,
+        steps_run: cfg.steps.saturating_sub(start),
+        seconds: t0.elapsed().as_secs_f64(),
+        adapter: ctx.adapter_description(),
+        final_loss,
+        eval_renders,
+    })
+}

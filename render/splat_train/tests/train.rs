@@ -1,0 +1,194 @@
+//! Training end to end on lavapipe: it learns, resuming is exact, NaNs stop it with the last checkpoint kept, and
+//! bad sites are clear errors.
+
+use std::path::Path;
+
+use splat_render::GpuContext;
+use splat_train::checkpoint;
+use splat_train::trainer::{RunFiles, evaluate, train};
+use splat_train::{TrainConfig, TrainError, synthetic};
+
+fn gpu() -> GpuContext {
+    GpuContext::new().expect("a wgpu adapter (install mesa-vulkan-drivers for lavapipe)")
+}
+
+fn small_config(steps: u32) -> TrainConfig {
+    let mut cfg = TrainConfig {
+        steps,
+        max_resolution: 48,
+        seed: 7,
+        checkpoint_every: 20,
+        sh_degree_interval: 40,
+        ..Default::default()
+    };
+    cfg.densify.refine_start = 30;
+    cfg.densify.refine_every = 30;
+    cfg
+}
+
+fn none() -> RunFiles {
+    RunFiles {
+        checkpoint: None,
+        resume: None,
+        stop_after: None,
+    }
+}
+
+#[test]
+fn training_improves_held_out_psnr_and_densifies() {
+    let ctx = gpu();
+    let (data, init) = synthetic::dataset(&ctx, 16, 48, 8, 800, 2, 1).unwrap();
+    assert_eq!((data.train.len(), data.eval.len()), (14, 2));
+    let cfg = small_config(200);
+    let mut r = splat_render::SplatRenderer::new(&ctx);
+    let (before, _, _) = evaluate(
+        &mut r,
+        &splat_train::model::Model::new(init.clone()),
+        0,
+        &data.eval,
+        &cfg,
+    )
+    .unwrap();
+    let mut reports = Vec::new();
+    let out = train(&ctx, &cfg, &data, init, none(), &mut |s| reports.push(*s)).unwrap();
+    let after = out.evaluations.last().unwrap().psnr;
+    println!(
+        "held-out PSNR {before:.2} -> {after:.2} dB, {} splats",
+        out.model.len()
+    );
+    assert!(
+        after > before + 4.0,
+        "held-out PSNR {before:.2} -> {after:.2} dB"
+    );
+    assert!(after > 18.0);
+    assert_eq!(reports.len(), 200);
+    assert!(
+        reports
+            .iter()
+            .any(|s| s.refine.duplicated + s.refine.split > 0),
+        "no densification happened"
+    );
+    assert!(out.model.len() > 800);
+}
+
+#[test]
+fn a_killed_run_resumed_from_its_checkpoint_equals_the_uninterrupted_run() {
+    let ctx = gpu();
+    let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 2).unwrap();
+    let cfg = small_config(70);
+    let whole = train(&ctx, &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap();
+
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("checkpoint.bin");
+    // Killed after step 55: the last checkpoint is step 40 (every 20), so 15 steps are redone.
+    let files = RunFiles {
+        checkpoint: Some(ckpt.clone()),
+        resume: None,
+        stop_after: Some(55),
+    };
+    train(&ctx, &cfg, &data, init.clone(), files, &mut |_| {}).unwrap();
+    let c = checkpoint::load(&ckpt).unwrap();
+    assert_eq!(c.step, 40);
+    let files = RunFiles {
+        checkpoint: Some(ckpt.clone()),
+        resume: Some(c),
+        stop_after: None,
+    };
+    let resumed = train(&ctx, &cfg, &data, init, files, &mut |_| {}).unwrap();
+    assert_eq!(resumed.steps_run, 30);
+    assert!(
+        resumed.model == whole.model,
+        "resumed and uninterrupted runs differ"
+    );
+    assert_eq!(
+        resumed.evaluations.last().unwrap().psnr,
+        whole.evaluations.last().unwrap().psnr
+    );
+}
+
+#[test]
+fn a_non_finite_value_stops_training_and_keeps_the_last_checkpoint() {
+    let ctx = gpu();
+    let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 200, 0, 3).unwrap();
+    let mut cfg = small_config(60);
+    cfg.checkpoint_every = 5;
+    // Absurd scale steps overflow exp() within a few steps of the first refine.
+    cfg.lr_scale = 1e6;
+    cfg.lr_opacity = 1e6;
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("checkpoint.bin");
+    let files = RunFiles {
+        checkpoint: Some(ckpt.clone()),
+        resume: None,
+        stop_after: None,
+    };
+    let err = match train(&ctx, &cfg, &data, init, files, &mut |_| {}) {
+        Err(e) => e,
+        Ok(_) => panic!("training with absurd learning rates finished"),
+    };
+    let msg = err.to_string();
+    println!("{msg}");
+    let TrainError::NotFinite { step, .. } = err else {
+        panic!("expected a NotFinite error, got {msg}");
+    };
+    assert!(msg.contains(&format!("step {step}")));
+    if step > 5 {
+        let c = checkpoint::load(&ckpt).unwrap();
+        assert!(c.step < step && c.model.first_non_finite().is_none());
+        assert!(msg.contains("checkpoint.bin"));
+    }
+}
+
+fn shared(rel: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/datasets")
+        .join(rel)
+}
+
+#[test]
+fn bad_sites_are_clear_errors() {
+    let ctx = gpu();
+    let cfg = small_config(5);
+    let run = splat_train::site::SiteRun::default();
+    let d = tempfile::tempdir().unwrap();
+    let empty = d.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let e = splat_train::site::train_site(&ctx, &empty, &cfg, &run, &mut |_| {}).unwrap_err();
+    assert!(matches!(e, TrainError::NoModel { .. }), "{e}");
+    assert!(e.to_string().contains("swarmtwin reconstruct"), "{e}");
+
+    // The banana model with its photos missing, then one photo of the wrong shape, then no points.
+    let site = d.path().join("site");
+    let model = sparse_model::SparseModel::read(&shared("banana_brush/sparse/0")).unwrap();
+    model
+        .write(&site.join("sparse/0"), sparse_model::ModelFormat::Binary)
+        .unwrap();
+    std::fs::create_dir_all(site.join("images")).unwrap();
+    let e = splat_train::site::train_site(&ctx, &site, &cfg, &run, &mut |_| {}).unwrap_err();
+    assert!(
+        matches!(e, TrainError::Image { .. }) && e.to_string().contains(".JPG"),
+        "{e}"
+    );
+    for im in model.images.values() {
+        image::RgbImage::new(30, 30)
+            .save(site.join("images").join(&im.name))
+            .unwrap();
+    }
+    let e = splat_train::site::train_site(&ctx, &site, &cfg, &run, &mut |_| {}).unwrap_err();
+    assert!(e.to_string().contains("different shape"), "{e}");
+    let mut no_points = model.clone();
+    no_points.points3d.clear();
+    no_points
+        .write(&site.join("sparse/0"), sparse_model::ModelFormat::Binary)
+        .unwrap();
+    let e = splat_train::site::train_site(&ctx, &site, &cfg, &run, &mut |_| {}).unwrap_err();
+    assert!(matches!(e, TrainError::NoPoints { .. }), "{e}");
+    let mut bad = cfg.clone();
+    bad.max_resolution = 2;
+    assert!(
+        bad.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("max_resolution")
+    );
+}
