@@ -3,8 +3,8 @@
 //! hard cuts (α ≤ 0.99, skip α < 1/255, stop at T < 1e-4, the tile cut) so that central differences are meaningful.
 //!
 //! Gradients flow from `dL/d(colour image)` to every raw parameter: means, log-scales, quaternions (through the
-//! normalisation), opacity logits, and SH coefficients (through the `max(·, 0)` clamp). The view direction of the
-//! SH lookup is treated as constant (no gradient to the means through it), as in the GPU kernels.
+//! normalisation), opacity logits, and SH coefficients (through the `max(·, 0)` clamp); the means also get the
+//! gradient through the SH viewing direction.
 
 use gaussians::{Gaussians, sh};
 use glam::{DMat2, DMat3, DQuat, DVec2, DVec3, Vec3};
@@ -277,9 +277,8 @@ pub fn backward_f64(
     let mut d_conic = vec![DVec3::ZERO; n];
     let mut d_colour = vec![DVec3::ZERO; n];
     let mut d_opacity = vec![0.0f64; n];
-    for k in 0..w * h {
+    for (k, &dl) in dl_dcolour.iter().enumerate().take(w * h) {
         let (px, py) = (k % w, k / w);
-        let dl = dl_dcolour[k];
         let mut t = b.t_final[k];
         // Colour of everything behind the current splat, background included, as seen through it.
         let mut behind = bg * t;
@@ -338,13 +337,19 @@ fn project_backward(
     let dir = (v(g.means[i]) - c.centre).normalize();
     let basis = sh::basis(g.sh_degree, dir.as_vec3());
     let k = g.coeffs_per_splat();
+    let mut d_dir = DVec3::ZERO;
     for (j, bk) in basis.iter().enumerate() {
+        let coeff = g.sh_of(i)[j];
         for ch in 0..3 {
             if !sp.clamped[ch] {
                 out.sh[i * k + j][ch] += d_colour[ch] * *bk as f64;
+                d_dir += basis_gradient(j, dir) * (d_colour[ch] * coeff[ch] as f64);
             }
         }
     }
+    // dir = (m − centre) / |m − centre|.
+    let dist = (v(g.means[i]) - c.centre).length();
+    out.means[i] += (d_dir - dir * dir.dot(d_dir)) / dist;
     // Conic = inverse(Σ2D): dL/dΣ2D = −Q G Q with G the symmetric gradient of Q.
     let q = DMat2::from_cols(
         DVec2::new(sp.conic.x, sp.conic.y),
@@ -463,4 +468,37 @@ pub fn quat_backward(q: DQuat, g: DMat3) -> DQuat {
         (dn.z - n.z * dot) / len,
         (dn.w - n.w * dot) / len,
     )
+}
+
+/// ∇ of SH basis function `k` (the order of `gaussians::sh::basis`) with respect to the direction's components.
+pub fn basis_gradient(k: usize, d: DVec3) -> DVec3 {
+    let (x, y, z) = (d.x, d.y, d.z);
+    let c1 = sh::C1 as f64;
+    let c2 = sh::C2.map(|c| c as f64);
+    let c3 = sh::C3.map(|c| c as f64);
+    match k {
+        1 => DVec3::new(0.0, -c1, 0.0),
+        2 => DVec3::new(0.0, 0.0, c1),
+        3 => DVec3::new(-c1, 0.0, 0.0),
+        4 => c2[0] * DVec3::new(y, x, 0.0),
+        5 => c2[1] * DVec3::new(0.0, z, y),
+        6 => c2[2] * DVec3::new(-2.0 * x, -2.0 * y, 4.0 * z),
+        7 => c2[3] * DVec3::new(z, 0.0, x),
+        8 => c2[4] * DVec3::new(2.0 * x, -2.0 * y, 0.0),
+        9 => c3[0] * DVec3::new(6.0 * x * y, 3.0 * x * x - 3.0 * y * y, 0.0),
+        10 => c3[1] * DVec3::new(y * z, x * z, x * y),
+        11 => c3[2] * DVec3::new(-2.0 * x * y, 4.0 * z * z - x * x - 3.0 * y * y, 8.0 * y * z),
+        12 => {
+            c3[3]
+                * DVec3::new(
+                    -6.0 * x * z,
+                    -6.0 * y * z,
+                    6.0 * z * z - 3.0 * x * x - 3.0 * y * y,
+                )
+        }
+        13 => c3[4] * DVec3::new(4.0 * z * z - 3.0 * x * x - y * y, -2.0 * x * y, 8.0 * x * z),
+        14 => c3[5] * DVec3::new(2.0 * x * z, -2.0 * y * z, x * x - y * y),
+        15 => c3[6] * DVec3::new(3.0 * x * x - 3.0 * y * y, -6.0 * x * y, 0.0),
+        _ => DVec3::ZERO,
+    }
 }

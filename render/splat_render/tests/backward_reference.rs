@@ -49,12 +49,11 @@ fn check(name: &str, analytic: f64, numeric: f64) {
     );
 }
 
-/// Degree 0 checks means, scales, rotations, opacities and the DC term; degree 2 checks the higher SH bands (with
-/// view-dependent colour the means also get a gradient through the viewing direction, which the renderer's
-/// backward leaves out, as noted in `reference_backward.rs`).
+/// Every parameter group at SH degree 0, 2 and 3 (with view-dependent colour the means also get the gradient
+/// through the viewing direction).
 #[test]
 fn every_parameter_group_matches_finite_differences() {
-    for degree in [0u32, 2] {
+    for degree in [0u32, 2, 3] {
         check_degree(degree);
     }
 }
@@ -143,7 +142,7 @@ fn check_degree(degree: u32) {
             |g| g.opacity_logits[i],
         );
         check(&format!("opacity[{i}]"), grads.opacity_logits[i], n);
-        for j in [0usize, 1, 3, 5, 8].into_iter().filter(|&j| j < k) {
+        for j in [0usize, 1, 3, 5, 8, 10, 15].into_iter().filter(|&j| j < k) {
             for ch in 0..3 {
                 let idx = i * k + j;
                 let n = fd(

@@ -40,6 +40,9 @@ pub struct TrainConfig {
     /// Position learning rate at the start and end, times the scene scale (exponential decay over `steps`).
     pub lr_position: f32,
     pub lr_position_final: f32,
+    /// Steps over which the position LR decays from `lr_position` to `lr_position_final` (INRIA
+    /// `position_lr_max_steps` is 30 000); 0, the default, ties it to `steps` (gsplat).
+    pub lr_position_steps: u32,
     pub lr_sh0: f32,
     /// Higher SH bands (INRIA: sh0 / 20).
     pub lr_sh_rest: f32,
@@ -136,6 +139,7 @@ impl Default for TrainConfig {
             background: [0.0; 3],
             lr_position: 1.6e-4,
             lr_position_final: 1.6e-6,
+            lr_position_steps: 0,
             lr_sh0: 2.5e-3,
             lr_sh_rest: 2.5e-3 / 20.0,
             lr_opacity: 5e-2,

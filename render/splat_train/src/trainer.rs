@@ -171,9 +171,15 @@ pub fn train(
         let mut rng =
             ChaCha8Rng::seed_from_u64(cfg.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ step as u64);
         let degree = active_degree(cfg, step).min(model.splats.sh_degree);
+        let decay_steps = if cfg.lr_position_steps == 0 {
+            cfg.steps
+        } else {
+            cfg.lr_position_steps
+        };
+        let progress_lr = ((step - 1) as f32 / decay_steps as f32).min(1.0);
         let lr_position = data.scene_scale
             * cfg.lr_position
-            * (cfg.lr_position_final / cfg.lr_position).powf((step - 1) as f32 / cfg.steps as f32);
+            * (cfg.lr_position_final / cfg.lr_position).powf(progress_lr);
         let info = StepInfo {
             step,
             scene_scale: data.scene_scale,

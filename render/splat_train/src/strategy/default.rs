@@ -128,10 +128,10 @@ impl Strategy for DefaultStrategy {
                 self.stats.count[i] += 1;
             }
         }
-        if info.step > c.refine_start && info.step % c.refine_every == 0 {
+        if info.step > c.refine_start && info.step.is_multiple_of(c.refine_every) {
             report = self.refine(info, model, rng);
         }
-        if info.step % c.reset_every == 0 {
+        if info.step.is_multiple_of(c.reset_every) {
             let cap = logit(2.0 * c.prune_opacity);
             for o in &mut model.splats.opacity_logits {
                 *o = o.min(cap);

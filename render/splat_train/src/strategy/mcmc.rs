@@ -73,7 +73,7 @@ impl Strategy for McmcStrategy {
         let mut report = RefineReport::default();
         if info.step > c.refine_start
             && info.step < c.refine_stop
-            && info.step % c.refine_every == 0
+            && info.step.is_multiple_of(c.refine_every)
         {
             let n = model.len();
             let opac: Vec<f32> = model

@@ -48,6 +48,31 @@ fn sh_basis(k: u32, d: vec3<f32>) -> f32 {
     }
 }
 
+// The gradient of `sh_basis(k, d)` with respect to d's components (d held unnormalised).
+fn sh_basis_grad(k: u32, d: vec3<f32>) -> vec3<f32> {
+    let x = d.x;
+    let y = d.y;
+    let z = d.z;
+    switch k {
+        case 1u: { return vec3<f32>(0.0, -0.4886025119029199, 0.0); }
+        case 2u: { return vec3<f32>(0.0, 0.0, 0.4886025119029199); }
+        case 3u: { return vec3<f32>(-0.4886025119029199, 0.0, 0.0); }
+        case 4u: { return 1.0925484305920792 * vec3<f32>(y, x, 0.0); }
+        case 5u: { return -1.0925484305920792 * vec3<f32>(0.0, z, y); }
+        case 6u: { return 0.31539156525252005 * vec3<f32>(-2.0 * x, -2.0 * y, 4.0 * z); }
+        case 7u: { return -1.0925484305920792 * vec3<f32>(z, 0.0, x); }
+        case 8u: { return 0.5462742152960396 * vec3<f32>(2.0 * x, -2.0 * y, 0.0); }
+        case 9u: { return -0.5900435899266435 * vec3<f32>(6.0 * x * y, 3.0 * x * x - 3.0 * y * y, 0.0); }
+        case 10u: { return 2.890611442640554 * vec3<f32>(y * z, x * z, x * y); }
+        case 11u: { return -0.4570457994644658 * vec3<f32>(-2.0 * x * y, 4.0 * z * z - x * x - 3.0 * y * y, 8.0 * y * z); }
+        case 12u: { return 0.3731763325901154 * vec3<f32>(-6.0 * x * z, -6.0 * y * z, 6.0 * z * z - 3.0 * x * x - 3.0 * y * y); }
+        case 13u: { return -0.4570457994644658 * vec3<f32>(4.0 * z * z - 3.0 * x * x - y * y, -2.0 * x * y, 8.0 * x * z); }
+        case 14u: { return 1.445305721320277 * vec3<f32>(2.0 * x * z, -2.0 * y * z, x * x - y * y); }
+        case 15u: { return -0.5900435899266435 * vec3<f32>(3.0 * x * x - 3.0 * y * y, -6.0 * x * y, 0.0); }
+        default: { return vec3<f32>(0.0); }
+    }
+}
+
 fn quat_to_mat(q: vec4<f32>) -> mat3x3<f32> {
     let w = q.x;
     let x = q.y;
@@ -120,13 +145,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         raw += sh_basis(k, dir) * vec3<f32>(sh[sh_base + 3u * k], sh[sh_base + 3u * k + 1u], sh[sh_base + 3u * k + 2u]);
     }
     let keep = select(vec3<f32>(0.0), vec3<f32>(1.0), raw >= vec3<f32>(0.0));
+    var d_dir = vec3<f32>(0.0);
     for (var k = 0u; k < nk; k++) {
         let b = sh_basis(k, dir);
-        let gk = d_colour * keep * b;
+        let dc = d_colour * keep;
+        let gk = dc * b;
         g_sh[base + 3u * k] = gk.x;
         g_sh[base + 3u * k + 1u] = gk.y;
         g_sh[base + 3u * k + 2u] = gk.z;
+        let coeff = vec3<f32>(sh[sh_base + 3u * k], sh[sh_base + 3u * k + 1u], sh[sh_base + 3u * k + 2u]);
+        d_dir += sh_basis_grad(k, dir) * dot(dc, coeff);
     }
+    // dir = (m - centre) / |m - centre|.
+    let d_mean_dir = (d_dir - dir * dot(dir, d_dir)) / length(m.xyz - cam.centre.xyz);
 
     // Conic = inverse(cov2d): dL/dcov2d = -Q G Q, G the symmetric gradient of Q.
     let qm = mat2x2<f32>(vec2<f32>(pr.conic_radius.x, pr.conic_radius.y), vec2<f32>(pr.conic_radius.y, pr.conic_radius.z));
@@ -180,7 +211,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     d_p.x += d_mean2d.x * fx / p.z;
     d_p.y += d_mean2d.y * fy / p.z;
     d_p.z += -(d_mean2d.x * fx * p.x + d_mean2d.y * fy * p.y) / z2;
-    let d_mean = transpose(w) * d_p;
+    let d_mean = transpose(w) * d_p + d_mean_dir;
 
     let d_sigma = transpose(w) * d_sigma_c * w;
     let d_m = 2.0 * d_sigma * rs;
