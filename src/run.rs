@@ -1,7 +1,7 @@
-//! `swarmtwin run IMAGES_DIR -o OUT`: the whole job. Reconstruct the site, render a fly-through of its splats,
-//! then validate the default swarm scenario in it. Until the trainer lands, the splats are the trainer's
-//! initialisation from the sparse points (`SITE/splats_init.ply`); a trained `SITE/splats.ply` is used when present.
-//! Later stages (train, collision mesh) join here as they land.
+//! `swarmtwin run IMAGES_DIR -o OUT`: the whole job. Reconstruct the site, train its splats (a short run by
+//! default), render a fly-through of them, then validate the default swarm scenario in the site. With
+//! `--train-steps 0` the fly-through shows the trainer's initialisation from the sparse points
+//! (`SITE/splats_init.ply`). Later stages (collision mesh, AirSim server) join here as they land.
 
 use std::path::{Path, PathBuf};
 
@@ -22,6 +22,13 @@ pub struct Args {
     pub max_image_size: u32,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Training steps for the site's splats (0: skip training and render the splats initialised from the sparse
+    /// points). An existing SITE/splats.ply is kept.
+    #[arg(long, default_value_t = 600)]
+    pub train_steps: u32,
+    /// Longest image side for training.
+    #[arg(long, default_value_t = 320)]
+    pub train_resolution: u32,
     /// Frames of the rendered fly-through along the registered photos.
     #[arg(long, default_value_t = 48)]
     pub fly_through_frames: usize,
@@ -49,12 +56,7 @@ fn site_splats(site: &Path) -> Result<PathBuf> {
             model_dir.display()
         );
     }
-    let points: Vec<Vec3> = model.points3d.values().map(|p| p.xyz.as_vec3()).collect();
-    let colours: Vec<Vec3> = model
-        .points3d
-        .values()
-        .map(|p| Vec3::from_array(p.rgb.map(|c| c as f32 / 255.0)))
-        .collect();
+    let (points, colours) = model.point_cloud();
     // Opaque enough to read as a surface in the fly-through (the trainer starts from 0.1 and learns it).
     let settings = gaussians::init::InitSettings {
         init_opacity: 0.7,
@@ -97,6 +99,20 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
         },
         verbose,
     )?;
+    if a.train_steps > 0 && !site.join("splats.ply").is_file() {
+        crate::train::run(crate::train::Args {
+            site: site.clone(),
+            steps: a.train_steps,
+            max_resolution: a.train_resolution,
+            seed: a.seed,
+            eval_every: 0,
+            checkpoint_every: 200,
+            resume: true,
+            strategy: "default".into(),
+            config: None,
+            save_eval_renders: true,
+        })?;
+    }
     let splats = site_splats(&site)?;
     let flythrough = site.join("render/flythrough");
     crate::render::run(crate::render::Args::fly_through(
@@ -122,6 +138,10 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
     );
     println!("  sparse points   {}", site.join("points.ply").display());
     println!("  splats          {}", splats.display());
+    if site.join("train.json").is_file() {
+        println!("  training report {}", site.join("train.json").display());
+        println!("  held-out views  {}", site.join("train/eval").display());
+    }
     println!("  fly-through     {}", flythrough.join("rgb").display());
     println!(
         "  swarm metrics   {}",

@@ -132,6 +132,19 @@ impl SparseModel {
     }
 
     /// Images sorted by name (COLMAP ids are arbitrary; names are what users and splits refer to).
+    /// The 3-D points as f32 positions (world frame) and RGB colours in 0..1, in point-id order.
+    pub fn point_cloud(&self) -> (Vec<glam::Vec3>, Vec<glam::Vec3>) {
+        self.points3d
+            .values()
+            .map(|p| {
+                (
+                    p.xyz.as_vec3(),
+                    glam::Vec3::from_array(p.rgb.map(|c| c as f32 / 255.0)),
+                )
+            })
+            .unzip()
+    }
+
     pub fn images_by_name(&self) -> Vec<&Image> {
         let mut v: Vec<&Image> = self.images.values().collect();
         v.sort_by(|a, b| a.name.cmp(&b.name));

@@ -73,12 +73,7 @@ pub fn train_site(
         cfg.max_resolution,
         cfg.holdout_every,
     )?;
-    let points: Vec<Vec3> = model.points3d.values().map(|p| p.xyz.as_vec3()).collect();
-    let colours: Vec<Vec3> = model
-        .points3d
-        .values()
-        .map(|p| Vec3::from_array(p.rgb.map(|c| c as f32 / 255.0)))
-        .collect();
+    let (points, colours) = model.point_cloud();
     let init = from_points(
         &points,
         &colours,

@@ -3,13 +3,6 @@
 // low-pass, the clamped EWA Jacobian, R S S^T R^T and the quaternion normalisation. Mirrors
 // `reference_backward.rs`.
 
-struct Chunk {
-    offset: u32,
-    count: u32,
-    sh_degree: u32,
-    coeffs: u32,
-}
-
 @group(0) @binding(0) var<uniform> cam: Camera;
 @group(0) @binding(1) var<storage, read> projected: array<Projected>;
 @group(0) @binding(2) var<storage, read> grad2d: array<vec4<f32>>;
@@ -73,17 +66,6 @@ fn sh_basis_grad(k: u32, d: vec3<f32>) -> vec3<f32> {
     }
 }
 
-fn quat_to_mat(q: vec4<f32>) -> mat3x3<f32> {
-    let w = q.x;
-    let x = q.y;
-    let y = q.z;
-    let z = q.w;
-    return mat3x3<f32>(
-        vec3<f32>(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)),
-        vec3<f32>(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)),
-        vec3<f32>(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)),
-    );
-}
 
 // dL/dq for R(q / |q|) given G = dL/dR (column-major: G[c][r] = dL/dR_rc); q = (w, x, y, z).
 fn quat_backward(q: vec4<f32>, g: mat3x3<f32>) -> vec4<f32> {

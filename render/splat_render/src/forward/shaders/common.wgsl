@@ -49,3 +49,24 @@ fn tile_count(p: Projected, tiles: vec2<u32>) -> u32 {
     let rect = tile_rect(p.xy_depth_opacity.xy, p.conic_radius.w, tiles);
     return (rect.z - rect.x) * (rect.w - rect.y);
 }
+
+// One chunk of splat parameters (bindings of group 1 in the projection passes).
+struct Chunk {
+    offset: u32,     // index of the chunk's first splat in the scene
+    count: u32,      // splats in this chunk
+    sh_degree: u32,
+    coeffs: u32,     // SH coefficients per colour channel, (degree + 1)^2
+}
+
+// Rotation matrix of a normalised quaternion q = (w, x, y, z).
+fn quat_to_mat(q: vec4<f32>) -> mat3x3<f32> {
+    let w = q.x;
+    let x = q.y;
+    let y = q.z;
+    let z = q.w;
+    return mat3x3<f32>(
+        vec3<f32>(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)),
+        vec3<f32>(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)),
+        vec3<f32>(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)),
+    );
+}

@@ -1,13 +1,6 @@
 // Stage 1: project each splat of one chunk for one camera (EWA with the clamped Jacobian, low-pass, 3-sigma
 // radius, frustum and screen culling, SH colour) and write its depth sort key.
 
-struct Chunk {
-    offset: u32,     // index of the chunk's first splat in the scene
-    count: u32,      // splats in this chunk
-    sh_degree: u32,
-    coeffs: u32,     // SH coefficients per colour channel, (degree + 1)^2
-}
-
 @group(0) @binding(0) var<uniform> cam: Camera;
 @group(0) @binding(1) var<storage, read_write> projected: array<Projected>;
 @group(0) @binding(2) var<storage, read_write> depth_keys: array<KeyValue>;
@@ -54,18 +47,6 @@ fn sh_colour(base: u32, degree: u32, d: vec3<f32>) -> vec3<f32> {
     return max(c, vec3<f32>(0.0));
 }
 
-// Rotation matrix of a normalised quaternion q = (w, x, y, z).
-fn quat_to_mat(q: vec4<f32>) -> mat3x3<f32> {
-    let w = q.x;
-    let x = q.y;
-    let y = q.z;
-    let z = q.w;
-    return mat3x3<f32>(
-        vec3<f32>(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)),
-        vec3<f32>(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)),
-        vec3<f32>(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)),
-    );
-}
 
 @compute @workgroup_size(256)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
