@@ -6,8 +6,10 @@ PY := $(VENV)/bin/python
 BIN := target/release/swarmtwin
 DEMO_OUT ?= out/demo
 APT_PACKAGES := mesa-vulkan-drivers libvulkan1 vulkan-tools fonts-dejavu-core
+# Mesa's drivers probe for a Wayland session and complain without a runtime directory: give them a private one.
+export XDG_RUNTIME_DIR ?= /tmp/swarmtwin-runtime-$(shell id -u)
 
-.PHONY: setup apt venv build demo test lint test-rust test-python clean
+.PHONY: setup apt venv build demo test lint test-rust test-python clean runtime-dir
 
 setup: apt venv build
 
@@ -31,14 +33,17 @@ $(VENV)/.installed: recon/pyproject.toml
 build:
 	cargo build --release --locked
 
-demo: setup
+demo: setup runtime-dir
 	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT)
 
 lint:
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets --locked -- -D warnings
 
-test-rust:
+runtime-dir:
+	@mkdir -p -m 0700 $(XDG_RUNTIME_DIR)
+
+test-rust: runtime-dir
 	SWARMTWIN_PYTHON=$(abspath $(PY)) cargo test --workspace --locked
 
 test-python:

@@ -24,8 +24,8 @@ pub struct TrainBench {
     pub seconds: f64,
 }
 
-/// The synthetic scene at `size`² for `steps` steps (densification from step 100 every 100 steps, as Brush's
-/// `--refine-every 100` run).
+/// The synthetic scene at `size`² for `steps` steps (default densification: from step 100 every 100 steps, as
+/// Brush's `--refine-every 100` run).
 pub fn synthetic_run(
     ctx: &GpuContext,
     size: u32,
@@ -33,14 +33,13 @@ pub fn synthetic_run(
     seed: u64,
 ) -> Result<TrainBench, TrainError> {
     let (data, init) = synthetic::dataset(ctx, 24, size, 8, 1600, 3, seed)?;
-    let mut cfg = TrainConfig {
+    let cfg = TrainConfig {
         steps,
         max_resolution: size,
         seed,
+        sh_degree_interval: 200,
         ..Default::default()
     };
-    cfg.densify.refine_start = 100;
-    cfg.sh_degree_interval = 200;
     let r = train(
         ctx,
         &cfg,

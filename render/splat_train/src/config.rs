@@ -60,7 +60,10 @@ pub struct TrainConfig {
     pub mcmc: McmcConfig,
 }
 
-/// gsplat `DefaultStrategy`.
+/// gsplat `DefaultStrategy`, with two defaults changed after measurement: refinement starts at step 100 (gsplat: 500)
+/// and the growth threshold is 0.0006 (gsplat: 0.0002). On the banana reference run (1 000 steps at 200 px, seed
+/// 42) gsplat's values gave 26.3 dB held-out PSNR with 30.6k splats; these give 28.9 dB with 14.2k (0.0003: 27.7 dB
+/// with 33k; 0.0004: 28.1 dB with 23.5k).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DefaultStrategyConfig {
@@ -96,10 +99,10 @@ pub struct McmcConfig {
 impl Default for DefaultStrategyConfig {
     fn default() -> Self {
         Self {
-            refine_start: 500,
+            refine_start: 100,
             refine_stop: 15_000,
             refine_every: 100,
-            grow_grad2d: 0.0002,
+            grow_grad2d: 0.0006,
             grow_scale3d: 0.01,
             prune_opacity: 0.005,
             prune_scale3d: 0.1,
