@@ -22,6 +22,18 @@ fn psnr(a: &[u8], b: &[u8]) -> f64 {
     10.0 * (1.0 / mse).log10()
 }
 
+/// `swarmtwin render SPLATS --cameras CAMERAS -o OUT` (more arguments can be added before running it).
+fn render(splats: &Path, cameras: &Path, out: &Path) -> std::process::Command {
+    let mut c = swarmtwin();
+    c.arg("render")
+        .arg(splats)
+        .arg("--cameras")
+        .arg(cameras)
+        .arg("-o")
+        .arg(out);
+    c
+}
+
 fn report(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("render.json")).unwrap()).unwrap()
 }
@@ -31,15 +43,11 @@ fn rendering_brush_splats_reproduces_brushs_own_renders() {
     let root = shared("banana_brush");
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("render");
-    run_ok(
-        swarmtwin()
-            .arg("render")
-            .arg(root.join("splats.ply"))
-            .arg("--cameras")
-            .arg(root.join("sparse/0"))
-            .arg("-o")
-            .arg(&out),
-    );
+    run_ok(&mut render(
+        &root.join("splats.ply"),
+        &root.join("sparse/0"),
+        &out,
+    ));
     let r = report(&out);
     for key in ["frames", "width", "height", "frames_per_second", "adapter"] {
         assert!(r.get(key).is_some(), "render.json lacks {key}: {r}");
@@ -79,13 +87,11 @@ fn rendering_brush_splats_reproduces_brushs_own_renders() {
     // full-size render differs mainly by resampling splats that were fitted at 200 px.
     let small = d.path().join("small");
     run_ok(
-        swarmtwin()
-            .arg("render")
-            .arg(root.join("splats.ply"))
-            .arg("--cameras")
-            .arg(root.join("sparse/0"))
-            .args(["--width", "200", "--no-depth", "-o"])
-            .arg(&small),
+        render(&root.join("splats.ply"), &root.join("sparse/0"), &small).args([
+            "--width",
+            "200",
+            "--no-depth",
+        ]),
     );
     for name in ["DSC_0423", "DSC_0431"] {
         let want = image::open(root.join(format!("reference_renders/{name}.png")))
@@ -120,15 +126,7 @@ fn cameras_json_trajectories_and_meshes() {
     )
     .unwrap();
     let out = d.path().join("json");
-    run_ok(
-        swarmtwin()
-            .arg("render")
-            .arg(root.join("splats.ply"))
-            .arg("--cameras")
-            .arg(&cams)
-            .arg("-o")
-            .arg(&out),
-    );
+    run_ok(&mut render(&root.join("splats.ply"), &cams, &out));
     let r = report(&out);
     assert_eq!(r["frames"], 2);
     assert_eq!(r["sizes"], serde_json::json!([[48, 32], [96, 64]]));
@@ -149,11 +147,7 @@ fn cameras_json_trajectories_and_meshes() {
     .unwrap();
     let out = d.path().join("traj");
     run_ok(
-        swarmtwin()
-            .arg("render")
-            .arg(root.join("splats.ply"))
-            .arg("--cameras")
-            .arg(&traj)
+        render(&root.join("splats.ply"), &traj, &out)
             .args([
                 "--width",
                 "64",
@@ -163,9 +157,7 @@ fn cameras_json_trajectories_and_meshes() {
                 "0",
                 "--mesh",
             ])
-            .arg(&obj)
-            .arg("-o")
-            .arg(&out),
+            .arg(&obj),
     );
     let r = report(&out);
     assert_eq!(r["frames"], 2, "UAV 0 only: {r}");
@@ -197,13 +189,7 @@ fn bad_inputs_are_clear_errors() {
         r#"{"cameras": [{"width": 10, "height": 10, "position": [0,0,0], "look_at": [0,0,1]}]}"#,
     )
     .unwrap();
-    let out = swarmtwin()
-        .arg("render")
-        .arg(root.join("splats.ply"))
-        .arg("--cameras")
-        .arg(&bad)
-        .arg("-o")
-        .arg(d.path().join("o"))
+    let out = render(&root.join("splats.ply"), &bad, &d.path().join("o"))
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
@@ -219,13 +205,7 @@ fn bad_inputs_are_clear_errors() {
         b"ply\nformat binary_little_endian 1.0\nelement vertex 10\nproperty float x\nend_header\n",
     )
     .unwrap();
-    let out = swarmtwin()
-        .arg("render")
-        .arg(&ply)
-        .arg("--cameras")
-        .arg(root.join("sparse/0"))
-        .arg("-o")
-        .arg(d.path().join("o"))
+    let out = render(&ply, &root.join("sparse/0"), &d.path().join("o"))
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
