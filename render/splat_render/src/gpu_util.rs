@@ -55,6 +55,32 @@ pub fn layout(
     })
 }
 
+/// The shared declarations every splat pass starts with.
+pub const COMMON_WGSL: &str = include_str!("forward/shaders/common.wgsl");
+
+/// `(name, common.wgsl + body)` for each shader of a pass family.
+pub fn with_common(bodies: &[(&'static str, &str)]) -> Vec<(&'static str, String)> {
+    bodies
+        .iter()
+        .map(|(name, body)| (*name, format!("{COMMON_WGSL}\n{body}")))
+        .collect()
+}
+
+/// A compute pipeline for shader `name` of `sources` (from [`with_common`]).
+pub fn named_pipeline(
+    device: &wgpu::Device,
+    sources: &[(&'static str, String)],
+    name: &str,
+    layouts: &[&wgpu::BindGroupLayout],
+) -> wgpu::ComputePipeline {
+    let source = sources
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, s)| s.as_str())
+        .unwrap_or_else(|| panic!("no shader named {name}"));
+    compute_pipeline(device, name, source, layouts)
+}
+
 /// A compute pipeline for `source` (WGSL, entry point `main`) over the given bind group layouts.
 pub fn compute_pipeline(
     device: &wgpu::Device,

@@ -16,22 +16,21 @@ fn validate(name: &str, source: &str) {
     });
 }
 
-#[test]
-fn every_forward_shader_validates() {
-    let sources = splat_render::forward::shader_sources();
-    assert_eq!(sources.len(), 5);
-    for (name, source) in &sources {
+fn validate_all(sources: &[(&str, String)], expected: usize) {
+    assert_eq!(sources.len(), expected);
+    for (name, source) in sources {
         validate(name, source);
     }
 }
 
 #[test]
+fn every_forward_shader_validates() {
+    validate_all(&splat_render::forward::shader_sources(), 5);
+}
+
+#[test]
 fn every_backward_shader_validates() {
-    let sources = splat_render::backward::shader_sources();
-    assert_eq!(sources.len(), 3);
-    for (name, source) in &sources {
-        validate(name, source);
-    }
+    validate_all(&splat_render::backward::shader_sources(), 3);
 }
 
 #[test]

@@ -49,15 +49,13 @@ impl AdamState {
         }
     }
 
-    fn gather(&self, rows: &[usize], fresh: usize) -> Self {
+    fn gather(&self, rows: &[usize]) -> Self {
         let s = self.stride;
         let mut out = Self::new(s, 0);
         for &r in rows {
             out.m.extend_from_slice(&self.m[r * s..(r + 1) * s]);
             out.v.extend_from_slice(&self.v[r * s..(r + 1) * s]);
         }
-        out.m.extend(std::iter::repeat_n(0.0, fresh * s));
-        out.v.extend(std::iter::repeat_n(0.0, fresh * s));
         out
     }
 
@@ -142,7 +140,7 @@ impl Model {
         }
 
         Self {
-            adam: std::array::from_fn(|i| self.adam[i].gather(rows, 0)),
+            adam: std::array::from_fn(|i| self.adam[i].gather(rows)),
             splats: out,
         }
     }

@@ -29,8 +29,7 @@ pub struct SplatGrads {
 }
 
 pub fn shader_sources() -> Vec<(&'static str, String)> {
-    let common = include_str!("../forward/shaders/common.wgsl");
-    [
+    gpu_util::with_common(&[
         (
             "rasterize_backward",
             include_str!("shaders/rasterize_backward.wgsl"),
@@ -40,10 +39,7 @@ pub fn shader_sources() -> Vec<(&'static str, String)> {
             "project_backward",
             include_str!("shaders/project_backward.wgsl"),
         ),
-    ]
-    .into_iter()
-    .map(|(name, body)| (name, format!("{common}\n{body}")))
-    .collect()
+    ])
 }
 
 pub(crate) struct BackwardPass {
@@ -103,30 +99,18 @@ impl BackwardPass {
             ],
         );
         let sources = shader_sources();
-        let src = |name: &str| {
-            sources
-                .iter()
-                .find(|(n, _)| *n == name)
-                .map(|(_, s)| s.as_str())
-                .unwrap_or("")
-        };
         Self {
-            raster: gpu_util::compute_pipeline(
+            raster: gpu_util::named_pipeline(
                 device,
+                &sources,
                 "rasterize_backward",
-                src("rasterize_backward"),
                 &[&raster_layout],
             ),
-            reduce: gpu_util::compute_pipeline(
+            reduce: gpu_util::named_pipeline(device, &sources, "reduce_grads", &[&reduce_layout]),
+            project: gpu_util::named_pipeline(
                 device,
-                "reduce_grads",
-                src("reduce_grads"),
-                &[&reduce_layout],
-            ),
-            project: gpu_util::compute_pipeline(
-                device,
+                &sources,
                 "project_backward",
-                src("project_backward"),
                 &[&project_layout, chunk_layout],
             ),
             raster_layout,

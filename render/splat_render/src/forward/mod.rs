@@ -28,11 +28,9 @@ use crate::gpu_util::{self, Binding, Resource};
 use crate::mesh::{MeshPass, MeshScene};
 use crate::reference::{Frame, RenderSettings};
 
-const COMMON: &str = include_str!("shaders/common.wgsl");
-
 /// The WGSL sources of the forward passes, each prefixed with `common.wgsl` (naga validates them in a test).
 pub fn shader_sources() -> Vec<(&'static str, String)> {
-    [
+    gpu_util::with_common(&[
         ("project", include_str!("shaders/project.wgsl")),
         ("count_tiles", include_str!("shaders/count_tiles.wgsl")),
         (
@@ -41,10 +39,7 @@ pub fn shader_sources() -> Vec<(&'static str, String)> {
         ),
         ("tile_ranges", include_str!("shaders/tile_ranges.wgsl")),
         ("rasterize", include_str!("shaders/rasterize.wgsl")),
-    ]
-    .into_iter()
-    .map(|(name, body)| (name, format!("{COMMON}\n{body}")))
-    .collect()
+    ])
 }
 
 /// Byte sizes of one pixel in the two output buffers (rgba f32, expected + median depth f32).
@@ -171,44 +166,22 @@ impl SplatRenderer {
             ],
         );
         let sources = shader_sources();
-        let src = |name: &str| {
-            sources
-                .iter()
-                .find(|(n, _)| *n == name)
-                .map(|(_, s)| s.as_str())
-                .unwrap_or("")
-        };
         let pipelines = Pipelines {
-            project: gpu_util::compute_pipeline(
+            project: gpu_util::named_pipeline(
                 device,
+                &sources,
                 "project",
-                src("project"),
                 &[&project_layout, &chunk_layout],
             ),
-            count_tiles: gpu_util::compute_pipeline(
+            count_tiles: gpu_util::named_pipeline(
                 device,
+                &sources,
                 "count_tiles",
-                src("count_tiles"),
                 &[&count_layout],
             ),
-            emit: gpu_util::compute_pipeline(
-                device,
-                "emit_intersections",
-                src("emit_intersections"),
-                &[&emit_layout],
-            ),
-            ranges: gpu_util::compute_pipeline(
-                device,
-                "tile_ranges",
-                src("tile_ranges"),
-                &[&ranges_layout],
-            ),
-            raster: gpu_util::compute_pipeline(
-                device,
-                "rasterize",
-                src("rasterize"),
-                &[&raster_layout],
-            ),
+            emit: gpu_util::named_pipeline(device, &sources, "emit_intersections", &[&emit_layout]),
+            ranges: gpu_util::named_pipeline(device, &sources, "tile_ranges", &[&ranges_layout]),
+            raster: gpu_util::named_pipeline(device, &sources, "rasterize", &[&raster_layout]),
             project_layout,
             count_layout,
             emit_layout,
