@@ -5,7 +5,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 BIN := target/release/swarmtwin
 DEMO_OUT ?= out/demo
-APT_PACKAGES := mesa-vulkan-drivers libvulkan1 vulkan-tools fonts-dejavu-core
+# libusb-1.0-0: open3d-cpu (stage 4) will not import without it.
+APT_PACKAGES := mesa-vulkan-drivers libvulkan1 vulkan-tools fonts-dejavu-core libusb-1.0-0
 # Mesa's drivers probe for a Wayland session and complain without a runtime directory: give them a private one.
 export XDG_RUNTIME_DIR ?= /tmp/swarmtwin-runtime-$(shell id -u)
 
@@ -24,10 +25,11 @@ apt:
 
 venv: $(VENV)/.installed
 
-$(VENV)/.installed: recon/pyproject.toml
+# Both Python stages in one environment: recon/ (stage 1, pycolmap) and sim/site_mesh/ (stage 4, open3d, trimesh).
+$(VENV)/.installed: recon/pyproject.toml sim/site_mesh/pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e "recon[test]"
+	$(PY) -m pip install -q -e "recon[test]" -e "sim/site_mesh[test]"
 	touch $@
 
 build:
@@ -48,6 +50,7 @@ test-rust: runtime-dir
 
 test-python:
 	cd recon && ../$(PY) -m pytest -q
+	cd sim/site_mesh && ../../$(PY) -m pytest -q
 
 test: setup lint test-rust test-python
 

@@ -3,6 +3,7 @@
 
 mod bench;
 mod fit_channel;
+mod mesh;
 mod python;
 mod reconstruct;
 mod render;
@@ -37,6 +38,8 @@ enum Command {
     Train(train::Args),
     /// Stage 3: render splats (and meshes) offscreen for a set of cameras: RGB + depth PNGs and render.json.
     Render(render::Args),
+    /// Stage 4: the site's collision mesh (TSDF of depth renders) -> SITE_DIR/collision.ply, heightfield, site.toml.
+    Mesh(mesh::Args),
     /// Stage 5: run a swarm scenario (open world, or in a reconstructed site) and write metrics and plots.
     Simulate(simulate::Args),
     /// The whole job: reconstruct the photos, then simulate the default scenario in the site.
@@ -54,6 +57,7 @@ fn main() {
         Command::Reconstruct(a) => reconstruct::run(a, cli.verbose).map(|_| ()),
         Command::Train(a) => train::run(a).map(|_| ()),
         Command::Render(a) => render::run(a).map(|_| ()),
+        Command::Mesh(a) => mesh::run(a, cli.verbose).map(|_| ()),
         Command::Simulate(a) => simulate::run(a).map(|_| ()),
         Command::Run(a) => run::run(a, cli.verbose),
         Command::FitChannel(a) => fit_channel::run(a),

@@ -1,12 +1,10 @@
 //! `swarmtwin reconstruct IMAGES_DIR -o SITE_DIR`: runs the Python stage (`recon/drone_sfm`) and draws its
 //! progress. The report is `SITE_DIR/reconstruct.json`; COLMAP's own log goes to `SITE_DIR/reconstruct.log`.
 
-use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
-use anyhow::{Context, Result, bail};
-use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use anyhow::{Context, Result};
 use serde_json::Value;
 
 #[derive(clap::Args, Clone)]
@@ -35,41 +33,13 @@ pub struct Args {
     pub seed: u64,
 }
 
-struct Bars {
-    multi: MultiProgress,
-    current: Option<(String, ProgressBar)>,
-}
-
-impl Bars {
-    fn bar(&mut self, step: &str, total: u64) -> &ProgressBar {
-        if self.current.as_ref().map(|(s, _)| s.as_str()) != Some(step) {
-            if let Some((_, b)) = self.current.take() {
-                b.finish();
-            }
-            let b = self.multi.add(ProgressBar::new(total.max(1)));
-            b.set_style(
-                ProgressStyle::with_template(
-                    "{prefix:>8} [{bar:30}] {pos}/{len} {elapsed_precise} {msg}",
-                )
-                .expect("valid template")
-                .progress_chars("=> "),
-            );
-            b.set_prefix(step.to_string());
-            self.current = Some((step.to_string(), b));
-        }
-        &self.current.as_ref().expect("set above").1
-    }
-}
-
 /// Run the stage; returns the parsed report.
 pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let python = crate::python::interpreter()?;
-    crate::python::check(&python)?;
+    crate::python::check(&python, "drone_sfm, pycolmap")?;
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create {}", a.output.display()))?;
     let log_path = a.output.join("reconstruct.log");
-    let mut log = std::fs::File::create(&log_path)
-        .with_context(|| format!("cannot write {}", log_path.display()))?;
     let mut cmd = Command::new(&python);
     cmd.args(["-m", "drone_sfm", "reconstruct"])
         .arg(&a.images)
@@ -91,97 +61,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     for _ in 0..verbose {
         cmd.arg("-v");
     }
-    let mut child = cmd
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .with_context(|| format!("cannot start {}", python.display()))?;
-    let stderr = child.stderr.take().expect("piped");
-    let echo = verbose > 1;
-    let err_thread = std::thread::spawn(move || {
-        let mut lines = Vec::new();
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if echo {
-                eprintln!("{line}");
-            }
-            lines.push(line);
-        }
-        lines
-    });
-    let mut bars = Bars {
-        multi: MultiProgress::new(),
-        current: None,
-    };
-    let mut error: Option<Value> = None;
-    for line in BufReader::new(child.stdout.take().expect("piped")).lines() {
-        let line = line.context("reading the reconstruction's output")?;
-        let Ok(ev) = serde_json::from_str::<Value>(&line) else {
-            writeln!(log, "{line}").ok();
-            continue;
-        };
-        let s = |k: &str| ev.get(k).and_then(Value::as_str).unwrap_or("").to_string();
-        match s("event").as_str() {
-            "step" => {
-                let total = ev.get("total").and_then(Value::as_u64).unwrap_or(1);
-                let b = bars.bar(&s("step"), total);
-                b.set_message(s("detail"));
-                if s("state") == "done" {
-                    b.finish_with_message(s("detail"));
-                }
-            }
-            "progress" => {
-                let total = ev.get("total").and_then(Value::as_u64).unwrap_or(1);
-                let b = bars.bar(&s("step"), total);
-                b.set_length(total.max(1));
-                b.set_position(ev.get("done").and_then(Value::as_u64).unwrap_or(0));
-                b.set_message(s("detail"));
-            }
-            "log" => {
-                let msg = s("message");
-                match s("level").as_str() {
-                    "warn" => bars.multi.suspend(|| tracing::warn!("{msg}")),
-                    "info" => bars.multi.suspend(|| tracing::info!("{msg}")),
-                    _ => bars.multi.suspend(|| tracing::debug!("{msg}")),
-                }
-            }
-            "error" => error = Some(ev),
-            _ => {}
-        }
-    }
-    if let Some((_, b)) = bars.current.take() {
-        b.finish();
-    }
-    let status = child.wait().context("waiting for the reconstruction")?;
-    let stderr_lines = err_thread.join().unwrap_or_default();
-    for l in &stderr_lines {
-        writeln!(log, "{l}").ok();
-    }
-    if let Some(e) = error {
-        let msg = e
-            .get("message")
-            .and_then(Value::as_str)
-            .unwrap_or("reconstruction failed");
-        let hint = e.get("hint").and_then(Value::as_str).unwrap_or("");
-        bail!("{msg}\n  hint: {hint}");
-    }
-    if !status.success() {
-        let tail: Vec<&String> = stderr_lines
-            .iter()
-            .rev()
-            .take(15)
-            .collect::<Vec<_>>()
-            .into_iter()
-            .rev()
-            .collect();
-        bail!(
-            "the reconstruction stage failed ({status}); last lines of {}:\n{}",
-            log_path.display(),
-            tail.iter()
-                .map(|s| s.as_str())
-                .collect::<Vec<_>>()
-                .join("\n")
-        );
-    }
+    crate::python::run_stage(cmd, &log_path, verbose > 1, "reconstruction")?;
     let report_path = a.output.join("reconstruct.json");
     let report: Value = serde_json::from_str(
         &std::fs::read_to_string(&report_path)

@@ -17,16 +17,23 @@ use splat_render::{
 
 #[derive(clap::Args, Clone, Serialize)]
 pub struct Args {
-    /// Gaussian splats: a standard 3DGS PLY (INRIA, Brush, SuperSplat-style files all load).
-    pub splats: PathBuf,
+    /// Gaussian splats: a standard 3DGS PLY (INRIA, Brush, SuperSplat-style files all load). Optional with --site.
+    pub splats: Option<PathBuf>,
+    /// A site folder: its splats (and, without --cameras, its registered photos as cameras); validated through
+    /// its `site.toml` when `swarmtwin mesh` has run.
+    #[arg(long)]
+    pub site: Option<PathBuf>,
+    /// With --site: draw the site's collision mesh too.
+    #[arg(long)]
+    pub show_collision_mesh: bool,
     /// Cameras: a CAMERAS.json file, a COLMAP model folder (e.g. SITE/sparse/0), or a trajectory .csv (the
     /// simulator's trajectories.csv or any table with t,x,y,z columns).
     ///
     /// CAMERAS.json: {"cameras": [{"name", "width", "height", intrinsics "fx","fy","cx","cy" or "fov_deg",
     /// pose "cam_from_world": {"rotation_wxyz", "translation"} (COLMAP camera-from-world) or "position" +
     /// "look_at" (+ "up", default [0,0,1])}]}, scene frame (ENU metres for georeferenced sites).
-    #[arg(long)]
-    pub cameras: PathBuf,
+    #[arg(long, required_unless_present = "site")]
+    pub cameras: Option<PathBuf>,
     /// Output folder.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -63,7 +70,7 @@ pub struct Args {
     /// Skip the depth PNGs.
     #[arg(long)]
     pub no_depth: bool,
-    /// Draw this OBJ mesh (e.g. the site's collision.obj) depth-tested against the splats.
+    /// Draw this mesh (.ply or .obj, e.g. a site's collision.ply) depth-tested against the splats.
     #[arg(long)]
     pub mesh: Option<PathBuf>,
     /// Near clipping distance in metres.
@@ -81,8 +88,10 @@ impl Args {
         width: u32,
     ) -> Self {
         Self {
-            splats,
-            cameras: model,
+            splats: Some(splats),
+            site: None,
+            show_collision_mesh: false,
+            cameras: Some(model),
             output,
             width: Some(width),
             height: 144,
@@ -124,8 +133,64 @@ struct Report {
     names: Vec<String>,
 }
 
-pub fn load_cameras(a: &Args) -> Result<Vec<NamedCamera>> {
-    let source = CameraSource::detect(&a.cameras)?;
+/// What to render: the splats file, the cameras' source and the mesh, from the flags and the site.
+struct Inputs {
+    splats: PathBuf,
+    cameras: PathBuf,
+    mesh: Option<PathBuf>,
+}
+
+fn inputs(a: &Args) -> Result<Inputs> {
+    let Some(dir) = &a.site else {
+        if a.show_collision_mesh {
+            bail!("--show-collision-mesh needs --site");
+        }
+        return Ok(Inputs {
+            splats: a
+                .splats
+                .clone()
+                .context("give a splats .ply file, or --site SITE_DIR")?,
+            cameras: a.cameras.clone().context("give --cameras")?,
+            mesh: a.mesh.clone(),
+        });
+    };
+    let (splats, model, collision) = if site::Site::exists(dir) {
+        let s = site::Site::open(dir)?;
+        (
+            s.splats_path(),
+            s.sparse_model_path(),
+            Some(s.collision_mesh_path()),
+        )
+    } else {
+        let splats = dir.join("splats.ply");
+        if !splats.is_file() {
+            bail!(
+                "site {} has no splats ({} is missing): run `swarmtwin train {}`",
+                dir.display(),
+                splats.display(),
+                dir.display()
+            );
+        }
+        (splats, dir.join("sparse/0"), None)
+    };
+    let mesh = match (a.show_collision_mesh, collision) {
+        (true, Some(c)) => Some(c),
+        (true, None) => bail!(
+            "site {} has no collision mesh yet: run `swarmtwin mesh {}`",
+            dir.display(),
+            dir.display()
+        ),
+        (false, _) => a.mesh.clone(),
+    };
+    Ok(Inputs {
+        splats: a.splats.clone().unwrap_or(splats),
+        cameras: a.cameras.clone().unwrap_or(model),
+        mesh,
+    })
+}
+
+fn load_cameras(a: &Args, source_path: &Path) -> Result<Vec<NamedCamera>> {
+    let source = CameraSource::detect(source_path)?;
     let cams = match &source {
         CameraSource::Json(p) => cameras::read_cameras_json(p)?,
         CameraSource::Colmap(p) => {
@@ -159,7 +224,7 @@ pub fn load_cameras(a: &Args) -> Result<Vec<NamedCamera>> {
 }
 
 fn load_mesh(path: &Path) -> Result<TriangleMesh> {
-    let mesh = site::SiteMesh::load_obj(path)?;
+    let mesh = site::SiteMesh::load(path)?;
     let (positions, triangles) = mesh.triangles();
     Ok(TriangleMesh {
         positions,
@@ -179,9 +244,10 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
     if a.batch == 0 {
         bail!("--batch must be at least 1");
     }
-    let splats = gaussians::read_ply(&a.splats)
-        .with_context(|| format!("reading splats {}", a.splats.display()))?;
-    let cams = load_cameras(&a)?;
+    let inp = inputs(&a)?;
+    let splats = gaussians::read_ply(&inp.splats)
+        .with_context(|| format!("reading splats {}", inp.splats.display()))?;
+    let cams = load_cameras(&a, &inp.cameras)?;
     let ctx = GpuContext::new()?;
     eprintln!(
         "rendering {} cameras of {} splats on {}",
@@ -191,7 +257,7 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
     );
     let mut renderer = SplatRenderer::new(&ctx);
     let scene = renderer.upload(&splats)?;
-    let meshes = match &a.mesh {
+    let meshes = match &inp.mesh {
         Some(p) => Some(MeshScene::new(&ctx, &[load_mesh(p)?])),
         None => None,
     };
@@ -244,7 +310,7 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         adapter: ctx.adapter_description(),
         splats: splats.len(),
         sh_degree: splats.sh_degree,
-        cameras: a.cameras.display().to_string(),
+        cameras: inp.cameras.display().to_string(),
         sizes,
         rgb_dir: rgb_dir.display().to_string(),
         depth_dir: (!a.no_depth).then(|| depth_dir.display().to_string()),

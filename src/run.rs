@@ -1,7 +1,8 @@
 //! `swarmtwin run IMAGES_DIR -o OUT`: the whole job. Reconstruct the site, train its splats (a short run by
-//! default), render a fly-through of them, then validate the default swarm scenario in the site. With
-//! `--train-steps 0` the fly-through shows the trainer's initialisation from the sparse points
-//! (`SITE/splats_init.ply`). Later stages (collision mesh, AirSim server) join here as they land.
+//! default), build its collision mesh, render a fly-through of the splats, then validate the default swarm
+//! scenario in the site (collisions, ground height and line of sight against the mesh). With `--train-steps 0` the
+//! fly-through shows the trainer's initialisation from the sparse points (`SITE/splats_init.ply`) and no mesh is
+//! built. Finished stages are kept: a rerun resumes.
 
 use std::path::{Path, PathBuf};
 
@@ -32,6 +33,9 @@ pub struct Args {
     /// Frames of the rendered fly-through along the registered photos.
     #[arg(long, default_value_t = 48)]
     pub fly_through_frames: usize,
+    /// Score the site's collision mesh against this reference cloud (.laz/.las with a CRS).
+    #[arg(long)]
+    pub mesh_reference: Option<PathBuf>,
     /// Width of the fly-through frames in pixels.
     #[arg(long, default_value_t = 480)]
     pub render_width: u32,
@@ -114,6 +118,16 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
         })?;
     }
     let splats = site_splats(&site)?;
+    if site.join("splats.ply").is_file() && !site::Site::exists(&site) {
+        crate::mesh::run(
+            crate::mesh::Args {
+                site: site.clone(),
+                reference: a.mesh_reference.clone(),
+                ..crate::mesh::Args::defaults(site.clone())
+            },
+            verbose,
+        )?;
+    }
     let flythrough = site.join("render/flythrough");
     crate::render::run(crate::render::Args::fly_through(
         splats.clone(),
@@ -141,6 +155,14 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
     if site.join("train.json").is_file() {
         println!("  training report {}", site.join("train.json").display());
         println!("  held-out views  {}", site.join("train/eval").display());
+    }
+    if site::Site::exists(&site) {
+        println!("  collision mesh  {}", site.join("collision.ply").display());
+        println!("  mesh report     {}", site.join("mesh.json").display());
+        println!(
+            "  mesh top view   {}",
+            site.join("mesh/top_view.png").display()
+        );
     }
     println!("  fly-through     {}", flythrough.join("rgb").display());
     println!(

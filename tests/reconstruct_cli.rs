@@ -3,7 +3,7 @@
 mod common;
 
 use common::{py, run_ok, swarmtwin, synthetic_survey};
-use sparse_model::{ModelFormat, Site, SiteFrame, SparseModel};
+use sparse_model::{ModelFormat, Reconstruction, SiteFrame, SparseModel};
 
 #[test]
 fn reconstruct_survey_then_read_the_model_in_rust() {
@@ -41,7 +41,7 @@ fn reconstruct_survey_then_read_the_model_in_rust() {
     assert!(report["gps_rmse_m"].as_f64().unwrap() < 0.1);
 
     // The site as the simulator and trainer load it.
-    let s = Site::open(&site).unwrap();
+    let s = Reconstruction::open(&site).unwrap();
     assert!(matches!(s.frame, SiteFrame::Enu { .. }));
     assert_eq!(s.model.images.len(), 9);
     assert_eq!(

@@ -24,4 +24,4 @@ pub use error::SparseModelError;
 pub use image::{CamFromWorld, Image, Point2D};
 pub use model::{ModelFormat, SparseModel};
 pub use point::{Point3D, TrackElement};
-pub use site::{Site, SiteFrame};
+pub use site::{Reconstruction, SiteFrame};

@@ -1,4 +1,4 @@
-//! A site folder written by the reconstruction stage: the model in `sparse/0` and its frame in `reconstruct.json`.
+//! A reconstruction (a site folder written by the reconstruction stage): the model in `sparse/0` and its frame in `reconstruct.json`.
 
 use std::path::{Path, PathBuf};
 
@@ -28,7 +28,7 @@ impl SiteFrame {
 }
 
 #[derive(Debug, Clone)]
-pub struct Site {
+pub struct Reconstruction {
     pub dir: PathBuf,
     pub frame: SiteFrame,
     pub model: SparseModel,
@@ -36,7 +36,7 @@ pub struct Site {
     pub report: serde_json::Value,
 }
 
-impl Site {
+impl Reconstruction {
     /// Open `SITE_DIR` (its `reconstruct.json` marks a finished reconstruction).
     pub fn open(dir: &Path) -> Result<Self, SparseModelError> {
         let report_path = dir.join("reconstruct.json");

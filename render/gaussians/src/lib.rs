@@ -15,5 +15,5 @@ pub mod sh;
 mod splats;
 
 pub use error::PlyError;
-pub use ply::{read_ply, read_ply_bytes, write_ply, write_ply_bytes};
+pub use ply::{PlyScalar, read_ply, read_ply_bytes, write_ply, write_ply_bytes};
 pub use splats::Gaussians;

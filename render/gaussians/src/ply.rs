@@ -8,8 +8,9 @@ use crate::error::PlyError;
 use crate::sh;
 use crate::splats::Gaussians;
 
+/// A PLY scalar property type (also used by the site crate's mesh reader).
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Ty {
+pub enum PlyScalar {
     I8,
     U8,
     I16,
@@ -20,8 +21,9 @@ enum Ty {
     F64,
 }
 
-impl Ty {
-    fn parse(s: &str) -> Option<Self> {
+impl PlyScalar {
+    /// The type named in a PLY header (`float`, `uchar`, `int32`, ...).
+    pub fn parse(s: &str) -> Option<Self> {
         Some(match s {
             "char" | "int8" => Self::I8,
             "uchar" | "uint8" => Self::U8,
@@ -34,7 +36,8 @@ impl Ty {
             _ => return None,
         })
     }
-    fn size(self) -> usize {
+    /// Bytes per value.
+    pub fn size(self) -> usize {
         match self {
             Self::I8 | Self::U8 => 1,
             Self::I16 | Self::U16 => 2,
@@ -42,7 +45,8 @@ impl Ty {
             Self::F64 => 8,
         }
     }
-    fn read(self, b: &[u8]) -> f64 {
+    /// The little-endian value at the start of `b` (at least `size()` bytes).
+    pub fn read(self, b: &[u8]) -> f64 {
         match self {
             Self::I8 => b[0] as i8 as f64,
             Self::U8 => b[0] as f64,
@@ -59,7 +63,7 @@ impl Ty {
 struct Element {
     name: String,
     count: usize,
-    props: Vec<(String, Ty)>,
+    props: Vec<(String, PlyScalar)>,
     has_list: bool,
 }
 
@@ -115,7 +119,7 @@ pub fn read_ply_bytes(path: &Path, bytes: &[u8]) -> Result<Gaussians, PlyError> 
                     el.has_list = true;
                     continue;
                 }
-                let ty = Ty::parse(ty).ok_or_else(bad)?;
+                let ty = PlyScalar::parse(ty).ok_or_else(bad)?;
                 let name = it.next().ok_or_else(bad)?.to_string();
                 el.props.push((name, ty));
             }

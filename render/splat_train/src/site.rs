@@ -66,7 +66,9 @@ pub fn train_site(
     if model.points3d.is_empty() {
         return Err(TrainError::NoPoints { path: model_dir });
     }
-    let frame = sparse_model::Site::open(site).map(|s| s.frame).ok();
+    let frame = sparse_model::Reconstruction::open(site)
+        .map(|s| s.frame)
+        .ok();
     let data = data::load(
         &site.join("images"),
         &model,

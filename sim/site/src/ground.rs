@@ -33,6 +33,10 @@ impl Obstacles for GroundPlane {
         (t >= 0.0 && t <= max_dist).then_some(t.max(0.0))
     }
 
+    fn ground_z(&self, _x: f32, _y: f32) -> f32 {
+        self.z
+    }
+
     fn describe(&self) -> String {
         format!("ground_plane(z={})", self.z)
     }

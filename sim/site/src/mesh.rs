@@ -1,12 +1,24 @@
-//! A triangle mesh of the site (ground, buildings, obstacles) with parry3d queries.
+//! A triangle mesh of the site (ground, buildings, obstacles) with parry3d queries on its BVH: first hit with the
+//! surface normal, sphere and capsule intersection (UAV bodies), segment line of sight, batched rays (rayon).
 
 use std::path::{Path, PathBuf};
 
 use glam::Vec3;
+use parry3d::math::Pose;
 use parry3d::query::{PointQuery, Ray, RayCast};
-use parry3d::shape::TriMesh;
+use parry3d::shape::{Capsule, TriMesh};
+use rayon::prelude::*;
 
 use crate::Obstacles;
+
+/// The first surface a ray meets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayHit {
+    /// Distance along the (unit) ray direction, scene units.
+    pub distance: f32,
+    /// Unit surface normal at the hit, facing the ray's origin.
+    pub normal: Vec3,
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum SiteMeshError {
@@ -28,8 +40,10 @@ pub enum SiteMeshError {
         "{path}: the mesh has no triangles; regenerate it (`swarmtwin mesh SITE_DIR`) or drop --site"
     )]
     Empty { path: PathBuf },
-    #[error("{path}: invalid triangle mesh ({message})")]
+    #[error("{path}: invalid triangle mesh ({message}); rebuild it with `swarmtwin mesh SITE_DIR`")]
     Invalid { path: PathBuf, message: String },
+    #[error("{path}: unknown mesh format; give a .ply or .obj file")]
+    Format { path: PathBuf },
 }
 
 pub struct SiteMesh {
@@ -55,6 +69,28 @@ impl SiteMesh {
             mesh,
             name: name.to_string(),
         })
+    }
+
+    /// Load a `.ply` (the mesh stage's `collision.ply`) or a Wavefront `.obj`.
+    pub fn load(path: &Path) -> Result<Self, SiteMeshError> {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
+            Some("ply") => Self::load_ply(path),
+            Some("obj") => Self::load_obj(path),
+            _ => Err(SiteMeshError::Format {
+                path: path.to_path_buf(),
+            }),
+        }
+    }
+
+    /// Load a PLY mesh (ascii or binary; see [`crate::ply`]).
+    pub fn load_ply(path: &Path) -> Result<Self, SiteMeshError> {
+        let (vertices, indices) = crate::ply::read_ply_mesh(path)?;
+        Self::from_triangles(vertices, indices, &file_name(path)).map_err(|e| e.at(path))
     }
 
     /// Load a Wavefront OBJ (vertices and faces; faces with more than 3 corners are fanned into triangles).
@@ -114,20 +150,7 @@ impl SiteMesh {
                 _ => {}
             }
         }
-        let name = path
-            .file_name()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        Self::from_triangles(vertices, indices, &name).map_err(|e| match e {
-            SiteMeshError::Empty { .. } => SiteMeshError::Empty {
-                path: path.to_path_buf(),
-            },
-            SiteMeshError::Invalid { message, .. } => SiteMeshError::Invalid {
-                path: path.to_path_buf(),
-                message,
-            },
-            other => other,
-        })
+        Self::from_triangles(vertices, indices, &file_name(path)).map_err(|e| e.at(path))
     }
 
     /// Vertices (scene frame) and triangles, e.g. to draw the mesh.
@@ -137,6 +160,77 @@ impl SiteMesh {
 
     pub fn num_triangles(&self) -> usize {
         self.mesh.indices().len()
+    }
+
+    /// Axis-aligned bounds (min, max) of the mesh, scene frame.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let aabb = self.mesh.local_aabb();
+        (aabb.mins, aabb.maxs)
+    }
+
+    /// The first surface along the ray from `origin` in direction `dir` (any length) within `max_dist`.
+    pub fn first_hit(&self, origin: Vec3, dir: Vec3, max_dist: f32) -> Option<RayHit> {
+        let d = dir.normalize_or_zero();
+        if d == Vec3::ZERO {
+            return None;
+        }
+        self.mesh
+            .cast_local_ray_and_get_normal(&Ray::new(origin, d), max_dist, false)
+            .map(|h| {
+                let n = h.normal.normalize_or_zero();
+                RayHit {
+                    distance: h.time_of_impact,
+                    normal: if n.dot(d) > 0.0 { -n } else { n },
+                }
+            })
+    }
+
+    /// Many rays at once, in parallel (range sensors): `(origin, direction)` pairs, results in the same order.
+    pub fn first_hits(&self, rays: &[(Vec3, Vec3)], max_dist: f32) -> Vec<Option<RayHit>> {
+        rays.par_iter()
+            .with_min_len(256)
+            .map(|&(o, d)| self.first_hit(o, d, max_dist))
+            .collect()
+    }
+
+    /// Range-sensor rays: the distance to the first surface along each `(origin, direction)` (unit directions),
+    /// in parallel, in order; None where nothing is hit within `max_dist`.
+    pub fn hit_distances(&self, rays: &[(Vec3, Vec3)], max_dist: f32) -> Vec<Option<f32>> {
+        rays.par_iter()
+            .with_min_len(256)
+            .map(|&(o, d)| self.mesh.cast_local_ray(&Ray::new(o, d), max_dist, false))
+            .collect()
+    }
+
+    /// Whether a capsule of `radius` around the segment `a -> b` (a UAV body swept over one step) touches the mesh.
+    pub fn capsule_intersects(&self, a: Vec3, b: Vec3, radius: f32) -> bool {
+        let capsule = Capsule::new(a, b, radius);
+        parry3d::query::intersection_test(&Pose::IDENTITY, &self.mesh, &Pose::IDENTITY, &capsule)
+            .map(|r| r.intersecting)
+            .unwrap_or_else(|_| self.segment_hits(a, b) || self.collides(b, radius))
+    }
+
+    /// Distance from `p` to the surface.
+    pub fn distance(&self, p: Vec3) -> f32 {
+        self.mesh.distance_to_local_point(p, false)
+    }
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+impl SiteMeshError {
+    /// The same error, naming `path`.
+    fn at(self, path: &Path) -> Self {
+        let path = path.to_path_buf();
+        match self {
+            Self::Empty { .. } => Self::Empty { path },
+            Self::Invalid { message, .. } => Self::Invalid { path, message },
+            other => other,
+        }
     }
 }
 
@@ -157,6 +251,19 @@ impl Obstacles for SiteMesh {
     fn ray_cast(&self, origin: Vec3, dir: Vec3, max_dist: f32) -> Option<f32> {
         self.mesh
             .cast_local_ray(&Ray::new(origin, dir.normalize()), max_dist, false)
+    }
+
+    fn sweep_hits(&self, a: Vec3, b: Vec3, radius: f32) -> bool {
+        self.capsule_intersects(a, b, radius)
+    }
+
+    /// The highest surface below `(x, y)` by a vertical ray cast (O(log n); [`crate::SiteGeometry`] uses the O(1)
+    /// heightfield instead); the mesh's lowest point where nothing is below.
+    fn ground_z(&self, x: f32, y: f32) -> f32 {
+        let (lo, hi) = self.bounds();
+        let top = hi.z + 1.0;
+        self.first_hit(Vec3::new(x, y, top), -Vec3::Z, top - lo.z + 1.0)
+            .map_or(lo.z, |h| top - h.distance)
     }
 
     fn describe(&self) -> String {

@@ -116,14 +116,16 @@ pub struct StepMetrics {
     pub mean_heard: f64,
     /// Smallest UAV–UAV distance.
     pub min_separation: f64,
+    /// Lowest UAV height above the ground (the site's top surface, or the ground plane).
+    pub min_height_above_ground: f64,
 }
 
 impl StepMetrics {
-    pub const HEADER: &'static str = "t,parent_size,subswarm_uavs,active_subswarms,polarization_all,polarization_parent,polarization_sub,angular_momentum,differentiation,counterpoint_accuracy,min_disturbance_parent_distance,mean_parent_sinr,energy,path_length,collisions,contact_ratio,site_collisions,hits,disconnected,clusters,min_cluster,max_cluster,velocity_correlation,mean_speed,mean_heard,min_separation";
+    pub const HEADER: &'static str = "t,parent_size,subswarm_uavs,active_subswarms,polarization_all,polarization_parent,polarization_sub,angular_momentum,differentiation,counterpoint_accuracy,min_disturbance_parent_distance,mean_parent_sinr,energy,path_length,collisions,contact_ratio,site_collisions,hits,disconnected,clusters,min_cluster,max_cluster,velocity_correlation,mean_speed,mean_heard,min_separation,min_height_above_ground";
 
     pub fn csv_row(&self) -> String {
         format!(
-            "{:.3},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.6},{},{},{},{},{},{},{:.6},{:.6},{:.3},{:.6}",
+            "{:.3},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.6},{},{},{},{},{},{},{:.6},{:.6},{:.3},{:.6},{:.3}",
             self.t,
             self.parent_size,
             self.subswarm_uavs,
@@ -149,7 +151,8 @@ impl StepMetrics {
             self.velocity_correlation,
             self.mean_speed,
             self.mean_heard,
-            self.min_separation
+            self.min_separation,
+            self.min_height_above_ground
         )
     }
 
@@ -253,6 +256,16 @@ impl StepMetrics {
             mean_speed: vs.iter().map(|v| norm(*v)).sum::<f64>() / n.max(1.0),
             mean_heard: w.uavs.iter().map(|u| u.heard as f64).sum::<f64>() / n.max(1.0),
             min_separation: min_separation(&ps, cfg.swarm.r_c),
+            min_height_above_ground: ps
+                .iter()
+                .map(|p| {
+                    w.obstacles.height_above_ground(glam::Vec3::new(
+                        p[0] as f32,
+                        p[1] as f32,
+                        p[2] as f32,
+                    )) as f64
+                })
+                .fold(f64::INFINITY, f64::min),
         }
     }
 }
@@ -269,6 +282,8 @@ pub struct Summary {
     pub fission_time_s: Option<f64>,
     pub fusion_time_s: Option<f64>,
     pub mean_parent_sinr: f64,
+    /// Lowest height of any UAV above the ground (the site's top surface) over the run.
+    pub min_height_above_ground_m: f64,
     pub min_parent_distance_m: f64,
     pub parent_size: usize,
     pub path_length_m: f64,
@@ -314,6 +329,10 @@ impl Summary {
             } else {
                 timeline.iter().map(|m| m.mean_parent_sinr).sum::<f64>() / timeline.len() as f64
             },
+            min_height_above_ground_m: timeline
+                .iter()
+                .map(|m| m.min_height_above_ground)
+                .fold(f64::INFINITY, f64::min),
             min_parent_distance_m: w
                 .disturbances
                 .iter()

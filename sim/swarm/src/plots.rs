@@ -45,8 +45,43 @@ fn group_colour(g: usize) -> RGBColor {
     C[g % C.len()]
 }
 
-/// Write `trajectories_top.png`, `trajectories_3d.png` and `timeseries.png` into `dir`; returns their paths.
-pub fn write_plots(dir: &Path, r: &RunResult) -> Result<Vec<PathBuf>, SimError> {
+/// A picture of the site under the top view: an RGB image (row-major, top row north) covering `bounds`
+/// (`[x_min, y_min, x_max, y_max]`, scene frame), e.g. the site's orthophoto.
+pub struct Backdrop {
+    pub width: u32,
+    pub height: u32,
+    pub rgb: Vec<u8>,
+    pub bounds: [f64; 4],
+}
+
+impl Backdrop {
+    /// The colour at scene `(x, y)`, or None outside the picture.
+    fn colour(&self, x: f64, y: f64) -> Option<RGBColor> {
+        let [bx0, by0, bx1, by1] = self.bounds;
+        let u = (x - bx0) / (bx1 - bx0);
+        let v = (by1 - y) / (by1 - by0);
+        if !(0.0..1.0).contains(&u) || !(0.0..1.0).contains(&v) {
+            return None;
+        }
+        let (i, j) = (
+            (u * self.width as f64) as usize,
+            (v * self.height as f64) as usize,
+        );
+        let k = 3 * (j * self.width as usize + i);
+        let c = self.rgb.get(k..k + 3)?;
+        // Lightened so that the trajectories stand out.
+        let l = |v: u8| (v as f64 * 0.6 + 255.0 * 0.4) as u8;
+        Some(RGBColor(l(c[0]), l(c[1]), l(c[2])))
+    }
+}
+
+/// Write `trajectories_top.png` (over `backdrop` when given), `trajectories_3d.png` and `timeseries.png` into
+/// `dir`; returns their paths.
+pub fn write_plots(
+    dir: &Path,
+    r: &RunResult,
+    backdrop: Option<&Backdrop>,
+) -> Result<Vec<PathBuf>, SimError> {
     register_font()?;
     let mut out = Vec::new();
     let pts: Vec<&crate::run::TrajectoryRow> = r.trajectories.iter().collect();
@@ -62,6 +97,16 @@ pub fn write_plots(dir: &Path, r: &RunResult) -> Result<Vec<PathBuf>, SimError> 
     }
     let pad = 0.05 * (x1 - x0).max(y1 - y0).max(1.0);
     let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
+    // With a site picture, show the site around the trajectories too.
+    let (x0, x1, y0, y1) = match backdrop {
+        Some(b) => (
+            x0.min(b.bounds[0]),
+            x1.max(b.bounds[2]),
+            y0.min(b.bounds[1]),
+            y1.max(b.bounds[3]),
+        ),
+        None => (x0, x1, y0, y1),
+    };
     let fission = r
         .world
         .events
@@ -98,6 +143,16 @@ pub fn write_plots(dir: &Path, r: &RunResult) -> Result<Vec<PathBuf>, SimError> 
             .y_desc("y north")
             .draw()
             .map_err(|e| perr(&path, e))?;
+        if let Some(b) = backdrop {
+            let n = 300;
+            let (dx, dy) = ((x1 - x0) / n as f64, (y1 - y0) / n as f64);
+            let cells = (0..n * n).filter_map(|k| {
+                let (x, y) = (x0 + (k % n) as f64 * dx, y0 + (k / n) as f64 * dy);
+                b.colour(x + 0.5 * dx, y + 0.5 * dy)
+                    .map(|c| Rectangle::new([(x, y), (x + dx, y + dy)], c.filled()))
+            });
+            chart.draw_series(cells).map_err(|e| perr(&path, e))?;
+        }
         chart
             .draw_series(
                 pts.iter()

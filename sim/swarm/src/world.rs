@@ -496,8 +496,7 @@ impl World {
         let radius = self.cfg.world.uav_radius as f32;
         let f = |v: V3| glam::Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
         for (i, p) in pos.iter().enumerate() {
-            let hit = self.obstacles.segment_hits(f(before[i].0), f(*p))
-                || self.obstacles.collides(f(*p), radius);
+            let hit = self.obstacles.sweep_hits(f(before[i].0), f(*p), radius);
             if hit && !self.site_contact[i] {
                 self.site_collisions += 1;
             }
@@ -558,6 +557,18 @@ pub fn random_positions(
         }
     }
     out
+}
+
+/// The height `agl` above the highest ground (the site's top surface, or the ground plane) within `radius` of
+/// `(x, y)` (sampled on a 9 x 9 grid), scene z: a group placed there clears roofs and trees under all its members.
+pub fn above_ground(obstacles: &dyn Obstacles, x: f64, y: f64, radius: f64, agl: f64) -> f64 {
+    let top = (0..81)
+        .map(|k| {
+            let (i, j) = ((k % 9) as f64 / 4.0 - 1.0, (k / 9) as f64 / 4.0 - 1.0);
+            obstacles.ground_z((x + i * radius) as f32, (y + j * radius) as f32)
+        })
+        .fold(f32::NEG_INFINITY, f32::max);
+    top as f64 + agl
 }
 
 /// Grid formation: `cols` per row at `spacing`, centred at `centre`.

@@ -11,7 +11,7 @@ use site::Obstacles;
 use crate::config::{Elasticity, Formation, LureDirection, SimConfig};
 use crate::controller::{add, scale, unit};
 use crate::scenario::Scenario;
-use crate::world::{World, grid_positions, random_positions, stream};
+use crate::world::{World, above_ground, grid_positions, random_positions, stream};
 
 pub struct FissionFusion {
     cfg: SimConfig,
@@ -67,7 +67,13 @@ impl Scenario for FissionFusion {
         let scaled = self.cfg.scaled();
         let c = &scaled;
         let mut rng = stream(c.seed, 0, 0);
-        let centre = [0.0, 0.0, c.world.altitude];
+        // `altitude` is above the ground: over a site, above its highest surface under the start area.
+        let start_radius = c.world.spread + c.swarm.d0;
+        let centre = [
+            0.0,
+            0.0,
+            above_ground(obstacles.as_ref(), 0.0, 0.0, start_radius, c.world.altitude),
+        ];
         let positions = match c.world.formation {
             Formation::Grid => {
                 grid_positions(c.world.n_uavs, c.world.grid_cols, c.swarm.d0, centre)
@@ -88,7 +94,12 @@ impl Scenario for FissionFusion {
             .map(|_| {
                 let a = rng.random::<f64>() * std::f64::consts::TAU;
                 let r = rng.random::<f64>() * 1.5 * c.units.length_scale;
-                [ahead[0] + r * a.cos(), ahead[1] + r * a.sin(), ahead[2]]
+                let (x, y) = (ahead[0] + r * a.cos(), ahead[1] + r * a.sin());
+                [
+                    x,
+                    y,
+                    above_ground(obstacles.as_ref(), x, y, 0.0, c.world.altitude).max(ahead[2]),
+                ]
             })
             .collect();
         let mut w = World::new(

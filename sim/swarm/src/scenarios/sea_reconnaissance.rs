@@ -11,7 +11,7 @@ use site::Obstacles;
 use crate::config::{DisturbanceKinematics, Formation, LureDirection, NavKind, SimConfig};
 use crate::controller::{add, norm, scale, sub, unit};
 use crate::scenario::Scenario;
-use crate::world::{World, grid_positions};
+use crate::world::{World, above_ground, grid_positions};
 
 pub struct SeaReconnaissance {
     cfg: SimConfig,
@@ -110,7 +110,12 @@ impl Scenario for SeaReconnaissance {
     fn make_world(&self, obstacles: Arc<dyn Obstacles>) -> World {
         let scaled = self.cfg.scaled();
         let c = &scaled;
-        let centre = [0.0, 0.0, c.world.altitude];
+        let radius = (c.world.n_uavs as f64).sqrt() * c.swarm.d0;
+        let centre = [
+            0.0,
+            0.0,
+            above_ground(obstacles.as_ref(), 0.0, 0.0, radius, c.world.altitude),
+        ];
         let positions = grid_positions(c.world.n_uavs, c.world.grid_cols, c.swarm.d0, centre);
         let h = unit([c.swarm.f_nav[0], c.swarm.f_nav[1], 0.0]);
         let left = [-h[1], h[0], 0.0];

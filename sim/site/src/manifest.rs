@@ -1,0 +1,108 @@
+//! `SITE_DIR/site.toml`: what a site is made of and in which frame, written by `swarmtwin mesh` and read by every
+//! stage that flies in or renders the site. Paths are relative to the site folder.
+//!
+//! ```toml
+//! format = 1
+//! units = "m"                       # "m" for ENU sites, "arbitrary" without GPS
+//! [frame]                           # as in reconstruct.json
+//! type = "enu"
+//! origin_lat = 46.84
+//! origin_lon = -91.99
+//! origin_alt = 190.0
+//! [files]
+//! sparse_model = "sparse/0"
+//! splats = "splats.ply"
+//! collision_mesh = "collision.ply"
+//! collision_glb = "collision.glb"
+//! heightfield = "heightfield.bin"
+//! orthophoto = "mesh/orthophoto.png"   # a nadir render of the splats covering `bounds` in x and y
+//! [bounds]                          # of the collision mesh, scene frame
+//! min = [-60.0, -40.0, -3.0]
+//! max = [60.0, 40.0, 18.0]
+//! [ground]                          # top-surface heights of the heightfield
+//! z_min = -2.5
+//! z_max = 17.0
+//! cell = 0.5
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use sparse_model::SiteFrame;
+
+pub const MANIFEST_FILE: &str = "site.toml";
+pub const FORMAT: u32 = 1;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SiteManifest {
+    pub format: u32,
+    /// "m" (metric ENU) or "arbitrary" (no GPS: the scale is arbitrary).
+    pub units: String,
+    pub frame: SiteFrame,
+    pub files: SiteFiles,
+    pub bounds: Bounds,
+    pub ground: GroundRange,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SiteFiles {
+    pub sparse_model: PathBuf,
+    pub splats: PathBuf,
+    pub collision_mesh: PathBuf,
+    pub collision_glb: Option<PathBuf>,
+    pub heightfield: PathBuf,
+    /// Near-orthographic nadir render of the splats covering `bounds` (x east to the right, north up).
+    pub orthophoto: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bounds {
+    pub min: [f32; 3],
+    pub max: [f32; 3],
+}
+
+impl Bounds {
+    pub fn overlaps_xy(&self, o: &Bounds) -> bool {
+        (0..2).all(|k| self.min[k] <= o.max[k] && o.min[k] <= self.max[k])
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundRange {
+    pub z_min: f32,
+    pub z_max: f32,
+    /// Heightfield cell edge, scene units.
+    pub cell: f64,
+}
+
+impl SiteManifest {
+    pub fn units_for(frame: &SiteFrame) -> &'static str {
+        if frame.is_metric() { "m" } else { "arbitrary" }
+    }
+
+    pub fn path(dir: &Path) -> PathBuf {
+        dir.join(MANIFEST_FILE)
+    }
+
+    /// Write `DIR/site.toml` atomically, with a header comment.
+    pub fn write(&self, dir: &Path) -> std::io::Result<()> {
+        let body = toml::to_string_pretty(self).map_err(std::io::Error::other)?;
+        let text = format!(
+            "# swarmtwin site manifest, written by `swarmtwin mesh`; paths are relative to this folder.\n\
+             # Frame: {}.\n{body}",
+            match self.frame {
+                SiteFrame::Enu { .. } =>
+                    "metric ENU (x east, y north, z up, metres) about the geodetic origin",
+                SiteFrame::Arbitrary => "z up, arbitrary scale (the photos had no GPS)",
+            }
+        );
+        let path = Self::path(dir);
+        let tmp = path.with_extension("toml.tmp");
+        std::fs::write(&tmp, text)?;
+        std::fs::rename(tmp, path)
+    }
+}

@@ -1,0 +1,342 @@
+//! `swarmtwin mesh` end to end on a synthetic site of known geometry: splats laid on a ground plane and the faces of
+//! a box, seen from a drone-survey-like set of cameras; the collision mesh must come back on those surfaces. Then
+//! the site as `simulate --site` and `render --site` load it, and the manifest's validation errors.
+
+mod common;
+
+use std::path::Path;
+
+use common::{run_ok, swarmtwin};
+use glam::{DQuat, DVec3, Quat, Vec3};
+use sparse_model::{CamFromWorld, Camera, CameraModel, Image, ModelFormat, Point3D, SparseModel};
+
+const BOX_LO: Vec3 = Vec3::new(2.0, 1.0, 0.0);
+const BOX_HI: Vec3 = Vec3::new(8.0, 7.0, 4.0);
+const GROUND: f32 = 16.0;
+
+/// The true surfaces as a mesh: the ground square and the box's top and sides.
+fn truth() -> site::SiteMesh {
+    let g = GROUND;
+    let mut v = vec![
+        Vec3::new(-g, -g, 0.0),
+        Vec3::new(g, -g, 0.0),
+        Vec3::new(g, g, 0.0),
+        Vec3::new(-g, g, 0.0),
+    ];
+    let mut t = vec![[0, 1, 2], [0, 2, 3]];
+    // The box without its bottom face (the first two triangles of the cuboid).
+    let cube = splat_render::TriangleMesh::cuboid(BOX_LO, BOX_HI, Vec3::ONE);
+    v.extend(&cube.positions);
+    t.extend(cube.triangles[2..].iter().map(|f| f.map(|i| i + 4)));
+    site::SiteMesh::from_triangles(v, t, "truth").unwrap()
+}
+
+/// Flat splats (0.2 m discs, 1 cm thick) every 0.2 m on the ground and the box, in a checker of two colours.
+fn splats() -> gaussians::Gaussians {
+    let mut g = gaussians::Gaussians::with_degree(0);
+    let step = 0.2f32;
+    let mut add = |p: Vec3, normal: Vec3| {
+        let rot = Quat::from_rotation_arc(Vec3::Z, normal);
+        let checker = ((p.x / 2.0).floor() + (p.y / 2.0).floor() + (p.z / 2.0).floor()) as i32 & 1;
+        let rgb = if checker == 0 {
+            [0.8, 0.6, 0.3]
+        } else {
+            [0.2, 0.5, 0.7]
+        };
+        let dc = rgb.map(|c| (c - 0.5) / 0.282_094_8);
+        g.push(
+            p,
+            Vec3::new(0.2f32.ln(), 0.2f32.ln(), 0.01f32.ln()),
+            rot,
+            4.0,
+            &[dc],
+        );
+    };
+    let n = (2.0 * GROUND / step) as i32;
+    for i in 0..=n {
+        for j in 0..=n {
+            let p = Vec3::new(-GROUND + i as f32 * step, -GROUND + j as f32 * step, 0.0);
+            let inside = p.x > BOX_LO.x && p.x < BOX_HI.x && p.y > BOX_LO.y && p.y < BOX_HI.y;
+            if !inside {
+                add(p, Vec3::Z);
+            }
+        }
+    }
+    let size = BOX_HI - BOX_LO;
+    let (nx, ny, nz) = (
+        (size.x / step) as i32,
+        (size.y / step) as i32,
+        (size.z / step) as i32,
+    );
+    for i in 0..=nx {
+        for j in 0..=ny {
+            add(
+                BOX_LO + Vec3::new(i as f32 * step, j as f32 * step, size.z),
+                Vec3::Z,
+            );
+        }
+    }
+    for k in 0..=nz {
+        let z = k as f32 * step;
+        for i in 0..=nx {
+            let x = BOX_LO.x + i as f32 * step;
+            add(Vec3::new(x, BOX_LO.y, z), -Vec3::Y);
+            add(Vec3::new(x, BOX_HI.y, z), Vec3::Y);
+        }
+        for j in 0..=ny {
+            let y = BOX_LO.y + j as f32 * step;
+            add(Vec3::new(BOX_LO.x, y, z), -Vec3::X);
+            add(Vec3::new(BOX_HI.x, y, z), Vec3::X);
+        }
+    }
+    g
+}
+
+/// COLMAP camera-from-world looking from `c` at `t` (z up in the world, image y down).
+fn look_at(c: DVec3, t: DVec3) -> CamFromWorld {
+    let z = (t - c).normalize();
+    let up = if z.z.abs() > 0.99 { DVec3::Y } else { DVec3::Z };
+    let x = z.cross(up).normalize();
+    let y = z.cross(x);
+    let r = glam::DMat3::from_cols(x, y, z).transpose();
+    CamFromWorld::new(DQuat::from_mat3(&r), -(r * c))
+}
+
+/// A site folder: a metric ENU frame, a sparse model of a 4 x 4 nadir survey at 25 m plus 8 oblique views, the
+/// splats.
+fn write_site(dir: &Path, with_splats: bool) {
+    let mut model = SparseModel::default();
+    model.cameras.insert(
+        1,
+        Camera {
+            id: 1,
+            model: CameraModel::Pinhole,
+            width: 320,
+            height: 240,
+            params: vec![200.0, 200.0, 160.0, 120.0],
+        },
+    );
+    let mut poses = Vec::new();
+    for i in 0..4 {
+        for j in 0..4 {
+            let (x, y) = (-9.0 + 6.0 * i as f64, -9.0 + 6.0 * j as f64);
+            poses.push(look_at(DVec3::new(x, y, 25.0), DVec3::new(x, y + 0.5, 0.0)));
+        }
+    }
+    // Oblique views on a ring around the box: every wall is seen squarely by at least two of them (the TSDF keeps
+    // what two views saw).
+    for k in 0..8 {
+        let a = k as f64 * std::f64::consts::TAU / 8.0;
+        poses.push(look_at(
+            DVec3::new(5.0 + 14.0 * a.cos(), 4.0 + 14.0 * a.sin(), 12.0),
+            DVec3::new(5.0, 4.0, 1.0),
+        ));
+    }
+    for (k, p) in poses.into_iter().enumerate() {
+        let id = k as u32 + 1;
+        model.images.insert(
+            id,
+            Image {
+                id,
+                camera_id: 1,
+                name: format!("img_{k:03}.png"),
+                cam_from_world: p,
+                points2d: vec![],
+            },
+        );
+    }
+    for k in 0..64u64 {
+        let (x, y) = ((k % 8) as f64 * 4.0 - 14.0, (k / 8) as f64 * 4.0 - 14.0);
+        model.points3d.insert(
+            k + 1,
+            Point3D {
+                id: k + 1,
+                xyz: DVec3::new(x, y, 0.0),
+                rgb: [128, 128, 128],
+                error: 0.5,
+                track: vec![],
+            },
+        );
+    }
+    let sparse = dir.join("sparse/0");
+    std::fs::create_dir_all(&sparse).unwrap();
+    model.write(&sparse, ModelFormat::Binary).unwrap();
+    std::fs::write(
+        dir.join("reconstruct.json"),
+        r#"{"frame": {"type": "enu", "origin_lat": 46.84, "origin_lon": -91.99, "origin_alt": 150.0}}"#,
+    )
+    .unwrap();
+    if with_splats {
+        gaussians::write_ply(&dir.join("splats.ply"), &splats(), &["synthetic test site"]).unwrap();
+    }
+}
+
+fn mesh_cmd(site: &Path) -> std::process::Command {
+    let mut c = swarmtwin();
+    c.arg("mesh").arg(site).args([
+        "--voxel-m",
+        "0.2",
+        "--max-triangles",
+        "40000",
+        "--view-size",
+        "320",
+    ]);
+    c
+}
+
+#[test]
+fn synthetic_site_comes_back_as_its_surfaces() {
+    let d = tempfile::tempdir().unwrap();
+    let site_dir = d.path().join("site");
+    write_site(&site_dir, true);
+    run_ok(&mut mesh_cmd(&site_dir));
+
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(site_dir.join("mesh.json")).unwrap())
+            .unwrap();
+    for key in ["triangles", "vertices", "seconds", "views"] {
+        assert!(report.get(key).is_some(), "mesh.json lacks {key}: {report}");
+    }
+    assert!(report["triangles"].as_u64().unwrap() <= 40_000);
+    let kinds = &report["views_by_kind"];
+    assert_eq!(
+        (kinds["train"].as_u64(), kinds["oblique"].as_u64()),
+        (Some(24), Some(12)),
+        "{report}"
+    );
+    assert!(kinds["nadir"].as_u64().unwrap() >= 4, "{report}");
+    for f in [
+        "collision.ply",
+        "collision.glb",
+        "heightfield.bin",
+        "site.toml",
+        "mesh/top_view.png",
+        "mesh/orthophoto.png",
+        "mesh/views.json",
+    ] {
+        assert!(site_dir.join(f).is_file(), "{f} missing");
+    }
+
+    // Accuracy: every vertex lies on a true surface (voxel 0.2 m; tolerance stated in metres).
+    let truth = truth();
+    let mesh = site::SiteMesh::load(&site_dir.join("collision.ply")).unwrap();
+    let (vertices, _) = mesh.triangles();
+    let mut dist: Vec<f32> = vertices.iter().map(|v| truth.distance(*v)).collect();
+    dist.sort_by(f32::total_cmp);
+    let (median, p95) = (dist[dist.len() / 2], dist[dist.len() * 95 / 100]);
+    // Tolerance: half a voxel (median) and 1.5 voxels (95 %), voxel 0.2 m; the splats are 0.2 m discs whose
+    // median depth is their centre's, a few cm off the surface when seen obliquely.
+    assert!(median < 0.1 && p95 < 0.3, "median {median} m, 95 % {p95} m");
+    // Completeness: the roof, the walls and the ground around the box are there.
+    for p in [
+        Vec3::new(5.0, 4.0, 4.0),
+        Vec3::new(3.0, 6.0, 4.0),
+        Vec3::new(2.0, 4.0, 2.0),
+        Vec3::new(8.0, 4.0, 2.0),
+        Vec3::new(5.0, 1.0, 2.0),
+        Vec3::new(-6.0, -6.0, 0.0),
+        Vec3::new(10.0, -3.0, 0.0),
+    ] {
+        assert!(
+            mesh.distance(p) < 0.25,
+            "no surface near {p}: {}",
+            mesh.distance(p)
+        );
+    }
+
+    // The site loads as one validated whole; the heightfield follows the roof and the ground.
+    let s = site::Site::open(&site_dir).unwrap();
+    assert!(s.is_metric());
+    let g = s.geometry();
+    use site::Obstacles;
+    assert!(
+        (g.ground_z(5.0, 4.0) - 4.0).abs() < 0.2,
+        "{}",
+        g.ground_z(5.0, 4.0)
+    );
+    assert!(
+        g.ground_z(-8.0, -8.0).abs() < 0.2,
+        "{}",
+        g.ground_z(-8.0, -8.0)
+    );
+    assert!(!g.line_of_sight(Vec3::new(0.0, 4.0, 2.0), Vec3::new(10.0, 4.0, 2.0)));
+    assert!(g.line_of_sight(Vec3::new(0.0, 4.0, 6.0), Vec3::new(10.0, 4.0, 6.0)));
+
+    // The simulator flies in it: placed above the surface, no contact at the default altitude.
+    let run = d.path().join("run");
+    run_ok(
+        swarmtwin()
+            .args(["simulate", "fission_fusion", "--no-plots", "--site"])
+            .arg(&site_dir)
+            .arg("-o")
+            .arg(&run),
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["site_collisions"], 0, "{m}");
+    assert!(
+        m["min_height_above_ground_m"].as_f64().unwrap() > 5.0,
+        "{m}"
+    );
+
+    // The renderer takes the site too.
+    let r = d.path().join("render");
+    run_ok(
+        swarmtwin()
+            .args([
+                "render",
+                "--show-collision-mesh",
+                "--width",
+                "160",
+                "--site",
+            ])
+            .arg(&site_dir)
+            .arg("-o")
+            .arg(&r),
+    );
+    assert_eq!(std::fs::read_dir(r.join("rgb")).unwrap().count(), 24);
+
+    // A manifest that no longer agrees with the site is refused, naming the file and the fix.
+    let manifest = site_dir.join("site.toml");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    std::fs::write(
+        &manifest,
+        text.replace("origin_alt = 150.0", "origin_alt = 160.0"),
+    )
+    .unwrap();
+    let e = site::Site::open(&site_dir).err().unwrap().to_string();
+    assert!(
+        e.contains("site.toml") && e.contains("swarmtwin mesh"),
+        "{e}"
+    );
+    let out = swarmtwin()
+        .args(["simulate", "fission_fusion", "--no-plots", "--site"])
+        .arg(&site_dir)
+        .arg("-o")
+        .arg(d.path().join("run2"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("differs from"));
+    std::fs::write(&manifest, &text).unwrap();
+    std::fs::remove_file(site_dir.join("heightfield.bin")).unwrap();
+    let e = site::Site::open(&site_dir).err().unwrap().to_string();
+    assert!(
+        e.contains("files.heightfield") && e.contains("does not exist"),
+        "{e}"
+    );
+    std::fs::write(&manifest, "format = 1\nunits = 3\n").unwrap();
+    let e = site::Site::open(&site_dir).err().unwrap().to_string();
+    assert!(e.contains("site.toml"), "{e}");
+}
+
+#[test]
+fn a_site_without_splats_says_to_train() {
+    let d = tempfile::tempdir().unwrap();
+    write_site(d.path(), false);
+    let out = mesh_cmd(d.path()).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("swarmtwin train"), "{err}");
+    assert!(!d.path().join("collision.ply").exists());
+}
