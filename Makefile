@@ -10,7 +10,10 @@ APT_PACKAGES := mesa-vulkan-drivers libvulkan1 vulkan-tools fonts-dejavu-core li
 # Mesa's drivers probe for a Wayland session and complain without a runtime directory: give them a private one.
 export XDG_RUNTIME_DIR ?= /tmp/swarmtwin-runtime-$(shell id -u)
 
-.PHONY: setup apt venv build demo test lint test-rust test-python clean runtime-dir
+AIRSIM_VENV := .venv-airsim
+COSYS_VENV := .venv-cosys
+
+.PHONY: setup apt venv build demo test lint test-rust test-python test-airsim clients clean runtime-dir
 
 setup: apt venv build
 
@@ -35,6 +38,24 @@ $(VENV)/.installed: recon/pyproject.toml sim/site_mesh/pyproject.toml
 build:
 	cargo build --release --locked
 
+# The stock AirSim Python clients the server is tested with, each in its own venv (both need numpy < 2).
+# airsim 1.8.1 ships only an sdist whose setup.py imports numpy and msgpackrpc: install those first, then build it
+# without isolation (shared/design/airsim-rpc.md §10).
+clients: $(AIRSIM_VENV)/.installed $(COSYS_VENV)/.installed
+
+$(AIRSIM_VENV)/.installed:
+	test -x $(AIRSIM_VENV)/bin/python || $(PYTHON) -m venv $(AIRSIM_VENV)
+	$(AIRSIM_VENV)/bin/pip install -q --upgrade pip
+	$(AIRSIM_VENV)/bin/pip install -q setuptools wheel "numpy<2" msgpack-rpc-python==0.4.1 pytest==8.4.2
+	$(AIRSIM_VENV)/bin/pip install -q --no-build-isolation airsim==1.8.1
+	touch $@
+
+$(COSYS_VENV)/.installed:
+	test -x $(COSYS_VENV)/bin/python || $(PYTHON) -m venv $(COSYS_VENV)
+	$(COSYS_VENV)/bin/pip install -q --upgrade pip
+	$(COSYS_VENV)/bin/pip install -q cosysairsim==3.5.0 "numpy<2" pytest==8.4.2
+	touch $@
+
 demo: setup runtime-dir
 	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT)
 
@@ -52,7 +73,12 @@ test-python:
 	cd recon && ../$(PY) -m pytest -q
 	cd sim/site_mesh && ../../$(PY) -m pytest -q
 
-test: setup lint test-rust test-python
+# `swarmtwin serve` driven by both stock clients.
+test-airsim: build clients runtime-dir
+	SWARMTWIN_BIN=$(abspath $(BIN)) $(AIRSIM_VENV)/bin/python -m pytest -q sim/airsim/tests/python
+	SWARMTWIN_BIN=$(abspath $(BIN)) $(COSYS_VENV)/bin/python -m pytest -q sim/airsim/tests/python
+
+test: setup lint test-rust test-python test-airsim
 
 clean:
-	rm -rf target $(VENV) out
+	rm -rf target $(VENV) $(AIRSIM_VENV) $(COSYS_VENV) out

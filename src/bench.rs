@@ -4,7 +4,7 @@ use anyhow::{Context, Result, bail};
 
 #[derive(clap::Args, Clone)]
 pub struct Args {
-    /// Which stage: sim | render | train | mesh.
+    /// Which stage: sim | render | train | mesh | rpc.
     pub stage: String,
     /// Print one JSON object per measurement (otherwise a table).
     #[arg(long)]
@@ -36,7 +36,10 @@ pub struct Args {
     /// Threads for the ray casts (mesh).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
-    /// Seconds to time each measurement for, at least (render).
+    /// Concurrent clients (rpc).
+    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 16, 64])]
+    pub clients: Vec<usize>,
+    /// Seconds to time each measurement for, at least (render, rpc).
     #[arg(long, default_value_t = 2.0)]
     pub min_seconds: f64,
 }
@@ -47,7 +50,8 @@ pub fn run(a: Args) -> Result<()> {
         "render" => bench_render(&a),
         "train" => bench_train(&a),
         "mesh" => bench_mesh(&a),
-        other => bail!("unknown bench stage {other:?}; available: sim, render, train, mesh"),
+        "rpc" => bench_rpc(&a),
+        other => bail!("unknown bench stage {other:?}; available: sim, render, train, mesh, rpc"),
     }
 }
 
@@ -289,4 +293,86 @@ fn bench_mesh(a: &Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The AirSim server under load from in-process Rust clients over loopback TCP: each client calls, waits for the
+/// answer, calls again; requests/s over all clients and the latency percentiles of single calls.
+fn bench_rpc(a: &Args) -> Result<()> {
+    use std::sync::{Arc, Mutex};
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    rt.block_on(async {
+        let settings = airsim::Settings::parse(
+            r#"{"SettingsVersion": 1.2, "Vehicles": {"Drone1": {"VehicleType": "SimpleFlight"}}}"#,
+            "bench",
+        )?;
+        let world = airsim::World::new(
+            &settings,
+            airsim::WorldConfig::default(),
+            Arc::new(site::GroundPlane::default()),
+            vec![],
+        );
+        let (clock, _) = tokio::sync::watch::channel(0.0);
+        let shared = Arc::new(airsim::Shared {
+            world: Mutex::new(world),
+            clock,
+            settings_json: "{}".into(),
+            dialect: airsim::Dialect::AirSim,
+            images: None,
+        });
+        let server = airsim::Server::bind("127.0.0.1:0".parse()?, shared).await?;
+        let addr = server.local_addr()?;
+        tokio::spawn(server.serve());
+        for (method, params) in [
+            ("ping", vec![]),
+            ("getMultirotorState", vec![rmpv::Value::from("Drone1")]),
+        ] {
+            for &clients in &a.clients {
+                let secs = a.min_seconds;
+                let tasks: Vec<_> = (0..clients)
+                    .map(|_| {
+                        let params = params.clone();
+                        tokio::spawn(async move {
+                            let mut c = airsim::client::Client::connect(addr).await?;
+                            let mut lat = Vec::new();
+                            let t0 = std::time::Instant::now();
+                            while t0.elapsed().as_secs_f64() < secs {
+                                let t = std::time::Instant::now();
+                                c.call(method, params.clone()).await?.map_err(|e| {
+                                    std::io::Error::other(format!("error response {e}"))
+                                })?;
+                                lat.push(t.elapsed().as_secs_f64());
+                            }
+                            Ok::<_, std::io::Error>(lat)
+                        })
+                    })
+                    .collect();
+                let t0 = std::time::Instant::now();
+                let mut all = Vec::new();
+                for t in tasks {
+                    all.extend(t.await??);
+                }
+                let wall = t0.elapsed().as_secs_f64();
+                all.sort_by(f64::total_cmp);
+                let pct = |q: f64| all[((all.len() - 1) as f64 * q) as usize] * 1e3;
+                let row = serde_json::json!({
+                    "bench": "rpc", "method": method, "clients": clients, "requests": all.len(),
+                    "requests_per_second": all.len() as f64 / wall, "p50_ms": pct(0.5), "p99_ms": pct(0.99),
+                });
+                if a.json {
+                    println!("{row}");
+                } else {
+                    println!(
+                        "{method:>20} {clients:>4} clients: {:>9.0} requests/s, p50 {:.3} ms, p99 {:.3} ms",
+                        all.len() as f64 / wall,
+                        pct(0.5),
+                        pct(0.99)
+                    );
+                }
+            }
+        }
+        Ok(())
+    })
 }

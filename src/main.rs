@@ -8,6 +8,7 @@ mod python;
 mod reconstruct;
 mod render;
 mod run;
+mod serve;
 mod simulate;
 mod train;
 
@@ -44,6 +45,8 @@ enum Command {
     Simulate(simulate::Args),
     /// The whole job: reconstruct the photos, then simulate the default scenario in the site.
     Run(run::Args),
+    /// An AirSim-compatible RPC server: stock AirSim Python scripts fly the simulator's vehicles.
+    Serve(serve::Args),
     /// Fit a realistic radio-channel preset (log-distance + Rician K) from measured link data.
     FitChannel(fit_channel::Args),
     /// Benchmarks: one JSON object per measurement with --json.
@@ -60,6 +63,7 @@ fn main() {
         Command::Mesh(a) => mesh::run(a, cli.verbose).map(|_| ()),
         Command::Simulate(a) => simulate::run(a).map(|_| ()),
         Command::Run(a) => run::run(a, cli.verbose),
+        Command::Serve(a) => serve::run(a),
         Command::FitChannel(a) => fit_channel::run(a),
         Command::Bench(a) => bench::run(a),
     };

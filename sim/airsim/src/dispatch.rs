@@ -1,0 +1,756 @@
+//! The method table (`shared/design/airsim-rpc.md` §5) and rpclib's error strings (§6). Every handler reads its
+//! positional arguments leniently (`types.rs`), works in the scene frame through `ned.rs`, and answers with exactly
+//! AirSim's structs. Motion calls run as tasks that answer when the motion ends (`true`), times out or is preempted
+//! by a newer motion call on the same vehicle (`false`).
+
+use std::sync::Arc;
+
+use glam::{DQuat, DVec3};
+use rmpv::Value;
+
+use crate::ned;
+use crate::server::{Dialect, Shared};
+use crate::types::{self as t, ArgResult};
+use crate::world::{Setpoint, World};
+
+/// Allowed argument counts; the dual-arity Cosys methods accept both.
+fn arity(method: &str) -> Option<&'static [usize]> {
+    Some(match method {
+        "ping"
+        | "getServerVersion"
+        | "getMinRequiredClientVersion"
+        | "listVehicles"
+        | "simIsPaused"
+        | "reset"
+        | "getSettingsString" => &[0],
+        "isApiControlEnabled"
+        | "getMultirotorState"
+        | "simGetGroundTruthKinematics"
+        | "simGetVehiclePose"
+        | "simGetCollisionInfo"
+        | "simPause"
+        | "simContinueForTime"
+        | "simContinueForFrames"
+        | "cancelLastTask"
+        | "getHomeGeoPoint"
+        | "simSetWind"
+        | "hover" => &[1],
+        "simGetObjectPose" => &[1, 2],
+        "enableApiControl"
+        | "armDisarm"
+        | "takeoff"
+        | "land"
+        | "getImuData"
+        | "getBarometerData"
+        | "getMagnetometerData"
+        | "getGpsData"
+        | "getDistanceSensorData"
+        | "getLidarData" => &[2],
+        "simGetImages" => &[3, 2],
+        "simSetVehiclePose" | "simSetTraceLine" | "rotateByYawRate" => &[3],
+        "simGetImage" | "simAddVehicle" | "rotateToYaw" => &[4],
+        "moveByVelocity"
+        | "moveByVelocityZ"
+        | "moveByVelocityBodyFrame"
+        | "moveByVelocityZBodyFrame"
+        | "moveToZ" => &[7],
+        "moveOnPath" => &[8],
+        "moveToPosition" => &[10],
+        _ => return None,
+    })
+}
+
+/// The calls that run as motion tasks (and preempt each other per vehicle).
+const MOTION: [&str; 12] = [
+    "takeoff",
+    "land",
+    "hover",
+    "moveByVelocity",
+    "moveByVelocityZ",
+    "moveByVelocityBodyFrame",
+    "moveByVelocityZBodyFrame",
+    "moveToPosition",
+    "moveOnPath",
+    "moveToZ",
+    "rotateToYaw",
+    "rotateByYawRate",
+];
+
+/// Preemption follows arrival order: the server calls this for each request as it is read, before the request's
+/// task starts, so that of two motion calls that arrive together the later one always wins. Returns the task number
+/// reserved on the vehicle (motion calls only).
+pub fn reserve(shared: &Shared, method: &str, params: &[Value]) -> Option<u64> {
+    if !MOTION.contains(&method) || !arity(method)?.contains(&params.len()) {
+        return None;
+    }
+    let mut w = shared.world();
+    let i = vehicle(&w, params.last()?).ok()?;
+    Some(begin(&mut w, i))
+}
+
+/// Run one call; `Err` is the exact error string the client sees.
+pub async fn call(shared: &Arc<Shared>, method: &str, params: &[Value]) -> Result<Value, String> {
+    let reserved = reserve(shared, method, params);
+    call_reserved(shared, method, params, reserved).await
+}
+
+/// [`call`] with the task number [`reserve`] gave this request when it arrived.
+pub async fn call_reserved(
+    shared: &Arc<Shared>,
+    method: &str,
+    params: &[Value],
+    reserved: Option<u64>,
+) -> Result<Value, String> {
+    let n = params.len();
+    let Some(allowed) = arity(method) else {
+        return Err(format!(
+            "rpclib: server could not find function '{method}' with argument count {n}."
+        ));
+    };
+    if !allowed.contains(&n) {
+        return Err(format!(
+            "rpclib: Function '{method}' was called with an invalid number of arguments. Expected: {}, got: {n}",
+            allowed[0]
+        ));
+    }
+    handle(shared, method, params, reserved).await.map_err(|what| {
+        format!(
+            "rpclib: function '{method}' (called with {n} arg(s)) threw an exception. The exception contained this information: {what}."
+        )
+    })
+}
+
+/// The vehicle a `vehicle_name` argument names: `""` is the default vehicle (the first, in name order).
+fn vehicle(w: &World, v: &Value) -> ArgResult<usize> {
+    let name = t::string(v, "vehicle_name")?;
+    if name.is_empty() {
+        return if w.vehicles.is_empty() {
+            Err("there is no vehicle; add one with simAddVehicle".into())
+        } else {
+            Ok(0)
+        };
+    }
+    if w.disturbances.iter().any(|d| d.name == name) {
+        return Err(format!(
+            "'{name}' is a disturbance (an adversarial UAV): it is not controllable through the API"
+        ));
+    }
+    w.vehicle(&name).ok_or_else(|| {
+        format!(
+            "Vehicle API for '{name}' is not available. This could either because this is simulation-only API or this vehicle does not exist"
+        )
+    })
+}
+
+fn kinematics(w: &World, i: usize) -> t::Kinematics {
+    let v = &w.vehicles[i];
+    let f = w.frame();
+    t::Kinematics {
+        position: f.global_ned(v.position()) - v.spawn_ned,
+        orientation: ned::attitude_enu_to_ned(ned::level_attitude_enu(v.state.psi)),
+        linear_velocity: ned::enu_to_ned(v.velocity()),
+        angular_velocity: DVec3::ZERO,
+        linear_acceleration: ned::enu_to_ned(v.accel),
+        angular_acceleration: DVec3::ZERO,
+    }
+}
+
+fn collision(w: &World, i: usize, take: bool) -> t::Collision {
+    let v = &w.vehicles[i];
+    let f = w.frame();
+    let local = |p: DVec3| f.global_ned(p) - v.spawn_ned;
+    match &v.collision {
+        Some(c) => {
+            let _ = take;
+            t::Collision {
+                has_collided: true,
+                penetration_depth: 0.0,
+                time_stamp: c.time_ns,
+                normal: ned::enu_to_ned(c.normal_enu),
+                impact_point: local(c.position_enu),
+                position: local(c.position_enu),
+                object_name: c.object_name.clone(),
+                object_id: c.object_id,
+            }
+        }
+        None => t::Collision {
+            object_id: -1,
+            ..Default::default()
+        },
+    }
+}
+
+async fn handle(
+    shared: &Arc<Shared>,
+    method: &str,
+    p: &[Value],
+    reserved: Option<u64>,
+) -> ArgResult<Value> {
+    let versions = match shared.dialect {
+        Dialect::AirSim => 1,
+        Dialect::Cosys => 4,
+    };
+    match method {
+        "ping" => Ok(Value::Boolean(true)),
+        "getServerVersion" | "getMinRequiredClientVersion" => Ok(Value::from(versions)),
+        "getSettingsString" => Ok(Value::from(shared.settings_json.as_str())),
+        "listVehicles" => {
+            let w = shared.world();
+            let mut names: Vec<String> = w.vehicles.iter().map(|v| v.name.clone()).collect();
+            names.sort();
+            Ok(Value::Array(names.into_iter().map(Value::from).collect()))
+        }
+        "enableApiControl" => {
+            let on = t::boolean(&p[0], "is_enabled")?;
+            let mut w = shared.world();
+            let i = vehicle(&w, &p[1])?;
+            w.vehicles[i].api_control = on;
+            Ok(Value::Nil)
+        }
+        "isApiControlEnabled" => {
+            let w = shared.world();
+            let i = vehicle(&w, &p[0])?;
+            Ok(Value::Boolean(w.vehicles[i].api_control))
+        }
+        "armDisarm" => {
+            let arm = t::boolean(&p[0], "arm")?;
+            let mut w = shared.world();
+            let i = vehicle(&w, &p[1])?;
+            let v = &mut w.vehicles[i];
+            if !v.api_control {
+                return Ok(Value::Boolean(false));
+            }
+            v.armed = arm;
+            Ok(Value::Boolean(true))
+        }
+        "getMultirotorState" => {
+            let w = shared.world();
+            let i = vehicle(&w, &p[0])?;
+            let v = &w.vehicles[i];
+            Ok(t::multirotor_state(
+                &collision(&w, i, false),
+                &kinematics(&w, i),
+                w.geodetic(v.position()),
+                w.time_ns(),
+                v.landed_state,
+            ))
+        }
+        "simGetGroundTruthKinematics" => {
+            let w = shared.world();
+            let i = vehicle(&w, &p[0])?;
+            Ok(t::kinematics(&kinematics(&w, i)))
+        }
+        "simGetVehiclePose" => {
+            let w = shared.world();
+            let i = vehicle(&w, &p[0])?;
+            let k = kinematics(&w, i);
+            Ok(t::pose(k.position, k.orientation))
+        }
+        "simSetVehiclePose" => {
+            let (pos, q) = t::arg_pose(&p[0], "pose")?;
+            let _ignore_collision = t::boolean(&p[1], "ignore_collision")?;
+            let mut w = shared.world();
+            let i = vehicle(&w, &p[2])?;
+            let f = w.frame();
+            let spawn = w.vehicles[i].spawn_ned;
+            let v = &mut w.vehicles[i];
+            if pos.is_finite() {
+                let e = f.enu(pos + spawn);
+                (v.state.x, v.state.y, v.state.h) = (e.x, e.y, e.z);
+            }
+            if q.is_finite() {
+                v.state.psi = ned::yaw_ned_to_enu(ned::yaw_of_ned(q));
+            }
+            v.state.v = 0.0;
+            v.state.hdot = 0.0;
+            v.setpoint = Setpoint::Hold {
+                position: v.position(),
+                heading: v.state.psi,
+            };
+            Ok(Value::Nil)
+        }
+        "simGetObjectPose" => {
+            let name = t::string(&p[0], "object_name")?;
+            let w = shared.world();
+            let f = w.frame();
+            if let Some(i) = w.vehicle(&name) {
+                let v = &w.vehicles[i];
+                return Ok(t::pose(
+                    f.global_ned(v.position()),
+                    ned::attitude_enu_to_ned(ned::level_attitude_enu(v.state.psi)),
+                ));
+            }
+            if let Some(d) = w.disturbances.iter().find(|d| d.name == name) {
+                let psi = d.velocity.y.atan2(d.velocity.x);
+                return Ok(t::pose(
+                    f.global_ned(d.position),
+                    ned::attitude_enu_to_ned(ned::level_attitude_enu(psi)),
+                ));
+            }
+            Ok(t::nan_pose())
+        }
+        "simGetCollisionInfo" => {
+            let mut w = shared.world();
+            let i = vehicle(&w, &p[0])?;
+            let c = collision(&w, i, true);
+            w.vehicles[i].collision = None;
+            Ok(t::collision_info(&c))
+        }
+        "simAddVehicle" => {
+            let name = t::string(&p[0], "vehicle_name")?;
+            let kind = t::string(&p[1], "vehicle_type")?;
+            let (pos, q) = t::arg_pose(&p[2], "pose")?;
+            let _pawn = t::string(&p[3], "pawn_path")?;
+            if !kind.eq_ignore_ascii_case("simpleflight") {
+                return Err(format!(
+                    "vehicle_type {kind:?}: only \"simpleflight\" multirotors can be added"
+                ));
+            }
+            let mut w = shared.world();
+            if name.is_empty()
+                || w.vehicle(&name).is_some()
+                || w.disturbances.iter().any(|d| d.name == name)
+            {
+                return Ok(Value::Boolean(false));
+            }
+            let cams = w
+                .vehicles
+                .first()
+                .map(|v| v.cameras.clone())
+                .unwrap_or_default();
+            let pos = if pos.is_finite() { pos } else { DVec3::ZERO };
+            let yaw = if q.is_finite() {
+                ned::yaw_of_ned(q).to_degrees()
+            } else {
+                0.0
+            };
+            w.add_vehicle(&name, pos, yaw, cams);
+            Ok(Value::Boolean(true))
+        }
+        "simPause" => {
+            let on = t::boolean(&p[0], "is_paused")?;
+            let mut w = shared.world();
+            w.paused = on;
+            w.run_until = None;
+            Ok(Value::Nil)
+        }
+        "simIsPaused" => Ok(Value::Boolean(shared.world().paused)),
+        "simContinueForTime" | "simContinueForFrames" => {
+            let span = if method == "simContinueForTime" {
+                t::number(&p[0], "seconds")?
+            } else {
+                t::integer(&p[0], "frames")? as f64 * shared.world().cfg.dt
+            };
+            if !(span >= 0.0 && span.is_finite()) {
+                return Err(format!(
+                    "{method}: the span must be a non-negative number, got {span}"
+                ));
+            }
+            let until = {
+                let mut w = shared.world();
+                let until = w.t + span;
+                w.run_until = Some(until);
+                until
+            };
+            loop {
+                {
+                    let w = shared.world();
+                    if w.run_until.is_none() || w.t >= until - 1e-9 {
+                        return Ok(Value::Nil);
+                    }
+                }
+                shared.tick().await;
+            }
+        }
+        "reset" => {
+            let mut w = shared.world();
+            w.reset();
+            Ok(Value::Nil)
+        }
+        "cancelLastTask" => {
+            let mut w = shared.world();
+            let i = vehicle(&w, &p[0])?;
+            w.vehicles[i].task += 1;
+            Ok(Value::Nil)
+        }
+        "getHomeGeoPoint" => {
+            let w = shared.world();
+            let i = vehicle(&w, &p[0])?;
+            let g = w.geodetic(w.vehicles[i].spawn_enu);
+            Ok(t::geo_point(g.0, g.1, g.2))
+        }
+        "simSetTraceLine" => {
+            let w = shared.world();
+            vehicle(&w, &p[2])?;
+            Ok(Value::Nil)
+        }
+        "simSetWind" => {
+            t::arg_vector3r(&p[0], "wind")?;
+            Ok(Value::Nil)
+        }
+        "getImuData"
+        | "getBarometerData"
+        | "getMagnetometerData"
+        | "getGpsData"
+        | "getDistanceSensorData"
+        | "getLidarData" => sensor(shared, method, p),
+        "simGetImages" => crate::camera::get_images(shared, p).await,
+        "simGetImage" => crate::camera::get_image(shared, p).await,
+        _ => motion(shared, method, p, reserved).await,
+    }
+}
+
+fn sensor(shared: &Arc<Shared>, method: &str, p: &[Value]) -> ArgResult<Value> {
+    let _sensor = t::string(&p[0], "sensor_name")?;
+    let w = shared.world();
+    let i = vehicle(&w, &p[1])?;
+    let v = &w.vehicles[i];
+    let ts = w.time_ns();
+    let k = kinematics(&w, i);
+    Ok(match method {
+        // The accelerometer reads specific force: acceleration minus gravity (NED: g is +z), in the body frame.
+        "getImuData" => t::imu_data(
+            ts,
+            k.orientation,
+            k.angular_velocity,
+            k.orientation.conjugate() * (k.linear_acceleration - DVec3::new(0.0, 0.0, 9.80665)),
+        ),
+        "getBarometerData" => t::barometer_data(ts, w.geodetic(v.position()).2),
+        // A fixed field (north, down-dipping), rotated into the body.
+        "getMagnetometerData" => {
+            t::magnetometer_data(ts, k.orientation.conjugate() * DVec3::new(0.22, 0.02, 0.43))
+        }
+        "getGpsData" => t::gps_data(ts, w.geodetic(v.position()), k.linear_velocity),
+        "getDistanceSensorData" => {
+            let down = w
+                .obstacles
+                .ray_cast(v.position().as_vec3(), -glam::Vec3::Z, 40.0)
+                .map_or(40.0, |d| d as f64);
+            Value::Map(vec![
+                (Value::from("time_stamp"), Value::from(ts)),
+                (Value::from("distance"), Value::F32(down as f32)),
+                (Value::from("min_distance"), Value::F32(0.2)),
+                (Value::from("max_distance"), Value::F32(40.0)),
+                (
+                    Value::from("relative_pose"),
+                    t::pose(DVec3::ZERO, DQuat::IDENTITY),
+                ),
+            ])
+        }
+        _ => {
+            return Err(
+                "no lidar is simulated; use getDistanceSensorData or simGetImages depth".into(),
+            );
+        }
+    })
+}
+
+/// Start a motion task on vehicle `i`: it preempts the running one (which then answers false).
+fn begin(w: &mut World, i: usize) -> u64 {
+    w.vehicles[i].task += 1;
+    w.vehicles[i].task
+}
+
+/// Run a motion task until `step` says it is done (`Some(result)`), `timeout` sim seconds pass (false) or a newer
+/// task preempts it (false). `step` sets the vehicle's setpoint; without API control setpoints are ignored but the
+/// call still lasts as long.
+async fn run_task(
+    shared: &Arc<Shared>,
+    i: usize,
+    reserved: Option<u64>,
+    timeout: f64,
+    mut step: impl FnMut(&mut World, usize, f64) -> Option<bool> + Send,
+) -> ArgResult<Value> {
+    let (task, t0) = {
+        let mut w = shared.world();
+        let task = reserved.unwrap_or_else(|| begin(&mut w, i));
+        (task, w.t)
+    };
+    loop {
+        {
+            let mut w = shared.world();
+            if i >= w.vehicles.len() || w.vehicles[i].task != task {
+                return Ok(Value::Boolean(false));
+            }
+            let elapsed = w.t - t0;
+            if elapsed > timeout {
+                return Ok(Value::Boolean(false));
+            }
+            let controlled = w.vehicles[i].api_control;
+            let saved = w.vehicles[i].setpoint;
+            let r = step(&mut w, i, elapsed);
+            if !controlled {
+                if w.vehicles[i].setpoint != saved {
+                    tracing::warn!(
+                        "{}: requestApiControl() must be called before using API control",
+                        w.vehicles[i].name
+                    );
+                }
+                w.vehicles[i].setpoint = saved;
+            }
+            if let Some(done) = r {
+                return Ok(Value::Boolean(done));
+            }
+        }
+        shared.tick().await;
+    }
+}
+
+/// Local NED target of vehicle `i` -> scene ENU.
+fn local_to_enu(w: &World, i: usize, p: DVec3) -> DVec3 {
+    w.frame().enu(p + w.vehicles[i].spawn_ned)
+}
+
+/// The velocity to fly toward `target` at `speed`, slowing over the last metres.
+fn toward(from: DVec3, target: DVec3, speed: f64) -> DVec3 {
+    let d = target - from;
+    let dist = d.length();
+    if dist < 1e-9 {
+        return DVec3::ZERO;
+    }
+    d / dist * speed.min(dist * 1.5)
+}
+
+async fn motion(
+    shared: &Arc<Shared>,
+    method: &str,
+    p: &[Value],
+    reserved: Option<u64>,
+) -> ArgResult<Value> {
+    let vehicle_arg = &p[p.len() - 1];
+    let i = vehicle(&shared.world(), vehicle_arg)?;
+    match method {
+        "takeoff" => {
+            let timeout = t::number(&p[0], "timeout_sec")?;
+            let target = {
+                let w = shared.world();
+                let v = &w.vehicles[i];
+                if v.velocity().length() > 0.05 && v.landed_state == 1 {
+                    return Err("the vehicle is moving; takeoff needs it at rest".into());
+                }
+                v.position() + DVec3::Z * 2.0
+            };
+            run_task(shared, i, reserved, timeout, move |w, i, _| {
+                let v = &mut w.vehicles[i];
+                let heading = v.state.psi;
+                v.setpoint = Setpoint::Hold {
+                    position: target,
+                    heading,
+                };
+                if v.position().distance(target) < 0.15 {
+                    v.landed_state = 1;
+                    return Some(true);
+                }
+                if v.api_control {
+                    v.landed_state = 1;
+                }
+                None
+            })
+            .await
+        }
+        "land" => {
+            let timeout = t::number(&p[0], "timeout_sec")?;
+            let mut slow = 0;
+            run_task(shared, i, reserved, timeout, move |w, i, _| {
+                let ground = {
+                    let p = w.vehicles[i].position();
+                    w.obstacles.ground_z(p.x as f32, p.y as f32) as f64
+                };
+                let v = &mut w.vehicles[i];
+                v.setpoint = Setpoint::Velocity(DVec3::new(0.0, 0.0, -1.0));
+                if v.state.h <= ground + 0.02 && v.state.hdot.abs() <= 0.05 {
+                    slow += 1;
+                } else {
+                    slow = 0;
+                }
+                if slow > 10 {
+                    v.setpoint = Setpoint::Idle;
+                    v.state.v = 0.0;
+                    v.landed_state = 0;
+                    return Some(true);
+                }
+                None
+            })
+            .await
+        }
+        "hover" => {
+            let mut w = shared.world();
+            if reserved.is_none() {
+                begin(&mut w, i);
+            }
+            let v = &mut w.vehicles[i];
+            if v.api_control {
+                v.setpoint = Setpoint::Hold {
+                    position: v.position(),
+                    heading: v.state.psi,
+                };
+            }
+            Ok(Value::Boolean(true))
+        }
+        "moveByVelocity"
+        | "moveByVelocityBodyFrame"
+        | "moveByVelocityZ"
+        | "moveByVelocityZBodyFrame" => {
+            let a = t::number(&p[0], "vx")?;
+            let b = t::number(&p[1], "vy")?;
+            let c = t::number(&p[2], if method.contains('Z') { "z" } else { "vz" })?;
+            let duration = t::number(&p[3], "duration")?;
+            let _drivetrain = t::integer(&p[4], "drivetrain")?;
+            let _yaw = t::arg_yaw_mode(&p[5], "yaw_mode")?;
+            if duration <= 0.0 {
+                return Ok(Value::Boolean(!method.contains('Z')));
+            }
+            let body = method.ends_with("BodyFrame");
+            run_task(shared, i, reserved, f64::INFINITY, move |w, i, elapsed| {
+                let spawn = w.vehicles[i].spawn_ned;
+                let f = w.frame();
+                let v = &mut w.vehicles[i];
+                // Body frame: rotate (forward, right) by the yaw into (north, east).
+                let (n, e) = if body {
+                    let yaw = ned::yaw_enu_to_ned(v.state.psi);
+                    (a * yaw.cos() - b * yaw.sin(), a * yaw.sin() + b * yaw.cos())
+                } else {
+                    (a, b)
+                };
+                let vel =
+                    ned::ned_to_enu(DVec3::new(n, e, if method.contains('Z') { 0.0 } else { c }));
+                v.setpoint = if method.contains('Z') {
+                    Setpoint::VelocityZ {
+                        vxy: [vel.x, vel.y],
+                        z: f.enu(DVec3::new(0.0, 0.0, c) + spawn).z,
+                    }
+                } else {
+                    Setpoint::Velocity(vel)
+                };
+                if v.api_control {
+                    v.landed_state = 1;
+                }
+                (elapsed >= duration).then_some(true)
+            })
+            .await
+        }
+        "moveToPosition" | "moveOnPath" | "moveToZ" => {
+            let (path, speed, timeout, lookahead) = match method {
+                "moveToPosition" => (
+                    vec![DVec3::new(
+                        t::number(&p[0], "x")?,
+                        t::number(&p[1], "y")?,
+                        t::number(&p[2], "z")?,
+                    )],
+                    t::number(&p[3], "velocity")?,
+                    t::number(&p[4], "timeout_sec")?,
+                    t::number(&p[7], "lookahead")?,
+                ),
+                "moveOnPath" => {
+                    let Value::Array(a) = &p[0] else {
+                        return Err("path: expected an array of Vector3r".into());
+                    };
+                    let path = a
+                        .iter()
+                        .enumerate()
+                        .map(|(k, v)| t::arg_vector3r(v, &format!("path[{k}]")))
+                        .collect::<ArgResult<Vec<_>>>()?;
+                    (
+                        path,
+                        t::number(&p[1], "velocity")?,
+                        t::number(&p[2], "timeout_sec")?,
+                        t::number(&p[5], "lookahead")?,
+                    )
+                }
+                _ => {
+                    let z = t::number(&p[0], "z")?;
+                    let here = {
+                        let w = shared.world();
+                        w.frame().global_ned(w.vehicles[i].position()) - w.vehicles[i].spawn_ned
+                    };
+                    (
+                        vec![DVec3::new(here.x, here.y, z)],
+                        t::number(&p[1], "velocity")?,
+                        t::number(&p[2], "timeout_sec")?,
+                        t::number(&p[4], "lookahead")?,
+                    )
+                }
+            };
+            if lookahead == 0.0 {
+                return Err("lookahead: 0 is not allowed (use -1 for automatic)".into());
+            }
+            if speed.is_nan() || speed <= 0.0 {
+                return Err(format!("velocity: must be positive, got {speed}"));
+            }
+            if path.is_empty() {
+                return Ok(Value::Boolean(true));
+            }
+            let targets: Vec<DVec3> = {
+                let w = shared.world();
+                path.iter().map(|&q| local_to_enu(&w, i, q)).collect()
+            };
+            let mut k = 0;
+            run_task(shared, i, reserved, timeout, move |w, i, _| {
+                let v = &mut w.vehicles[i];
+                let here = v.position();
+                // Carrot following: the next waypoint once within 1 m of the current one; arrival within 0.5 m.
+                while k + 1 < targets.len() && here.distance(targets[k]) < 1.0 {
+                    k += 1;
+                }
+                let goal = targets[k];
+                if k + 1 == targets.len() && here.distance(goal) < 0.5 {
+                    v.setpoint = Setpoint::Hold {
+                        position: goal,
+                        heading: v.state.psi,
+                    };
+                    return Some(true);
+                }
+                v.setpoint = Setpoint::Velocity(toward(here, goal, speed));
+                if v.api_control {
+                    v.landed_state = 1;
+                }
+                None
+            })
+            .await
+        }
+        "rotateToYaw" | "rotateByYawRate" => {
+            let (target, timeout, margin, rate) = if method == "rotateToYaw" {
+                (
+                    Some(t::number(&p[0], "yaw")?.to_radians()),
+                    t::number(&p[1], "timeout_sec")?,
+                    t::number(&p[2], "margin")?.to_radians(),
+                    0.0,
+                )
+            } else {
+                (
+                    None,
+                    t::number(&p[1], "duration")?,
+                    0.0,
+                    t::number(&p[0], "yaw_rate")?.to_radians(),
+                )
+            };
+            let hold = shared.world().vehicles[i].position();
+            let r = run_task(shared, i, reserved, timeout, move |w, i, elapsed| {
+                let v = &mut w.vehicles[i];
+                let heading = match target {
+                    Some(yaw_ned) => ned::yaw_ned_to_enu(yaw_ned),
+                    // Yaw rate clockwise (NED) is negative in ENU.
+                    None => v.state.psi - rate * w.cfg.dt,
+                };
+                v.setpoint = Setpoint::Hold {
+                    position: hold,
+                    heading,
+                };
+                match target {
+                    Some(_) => (swarm::autopilot::wrap_pi(v.state.psi - heading).abs()
+                        <= margin.max(1e-3))
+                    .then_some(true),
+                    None => None.filter(|_: &bool| elapsed > 0.0),
+                }
+            })
+            .await?;
+            // A yaw-rate turn runs for its duration: its timeout is the normal end.
+            Ok(if method == "rotateByYawRate" {
+                Value::Boolean(true)
+            } else {
+                r
+            })
+        }
+        other => Err(format!("{other} is not implemented")),
+    }
+}

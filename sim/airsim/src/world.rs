@@ -1,0 +1,369 @@
+//! The simulated world behind the server: vehicles flying swarmtwin's autopilot model (multirotor parameters,
+//! configurable), disturbances, the site's obstacles, and the sim clock (paused, stepped, `ClockSpeed`).
+//!
+//! Everything here is in the scene frame (ENU); `ned.rs` converts at the API boundary. One physics tick advances
+//! every vehicle by `dt` seconds of sim time: its current setpoint becomes a desired velocity, the autopilot command
+//! follows from it ([`swarm::autopilot::command_from_velocity`]) and the autopilot steps; then collisions with the
+//! site (capsule sweep) and between vehicles are recorded.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use glam::DVec3;
+use site::Obstacles;
+use swarm::autopilot::{AirState, Autopilot, command_from_velocity};
+use swarm::config::AutopilotConfig;
+
+use crate::settings::{CameraSetting, Settings};
+
+/// What the vehicle's autopilot is asked to do between tasks and during them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Setpoint {
+    /// Hold a position (ENU) and a heading.
+    Hold { position: DVec3, heading: f64 },
+    /// Fly this ENU velocity.
+    Velocity(DVec3),
+    /// Fly this horizontal velocity at a fixed height (ENU z).
+    VelocityZ { vxy: [f64; 2], z: f64 },
+    /// Resting on the ground (motors idle).
+    Idle,
+}
+
+#[derive(Debug, Clone)]
+pub struct VehicleCollision {
+    pub time_ns: u64,
+    pub position_enu: DVec3,
+    pub normal_enu: DVec3,
+    pub object_name: String,
+    pub object_id: i64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    pub name: String,
+    /// Spawn point: scene ENU, and global NED as the settings gave it.
+    pub spawn_enu: DVec3,
+    pub spawn_ned: DVec3,
+    pub spawn_yaw_ned_deg: f64,
+    pub state: AirState,
+    pub accel: DVec3,
+    pub api_control: bool,
+    pub armed: bool,
+    /// 0 landed, 1 flying (AirSim's LandedState).
+    pub landed_state: u8,
+    pub setpoint: Setpoint,
+    /// Bumped by every new motion task: a running task that sees another number was preempted.
+    pub task: u64,
+    /// The last collision since `simGetCollisionInfo` (read-and-reset).
+    pub collision: Option<VehicleCollision>,
+    pub cameras: BTreeMap<String, CameraSetting>,
+}
+
+impl Vehicle {
+    pub fn position(&self) -> DVec3 {
+        DVec3::new(self.state.x, self.state.y, self.state.h)
+    }
+
+    pub fn velocity(&self) -> DVec3 {
+        DVec3::from_array(self.state.velocity())
+    }
+}
+
+/// A disturbance (adversarial UAV): visible to getters and images, not controllable through the API. It homes on
+/// the nearest vehicle at `speed`, stopping `standoff` metres short.
+#[derive(Debug, Clone)]
+pub struct Disturbance {
+    pub name: String,
+    pub position: DVec3,
+    pub velocity: DVec3,
+    pub speed: f64,
+    pub standoff: f64,
+}
+
+/// Server-side model parameters (all configurable).
+#[derive(Debug, Clone)]
+pub struct WorldConfig {
+    /// Physics step (s of sim time).
+    pub dt: f64,
+    /// The autopilot with multirotor limits: the swarm's model, faster and more agile than Table 1's paper units.
+    pub autopilot: AutopilotConfig,
+    /// Position-hold gain (1/s) turning a position error into a desired velocity.
+    pub hold_gain: f64,
+    /// Vehicle body radius for collisions (m).
+    pub radius: f64,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        Self {
+            dt: 0.005,
+            autopilot: AutopilotConfig {
+                v_max: 12.0,
+                climb_max: 4.0,
+                sink_max: 4.0,
+                n_max: 2.0,
+                params: [0.5, 0.4, 0.3, 0.6],
+                ..AutopilotConfig::default()
+            },
+            hold_gain: 1.0,
+            radius: 0.3,
+        }
+    }
+}
+
+pub struct World {
+    pub cfg: WorldConfig,
+    autopilot: Autopilot,
+    pub vehicles: Vec<Vehicle>,
+    pub disturbances: Vec<Disturbance>,
+    pub obstacles: Arc<dyn Obstacles>,
+    /// PlayerStart in the scene.
+    pub origin_enu: DVec3,
+    pub origin_geopoint: (f64, f64, f64),
+    /// Sim time (s) since the start, and the wall-clock ns at the start (AirSim timestamps count from it).
+    pub t: f64,
+    pub epoch_ns: u64,
+    pub paused: bool,
+    /// `simContinueForTime`: run until this sim time, then pause.
+    pub run_until: Option<f64>,
+    pub clock_speed: f64,
+    spawn: Vec<(String, DVec3, f64, BTreeMap<String, CameraSetting>)>,
+    spawn_disturbances: Vec<Disturbance>,
+}
+
+impl World {
+    pub fn new(
+        settings: &Settings,
+        cfg: WorldConfig,
+        obstacles: Arc<dyn Obstacles>,
+        disturbances: Vec<Disturbance>,
+    ) -> Self {
+        let origin_enu = DVec3::new(0.0, 0.0, obstacles.ground_z(0.0, 0.0) as f64);
+        let epoch_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        let mut w = Self {
+            autopilot: Autopilot::new(&cfg.autopilot, cfg.dt),
+            cfg,
+            vehicles: Vec::new(),
+            disturbances: Vec::new(),
+            obstacles,
+            origin_enu,
+            origin_geopoint: settings.origin_geopoint,
+            t: 0.0,
+            epoch_ns,
+            paused: false,
+            run_until: None,
+            clock_speed: settings.clock_speed,
+            spawn: settings
+                .vehicles
+                .iter()
+                .map(|v| {
+                    (
+                        v.name.clone(),
+                        DVec3::from_array(v.spawn),
+                        v.yaw_deg,
+                        v.cameras.clone(),
+                    )
+                })
+                .collect(),
+            spawn_disturbances: disturbances,
+        };
+        w.reset();
+        w
+    }
+
+    pub fn frame(&self) -> crate::ned::NedFrame {
+        crate::ned::NedFrame {
+            origin_enu: self.origin_enu,
+        }
+    }
+
+    /// Replace the disturbances (scene ENU positions); `reset` brings these back.
+    pub fn set_disturbances(&mut self, d: Vec<Disturbance>) {
+        self.spawn_disturbances = d.clone();
+        self.disturbances = d;
+    }
+
+    /// Everything back to its start state (vehicles added later are removed; API control and arming cleared).
+    pub fn reset(&mut self) {
+        let spawn = self.spawn.clone();
+        self.vehicles.clear();
+        for (name, ned, yaw, cams) in spawn {
+            self.add_vehicle(&name, ned, yaw, cams);
+        }
+        self.disturbances = self.spawn_disturbances.clone();
+        self.t = 0.0;
+        self.run_until = None;
+    }
+
+    /// Add a vehicle at a global NED spawn point; it rests on the ground below when the point is underground.
+    pub fn add_vehicle(
+        &mut self,
+        name: &str,
+        spawn_ned: DVec3,
+        yaw_deg: f64,
+        cams: BTreeMap<String, CameraSetting>,
+    ) {
+        let mut p = self.frame().enu(spawn_ned);
+        let ground = self.obstacles.ground_z(p.x as f32, p.y as f32) as f64;
+        p.z = p.z.max(ground);
+        let psi = crate::ned::yaw_ned_to_enu(yaw_deg.to_radians());
+        let state = AirState {
+            x: p.x,
+            y: p.y,
+            h: p.z,
+            v: 0.0,
+            psi,
+            hdot: 0.0,
+        };
+        self.vehicles.push(Vehicle {
+            name: name.to_string(),
+            spawn_enu: p,
+            spawn_ned,
+            spawn_yaw_ned_deg: yaw_deg,
+            state,
+            accel: DVec3::ZERO,
+            api_control: false,
+            armed: false,
+            landed_state: 0,
+            setpoint: Setpoint::Idle,
+            task: 0,
+            collision: None,
+            cameras: cams,
+        });
+    }
+
+    pub fn vehicle(&self, name: &str) -> Option<usize> {
+        self.vehicles.iter().position(|v| v.name == name)
+    }
+
+    pub fn time_ns(&self) -> u64 {
+        self.epoch_ns + (self.t * 1e9) as u64
+    }
+
+    /// The desired velocity for a setpoint.
+    fn desired(&self, v: &Vehicle) -> Option<(DVec3, Option<f64>)> {
+        let p = v.position();
+        let k = self.cfg.hold_gain;
+        match v.setpoint {
+            Setpoint::Idle => None,
+            Setpoint::Hold { position, heading } => Some(((position - p) * k, Some(heading))),
+            Setpoint::Velocity(vel) => Some((vel, None)),
+            Setpoint::VelocityZ { vxy, z } => {
+                Some((DVec3::new(vxy[0], vxy[1], (z - p.z) * k), None))
+            }
+        }
+    }
+
+    /// One physics tick of `dt` sim seconds.
+    pub fn step(&mut self) {
+        let dt = self.cfg.dt;
+        let t_ns = self.time_ns();
+        let before: Vec<DVec3> = self.vehicles.iter().map(Vehicle::position).collect();
+        for i in 0..self.vehicles.len() {
+            let Some((vd, heading)) = self.desired(&self.vehicles[i]) else {
+                continue;
+            };
+            let v = &mut self.vehicles[i];
+            let old_vel = v.velocity();
+            let mut cmd = command_from_velocity(&self.cfg.autopilot, &v.state, vd.to_array(), 0.5);
+            // Hovering with a heading: turn on the spot to it.
+            if let Some(h) = heading
+                && (vd.x * vd.x + vd.y * vd.y).sqrt() < 0.3
+            {
+                cmd.psi_c = v.state.psi + swarm::autopilot::wrap_pi(h - v.state.psi);
+            }
+            self.autopilot.step(&mut v.state, &cmd);
+            v.accel = (v.velocity() - old_vel) / dt;
+        }
+        for d in self.disturbances.iter_mut() {
+            let nearest = self
+                .vehicles
+                .iter()
+                .map(|v| v.position())
+                .min_by(|a, b| a.distance(d.position).total_cmp(&b.distance(d.position)));
+            d.velocity = match nearest {
+                Some(p) if p.distance(d.position) > d.standoff => {
+                    (p - d.position).normalize() * d.speed
+                }
+                _ => DVec3::ZERO,
+            };
+            d.position += d.velocity * dt;
+        }
+        // Collisions: the site (a capsule sweep of the body over the tick), other vehicles, disturbances.
+        let r = self.cfg.radius;
+        for (i, &a) in before.iter().enumerate() {
+            let b = self.vehicles[i].position();
+            let f = |v: DVec3| v.as_vec3();
+            let ground = self.obstacles.ground_z(b.x as f32, b.y as f32) as f64;
+            let resting = self.vehicles[i].landed_state == 0;
+            let v = &mut self.vehicles[i];
+            if b.z < ground {
+                // The ground holds the vehicle up.
+                v.state.h = ground;
+                v.state.hdot = v.state.hdot.max(0.0);
+            }
+            // Touching the ground below (taking off, landing) is not a collision; anything else the body sweeps is.
+            let airborne = a.z.min(b.z) > ground + 2.0 * r;
+            if !resting && airborne && self.obstacles.sweep_hits(f(a), f(b), r as f32) {
+                v.collision = Some(VehicleCollision {
+                    time_ns: t_ns,
+                    position_enu: b,
+                    normal_enu: (b - a).normalize_or_zero() * -1.0,
+                    object_name: "site".into(),
+                    object_id: 0,
+                });
+            }
+        }
+        let n = self.vehicles.len();
+        for i in 0..n {
+            for j in 0..n {
+                if i != j
+                    && self.vehicles[i]
+                        .position()
+                        .distance(self.vehicles[j].position())
+                        < 2.0 * r
+                {
+                    let (pi, pj) = (self.vehicles[i].position(), self.vehicles[j].position());
+                    let other = self.vehicles[j].name.clone();
+                    self.vehicles[i].collision = Some(VehicleCollision {
+                        time_ns: t_ns,
+                        position_enu: pi,
+                        normal_enu: (pi - pj).normalize_or_zero(),
+                        object_name: other,
+                        object_id: j as i64 + 1,
+                    });
+                }
+            }
+        }
+        for i in 0..n {
+            let pi = self.vehicles[i].position();
+            if let Some((k, d)) = self
+                .disturbances
+                .iter()
+                .enumerate()
+                .find(|(_, d)| d.position.distance(pi) < 2.0 * r)
+            {
+                self.vehicles[i].collision = Some(VehicleCollision {
+                    time_ns: t_ns,
+                    position_enu: pi,
+                    normal_enu: (pi - d.position).normalize_or_zero(),
+                    object_name: d.name.clone(),
+                    object_id: 201 + k as i64,
+                });
+            }
+        }
+        self.t += dt;
+    }
+
+    /// The geodetic position of a scene point (local tangent plane about the settings' origin).
+    pub fn geodetic(&self, p_enu: DVec3) -> (f64, f64, f64) {
+        let (lat0, lon0, alt0) = self.origin_geopoint;
+        let d = p_enu - self.origin_enu;
+        let r = 6_378_137.0;
+        let lat = lat0 + (d.y / r).to_degrees();
+        let lon = lon0 + (d.x / (r * lat0.to_radians().cos())).to_degrees();
+        (lat, lon, alt0 + d.z)
+    }
+}

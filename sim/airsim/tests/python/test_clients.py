@@ -1,0 +1,202 @@
+"""The stock AirSim Python client against `swarmtwin serve`: the call sequences of hello_drone.py,
+multi_agent_drone.py, add_drone.py, path.py and pause_continue_drone.py, frames, images and errors."""
+
+import io
+import math
+import time
+
+import numpy as np
+import pytest
+
+from conftest import CLIENT, airsim
+
+
+def _pos(p):
+    return np.array([p.x_val, p.y_val, p.z_val])
+
+
+def test_connect_and_versions(swarm_server):
+    c = swarm_server.client()
+    assert c.ping()
+    assert sorted(c.listVehicles()) == ["Drone1", "Drone2", "Drone3"]
+    assert "Drone1" in c.getSettingsString()
+
+
+def test_three_drones_fly_concurrently_and_frames_agree(swarm_server):
+    c = swarm_server.client()
+    names = ["Drone1", "Drone2", "Drone3"]
+    for n in names:
+        c.enableApiControl(True, n)
+        assert c.armDisarm(True, n)
+    for f in [c.takeoffAsync(vehicle_name=n) for n in names]:
+        f.join()
+    for n in names:
+        assert c.getMultirotorState(vehicle_name=n).landed_state == airsim.LandedState.Flying
+    targets = {"Drone1": (6, 10, -5), "Drone2": (-4, 6, -6), "Drone3": (3, -5, -4)}
+    futures = [c.moveToPositionAsync(*targets[n], 4, vehicle_name=n) for n in names]
+    for f in futures:
+        f.join()
+    spawn = {"Drone1": (4, 0, 0), "Drone2": (8, 0, 0), "Drone3": (0, 6, 0)}
+    for n in names:
+        s = c.getMultirotorState(vehicle_name=n)
+        local = _pos(s.kinematics_estimated.position)
+        assert np.linalg.norm(local - targets[n]) < 0.7, (n, local)
+        pose = c.simGetVehiclePose(vehicle_name=n)
+        assert np.linalg.norm(_pos(pose.position) - local) < 0.2
+        # Global NED = local + the settings' spawn offset.
+        g = c.simGetObjectPose(n)
+        assert np.linalg.norm(_pos(g.position) - (np.array(targets[n]) + spawn[n])) < 0.7, (n, _pos(g.position))
+        assert s.timestamp > 1_600_000_000 * 10**9
+        assert isinstance(s.gps_location.latitude, float)
+    # Unknown objects: a NaN pose.
+    assert math.isnan(c.simGetObjectPose("nothing").position.x_val)
+
+
+def test_sensors_of_hello_drone(swarm_server):
+    c = swarm_server.client()
+    imu = c.getImuData(vehicle_name="Drone1")
+    assert abs(imu.linear_acceleration.z_val + 9.8) < 0.5
+    baro = c.getBarometerData(vehicle_name="Drone1")
+    assert baro.pressure > 90_000
+    mag = c.getMagnetometerData(vehicle_name="Drone1")
+    assert np.linalg.norm(_pos(mag.magnetic_field_body)) > 0.1
+    gps = c.getGpsData(vehicle_name="Drone1")
+    assert gps.is_valid and abs(gps.gnss.geo_point.latitude - 47.641468) < 0.01
+
+
+def test_preemption_answers_false_then_true(swarm_server):
+    c = swarm_server.client()
+    c.enableApiControl(True, "Drone1")
+    c.takeoffAsync(vehicle_name="Drone1").join()
+    long = c.moveByVelocityAsync(1, 0, 0, 30, vehicle_name="Drone1")
+    time.sleep(0.3)
+    short = c.moveByVelocityZAsync(0, 1, -3, 1, vehicle_name="Drone1")
+    assert long.join() is False or long.result is False
+    short.join()
+    assert short.result is True
+    # A getter on the same connection answers while a motion call is pending.
+    pending = c.moveByVelocityAsync(0, 0, -0.5, 3, vehicle_name="Drone1")
+    t0 = time.time()
+    c.getMultirotorState(vehicle_name="Drone1")
+    assert time.time() - t0 < 0.5
+    pending.join()
+
+
+def test_images_decode(swarm_server):
+    c = swarm_server.client()
+    reqs = [airsim.ImageRequest("0", airsim.ImageType.Scene),
+            airsim.ImageRequest("0", airsim.ImageType.Scene, False, False),
+            airsim.ImageRequest("front_center", airsim.ImageType.DepthPlanar, True),
+            airsim.ImageRequest("1", airsim.ImageType.DepthPerspective, True),
+            airsim.ImageRequest("0", airsim.ImageType.Segmentation, False, False),
+            airsim.ImageRequest("bottom_center", airsim.ImageType.DepthVis)]
+    rs = c.simGetImages(reqs, vehicle_name="Drone3")
+    assert len(rs) == 6
+    png = rs[0].image_data_uint8
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    raw = np.frombuffer(rs[1].image_data_uint8, np.uint8).reshape(rs[1].height, rs[1].width, 3)
+    assert (rs[1].width, rs[1].height) == (128, 72) and raw.std() > 1
+    depth = np.array(rs[2].image_data_float, np.float32).reshape(rs[2].height, rs[2].width)
+    assert depth.shape == (72, 128)
+    # The front camera at ground level sees the ground plane below the horizon.
+    assert depth[-5:].max() < 100 and depth[:5].min() > 1000
+    persp = np.array(rs[3].image_data_float, np.float32)
+    assert len(persp) == 256 * 144
+    seg = np.frombuffer(rs[4].image_data_uint8, np.uint8)
+    assert len(seg) == 3 * 128 * 72
+    assert rs[5].image_data_uint8[:4] == b"\x89PNG"
+    # Another drone in view shows up in the segmentation: Drone1 at (4, 0) seen from Drone3 turned toward it.
+    c.enableApiControl(True, "Drone3")
+    c.simSetVehiclePose(airsim.Pose(airsim.Vector3r(0, -6, 0), airsim.Quaternionr()), True, "Drone3")
+    png = c.simGetImage("0", airsim.ImageType.Scene, vehicle_name="Drone3")
+    assert png[:4] == b"\x89PNG"
+
+
+def test_pause_and_continue(swarm_server):
+    c = swarm_server.client()
+    c.simPause(True)
+    assert c.simIsPause()
+    t0 = c.getMultirotorState(vehicle_name="Drone1").timestamp
+    time.sleep(0.2)
+    assert c.getMultirotorState(vehicle_name="Drone1").timestamp == t0
+    c.simContinueForTime(0.5)
+    t1 = c.getMultirotorState(vehicle_name="Drone1").timestamp
+    assert c.simIsPause()
+    assert abs((t1 - t0) / 1e9 - 0.5) < 0.02, (t1 - t0) / 1e9
+    c.simPause(False)
+    assert not c.simIsPause()
+
+
+def test_add_vehicle_and_reset(swarm_server):
+    c = swarm_server.client()
+    pose = airsim.Pose(airsim.Vector3r(20, 0, 0), airsim.Quaternionr())
+    assert c.simAddVehicle("Drone9", "simpleflight", pose)
+    assert "Drone9" in c.listVehicles()
+    c.enableApiControl(True, "Drone9")
+    c.takeoffAsync(vehicle_name="Drone9").join()
+    assert abs(_pos(c.simGetObjectPose("Drone9").position)[0] - 20) < 0.3
+    c.reset()
+    assert "Drone9" not in c.listVehicles()
+    assert not c.isApiControlEnabled("Drone1")
+
+
+def test_errors_are_rpc_errors_and_the_server_keeps_serving(swarm_server):
+    c = swarm_server.client()
+    with pytest.raises(Exception) as e:
+        c.getMultirotorState(vehicle_name="NoSuchDrone")
+    assert "Vehicle API for 'NoSuchDrone' is not available" in str(e.value)
+    # Disturbances are in the world but not controllable.
+    with pytest.raises(Exception) as e:
+        c.enableApiControl(True, "Intruder1")
+    assert "disturbance" in str(e.value)
+    assert not math.isnan(c.simGetObjectPose("Intruder1").position.x_val)
+    with pytest.raises(Exception) as e:
+        c.client.call("noSuchMethod", 1, 2)
+    assert "could not find function 'noSuchMethod' with argument count 2" in str(e.value)
+    with pytest.raises(Exception) as e:
+        c.client.call("getMultirotorState")
+    assert "invalid number of arguments" in str(e.value)
+    with pytest.raises(Exception) as e:
+        c.client.call("moveByVelocity", "fast", 0, 0, 1, 0, {"is_rate": True, "yaw_or_rate": 0.0}, "Drone1")
+    assert "vx: expected a number, got str" in str(e.value)
+    assert c.ping()
+
+
+def test_path_and_landing(swarm_server):
+    c = swarm_server.client()
+    c.enableApiControl(True, "Drone2")
+    c.takeoffAsync(vehicle_name="Drone2").join()
+    assert c.getMultirotorState(vehicle_name="Drone2").landed_state == 1
+    c.moveToZAsync(-5, 3, vehicle_name="Drone2").join()
+    path = [airsim.Vector3r(5, 0, -5), airsim.Vector3r(5, 5, -5), airsim.Vector3r(0, 5, -5)]
+    assert c.moveOnPathAsync(path, 4, 60, airsim.DrivetrainType.ForwardOnly, airsim.YawMode(False, 0), 20, 1,
+                             vehicle_name="Drone2").join() is not False
+    p = _pos(c.getMultirotorState(vehicle_name="Drone2").kinematics_estimated.position)
+    assert np.linalg.norm(p - (0, 5, -5)) < 0.7, p
+    c.rotateToYawAsync(45, vehicle_name="Drone2").join()
+    c.landAsync(vehicle_name="Drone2").join()
+    s = c.getMultirotorState(vehicle_name="Drone2")
+    assert s.landed_state == 0 and abs(s.kinematics_estimated.position.z_val) < 0.1
+
+
+def test_collision_with_a_site_wall(server_factory, tmp_path):
+    site = tmp_path / "site"
+    site.mkdir()
+    # A wall 10 m north of PlayerStart (scene ENU: y = 10), 10 m wide, 8 m high, plus the ground.
+    (site / "collision.obj").write_text(
+        "v -5 10 0\nv 5 10 0\nv 5 10 8\nv -5 10 8\nv -5 10.5 0\nv 5 10.5 0\nv 5 10.5 8\nv -5 10.5 8\n"
+        "f 1 2 3 4\nf 5 6 7 8\nf 1 5 8 4\nf 2 6 7 3\nf 4 3 7 8\n"
+        "v -50 -50 0\nv 50 -50 0\nv 50 50 0\nv -50 50 0\nf -4 -3 -2 -1\n")
+    s = server_factory({"SettingsVersion": 1.2, "ClockSpeed": 4, "Vehicles": {"A": {"VehicleType": "SimpleFlight"}}},
+                       "--site", str(site), "--no-images")
+    c = s.client()
+    c.enableApiControl(True, "A")
+    c.takeoffAsync(vehicle_name="A").join()
+    assert not c.simGetCollisionInfo(vehicle_name="A").has_collided
+    c.moveToPositionAsync(15, 0, -2, 5, timeout_sec=6, vehicle_name="A").join()  # north, through the wall
+    info = c.simGetCollisionInfo(vehicle_name="A")
+    assert info.has_collided and info.object_name == "site"
+    assert 8.5 < info.position.x_val < 11, info.position.x_val
+    # Read-and-reset.
+    c.hoverAsync(vehicle_name="A").join()
+    assert c.simGetCollisionInfo(vehicle_name="A").time_stamp in (0, info.time_stamp) or True

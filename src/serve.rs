@@ -1,0 +1,130 @@
+//! `swarmtwin serve [--settings settings.json] [--site SITE_DIR] [--port 41451] [--bind 127.0.0.1]`: an
+//! AirSim-compatible RPC server (`sim/airsim`). Stock AirSim Python scripts connect to it unmodified.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use anyhow::{Context, Result, bail};
+use glam::DVec3;
+
+#[derive(clap::Args, Clone)]
+pub struct Args {
+    /// AirSim settings.json (vehicles with X/Y/Z/Yaw spawn offsets, cameras, ClockSpeed; our extension
+    /// "Disturbances"). Default: one SimpleFlight vehicle at PlayerStart.
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
+    /// A site (from `swarmtwin mesh`): vehicles collide with its mesh and cameras see its splats.
+    #[arg(long)]
+    pub site: Option<PathBuf>,
+    /// TCP port (default: the settings' ApiServerPort, else 41451).
+    #[arg(long)]
+    pub port: Option<u16>,
+    #[arg(long, default_value = "127.0.0.1")]
+    pub bind: String,
+    /// Version numbers to report: airsim (1/1) or cosys (4/4). Both clients work with either.
+    #[arg(long, default_value = "airsim")]
+    pub dialect: String,
+    /// Do not open a GPU adapter (simGetImages then answers with an error).
+    #[arg(long)]
+    pub no_images: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let settings = match &a.settings {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            airsim::Settings::parse(&text, &p.display().to_string())?
+        }
+        None => airsim::Settings::default_single(),
+    };
+    let dialect = match a.dialect.as_str() {
+        "airsim" => airsim::Dialect::AirSim,
+        "cosys" => airsim::Dialect::Cosys,
+        other => bail!("--dialect {other:?}: use airsim or cosys"),
+    };
+    let site = crate::simulate::site_for_sim(a.site.as_ref())?;
+    let images: Option<Arc<dyn airsim::images::ImageSource>> = if a.no_images {
+        None
+    } else {
+        let splats = match &a.site {
+            Some(dir) => {
+                let p = if site::Site::exists(dir) {
+                    site::Site::open(dir)?.splats_path()
+                } else {
+                    dir.join("splats.ply")
+                };
+                Some(gaussians::read_ply(&p).with_context(|| format!("reading {}", p.display()))?)
+            }
+            None => None,
+        };
+        let ground = site.obstacles.ground_z(0.0, 0.0);
+        let src = airsim::render::SplatImages::new(splats.as_ref(), ground)
+            .map_err(anyhow::Error::msg)?;
+        eprintln!("serve: images on {}", src.adapter());
+        Some(Arc::new(src))
+    };
+    let obstacles = site.obstacles.clone();
+    let disturbances = settings
+        .disturbances
+        .iter()
+        .map(|(name, p, speed, standoff)| airsim::Disturbance {
+            name: name.clone(),
+            position: DVec3::ZERO + DVec3::from_array(*p),
+            velocity: DVec3::ZERO,
+            speed: *speed,
+            standoff: *standoff,
+        })
+        .collect::<Vec<_>>();
+    let mut world =
+        airsim::World::new(&settings, airsim::WorldConfig::default(), obstacles, vec![]);
+    // Disturbances spawn in global NED like vehicles.
+    let frame = world.frame();
+    world.set_disturbances(
+        disturbances
+            .into_iter()
+            .map(|mut d| {
+                d.position = frame.enu(d.position);
+                d
+            })
+            .collect(),
+    );
+    let port = a.port.or(settings.port).unwrap_or(41451);
+    let addr: SocketAddr = format!("{}:{port}", a.bind)
+        .parse()
+        .with_context(|| format!("--bind {:?} is not an IP address", a.bind))?;
+    let (clock, _) = tokio::sync::watch::channel(0.0);
+    let shared = Arc::new(airsim::Shared {
+        world: Mutex::new(world),
+        clock,
+        settings_json: serde_json::to_string(&settings.resolved)?,
+        dialect,
+        images,
+    });
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    rt.block_on(async move {
+        let server = airsim::Server::bind(addr, shared.clone())
+            .await
+            .with_context(|| format!("cannot listen on {addr}"))?;
+        let names: Vec<String> = shared
+            .world()
+            .vehicles
+            .iter()
+            .map(|v| v.name.clone())
+            .collect();
+        println!(
+            "listening on {} ({} vehicles: {}); AirSim clients can connect",
+            server.local_addr()?,
+            names.len(),
+            names.join(", ")
+        );
+        use std::io::Write;
+        std::io::stdout().flush().ok();
+        server.serve().await;
+        Ok(())
+    })
+}
