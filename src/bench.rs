@@ -340,9 +340,9 @@ fn bench_rpc(a: &Args) -> Result<()> {
                             let t0 = std::time::Instant::now();
                             while t0.elapsed().as_secs_f64() < secs {
                                 let t = std::time::Instant::now();
-                                c.call(method, params.clone()).await?.map_err(|e| {
-                                    std::io::Error::other(format!("error response {e}"))
-                                })?;
+                                if !c.call_unparsed(method, params.clone()).await? {
+                                    return Err(std::io::Error::other(format!("{method}: an error response")));
+                                }
                                 lat.push(t.elapsed().as_secs_f64());
                             }
                             Ok::<_, std::io::Error>(lat)

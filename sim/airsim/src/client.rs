@@ -79,6 +79,39 @@ impl Client {
         }
     }
 
+    /// Call and wait for the response, reading only its envelope (msgid and whether it is an error): the load
+    /// generator's path, so that the measurement is the server's work and not the client's decoding.
+    pub async fn call_unparsed(
+        &mut self,
+        method: &str,
+        params: Vec<Value>,
+    ) -> std::io::Result<bool> {
+        let id = self.send(method, params).await?;
+        loop {
+            if let Ok(Frame::Complete(n)) = wire::frame_len(&self.buf) {
+                let frame: Vec<u8> = self.buf.drain(..n).collect();
+                let mut r = frame.as_slice();
+                let bad = |_| std::io::Error::other("malformed response envelope");
+                rmp::decode::read_array_len(&mut r).map_err(bad)?;
+                let _kind: u8 =
+                    rmp::decode::read_int(&mut r).map_err(|_| std::io::Error::other("kind"))?;
+                let rid: u32 =
+                    rmp::decode::read_int(&mut r).map_err(|_| std::io::Error::other("msgid"))?;
+                let ok = r.first() == Some(&0xc0);
+                if rid == id {
+                    return Ok(ok);
+                }
+                continue;
+            }
+            let mut chunk = [0u8; 64 * 1024];
+            let n = self.stream.read(&mut chunk).await?;
+            if n == 0 {
+                return Err(std::io::Error::other("the server closed the connection"));
+            }
+            self.buf.extend_from_slice(&chunk[..n]);
+        }
+    }
+
     /// Call and wait for this call's response (others that arrive first are kept).
     pub async fn call(
         &mut self,

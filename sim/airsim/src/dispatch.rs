@@ -142,6 +142,17 @@ fn vehicle(w: &World, v: &Value) -> ArgResult<usize> {
     })
 }
 
+/// Commands may not steer a vehicle the swarm logic flies.
+fn controllable(w: &World, i: usize) -> ArgResult<()> {
+    if w.vehicles[i].autonomous {
+        return Err(format!(
+            "'{}' is autonomous (flown by the {} swarm logic, \"Autonomous\": true in settings): scripts can observe it, not command it",
+            w.vehicles[i].name, w.scenario
+        ));
+    }
+    Ok(())
+}
+
 fn kinematics(w: &World, i: usize) -> t::Kinematics {
     let v = &w.vehicles[i];
     let f = w.frame();
@@ -204,6 +215,7 @@ async fn handle(
             let on = t::boolean(&p[0], "is_enabled")?;
             let mut w = shared.world();
             let i = vehicle(&w, &p[1])?;
+            controllable(&w, i)?;
             w.vehicles[i].api_control = on;
             Ok(Value::Nil)
         }
@@ -251,6 +263,7 @@ async fn handle(
             let _ignore_collision = t::boolean(&p[1], "ignore_collision")?;
             let mut w = shared.world();
             let i = vehicle(&w, &p[2])?;
+            controllable(&w, i)?;
             let f = w.frame();
             let spawn = w.vehicles[i].spawn_ned;
             let v = &mut w.vehicles[i];
@@ -518,7 +531,12 @@ async fn motion(
     reserved: Option<u64>,
 ) -> ArgResult<Value> {
     let vehicle_arg = &p[p.len() - 1];
-    let i = vehicle(&shared.world(), vehicle_arg)?;
+    let i = {
+        let w = shared.world();
+        let i = vehicle(&w, vehicle_arg)?;
+        controllable(&w, i)?;
+        i
+    };
     match method {
         "takeoff" => {
             let timeout = t::number(&p[0], "timeout_sec")?;

@@ -57,6 +57,8 @@ pub struct Vehicle {
     /// The last collision since `simGetCollisionInfo` (read-and-reset).
     pub collision: Option<VehicleCollision>,
     pub cameras: BTreeMap<String, CameraSetting>,
+    /// Flown by the fission-fusion swarm logic (settings `"Autonomous": true`); scripts observe it.
+    pub autonomous: bool,
 }
 
 impl Vehicle {
@@ -78,6 +80,18 @@ pub struct Disturbance {
     pub velocity: DVec3,
     pub speed: f64,
     pub standoff: f64,
+}
+
+/// A vehicle as the settings spawn it: name, global NED point, yaw (degrees), cameras, autonomous.
+type Spawn = (String, DVec3, f64, BTreeMap<String, CameraSetting>, bool);
+
+/// The swarm logic flying the autonomous vehicles: a `swarm::World` of the `scenario` (default fission_fusion)
+/// whose UAVs are those vehicles and whose disturbances are the settings' disturbances. It steps every `dt_swarm`
+/// of sim time; the server's vehicles and disturbances mirror its state.
+pub struct Autonomy {
+    pub swarm: swarm::World,
+    pub vehicles: Vec<String>,
+    pub next_t: f64,
 }
 
 /// Server-side model parameters (all configurable).
@@ -127,7 +141,10 @@ pub struct World {
     /// `simContinueForTime`: run until this sim time, then pause.
     pub run_until: Option<f64>,
     pub clock_speed: f64,
-    spawn: Vec<(String, DVec3, f64, BTreeMap<String, CameraSetting>)>,
+    pub autonomy: Option<Autonomy>,
+    /// The swarm scenario the autonomous vehicles fly.
+    pub scenario: String,
+    spawn: Vec<Spawn>,
     spawn_disturbances: Vec<Disturbance>,
 }
 
@@ -164,10 +181,13 @@ impl World {
                         DVec3::from_array(v.spawn),
                         v.yaw_deg,
                         v.cameras.clone(),
+                        v.autonomous,
                     )
                 })
                 .collect(),
             spawn_disturbances: disturbances,
+            autonomy: None,
+            scenario: "fission_fusion".into(),
         };
         w.reset();
         w
@@ -183,18 +203,97 @@ impl World {
     pub fn set_disturbances(&mut self, d: Vec<Disturbance>) {
         self.spawn_disturbances = d.clone();
         self.disturbances = d;
+        self.autonomy = self.build_autonomy();
+    }
+
+    /// The swarm world over the autonomous vehicles (None when there are none, or the scenario fails).
+    fn build_autonomy(&self) -> Option<Autonomy> {
+        let names: Vec<String> = self
+            .vehicles
+            .iter()
+            .filter(|v| v.autonomous)
+            .map(|v| v.name.clone())
+            .collect();
+        if names.is_empty() {
+            return None;
+        }
+        let scenario = match swarm::builtin(&self.scenario, None) {
+            Ok(s) => s,
+            Err(e) => {
+                tracing::warn!("autonomous vehicles stay put: {e}");
+                return None;
+            }
+        };
+        let mut cfg = scenario.config().scaled();
+        cfg.world.n_uavs = names.len();
+        cfg.disturbance.count = self.disturbances.len();
+        cfg.fission.n_sub = cfg.fission.n_sub.min((names.len() / 3).max(1));
+        let positions: Vec<[f64; 3]> = names
+            .iter()
+            .filter_map(|n| self.vehicle(n))
+            .map(|i| self.vehicles[i].position().to_array())
+            .collect();
+        let psi0 = self.vehicles[self.vehicle(&names[0])?].state.psi;
+        let threats = self
+            .disturbances
+            .iter()
+            .map(|d| d.position.to_array())
+            .collect();
+        let swarm = swarm::World::new(
+            cfg.clone(),
+            positions,
+            psi0,
+            0.0,
+            threats,
+            self.obstacles.clone(),
+            scenario.heuristic_policy(),
+        );
+        Some(Autonomy {
+            swarm,
+            vehicles: names,
+            next_t: self.t + cfg.time.dt_swarm,
+        })
+    }
+
+    /// One swarm step when it is due; the vehicles and disturbances then take the swarm's state.
+    fn step_autonomy(&mut self) {
+        let Some(a) = self.autonomy.as_mut() else {
+            return;
+        };
+        if self.t + 1e-9 < a.next_t {
+            return;
+        }
+        a.swarm.step();
+        a.next_t += a.swarm.cfg.time.dt_swarm;
+        for (k, name) in a.vehicles.iter().enumerate() {
+            if let (Some(u), Some(v)) = (
+                a.swarm.uavs.get(k),
+                self.vehicles.iter_mut().find(|v| &v.name == name),
+            ) {
+                v.state = u.s;
+                v.landed_state = 1;
+            }
+        }
+        for (d, sd) in self.disturbances.iter_mut().zip(&a.swarm.disturbances) {
+            d.position = DVec3::from_array(sd.position());
+            d.velocity = DVec3::from_array(sd.state.velocity());
+        }
     }
 
     /// Everything back to its start state (vehicles added later are removed; API control and arming cleared).
     pub fn reset(&mut self) {
         let spawn = self.spawn.clone();
         self.vehicles.clear();
-        for (name, ned, yaw, cams) in spawn {
+        for (name, ned, yaw, cams, autonomous) in spawn {
             self.add_vehicle(&name, ned, yaw, cams);
+            if autonomous && let Some(v) = self.vehicles.last_mut() {
+                v.autonomous = true;
+            }
         }
         self.disturbances = self.spawn_disturbances.clone();
         self.t = 0.0;
         self.run_until = None;
+        self.autonomy = self.build_autonomy();
     }
 
     /// Add a vehicle at a global NED spawn point; it rests on the ground below when the point is underground.
@@ -231,6 +330,7 @@ impl World {
             task: 0,
             collision: None,
             cameras: cams,
+            autonomous: false,
         });
     }
 
@@ -277,7 +377,12 @@ impl World {
             self.autopilot.step(&mut v.state, &cmd);
             v.accel = (v.velocity() - old_vel) / dt;
         }
-        for d in self.disturbances.iter_mut() {
+        let swarm_flies_disturbances = self.autonomy.is_some();
+        for d in self
+            .disturbances
+            .iter_mut()
+            .filter(|_| !swarm_flies_disturbances)
+        {
             let nearest = self
                 .vehicles
                 .iter()
@@ -355,6 +460,7 @@ impl World {
             }
         }
         self.t += dt;
+        self.step_autonomy();
     }
 
     /// The geodetic position of a scene point (local tangent plane about the settings' origin).

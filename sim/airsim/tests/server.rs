@@ -278,3 +278,86 @@ async fn random_bytes_and_mutated_requests_never_panic() {
     let w = shared.world();
     assert!(!w.vehicles.is_empty());
 }
+
+/// Vehicles marked autonomous fly the fission-fusion swarm logic server-side; scripts observe them and cannot
+/// command them; the settings' disturbances become the swarm's threats.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn autonomous_vehicles_fly_the_swarm_logic() {
+    let mut vehicles = String::new();
+    for k in 0..8 {
+        vehicles.push_str(&format!(
+            r#""S{k}": {{"VehicleType": "SimpleFlight", "X": {}, "Y": {}, "Z": -10, "Autonomous": true}},"#,
+            (k % 4) as f64 * 0.8,
+            (k / 4) as f64 * 0.8
+        ));
+    }
+    let settings = Settings::parse(
+        &format!(
+            r#"{{"SettingsVersion": 1.2, "Vehicles": {{{vehicles} "Pilot": {{"VehicleType": "SimpleFlight", "X": -20}}}},
+               "Disturbances": {{"T0": {{"X": 30, "Y": 0, "Z": -10}}}}}}"#
+        ),
+        "test",
+    )
+    .unwrap();
+    let mut world = World::new(
+        &settings,
+        WorldConfig::default(),
+        Arc::new(site::GroundPlane::default()),
+        vec![],
+    );
+    let frame = world.frame();
+    world.set_disturbances(vec![airsim::Disturbance {
+        name: "T0".into(),
+        position: frame.enu(glam::DVec3::new(30.0, 0.0, -10.0)),
+        velocity: glam::DVec3::ZERO,
+        speed: 0.7,
+        standoff: 0.0,
+    }]);
+    assert!(world.autonomy.is_some());
+    let start: Vec<glam::DVec3> = world.vehicles.iter().map(|v| v.position()).collect();
+    let t0 = world.disturbances[0].position;
+    let steps = (20.0 / world.cfg.dt) as usize;
+    for _ in 0..steps {
+        world.step();
+    }
+    let moved = world
+        .vehicles
+        .iter()
+        .zip(&start)
+        .filter(|(v, s)| v.position().distance(**s) > 1.0)
+        .count();
+    assert_eq!(
+        moved, 8,
+        "the eight autonomous vehicles fly, the pilot's vehicle waits"
+    );
+    assert!(
+        world.disturbances[0].position.distance(t0) > 1.0,
+        "the threat homes in"
+    );
+    let (clock, _) = tokio::sync::watch::channel(0.0);
+    let shared = Arc::new(Shared {
+        world: Mutex::new(world),
+        clock,
+        settings_json: "{}".into(),
+        dialect: Dialect::AirSim,
+        images: None,
+    });
+    let e = airsim::dispatch::call(&shared, "enableApiControl", &[true.into(), "S3".into()])
+        .await
+        .unwrap_err();
+    assert!(e.contains("autonomous"), "{e}");
+    let e = airsim::dispatch::call(&shared, "hover", &["S3".into()])
+        .await
+        .unwrap_err();
+    assert!(e.contains("autonomous"), "{e}");
+    assert!(
+        airsim::dispatch::call(&shared, "getMultirotorState", &["S3".into()])
+            .await
+            .is_ok()
+    );
+    assert!(
+        airsim::dispatch::call(&shared, "enableApiControl", &[true.into(), "Pilot".into()])
+            .await
+            .is_ok()
+    );
+}
