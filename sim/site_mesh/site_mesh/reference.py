@@ -75,6 +75,13 @@ def _scores(samples: np.ndarray, ref: np.ndarray, mesh: trimesh.Trimesh) -> dict
         out[f"accuracy_{key}"] = float(np.mean(d_mesh_to_ref < t))
         out[f"completeness_{key}"] = float(np.mean(d_ref_to_mesh < t))
     out["chamfer_m"] = float(0.5 * (d_mesh_to_ref.mean() + d_ref_to_mesh.mean()))
+    # Where the reference has points at all (within 1 m horizontally): a photogrammetry reference has none on water
+    # or other textureless ground that the splats still cover, which the plain accuracy counts as error.
+    d_xy, _ = cKDTree(ref[:, :2]).query(samples[:, :2], workers=-1)
+    covered = d_xy < 1.0
+    out["covered_share"] = float(covered.mean())
+    for t, key in ((0.5, "0_5m"), (1.0, "1m")):
+        out[f"accuracy_{key}_covered"] = float(np.mean(d_mesh_to_ref[covered] < t)) if covered.any() else 0.0
     out["median_mesh_to_reference_m"] = float(np.median(d_mesh_to_ref))
     out["median_reference_to_mesh_m"] = float(np.median(d_ref_to_mesh))
     return out
