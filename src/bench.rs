@@ -298,7 +298,6 @@ fn bench_mesh(a: &Args) -> Result<()> {
 /// The AirSim server under load from in-process Rust clients over loopback TCP: each client calls, waits for the
 /// answer, calls again; requests/s over all clients and the latency percentiles of single calls.
 fn bench_rpc(a: &Args) -> Result<()> {
-    use std::sync::{Arc, Mutex};
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -308,20 +307,7 @@ fn bench_rpc(a: &Args) -> Result<()> {
             r#"{"SettingsVersion": 1.2, "Vehicles": {"Drone1": {"VehicleType": "SimpleFlight"}}}"#,
             "bench",
         )?;
-        let world = airsim::World::new(
-            &settings,
-            airsim::WorldConfig::default(),
-            Arc::new(site::GroundPlane::default()),
-            vec![],
-        );
-        let (clock, _) = tokio::sync::watch::channel(0.0);
-        let shared = Arc::new(airsim::Shared {
-            world: Mutex::new(world),
-            clock,
-            settings_json: "{}".into(),
-            dialect: airsim::Dialect::AirSim,
-            images: None,
-        });
+        let shared = airsim::Shared::open_world(&settings);
         let server = airsim::Server::bind("127.0.0.1:0".parse()?, shared).await?;
         let addr = server.local_addr()?;
         tokio::spawn(server.serve());

@@ -3,7 +3,7 @@
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
 use glam::DVec3;
@@ -94,14 +94,12 @@ pub fn run(a: Args) -> Result<()> {
     let addr: SocketAddr = format!("{}:{port}", a.bind)
         .parse()
         .with_context(|| format!("--bind {:?} is not an IP address", a.bind))?;
-    let (clock, _) = tokio::sync::watch::channel(0.0);
-    let shared = Arc::new(airsim::Shared {
-        world: Mutex::new(world),
-        clock,
-        settings_json: serde_json::to_string(&settings.resolved)?,
+    let shared = airsim::Shared::new(
+        world,
+        serde_json::to_string(&settings.resolved)?,
         dialect,
         images,
-    });
+    );
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

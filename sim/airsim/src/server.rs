@@ -32,6 +32,33 @@ pub struct Shared {
 }
 
 impl Shared {
+    pub fn new(
+        world: World,
+        settings_json: String,
+        dialect: Dialect,
+        images: Option<Arc<dyn crate::images::ImageSource>>,
+    ) -> Arc<Self> {
+        let (clock, _) = watch::channel(world.t);
+        Arc::new(Self {
+            world: Mutex::new(world),
+            clock,
+            settings_json,
+            dialect,
+            images,
+        })
+    }
+
+    /// The vehicles of `settings` over flat ground, no disturbances, no images (tests, benches, fuzzing).
+    pub fn open_world(settings: &crate::Settings) -> Arc<Self> {
+        let world = World::new(
+            settings,
+            crate::WorldConfig::default(),
+            Arc::new(site::GroundPlane::default()),
+            vec![],
+        );
+        Self::new(world, "{}".into(), Dialect::AirSim, None)
+    }
+
     pub fn world(&self) -> std::sync::MutexGuard<'_, World> {
         self.world.lock().unwrap_or_else(|e| e.into_inner())
     }

@@ -2,7 +2,7 @@
 //! malformed and hostile input (only that client is dropped), disconnects mid-call, and a 100-client load test.
 
 use std::net::SocketAddr;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use airsim::client::Client;
@@ -16,20 +16,7 @@ async fn start() -> (SocketAddr, Arc<Shared>) {
         "test",
     )
     .unwrap();
-    let world = World::new(
-        &settings,
-        WorldConfig::default(),
-        Arc::new(site::GroundPlane::default()),
-        vec![],
-    );
-    let (clock, _) = tokio::sync::watch::channel(0.0);
-    let shared = Arc::new(Shared {
-        world: Mutex::new(world),
-        clock,
-        settings_json: "{}".into(),
-        dialect: Dialect::AirSim,
-        images: None,
-    });
+    let shared = Shared::open_world(&settings);
     let server = Server::bind("127.0.0.1:0".parse().unwrap(), shared.clone())
         .await
         .unwrap();
@@ -334,14 +321,7 @@ async fn autonomous_vehicles_fly_the_swarm_logic() {
         world.disturbances[0].position.distance(t0) > 1.0,
         "the threat homes in"
     );
-    let (clock, _) = tokio::sync::watch::channel(0.0);
-    let shared = Arc::new(Shared {
-        world: Mutex::new(world),
-        clock,
-        settings_json: "{}".into(),
-        dialect: Dialect::AirSim,
-        images: None,
-    });
+    let shared = Shared::new(world, "{}".into(), Dialect::AirSim, None);
     let e = airsim::dispatch::call(&shared, "enableApiControl", &[true.into(), "S3".into()])
         .await
         .unwrap_err();

@@ -2,7 +2,6 @@
 //! short time budget: motion calls wait for a clock that does not run here). Nothing may panic.
 #![no_main]
 
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use libfuzzer_sys::fuzz_target;
@@ -10,21 +9,7 @@ use libfuzzer_sys::fuzz_target;
 fuzz_target!(|data: &[u8]| {
     let mut buf = data;
     let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().unwrap();
-    let settings = airsim::Settings::default_single();
-    let world = airsim::World::new(
-        &settings,
-        airsim::WorldConfig::default(),
-        Arc::new(site::GroundPlane::default()),
-        vec![],
-    );
-    let (clock, _) = tokio::sync::watch::channel(0.0);
-    let shared = Arc::new(airsim::Shared {
-        world: Mutex::new(world),
-        clock,
-        settings_json: "{}".into(),
-        dialect: airsim::Dialect::AirSim,
-        images: None,
-    });
+    let shared = airsim::Shared::open_world(&airsim::Settings::default_single());
     while let Ok(airsim::wire::Frame::Complete(n)) = airsim::wire::frame_len(buf) {
         let (frame, rest) = buf.split_at(n);
         buf = rest;
