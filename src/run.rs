@@ -106,15 +106,13 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
     if a.train_steps > 0 && !site.join("splats.ply").is_file() {
         crate::train::run(crate::train::Args {
             site: site.clone(),
-            steps: a.train_steps,
-            max_resolution: a.train_resolution,
-            seed: a.seed,
-            eval_every: 0,
-            checkpoint_every: 200,
+            steps: Some(a.train_steps),
+            max_resolution: Some(a.train_resolution),
+            seed: Some(a.seed),
+            checkpoint_every: Some(200),
             resume: true,
-            strategy: "default".into(),
-            config: None,
             save_eval_renders: true,
+            ..Default::default()
         })?;
     }
     let splats = site_splats(&site)?;

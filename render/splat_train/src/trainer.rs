@@ -193,7 +193,7 @@ pub fn train(
         let (w, h) = (frame.width as usize, frame.height as usize);
         let l = loss::photometric(&frame.rgb, &view.pixels, w, h, cfg.lambda_dssim);
         let mut grads = renderer.backward(&scene, &l.grad)?;
-        strategy.pre_backward(&info, &model, &mut grads);
+        strategy.before_optimizer_step(&info, &model, &mut grads);
         let checkpoint_name = || last_good.clone();
         if !l.value.is_finite() {
             return Err(TrainError::NotFinite {
@@ -203,7 +203,7 @@ pub fn train(
             });
         }
         model.adam_step(&grads, degree, lr_position, cfg, step);
-        let refine = strategy.post_backward(&info, &mut model, &grads, &mut rng);
+        let refine = strategy.after_optimizer_step(&info, &mut model, &grads, &mut rng);
         if let Some((group, i)) = model.first_non_finite() {
             return Err(TrainError::NotFinite {
                 step,

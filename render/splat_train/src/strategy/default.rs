@@ -103,7 +103,7 @@ impl Strategy for DefaultStrategy {
         "default"
     }
 
-    fn post_backward(
+    fn after_optimizer_step(
         &mut self,
         info: &StepInfo,
         model: &mut Model,

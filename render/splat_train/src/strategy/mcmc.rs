@@ -49,7 +49,7 @@ impl Strategy for McmcStrategy {
         "mcmc"
     }
 
-    fn pre_backward(&mut self, _info: &StepInfo, model: &Model, grads: &mut SplatGrads) {
+    fn before_optimizer_step(&mut self, _info: &StepInfo, model: &Model, grads: &mut SplatGrads) {
         let n = model.len().max(1) as f32;
         let g = &model.splats;
         for i in 0..model.len() {
@@ -62,7 +62,7 @@ impl Strategy for McmcStrategy {
         }
     }
 
-    fn post_backward(
+    fn after_optimizer_step(
         &mut self,
         info: &StepInfo,
         model: &mut Model,

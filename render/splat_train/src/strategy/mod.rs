@@ -37,10 +37,11 @@ pub trait Strategy: Send {
     fn name(&self) -> &'static str;
 
     /// Before the optimiser step: add regulariser gradients (terms of the loss) to `grads`.
-    fn pre_backward(&mut self, _info: &StepInfo, _model: &Model, _grads: &mut SplatGrads) {}
+    fn before_optimizer_step(&mut self, _info: &StepInfo, _model: &Model, _grads: &mut SplatGrads) {
+    }
 
     /// After the optimiser step: accumulate statistics and grow, prune or move splats (with their optimiser state).
-    fn post_backward(
+    fn after_optimizer_step(
         &mut self,
         info: &StepInfo,
         model: &mut Model,
