@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
-use glam::DVec3;
 
 #[derive(clap::Args, Clone)]
 pub struct Args {
@@ -65,30 +64,10 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!("serve: images on {}", src.adapter());
         Some(Arc::new(src))
     };
-    let obstacles = site.obstacles.clone();
-    let disturbances = settings
-        .disturbances
-        .iter()
-        .map(|(name, p, speed, standoff)| airsim::Disturbance {
-            name: name.clone(),
-            position: DVec3::ZERO + DVec3::from_array(*p),
-            velocity: DVec3::ZERO,
-            speed: *speed,
-            standoff: *standoff,
-        })
-        .collect::<Vec<_>>();
-    let mut world =
-        airsim::World::new(&settings, airsim::WorldConfig::default(), obstacles, vec![]);
-    // Disturbances spawn in global NED like vehicles.
-    let frame = world.frame();
-    world.set_disturbances(
-        disturbances
-            .into_iter()
-            .map(|mut d| {
-                d.position = frame.enu(d.position);
-                d
-            })
-            .collect(),
+    let world = airsim::World::new(
+        &settings,
+        airsim::WorldConfig::default(),
+        site.obstacles.clone(),
     );
     let port = a.port.or(settings.port).unwrap_or(41451);
     let addr: SocketAddr = format!("{}:{port}", a.bind)

@@ -8,8 +8,8 @@ use rmpv::Value;
 
 use crate::images::{CameraShot, Shot};
 use crate::ned;
-use crate::server::{Dialect, Shared};
 use crate::settings::CAMERA_NAMES;
+use crate::shared::{Dialect, Shared, vehicle};
 use crate::types::{self as t, ArgResult, ImageRequest};
 use crate::world::World;
 
@@ -190,7 +190,7 @@ fn encode(
 
 async fn render(
     shared: &Arc<Shared>,
-    vehicle: &Value,
+    vehicle_arg: &Value,
     reqs: Vec<ImageRequest>,
 ) -> ArgResult<Vec<t::ImageResponse>> {
     let source = shared
@@ -199,16 +199,7 @@ async fn render(
         .ok_or_else(|| "this server renders no images (started without a renderer)".to_string())?;
     let (shots, ts) = {
         let w = shared.world();
-        let name = t::string(vehicle, "vehicle_name")?;
-        let i = if name.is_empty() {
-            0
-        } else {
-            w.vehicle(&name).ok_or_else(|| {
-                format!(
-                    "Vehicle API for '{name}' is not available. This could either because this is simulation-only API or this vehicle does not exist"
-                )
-            })?
-        };
+        let i = vehicle(&w, vehicle_arg)?;
         let shots = reqs
             .iter()
             .map(|r| shot(&w, i, &r.camera_name))

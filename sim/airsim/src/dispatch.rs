@@ -9,7 +9,7 @@ use glam::{DQuat, DVec3};
 use rmpv::Value;
 
 use crate::ned;
-use crate::server::{Dialect, Shared};
+use crate::shared::{Dialect, Shared, vehicle};
 use crate::types::{self as t, ArgResult};
 use crate::world::{Setpoint, World};
 
@@ -120,28 +120,6 @@ pub async fn call_reserved(
     })
 }
 
-/// The vehicle a `vehicle_name` argument names: `""` is the default vehicle (the first, in name order).
-fn vehicle(w: &World, v: &Value) -> ArgResult<usize> {
-    let name = t::string(v, "vehicle_name")?;
-    if name.is_empty() {
-        return if w.vehicles.is_empty() {
-            Err("there is no vehicle; add one with simAddVehicle".into())
-        } else {
-            Ok(0)
-        };
-    }
-    if w.disturbances.iter().any(|d| d.name == name) {
-        return Err(format!(
-            "'{name}' is a disturbance (an adversarial UAV): it is not controllable through the API"
-        ));
-    }
-    w.vehicle(&name).ok_or_else(|| {
-        format!(
-            "Vehicle API for '{name}' is not available. This could either because this is simulation-only API or this vehicle does not exist"
-        )
-    })
-}
-
 /// Commands may not steer a vehicle the swarm logic flies.
 fn controllable(w: &World, i: usize) -> ArgResult<()> {
     if w.vehicles[i].autonomous {
@@ -166,24 +144,21 @@ fn kinematics(w: &World, i: usize) -> t::Kinematics {
     }
 }
 
-fn collision(w: &World, i: usize, take: bool) -> t::Collision {
+fn collision(w: &World, i: usize) -> t::Collision {
     let v = &w.vehicles[i];
     let f = w.frame();
     let local = |p: DVec3| f.global_ned(p) - v.spawn_ned;
     match &v.collision {
-        Some(c) => {
-            let _ = take;
-            t::Collision {
-                has_collided: true,
-                penetration_depth: 0.0,
-                time_stamp: c.time_ns,
-                normal: ned::enu_to_ned(c.normal_enu),
-                impact_point: local(c.position_enu),
-                position: local(c.position_enu),
-                object_name: c.object_name.clone(),
-                object_id: c.object_id,
-            }
-        }
+        Some(c) => t::Collision {
+            has_collided: true,
+            penetration_depth: 0.0,
+            time_stamp: c.time_ns,
+            normal: ned::enu_to_ned(c.normal_enu),
+            impact_point: local(c.position_enu),
+            position: local(c.position_enu),
+            object_name: c.object_name.clone(),
+            object_id: c.object_id,
+        },
         None => t::Collision {
             object_id: -1,
             ..Default::default()
@@ -240,7 +215,7 @@ async fn handle(
             let i = vehicle(&w, &p[0])?;
             let v = &w.vehicles[i];
             Ok(t::multirotor_state(
-                &collision(&w, i, false),
+                &collision(&w, i),
                 &kinematics(&w, i),
                 w.geodetic(v.position()),
                 w.time_ns(),
@@ -305,7 +280,7 @@ async fn handle(
         "simGetCollisionInfo" => {
             let mut w = shared.world();
             let i = vehicle(&w, &p[0])?;
-            let c = collision(&w, i, true);
+            let c = collision(&w, i);
             w.vehicles[i].collision = None;
             Ok(t::collision_info(&c))
         }
@@ -726,48 +701,36 @@ async fn motion(
             })
             .await
         }
-        "rotateToYaw" | "rotateByYawRate" => {
-            let (target, timeout, margin, rate) = if method == "rotateToYaw" {
-                (
-                    Some(t::number(&p[0], "yaw")?.to_radians()),
-                    t::number(&p[1], "timeout_sec")?,
-                    t::number(&p[2], "margin")?.to_radians(),
-                    0.0,
-                )
-            } else {
-                (
-                    None,
-                    t::number(&p[1], "duration")?,
-                    0.0,
-                    t::number(&p[0], "yaw_rate")?.to_radians(),
-                )
-            };
+        "rotateToYaw" => {
+            let target = ned::yaw_ned_to_enu(t::number(&p[0], "yaw")?.to_radians());
+            let timeout = t::number(&p[1], "timeout_sec")?;
+            let margin = t::number(&p[2], "margin")?.to_radians().max(1e-3);
             let hold = shared.world().vehicles[i].position();
-            let r = run_task(shared, i, reserved, timeout, move |w, i, elapsed| {
+            run_task(shared, i, reserved, timeout, move |w, i, _| {
                 let v = &mut w.vehicles[i];
-                let heading = match target {
-                    Some(yaw_ned) => ned::yaw_ned_to_enu(yaw_ned),
-                    // Yaw rate clockwise (NED) is negative in ENU.
-                    None => v.state.psi - rate * w.cfg.dt,
-                };
                 v.setpoint = Setpoint::Hold {
                     position: hold,
-                    heading,
+                    heading: target,
                 };
-                match target {
-                    Some(_) => (swarm::autopilot::wrap_pi(v.state.psi - heading).abs()
-                        <= margin.max(1e-3))
-                    .then_some(true),
-                    None => None.filter(|_: &bool| elapsed > 0.0),
-                }
+                (swarm::autopilot::wrap_pi(v.state.psi - target).abs() <= margin).then_some(true)
             })
-            .await?;
-            // A yaw-rate turn runs for its duration: its timeout is the normal end.
-            Ok(if method == "rotateByYawRate" {
-                Value::Boolean(true)
-            } else {
-                r
+            .await
+        }
+        "rotateByYawRate" => {
+            // Clockwise in NED is clockwise seen from above: negative in ENU.
+            let rate = -t::number(&p[0], "yaw_rate")?.to_radians();
+            let duration = t::number(&p[1], "duration")?;
+            let hold = shared.world().vehicles[i].position();
+            run_task(shared, i, reserved, f64::INFINITY, move |w, i, elapsed| {
+                let dt = w.cfg.dt;
+                let v = &mut w.vehicles[i];
+                v.setpoint = Setpoint::Hold {
+                    position: hold,
+                    heading: v.state.psi + rate * dt,
+                };
+                (elapsed >= duration).then_some(true)
             })
+            .await
         }
         other => Err(format!("{other} is not implemented")),
     }

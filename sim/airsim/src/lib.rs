@@ -9,6 +9,7 @@
 //! * [`world`]: vehicles, disturbances, the sim clock.
 //! * [`dispatch`]: the method table and rpclib's error strings; motion tasks with preemption.
 //! * [`camera`], [`images`], [`render`]: `simGetImages` through the splat renderer.
+//! * [`shared`]: the state every handler shares, and the lookup of a vehicle argument.
 //! * [`server`]: tokio listener, connections, the clock task.
 
 pub mod camera;
@@ -19,10 +20,12 @@ pub mod ned;
 pub mod render;
 pub mod server;
 pub mod settings;
+pub mod shared;
 pub mod types;
 pub mod wire;
 pub mod world;
 
-pub use server::{Dialect, Server, Shared};
+pub use server::Server;
 pub use settings::Settings;
+pub use shared::{Dialect, Shared};
 pub use world::{Disturbance, World, WorldConfig};

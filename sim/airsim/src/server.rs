@@ -2,73 +2,17 @@
 //! in completion order), one task per request, and the sim clock task that steps the world.
 
 use std::net::SocketAddr;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Duration;
 
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
-use tokio::sync::{mpsc, watch};
+use tokio::sync::mpsc;
 use tokio::task::JoinSet;
 
 use crate::dispatch;
+use crate::shared::Shared;
 use crate::wire::{self, Frame, Message};
-use crate::world::World;
-
-/// Which client family's version numbers the server reports (§5.1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Dialect {
-    AirSim,
-    Cosys,
-}
-
-/// What every request handler shares.
-pub struct Shared {
-    pub world: Mutex<World>,
-    /// Sim time after each tick; motion tasks wait on it.
-    pub clock: watch::Sender<f64>,
-    pub settings_json: String,
-    pub dialect: Dialect,
-    pub images: Option<Arc<dyn crate::images::ImageSource>>,
-}
-
-impl Shared {
-    pub fn new(
-        world: World,
-        settings_json: String,
-        dialect: Dialect,
-        images: Option<Arc<dyn crate::images::ImageSource>>,
-    ) -> Arc<Self> {
-        let (clock, _) = watch::channel(world.t);
-        Arc::new(Self {
-            world: Mutex::new(world),
-            clock,
-            settings_json,
-            dialect,
-            images,
-        })
-    }
-
-    /// The vehicles of `settings` over flat ground, no disturbances, no images (tests, benches, fuzzing).
-    pub fn open_world(settings: &crate::Settings) -> Arc<Self> {
-        let world = World::new(
-            settings,
-            crate::WorldConfig::default(),
-            Arc::new(site::GroundPlane::default()),
-            vec![],
-        );
-        Self::new(world, "{}".into(), Dialect::AirSim, None)
-    }
-
-    pub fn world(&self) -> std::sync::MutexGuard<'_, World> {
-        self.world.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    /// Wait for the next physics tick (sim time moves on; nothing moves while paused).
-    pub async fn tick(&self) {
-        let mut rx = self.clock.subscribe();
-        let _ = rx.changed().await;
-    }
-}
 
 pub struct Server {
     pub shared: Arc<Shared>,

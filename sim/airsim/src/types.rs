@@ -369,11 +369,7 @@ pub fn arg_image_request(v: &Value, what: &str) -> ArgResult<ImageRequest> {
 mod tests {
     use super::*;
 
-    fn bytes(v: &Value) -> Vec<u8> {
-        let mut out = Vec::new();
-        rmpv::encode::write_value(&mut out, v).unwrap();
-        out
-    }
+    use crate::wire::encode as bytes;
 
     #[test]
     fn golden_bytes() {

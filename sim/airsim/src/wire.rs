@@ -187,27 +187,32 @@ pub fn decode(frame: &[u8]) -> Result<Message, WireError> {
     }
 }
 
+/// One msgpack value as bytes.
+pub fn encode(v: &Value) -> Vec<u8> {
+    let mut out = Vec::with_capacity(64);
+    rmpv::encode::write_value(&mut out, v).expect("writing to a Vec cannot fail");
+    out
+}
+
 /// `[1, msgid, error, result]`, encoded whole.
 pub fn encode_response(msgid: u32, result: Result<Value, String>) -> Vec<u8> {
     let (err, res) = match result {
         Ok(v) => (Value::Nil, v),
         Err(e) => (Value::from(e), Value::Nil),
     };
-    let msg = Value::Array(vec![Value::from(1u8), Value::from(msgid), err, res]);
-    let mut out = Vec::with_capacity(64);
-    rmpv::encode::write_value(&mut out, &msg).expect("writing to a Vec cannot fail");
-    out
+    encode(&Value::Array(vec![
+        Value::from(1u8),
+        Value::from(msgid),
+        err,
+        res,
+    ]))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn enc(v: &Value) -> Vec<u8> {
-        let mut out = Vec::new();
-        rmpv::encode::write_value(&mut out, v).unwrap();
-        out
-    }
+    use super::encode as enc;
 
     #[test]
     fn ping_on_the_wire() {

@@ -149,12 +149,9 @@ pub struct World {
 }
 
 impl World {
-    pub fn new(
-        settings: &Settings,
-        cfg: WorldConfig,
-        obstacles: Arc<dyn Obstacles>,
-        disturbances: Vec<Disturbance>,
-    ) -> Self {
+    /// The world of `settings`: its vehicles and its disturbances, both spawned in global NED from PlayerStart
+    /// (the scene origin at ground height).
+    pub fn new(settings: &Settings, cfg: WorldConfig, obstacles: Arc<dyn Obstacles>) -> Self {
         let origin_enu = DVec3::new(0.0, 0.0, obstacles.ground_z(0.0, 0.0) as f64);
         let epoch_ns = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -185,10 +182,22 @@ impl World {
                     )
                 })
                 .collect(),
-            spawn_disturbances: disturbances,
+            spawn_disturbances: Vec::new(),
             autonomy: None,
             scenario: "fission_fusion".into(),
         };
+        let frame = w.frame();
+        w.spawn_disturbances = settings
+            .disturbances
+            .iter()
+            .map(|(name, ned, speed, standoff)| Disturbance {
+                name: name.clone(),
+                position: frame.enu(DVec3::from_array(*ned)),
+                velocity: DVec3::ZERO,
+                speed: *speed,
+                standoff: *standoff,
+            })
+            .collect();
         w.reset();
         w
     }
@@ -197,13 +206,6 @@ impl World {
         crate::ned::NedFrame {
             origin_enu: self.origin_enu,
         }
-    }
-
-    /// Replace the disturbances (scene ENU positions); `reset` brings these back.
-    pub fn set_disturbances(&mut self, d: Vec<Disturbance>) {
-        self.spawn_disturbances = d.clone();
-        self.disturbances = d;
-        self.autonomy = self.build_autonomy();
     }
 
     /// The swarm world over the autonomous vehicles (None when there are none, or the scenario fails).

@@ -281,7 +281,7 @@ async fn autonomous_vehicles_fly_the_swarm_logic() {
     let settings = Settings::parse(
         &format!(
             r#"{{"SettingsVersion": 1.2, "Vehicles": {{{vehicles} "Pilot": {{"VehicleType": "SimpleFlight", "X": -20}}}},
-               "Disturbances": {{"T0": {{"X": 30, "Y": 0, "Z": -10}}}}}}"#
+               "Disturbances": {{"T0": {{"X": 30, "Y": 0, "Z": -10, "Speed": 0.7, "Standoff": 0}}}}}}"#
         ),
         "test",
     )
@@ -290,16 +290,7 @@ async fn autonomous_vehicles_fly_the_swarm_logic() {
         &settings,
         WorldConfig::default(),
         Arc::new(site::GroundPlane::default()),
-        vec![],
     );
-    let frame = world.frame();
-    world.set_disturbances(vec![airsim::Disturbance {
-        name: "T0".into(),
-        position: frame.enu(glam::DVec3::new(30.0, 0.0, -10.0)),
-        velocity: glam::DVec3::ZERO,
-        speed: 0.7,
-        standoff: 0.0,
-    }]);
     assert!(world.autonomy.is_some());
     let start: Vec<glam::DVec3> = world.vehicles.iter().map(|v| v.position()).collect();
     let t0 = world.disturbances[0].position;

@@ -105,9 +105,14 @@ def test_images_decode(swarm_server):
     seg = np.frombuffer(rs[4].image_data_uint8, np.uint8)
     assert len(seg) == 3 * 128 * 72
     assert rs[5].image_data_uint8[:4] == b"\x89PNG"
-    # Another drone in view shows up in the segmentation: Drone1 at (4, 0) seen from Drone3 turned toward it.
+    # Another drone in view shows up in the segmentation: Drone3 teleported to PlayerStart, nose north, sees Drone1
+    # resting 4 m ahead (global (4, 0, 0)).
     c.enableApiControl(True, "Drone3")
     c.simSetVehiclePose(airsim.Pose(airsim.Vector3r(0, -6, 0), airsim.Quaternionr()), True, "Drone3")
+    r = c.simGetImages([airsim.ImageRequest("0", airsim.ImageType.Segmentation, False, False)], vehicle_name="Drone3")[0]
+    seg = np.frombuffer(r.image_data_uint8, np.uint8).reshape(-1, 3)
+    colours = {tuple(p) for p in seg}
+    assert len(colours) == 2 and (128, 128, 128) in colours, colours  # the site's grey and Drone1's own colour
     png = c.simGetImage("0", airsim.ImageType.Scene, vehicle_name="Drone3")
     assert png[:4] == b"\x89PNG"
 
@@ -197,6 +202,7 @@ def test_collision_with_a_site_wall(server_factory, tmp_path):
     info = c.simGetCollisionInfo(vehicle_name="A")
     assert info.has_collided and info.object_name == "site"
     assert 8.5 < info.position.x_val < 11, info.position.x_val
-    # Read-and-reset.
+    # Read-and-reset: past the wall, no new contact, so the next read is clear.
     c.hoverAsync(vehicle_name="A").join()
-    assert c.simGetCollisionInfo(vehicle_name="A").time_stamp in (0, info.time_stamp) or True
+    again = c.simGetCollisionInfo(vehicle_name="A")
+    assert not again.has_collided and again.object_id == -1
