@@ -618,15 +618,7 @@ fn write_top_view(ctx: &GpuContext, mesh: &SiteMesh, camera: Camera, path: &Path
         })
         .collect();
     let meshes = MeshScene::new(ctx, &meshes);
-    // One invisible splat: the rasteriser needs a scene; the mesh layer is what shows.
-    let mut empty = gaussians::Gaussians::with_degree(0);
-    empty.push(
-        camera.centre() + Vec3::Z * 1e3,
-        Vec3::splat(-5.0),
-        glam::Quat::IDENTITY,
-        -30.0,
-        &[[0.0; 3]],
-    );
+    let empty = gaussians::Gaussians::placeholder(camera.centre());
     let mut r = SplatRenderer::new(ctx);
     let scene = r.upload(&empty)?;
     let settings = RenderSettings {

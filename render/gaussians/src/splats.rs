@@ -27,6 +27,20 @@ impl Gaussians {
         }
     }
 
+    /// One fully transparent splat far from `away_from` (1 km up): a scene for renders where only meshes show
+    /// (the rasteriser needs at least one splat).
+    pub fn placeholder(away_from: Vec3) -> Self {
+        let mut g = Self::with_degree(0);
+        g.push(
+            away_from + Vec3::Z * 1e3,
+            Vec3::splat(-5.0),
+            Quat::IDENTITY,
+            -30.0,
+            &[[0.0; 3]],
+        );
+        g
+    }
+
     pub fn len(&self) -> usize {
         self.means.len()
     }

@@ -33,15 +33,9 @@ impl SplatImages {
                     Vec3::new(500.0, 500.0, ground_z),
                     Vec3::new(0.45, 0.55, 0.4),
                 ));
-                let mut g = gaussians::Gaussians::with_degree(0);
-                g.push(
-                    Vec3::new(0.0, 0.0, -1e4),
-                    Vec3::splat(-5.0),
-                    glam::Quat::IDENTITY,
-                    -30.0,
-                    &[[0.0; 3]],
-                );
-                renderer.upload(&g)
+                renderer.upload(&gaussians::Gaussians::placeholder(Vec3::new(
+                    0.0, 0.0, -1e4,
+                )))
             }
         }
         .map_err(|e| e.to_string())?;

@@ -9,6 +9,7 @@
 //!
 //! The mesh itself is built by `swarmtwin mesh` (depth renders of the splats fused by `sim/site_mesh`, Python).
 
+mod error;
 mod geometry;
 mod ground;
 pub mod heightfield;

@@ -10,6 +10,7 @@ use parry3d::shape::{Capsule, TriMesh};
 use rayon::prelude::*;
 
 use crate::Obstacles;
+pub use crate::error::SiteMeshError;
 
 /// The first surface a ray meets.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -18,32 +19,6 @@ pub struct RayHit {
     pub distance: f32,
     /// Unit surface normal at the hit, facing the ray's origin.
     pub normal: Vec3,
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum SiteMeshError {
-    #[error("cannot read site mesh {path}: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error(
-        "{path}:{line}: {message}; the mesh must be a Wavefront OBJ with `v x y z` and `f a b c ...` lines"
-    )]
-    Parse {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
-    #[error(
-        "{path}: the mesh has no triangles; regenerate it (`swarmtwin mesh SITE_DIR`) or drop --site"
-    )]
-    Empty { path: PathBuf },
-    #[error("{path}: invalid triangle mesh ({message}); rebuild it with `swarmtwin mesh SITE_DIR`")]
-    Invalid { path: PathBuf, message: String },
-    #[error("{path}: unknown mesh format; give a .ply or .obj file")]
-    Format { path: PathBuf },
 }
 
 pub struct SiteMesh {
@@ -224,18 +199,6 @@ fn file_name(path: &Path) -> String {
     path.file_name()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default()
-}
-
-impl SiteMeshError {
-    /// The same error, naming `path`.
-    fn at(self, path: &Path) -> Self {
-        let path = path.to_path_buf();
-        match self {
-            Self::Empty { .. } => Self::Empty { path },
-            Self::Invalid { message, .. } => Self::Invalid { path, message },
-            other => other,
-        }
-    }
 }
 
 impl Obstacles for SiteMesh {

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use glam::Vec3;
 
-use crate::mesh::SiteMeshError;
+use crate::error::SiteMeshError;
 
 use gaussians::PlyScalar as Scalar;
 
