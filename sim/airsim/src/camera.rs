@@ -220,14 +220,7 @@ async fn render(
 }
 
 pub async fn get_images(shared: &Arc<Shared>, p: &[Value]) -> ArgResult<Value> {
-    let Value::Array(list) = &p[0] else {
-        return Err("requests: expected an array of ImageRequest".into());
-    };
-    let reqs = list
-        .iter()
-        .enumerate()
-        .map(|(k, r)| t::arg_image_request(r, &format!("requests[{k}]")))
-        .collect::<ArgResult<Vec<_>>>()?;
+    let reqs = t::arg_array(&p[0], "requests", t::arg_image_request)?;
     let out = render(shared, &p[1], reqs).await?;
     let cosys = shared.dialect == Dialect::Cosys;
     Ok(Value::Array(

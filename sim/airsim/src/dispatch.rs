@@ -635,14 +635,7 @@ async fn motion(
                     t::number(&p[7], "lookahead")?,
                 ),
                 "moveOnPath" => {
-                    let Value::Array(a) = &p[0] else {
-                        return Err("path: expected an array of Vector3r".into());
-                    };
-                    let path = a
-                        .iter()
-                        .enumerate()
-                        .map(|(k, v)| t::arg_vector3r(v, &format!("path[{k}]")))
-                        .collect::<ArgResult<Vec<_>>>()?;
+                    let path = t::arg_array(&p[0], "path", t::arg_vector3r)?;
                     (
                         path,
                         t::number(&p[1], "velocity")?,

@@ -302,6 +302,21 @@ fn num_field(v: &Value, key: &str, default: f64, what: &str) -> ArgResult<f64> {
     field(v, key).map_or(Ok(default), |x| number(x, &format!("{what}.{key}")))
 }
 
+/// An array argument, each element read by `item` (errors name the element: `path[2].x_val: ...`).
+pub fn arg_array<T>(
+    v: &Value,
+    what: &str,
+    item: impl Fn(&Value, &str) -> ArgResult<T>,
+) -> ArgResult<Vec<T>> {
+    let Value::Array(a) = v else {
+        return Err(format!("{what}: expected an array, got {}", kind(v)));
+    };
+    a.iter()
+        .enumerate()
+        .map(|(k, x)| item(x, &format!("{what}[{k}]")))
+        .collect()
+}
+
 pub fn arg_vector3r(v: &Value, what: &str) -> ArgResult<DVec3> {
     let m = struct_map(v, what)?;
     Ok(DVec3::new(
