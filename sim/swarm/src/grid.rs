@@ -9,6 +9,9 @@ pub struct Grid {
     order: Vec<(u64, u32)>,
     ranges: HashMap<u64, (u32, u32)>,
     points: Vec<[f64; 3]>,
+    /// The occupied cells' bounding box `(min_ix, max_ix, min_iy, max_iy)`: queries never look outside it
+    /// (a k-nearest query in a group smaller than k would otherwise walk every ring up to its radius).
+    bbox: (i64, i64, i64, i64),
 }
 
 #[inline]
@@ -35,6 +38,16 @@ impl Grid {
             })
             .collect();
         order.sort_unstable();
+        let mut bbox = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+        for p in &points {
+            let (ix, iy) = ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
+            bbox = (
+                bbox.0.min(ix),
+                bbox.1.max(ix),
+                bbox.2.min(iy),
+                bbox.3.max(iy),
+            );
+        }
         let mut ranges = HashMap::with_capacity(order.len() / 2 + 1);
         let mut start = 0usize;
         for i in 1..=order.len() {
@@ -48,6 +61,7 @@ impl Grid {
             order,
             ranges,
             points,
+            bbox,
         }
     }
 
@@ -73,6 +87,10 @@ impl Grid {
 
     #[inline]
     fn visit_cell(&self, ix: i64, iy: i64, mut f: impl FnMut(usize)) {
+        let (x0, x1, y0, y1) = self.bbox;
+        if ix < x0 || ix > x1 || iy < y0 || iy > y1 {
+            return;
+        }
         if let Some(&(a, b)) = self.ranges.get(&key(ix, iy)) {
             for &(_, i) in &self.order[a as usize..b as usize] {
                 f(i as usize);
@@ -86,8 +104,9 @@ impl Grid {
         let r2 = radius * radius;
         let (cx, cy) = self.cell_of(p);
         let n = (radius / self.cell).ceil() as i64;
-        for ix in cx - n..=cx + n {
-            for iy in cy - n..=cy + n {
+        let (x0, x1, y0, y1) = self.bbox;
+        for ix in (cx - n).max(x0)..=(cx + n).min(x1) {
+            for iy in (cy - n).max(y0)..=(cy + n).min(y1) {
                 self.visit_cell(ix, iy, |i| {
                     if Some(i) != skip && dist2(&self.points[i], p) <= r2 {
                         out.push(i);
@@ -111,7 +130,10 @@ impl Grid {
             return;
         }
         let (cx, cy) = self.cell_of(p);
-        let max_ring = ((max_radius / self.cell).ceil() as i64).max(1);
+        let (x0, x1, y0, y1) = self.bbox;
+        // Past the ring that encloses every occupied cell there is nothing left to find.
+        let enclosing = (cx - x0).max(x1 - cx).max(cy - y0).max(y1 - cy).max(0);
+        let max_ring = ((max_radius / self.cell).ceil() as i64).clamp(1, enclosing.max(1));
         let r2max = max_radius * max_radius;
         for ring in 0..=max_ring {
             let visit = |ix: i64, iy: i64, out: &mut Vec<(f64, usize)>| {
@@ -127,11 +149,11 @@ impl Grid {
             if ring == 0 {
                 visit(cx, cy, out);
             } else {
-                for ix in cx - ring..=cx + ring {
+                for ix in (cx - ring).max(x0)..=(cx + ring).min(x1) {
                     visit(ix, cy - ring, out);
                     visit(ix, cy + ring, out);
                 }
-                for iy in cy - ring + 1..=cy + ring - 1 {
+                for iy in (cy - ring + 1).max(y0)..=(cy + ring - 1).min(y1) {
                     visit(cx - ring, iy, out);
                     visit(cx + ring, iy, out);
                 }
@@ -208,6 +230,11 @@ mod tests {
         for q in 0..200 {
             let p = pts[q];
             g.knn(&p, 7, 100.0, Some(q), &mut out);
+            // Fewer points than k, far from the query: all of them, by distance.
+            let few = Grid::new(pts[..5].to_vec(), 0.7);
+            let mut all = Vec::new();
+            few.knn(&[p[0] + 40.0, p[1], p[2]], 9, 1000.0, None, &mut all);
+            assert_eq!(all.len(), 5);
             let mut brute: Vec<(f64, usize)> = (0..pts.len())
                 .filter(|&i| i != q)
                 .map(|i| (dist2(&pts[i], &p), i))
