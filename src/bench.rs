@@ -4,7 +4,7 @@ use anyhow::{Context, Result, bail};
 
 #[derive(clap::Args, Clone)]
 pub struct Args {
-    /// Which stage: sim | render | train | mesh | rpc.
+    /// Which stage: sim | render | train | mesh | rpc | ppo.
     pub stage: String,
     /// Print one JSON object per measurement (otherwise a table).
     #[arg(long)]
@@ -39,6 +39,18 @@ pub struct Args {
     /// Concurrent clients (rpc).
     #[arg(long, value_delimiter = ',', default_values_t = [1usize, 16, 64])]
     pub clients: Vec<usize>,
+    /// Parallel environment counts to time (ppo).
+    #[arg(long, value_delimiter = ',', default_values_t = [16usize, 64])]
+    pub envs: Vec<usize>,
+    /// Scenarios whose confrontation environment is timed (ppo).
+    #[arg(long, value_delimiter = ',', default_values_t = ["fission_fusion".to_string()])]
+    pub scenarios: Vec<String>,
+    /// Timed training iterations per row (ppo), after one warm-up iteration.
+    #[arg(long, default_value_t = 3)]
+    pub iterations: usize,
+    /// Skip the pendulum check's full 300k-step run (ppo).
+    #[arg(long)]
+    pub no_pendulum: bool,
     /// Seconds to time each measurement for, at least (render, rpc).
     #[arg(long, default_value_t = 2.0)]
     pub min_seconds: f64,
@@ -51,8 +63,40 @@ pub fn run(a: Args) -> Result<()> {
         "train" => bench_train(&a),
         "mesh" => bench_mesh(&a),
         "rpc" => bench_rpc(&a),
-        other => bail!("unknown bench stage {other:?}; available: sim, render, train, mesh, rpc"),
+        "ppo" => bench_ppo(&a),
+        other => {
+            bail!("unknown bench stage {other:?}; available: sim, render, train, mesh, rpc, ppo")
+        }
     }
+}
+
+fn bench_ppo(a: &Args) -> Result<()> {
+    let print = |b: &policy::bench::PpoBench| -> Result<()> {
+        if a.json {
+            println!("{}", serde_json::to_string(b)?);
+        } else {
+            println!(
+                "{:<32} {:>3} envs  {:>9.0} env-steps/s  (collect {:>4.0}%, {} threads){}",
+                b.env,
+                b.envs,
+                b.env_steps_per_second,
+                b.collect_share * 100.0,
+                b.threads,
+                b.pendulum_mean_return
+                    .map_or(String::new(), |r| format!("  mean return {r:.1}"))
+            );
+        }
+        Ok(())
+    };
+    for s in &a.scenarios {
+        for &n in &a.envs {
+            print(&policy::bench::confrontation(s, n, a.iterations)?)?;
+        }
+    }
+    if !a.no_pendulum {
+        print(&policy::bench::pendulum())?;
+    }
+    Ok(())
 }
 
 fn bench_sim(a: &Args) -> Result<()> {

@@ -4,6 +4,7 @@
 mod bench;
 mod fit_channel;
 mod mesh;
+mod ppo;
 mod python;
 mod reconstruct;
 mod render;
@@ -47,6 +48,10 @@ enum Command {
     Run(run::Args),
     /// An AirSim-compatible RPC server: stock AirSim Python scripts fly the simulator's vehicles.
     Serve(serve::Args),
+    /// Train the PPO confrontation policy (or the pendulum check) -> POLICY_DIR/policy.safetensors, training.csv.
+    TrainPolicy(ppo::TrainArgs),
+    /// Compare a trained policy with the heuristic on the same seeds -> EVAL_DIR/eval.json and box plots.
+    EvalPolicy(ppo::EvalArgs),
     /// Fit a realistic radio-channel preset (log-distance + Rician K) from measured link data.
     FitChannel(fit_channel::Args),
     /// Benchmarks: one JSON object per measurement with --json.
@@ -55,6 +60,16 @@ enum Command {
 
 fn main() {
     let cli = Cli::parse();
+    // The commands that run the policy network size the thread pool first (before any thread exists).
+    let uses_policy = match &cli.command {
+        Command::TrainPolicy(_) | Command::EvalPolicy(_) => true,
+        Command::Simulate(a) => a.policy.is_some(),
+        Command::Bench(a) => a.stage == "ppo",
+        _ => false,
+    };
+    if uses_policy {
+        ppo::configure_threads();
+    }
     init_logging(cli.verbose);
     let result: Result<()> = match cli.command {
         Command::Reconstruct(a) => reconstruct::run(a, cli.verbose).map(|_| ()),
@@ -64,6 +79,8 @@ fn main() {
         Command::Simulate(a) => simulate::run(a).map(|_| ()),
         Command::Run(a) => run::run(a, cli.verbose),
         Command::Serve(a) => serve::run(a),
+        Command::TrainPolicy(a) => ppo::train(a).map(|_| ()),
+        Command::EvalPolicy(a) => ppo::eval(a).map(|_| ()),
         Command::FitChannel(a) => fit_channel::run(a),
         Command::Bench(a) => bench::run(a),
     };

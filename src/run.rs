@@ -141,6 +141,7 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
         seed: Some(a.seed),
         output: run_dir.clone(),
         no_plots: false,
+        policy: None,
     })?;
     println!("\ndone in {:.0} s. Outputs:", t.elapsed().as_secs_f64());
     println!("  site model      {}", site.join("sparse/0").display());

@@ -23,6 +23,10 @@ pub struct Args {
     /// Skip the PNG figures.
     #[arg(long)]
     pub no_plots: bool,
+    /// A trained confrontation policy (`swarmtwin train-policy`): its actions guide every sub-swarm on top of
+    /// the heuristic, in place of the heuristic alone.
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
 }
 
 /// What a site folder gives the simulator: its obstacles and, when it has one, a picture for the plots.
@@ -109,6 +113,11 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
     let scenario = swarm::load(&a.scenario, a.seed)?;
     let site = site_for_sim(a.site.as_ref())?;
     let obstacles = site.obstacles.clone();
+    let trained = match &a.policy {
+        Some(dir) => Some(crate::ppo::load_policy(dir, scenario.name())?),
+        None => None,
+    };
+    let policy = trained.as_ref().map(|p| p as &dyn swarm::ConfrontPolicy);
     let n = (scenario.config().time.duration / scenario.config().time.dt_swarm).round() as u64;
     let bar = ProgressBar::new(n);
     bar.set_style(
@@ -118,7 +127,7 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         .expect("valid"),
     );
     bar.set_message(scenario.name().to_string());
-    let result = swarm::run_scenario(scenario.as_ref(), obstacles, |k, _| {
+    let result = swarm::run_scenario(scenario.as_ref(), obstacles, policy, |_, k, _| {
         bar.set_position(k as u64)
     });
     bar.finish();

@@ -13,7 +13,8 @@ fn main() -> Result<(), swarm::SimError> {
     let run = swarm::run_scenario(
         scenario.as_ref(),
         Arc::new(site::GroundPlane::default()),
-        |_, _| {},
+        None,
+        |_, _, _| {},
     );
     for e in &run.world.events {
         println!(

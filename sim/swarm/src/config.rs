@@ -20,6 +20,42 @@ pub struct SimConfig {
     pub fission: FissionConfig,
     pub channel: ChannelConfig,
     pub metrics: MetricsConfig,
+    pub reward: RewardConfig,
+}
+
+/// The confrontation reward (§7): the paper's terms, unit weights by default (model choice, configurable).
+/// Per step: `w_sinr·S̄_parent − w_energy·Σ_sub ‖u‖²Δt − w_comm·n_sub/N − w_risk·Σ_o Risk(y_o) − w_cost·Cost(x)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RewardConfig {
+    /// Weight of the parent swarm's mean linear SINR.
+    pub w_sinr: f64,
+    /// Weight of the sub-swarm's control energy this step.
+    pub w_energy: f64,
+    /// Weight of the communication cost `n_sub / N`.
+    pub w_comm: f64,
+    /// Weight of the risk `Σ_o max(0, 1 − ‖p_o − c_parent‖ / y_max)` over the sub-swarm's disturbances.
+    pub w_risk: f64,
+    /// Weight of the path cost `min(x, x_max) / x_max`, `x` the sub-swarm centroid's path since fission.
+    pub w_cost: f64,
+    /// Risk range `y_max` (paper units; scaled by `units.length_scale`).
+    pub y_max: f64,
+    /// Path-cost range `x_max` (paper units; scaled by `units.length_scale`).
+    pub x_max: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            w_sinr: 1.0,
+            w_energy: 1.0,
+            w_comm: 1.0,
+            w_risk: 1.0,
+            w_cost: 1.0,
+            y_max: 10.0,
+            x_max: 10.0,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -713,6 +749,18 @@ impl SimConfig {
             c.paper.alpha > 0.0,
             "> 0",
         )?;
+        let r = &self.reward;
+        for (name, w) in [
+            ("reward.w_sinr", r.w_sinr),
+            ("reward.w_energy", r.w_energy),
+            ("reward.w_comm", r.w_comm),
+            ("reward.w_risk", r.w_risk),
+            ("reward.w_cost", r.w_cost),
+        ] {
+            check(name, w, w.is_finite(), "a finite number")?;
+        }
+        check("reward.y_max", r.y_max, r.y_max > 0.0, "> 0")?;
+        check("reward.x_max", r.x_max, r.x_max > 0.0, "> 0")?;
         Ok(())
     }
 
@@ -779,6 +827,8 @@ impl SimConfig {
         }
         c.channel.paper.d_floor *= s;
         c.channel.paper.jam_range *= s;
+        c.reward.y_max *= s;
+        c.reward.x_max *= s;
         c
     }
 

@@ -24,7 +24,7 @@ pub mod world;
 
 pub use config::SimConfig;
 pub use error::SimError;
-pub use guidance::{LureHeuristic, SubswarmGuidance};
+pub use guidance::{ConfrontPolicy, LureHeuristic, SubswarmGuidance};
 pub use run::{RunResult, run_scenario};
-pub use scenario::{BUILTIN, Scenario, builtin, load};
+pub use scenario::{BUILTIN, OBS_DIM, RewardTerms, Scenario, builtin, load};
 pub use world::World;

@@ -4,6 +4,7 @@ use std::sync::Arc;
 
 use site::Obstacles;
 
+use crate::guidance::{ConfrontPolicy, apply_policy};
 use crate::metrics::{StepMetrics, Summary};
 use crate::scenario::Scenario;
 use crate::world::World;
@@ -50,11 +51,13 @@ fn record(w: &World, out: &mut Vec<TrajectoryRow>) {
     }
 }
 
-/// Run `scenario` for its configured duration; `on_step(k, n)` reports progress.
+/// Run `scenario` for its configured duration, with `policy` (if any) acting on top of the heuristic guidance in
+/// every confrontation; `on_step(world, k, n)` sees the world after step `k` of `n` (progress, extra metrics).
 pub fn run_scenario(
     scenario: &dyn Scenario,
     obstacles: Arc<dyn Obstacles>,
-    mut on_step: impl FnMut(usize, usize),
+    policy: Option<&dyn ConfrontPolicy>,
+    mut on_step: impl FnMut(&World, usize, usize),
 ) -> RunResult {
     let mut world = scenario.make_world(obstacles);
     let n = (world.cfg.time.duration / world.cfg.time.dt_swarm).round() as usize;
@@ -64,13 +67,16 @@ pub fn run_scenario(
     timeline.push(StepMetrics::compute(&world));
     record(&world, &mut trajectories);
     for k in 0..n {
+        if let Some(p) = policy {
+            apply_policy(p, scenario, &mut world);
+        }
         world.step();
         scenario.after_step(&world);
         timeline.push(StepMetrics::compute(&world));
         if (k + 1) % every == 0 {
             record(&world, &mut trajectories);
         }
-        on_step(k + 1, n);
+        on_step(&world, k + 1, n);
     }
     let summary = Summary::from_run(&world, &timeline);
     let extra = scenario.extra_summary(&world);

@@ -22,11 +22,14 @@ pub trait Scenario: Send + Sync {
     fn config(&self) -> &SimConfig;
     /// Build the world (UAVs, disturbances, obstacles) for `config().seed`.
     fn make_world(&self, obstacles: Arc<dyn Obstacles>) -> World;
-    /// Reset an existing world to a fresh episode with a new seed.
-    fn reset(&self, world: &mut World, seed: u64) {
+    /// A fresh episode for `seed`: the scenario with that seed (its per-episode state new) and its world.
+    /// Training environments and multi-seed evaluations start every episode here.
+    fn reset(&self, obstacles: Arc<dyn Obstacles>, seed: u64) -> (Box<dyn Scenario>, World) {
         let mut cfg = self.config().clone();
         cfg.seed = seed;
-        *world = self.with_config(cfg).make_world(world.obstacles.clone());
+        let scenario = self.with_config(cfg);
+        let world = scenario.make_world(obstacles);
+        (scenario, world)
     }
     /// The same scenario with another config.
     fn with_config(&self, cfg: SimConfig) -> Box<dyn Scenario>;
@@ -36,12 +39,12 @@ pub trait Scenario: Send + Sync {
             cfg: self.config().fission.clone(),
         })
     }
-    /// Observation of agent `agent` (a sub-swarm id) for a learning policy (§7), normalised by R_c and v_max.
+    /// Observation of agent `agent` (a sub-swarm id) for a learning policy (§7): [`OBS_DIM`] values.
     fn observation(&self, world: &World, agent: usize) -> Vec<f64> {
         default_observation(world, agent)
     }
-    /// Reward of agent `agent` for the last step (§7 terms, unit weights).
-    fn reward(&self, world: &World, agent: usize) -> f64 {
+    /// Reward of agent `agent` for the last step (§7 terms, weights from `reward` in the config).
+    fn reward(&self, world: &World, agent: usize) -> RewardTerms {
         default_reward(world, agent)
     }
     /// Scenario-specific summary values added to `metrics.json`.
@@ -52,51 +55,123 @@ pub trait Scenario: Send + Sync {
     fn after_step(&self, _world: &World) {}
 }
 
+/// Length of [`default_observation`].
+pub const OBS_DIM: usize = 20;
+
+/// The observation of sub-swarm `agent` (§7), lengths over `R_c`, speeds over `v_max`:
+/// the two nearest assigned disturbances relative to `c_sub` (position, then velocity relative to the sub-swarm's;
+/// zero-padded), `c_parent − c_sub`, the sub-swarm's mean velocity, the parent's mean linear SINR, and the time
+/// since fission over `t_confront_max`. All zeros for an unknown or finished sub-swarm.
 pub fn default_observation(w: &World, agent: usize) -> Vec<f64> {
     let stats = w.group_stats();
-    let (rc, vmax) = (w.cfg.swarm.r_c, w.cfg.autopilot.v_max);
-    let Some(s) = w.subswarms.iter().find(|s| s.id == agent) else {
-        return vec![0.0; 14];
-    };
-    let c_sub = stats[agent].centroid;
-    let mut ds: Vec<V3> = s
-        .disturbances
+    let (rc, vmax) = (w.cfg.swarm.r_c, w.cfg.autopilot.v_max.max(1e-9));
+    let Some(s) = w
+        .subswarms
         .iter()
-        .map(|&o| sub(w.disturbances[o].position(), c_sub))
-        .collect();
-    ds.sort_by(|a, b| norm(*a).total_cmp(&norm(*b)));
-    let mut obs = Vec::with_capacity(14);
-    for k in 0..2 {
-        let d = ds.get(k).copied().unwrap_or([0.0; 3]);
-        obs.extend(scale(d, 1.0 / rc));
-    }
-    obs.extend(scale(sub(stats[0].centroid, c_sub), 1.0 / rc));
-    obs.extend(scale(stats[agent].velocity, 1.0 / vmax));
-    obs.push(w.mean_parent_sinr());
-    obs.push((w.t - s.t_fission) / w.cfg.fission.t_confront_max);
-    obs
-}
-
-pub fn default_reward(w: &World, agent: usize) -> f64 {
-    let stats = w.group_stats();
-    let Some(s) = w.subswarms.iter().find(|s| s.id == agent) else {
-        return 0.0;
+        .find(|s| s.id == agent && s.phase != Phase::Done)
+    else {
+        return vec![0.0; OBS_DIM];
     };
-    let s_bar = w.mean_parent_sinr();
-    let energy: f64 = s.members.iter().map(|&i| w.uavs[i].energy).sum::<f64>();
-    let comm = s.members.len() as f64 / w.uavs.len() as f64;
-    let y_max = 10.0 * w.cfg.units.length_scale;
-    let risk: f64 = s
+    let (c_sub, v_sub) = (stats[agent].centroid, stats[agent].velocity);
+    let mut ds: Vec<(V3, V3)> = s
         .disturbances
         .iter()
         .map(|&o| {
-            (1.0 - norm(sub(w.disturbances[o].position(), stats[0].centroid)) / y_max).max(0.0)
+            let d = &w.disturbances[o];
+            (sub(d.position(), c_sub), sub(d.state.velocity(), v_sub))
         })
-        .sum();
-    let x_max = 10.0 * w.cfg.units.length_scale;
-    let cost = s.centroid_path.min(x_max) / x_max;
-    let done = if s.phase == Phase::Done { 0.0 } else { 1.0 };
-    done * (s_bar - energy / (w.steps.max(1) as f64) - comm - risk - cost)
+        .collect();
+    ds.sort_by(|a, b| norm(a.0).total_cmp(&norm(b.0)));
+    let mut obs = Vec::with_capacity(OBS_DIM);
+    for k in 0..2 {
+        let (p, v) = ds.get(k).copied().unwrap_or_default();
+        obs.extend(scale(p, 1.0 / rc));
+        obs.extend(scale(v, 1.0 / vmax));
+    }
+    obs.extend(scale(sub(stats[0].centroid, c_sub), 1.0 / rc));
+    obs.extend(scale(v_sub, 1.0 / vmax));
+    obs.push(w.mean_parent_sinr());
+    obs.push((w.t - s.t_fission) / w.cfg.fission.t_confront_max);
+    debug_assert_eq!(obs.len(), OBS_DIM);
+    obs
+}
+
+/// The §7 reward of one step, term by term (each before its weight) and the weighted total.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct RewardTerms {
+    /// Mean linear SINR of the parent swarm's UAVs.
+    pub sinr: f64,
+    /// The sub-swarm members' control energy `Σ ‖u‖² Δt` of the last step.
+    pub energy: f64,
+    /// Communication cost `n_sub / N`.
+    pub comm: f64,
+    /// `Σ_o max(0, 1 − ‖p_o − c_parent‖ / y_max)` over the sub-swarm's disturbances.
+    pub risk: f64,
+    /// `min(x, x_max) / x_max`, `x` the sub-swarm centroid's path since fission.
+    pub cost: f64,
+    /// `w_sinr·sinr − w_energy·energy − w_comm·comm − w_risk·risk − w_cost·cost`.
+    pub total: f64,
+}
+
+impl std::ops::AddAssign for RewardTerms {
+    /// Term by term (the reward of several steps taken as one).
+    fn add_assign(&mut self, o: Self) {
+        self.sinr += o.sinr;
+        self.energy += o.energy;
+        self.comm += o.comm;
+        self.risk += o.risk;
+        self.cost += o.cost;
+        self.total += o.total;
+    }
+}
+
+impl RewardTerms {
+    /// Names and values of the terms (without the total), for logs and CSV headers.
+    pub fn named(&self) -> [(&'static str, f64); 5] {
+        [
+            ("sinr", self.sinr),
+            ("energy", self.energy),
+            ("comm", self.comm),
+            ("risk", self.risk),
+            ("cost", self.cost),
+        ]
+    }
+}
+
+/// The risk of one disturbance at distance `y` from the parent centroid: `max(0, 1 − y / y_max)`.
+pub fn risk(y: f64, y_max: f64) -> f64 {
+    (1.0 - y / y_max).max(0.0)
+}
+
+/// The §7 reward of sub-swarm `agent` for the last step (all zero once it is done or unknown).
+pub fn default_reward(w: &World, agent: usize) -> RewardTerms {
+    let Some(s) = w
+        .subswarms
+        .iter()
+        .find(|s| s.id == agent && s.phase != Phase::Done)
+    else {
+        return RewardTerms::default();
+    };
+    let rc = &w.cfg.reward;
+    let parent = w.group_stats()[0].centroid;
+    let mut t = RewardTerms {
+        sinr: w.mean_parent_sinr(),
+        energy: s.members.iter().map(|&i| w.uavs[i].step_energy).sum(),
+        comm: s.members.len() as f64 / w.uavs.len().max(1) as f64,
+        risk: s
+            .disturbances
+            .iter()
+            .map(|&o| risk(norm(sub(w.disturbances[o].position(), parent)), rc.y_max))
+            .sum(),
+        cost: s.centroid_path.min(rc.x_max) / rc.x_max,
+        total: 0.0,
+    };
+    t.total = rc.w_sinr * t.sinr
+        - rc.w_energy * t.energy
+        - rc.w_comm * t.comm
+        - rc.w_risk * t.risk
+        - rc.w_cost * t.cost;
+    t
 }
 
 /// The registry of built-in scenarios.

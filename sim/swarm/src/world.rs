@@ -27,6 +27,8 @@ pub struct Uav {
     pub rng: ChaCha8Rng,
     pub path: f64,
     pub energy: f64,
+    /// Control energy of the last step (‖u‖² Δt).
+    pub step_energy: f64,
     /// Channel quality of this UAV's link from its receiver (linear SINR) at the last step.
     pub sinr: f64,
     /// Neighbours heard at the last step (communication in the loop).
@@ -51,7 +53,8 @@ pub struct World {
     pub events: Vec<Event>,
     pub obstacles: Arc<dyn Obstacles>,
     pub guidance: Box<dyn SubswarmGuidance>,
-    /// Extra navigation per sub-swarm id (the policy's action), cleared after each step.
+    /// Extra navigation per sub-swarm id (a [`crate::ConfrontPolicy`]'s action, §7: added to the sub-swarm's
+    /// `u_nav`), set before a step and cleared by it.
     pub policy_actions: Vec<(usize, V3)>,
     autopilot: Autopilot,
     dmodel: DisturbanceModel,
@@ -108,6 +111,7 @@ impl World {
                 rng: stream(cfg.seed, 1, id),
                 path: 0.0,
                 energy: 0.0,
+                step_energy: 0.0,
                 sinr: 0.0,
                 heard: 0,
             })
@@ -442,6 +446,7 @@ impl World {
                     let e =
                         (ctl[0] * ctl[0] + ctl[1] * ctl[1] + ctl[2] * ctl[2]) * cfg.time.dt_swarm;
                     u.energy += e;
+                    u.step_energy = e;
                     e
                 },
             )

@@ -13,7 +13,8 @@ fn run(name: &str, seed: u64) -> RunResult {
     run_scenario(
         s.as_ref(),
         Arc::new(site::GroundPlane::default()),
-        |_, _| {},
+        None,
+        |_, _, _| {},
     )
 }
 
@@ -91,7 +92,8 @@ fn same_seed_same_bytes_whatever_the_thread_count() {
             run_scenario(
                 s.as_ref(),
                 Arc::new(site::GroundPlane::default()),
-                |_, _| {},
+                None,
+                |_, _, _| {},
             )
         });
         let d = tempfile::tempdir().unwrap();
@@ -125,7 +127,8 @@ fn realistic_channel_mode_runs_and_reports_sinr() {
     let r = run_scenario(
         s.as_ref(),
         Arc::new(site::GroundPlane::default()),
-        |_, _| {},
+        None,
+        |_, _, _| {},
     );
     let sinr = r.timeline.last().unwrap().mean_parent_sinr;
     assert!(sinr.is_finite() && sinr > 0.0, "{sinr}");

@@ -25,12 +25,13 @@ fn flying_into_a_wall_is_counted_as_site_collisions() {
     cfg.time.duration = 30.0;
     cfg.disturbance.count = 0;
     let s = swarm::builtin("fission_fusion", Some(cfg)).unwrap();
-    let r = swarm::run_scenario(s.as_ref(), wall(), |_, _| {});
+    let r = swarm::run_scenario(s.as_ref(), wall(), None, |_, _, _| {});
     assert!(r.world.site_collisions >= 10, "{}", r.world.site_collisions);
     let open = swarm::run_scenario(
         s.as_ref(),
         Arc::new(site::GroundPlane::default()),
-        |_, _| {},
+        None,
+        |_, _, _| {},
     );
     assert_eq!(open.world.site_collisions, 0);
 }
