@@ -20,6 +20,17 @@ pub fn run_ok(cmd: &mut Command) -> Output {
     out
 }
 
+/// Run a command that must fail; its standard error.
+pub fn run_err(cmd: &mut Command) -> String {
+    let out = cmd.output().expect("run swarmtwin");
+    assert!(
+        !out.status.success(),
+        "command succeeded but should have failed:\nstdout:\n{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 /// The project's Python (`make setup` creates `.venv`; CI sets SWARMTWIN_PYTHON).
 pub fn python() -> PathBuf {
     if let Some(p) = std::env::var_os("SWARMTWIN_PYTHON") {

@@ -5,7 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{run_ok, swarmtwin};
+use common::{run_err, run_ok, swarmtwin};
 
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
@@ -74,9 +74,7 @@ fn train_resume_eval_and_simulate_with_a_policy() {
     assert!(csv.lines().next().unwrap().contains("r_risk"), "{csv}");
     assert_eq!(csv.lines().count(), 3);
     // A second run into the same folder is refused without --resume.
-    let out = train(&["--steps", "256"]).output().unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--resume"));
+    assert!(run_err(&mut train(&["--steps", "256"])).contains("--resume"));
     // --resume continues to the new total, keeping the CSV's earlier rows.
     run_ok(&mut train(&["--steps", "384", "--resume"]));
     assert_eq!(json(&pol.join("policy.json"))["iteration"], 3);
@@ -132,15 +130,13 @@ fn train_resume_eval_and_simulate_with_a_policy() {
     );
     assert!(run.join("metrics.json").is_file());
     // A policy for another scenario is refused, naming both.
-    let out = swarmtwin()
-        .args(["simulate", "sea_reconnaissance", "--no-plots", "--policy"])
-        .arg(&pol)
-        .arg("-o")
-        .arg(d.path().join("run2"))
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = run_err(
+        swarmtwin()
+            .args(["simulate", "sea_reconnaissance", "--no-plots", "--policy"])
+            .arg(&pol)
+            .arg("-o")
+            .arg(d.path().join("run2")),
+    );
     assert!(
         err.contains("fission_fusion") && err.contains("sea_reconnaissance"),
         "{err}"

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{run_ok, swarmtwin};
+use common::{run_err, run_ok, swarmtwin};
 
 #[test]
 fn simulate_writes_the_run_folder_contract() {
@@ -100,15 +100,13 @@ fn bad_scenario_file_fails_naming_the_field() {
 #[test]
 fn missing_site_is_a_clear_error() {
     let d = tempfile::tempdir().unwrap();
-    let out = swarmtwin()
-        .args(["simulate", "fission_fusion", "--site"])
-        .arg(d.path().join("nowhere"))
-        .arg("-o")
-        .arg(d.path().join("r"))
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = run_err(
+        swarmtwin()
+            .args(["simulate", "fission_fusion", "--site"])
+            .arg(d.path().join("nowhere"))
+            .arg("-o")
+            .arg(d.path().join("r")),
+    );
     assert!(
         err.contains("nowhere") && err.contains("swarmtwin reconstruct"),
         "{err}"
