@@ -2,7 +2,7 @@
 //! disengages. `reset(seed)` builds the scenario's world for that seed and flies it with the heuristic until a
 //! fission; the agent is one of the sub-swarms confronting at that moment (picked by the seed when there are
 //! several; the others keep the heuristic while it learns). Each step: the agent's action, in `[-1, 1]³`, times
-//! `v_max`, is added to its heuristic `u_nav` (`swarm::guidance::set_action`), the world steps, and the reward is
+//! `v_max`, is added to its heuristic `u_nav` (`swarm::policy_hook::set_action`), the world steps, and the reward is
 //! the scenario's §7 reward. When the sub-swarm disengages (the disengage rule, or `t_confront_max`), the step
 //! flies the world on with the heuristic until the sub-swarm has fused, and that step's reward is the sum over
 //! those steps: the risk the threats pose to the parent after the sub-swarm let them go counts against the
@@ -110,7 +110,7 @@ impl Env for Confrontation {
         let w = self.world.as_mut().expect("reset before stepping");
         let a = [action[0] as f64, action[1] as f64, action[2] as f64];
         w.policy_actions.clear();
-        swarm::guidance::set_action(w, self.agent, a);
+        swarm::policy_hook::set_action(w, self.agent, a);
         w.step();
         self.scenario.after_step(w);
         let mut r = self.scenario.reward(w, self.agent);

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 use serde::Serialize;
 use site::Obstacles;
+use swarm::controller::{norm, sub};
 use swarm::scenario::risk;
 use swarm::{ConfrontPolicy, Scenario};
 
@@ -51,14 +52,7 @@ pub fn run_seeds(
                 risk_sum += w
                     .disturbances
                     .iter()
-                    .map(|d| {
-                        let p = d.position();
-                        let dist = ((p[0] - parent[0]).powi(2)
-                            + (p[1] - parent[1]).powi(2)
-                            + (p[2] - parent[2]).powi(2))
-                        .sqrt();
-                        risk(dist, y_max)
-                    })
+                    .map(|d| risk(norm(sub(d.position(), parent)), y_max))
                     .sum::<f64>();
                 steps += 1;
             });

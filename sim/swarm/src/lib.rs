@@ -17,6 +17,7 @@ pub mod guidance;
 pub mod metrics;
 pub mod output;
 pub mod plots;
+pub mod policy_hook;
 pub mod run;
 pub mod scenario;
 pub mod scenarios;
@@ -24,7 +25,8 @@ pub mod world;
 
 pub use config::SimConfig;
 pub use error::SimError;
-pub use guidance::{ConfrontPolicy, LureHeuristic, SubswarmGuidance};
+pub use guidance::{LureHeuristic, SubswarmGuidance};
+pub use policy_hook::ConfrontPolicy;
 pub use run::{RunResult, run_scenario};
 pub use scenario::{BUILTIN, OBS_DIM, RewardTerms, Scenario, builtin, load};
 pub use world::World;

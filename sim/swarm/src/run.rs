@@ -4,8 +4,8 @@ use std::sync::Arc;
 
 use site::Obstacles;
 
-use crate::guidance::{ConfrontPolicy, apply_policy};
 use crate::metrics::{StepMetrics, Summary};
+use crate::policy_hook::{ConfrontPolicy, apply_policy};
 use crate::scenario::Scenario;
 use crate::world::World;
 
