@@ -23,6 +23,9 @@ pub struct Args {
     /// auto | incremental | global (auto: incremental, falling back to global when it registers too few).
     #[arg(long, default_value = "auto")]
     pub mapper: String,
+    /// Image screening before SfM: auto (drop only clear blur/exposure outliers of the set), strict, off.
+    #[arg(long, default_value = "auto")]
+    pub screen: String,
     /// COLMAP camera model.
     #[arg(long, default_value = "SIMPLE_RADIAL")]
     pub camera_model: String,
@@ -51,6 +54,8 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
             &a.matcher,
             "--mapper",
             &a.mapper,
+            "--screen",
+            &a.screen,
             "--camera-model",
             &a.camera_model,
         ])

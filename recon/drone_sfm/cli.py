@@ -5,7 +5,7 @@ import sys
 
 from pathlib import Path
 
-from .config import CAMERA_MODELS, MAPPERS, MATCHERS, ReconOptions
+from .config import CAMERA_MODELS, MAPPERS, MATCHERS, SCREEN_MODES, ReconOptions
 from .errors import ReconError
 from .progress import Progress
 
@@ -20,6 +20,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--max-image-size", type=int, default=d.max_image_size)
     r.add_argument("--matcher", choices=MATCHERS, default=d.matcher)
     r.add_argument("--mapper", choices=MAPPERS, default=d.mapper)
+    r.add_argument("--screen", choices=SCREEN_MODES, default=d.screen,
+                   help="drop blurred / badly exposed outliers before SfM (auto: clear outliers only)")
     r.add_argument("--camera-model", choices=CAMERA_MODELS, default=d.camera_model)
     r.add_argument("--max-num-features", type=int, default=d.max_num_features)
     r.add_argument("--no-gps", action="store_true", help="ignore EXIF GPS (arbitrary frame)")
@@ -39,7 +41,7 @@ def main(argv=None) -> int:
     pycolmap.logging.stderrthreshold = 0 if args.verbose > 1 else 2
     opts = ReconOptions(
         max_image_size=args.max_image_size, matcher=args.matcher, mapper=args.mapper,
-        camera_model=args.camera_model, max_num_features=args.max_num_features, use_gps=not args.no_gps,
+        camera_model=args.camera_model, screen=args.screen, max_num_features=args.max_num_features, use_gps=not args.no_gps,
         seed=args.seed, num_threads=args.threads,
     )
     from .pipeline import reconstruct

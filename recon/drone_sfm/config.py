@@ -4,6 +4,7 @@ from dataclasses import asdict, dataclass, field
 
 MATCHERS = ("auto", "exhaustive", "spatial", "sequential")
 MAPPERS = ("auto", "incremental", "global")
+SCREEN_MODES = ("auto", "off", "strict")
 CAMERA_MODELS = ("SIMPLE_RADIAL", "SIMPLE_PINHOLE", "PINHOLE", "RADIAL", "OPENCV")
 
 
@@ -15,6 +16,9 @@ class ReconOptions:
     jpeg_quality: int = 95
     # COLMAP camera model for every camera (one per distinct EXIF make/model/image size).
     camera_model: str = "SIMPLE_RADIAL"
+    # Image screening before SfM (screening.py): auto drops only clear blur/exposure outliers of the set, strict
+    # more, off none (the scores are reported either way).
+    screen: str = "auto"
     # SIFT features per image (not a hard cap: COLMAP duplicates keypoints with two orientations).
     max_num_features: int = 8192
     # auto | exhaustive | spatial | sequential. `auto` picks from the image count, GPS and ordering (see matching.py).
@@ -23,6 +27,11 @@ class ReconOptions:
     mapper: str = "auto"
     # `auto` tries the global mapper when incremental registers fewer than this fraction of the images.
     min_registered_fraction: float = 1.0
+    # A registered image must observe at least this many triangulated points (COLMAP's absolute-pose minimum is 30
+    # inliers) and sit no farther from the median camera centre than `max_centre_spread` times the median distance;
+    # others are dropped from the model and listed in `unregistered_images` with the reason (support.py).
+    min_supported_points: int = 30
+    max_centre_spread: float = 10.0
     # Up to this many images `auto` matches exhaustively (all pairs); beyond it, spatial or sequential.
     exhaustive_max_images: int = 60
     # Images each image is matched with in sequential matching.
@@ -37,6 +46,9 @@ class ReconOptions:
     gps_sigma_z_m: float = 3.0
     # RANSAC inlier threshold (metres) of the camera-centre to GPS similarity alignment; outliers are reported.
     gps_ransac_max_error_m: float = 3.0
+    # The GPS altitudes count as drifting (horizontal-only georeference) when, after a horizontal fit, the altitude
+    # minus the camera height trends with capture time by more than 3 x gps_ransac_max_error_m with at least this R^2.
+    altitude_drift_min_r2: float = 0.5
     # Fraction of images with GPS above which the frame is metric ENU.
     gps_min_fraction: float = 0.5
     # Seed for COLMAP's RANSAC and mapper (determinism).
@@ -55,6 +67,8 @@ class ReconOptions:
             bad("matcher", self.matcher, " | ".join(MATCHERS))
         if self.mapper not in MAPPERS:
             bad("mapper", self.mapper, " | ".join(MAPPERS))
+        if self.screen not in SCREEN_MODES:
+            bad("screen", self.screen, " | ".join(SCREEN_MODES))
         if self.camera_model not in CAMERA_MODELS:
             bad("camera_model", self.camera_model, " | ".join(CAMERA_MODELS))
         if self.max_image_size != 0 and self.max_image_size < 64:
@@ -63,6 +77,10 @@ class ReconOptions:
             bad("min_registered_fraction", self.min_registered_fraction, "a fraction in (0, 1]")
         if not 1 <= self.jpeg_quality <= 100:
             bad("jpeg_quality", self.jpeg_quality, "1..100")
+        if self.min_supported_points < 0:
+            bad("min_supported_points", self.min_supported_points, "0 (no check) or a positive count, e.g. 30")
+        if not self.max_centre_spread > 1.0:
+            bad("max_centre_spread", self.max_centre_spread, "a factor above 1, e.g. 10")
         if self.max_num_features < 100:
             bad("max_num_features", self.max_num_features, ">= 100")
 

@@ -1,5 +1,7 @@
-"""EXIF facts the reconstruction needs: camera identity, focal length, GPS and capture time."""
+"""EXIF facts the reconstruction needs: camera identity, focal length, GPS and capture time; from the XMP packet,
+the gimbal pitch/roll that drones record (DJI's `drone-dji:GimbalPitchDegree`: -90 looks straight down)."""
 
+import re
 from dataclasses import dataclass
 from datetime import datetime
 
@@ -25,6 +27,9 @@ class ExifInfo:
     lon: float | None = None
     alt: float | None = None
     timestamp: float | None = None  # seconds since the epoch (camera clock, no time zone)
+    # Camera attitude against gravity from the drone's XMP (degrees; pitch -90 = nadir), when recorded.
+    gimbal_pitch_deg: float | None = None
+    gimbal_roll_deg: float | None = None
 
     @property
     def has_gps(self) -> bool:
@@ -74,6 +79,12 @@ def _time(exif_ifd, base) -> float | None:
     return t
 
 
+def _xmp_degrees(xmp: bytes, name: str) -> float | None:
+    """A `drone-dji:<name>` value from an XMP packet, as an attribute or as an element."""
+    m = re.search(rb":" + name.encode() + rb'(?:="|>)\s*([-+]?[0-9]*\.?[0-9]+)', xmp)
+    return _float(m.group(1).decode()) if m else None
+
+
 def read_exif(img: Image.Image) -> ExifInfo:
     ex = img.getexif()
     eifd = ex.get_ifd(EXIF_IFD)
@@ -93,6 +104,11 @@ def read_exif(img: Image.Image) -> ExifInfo:
             if alt is not None and gps.get(5) in (1, b"\x01"):
                 alt = -alt
             info.alt = alt if alt is not None else 0.0
+    xmp = img.info.get("xmp")
+    if isinstance(xmp, (bytes, str)):
+        xmp = xmp.encode() if isinstance(xmp, str) else xmp
+        info.gimbal_pitch_deg = _xmp_degrees(xmp, "GimbalPitchDegree")
+        info.gimbal_roll_deg = _xmp_degrees(xmp, "GimbalRollDegree")
     return info
 
 

@@ -87,6 +87,8 @@ def prepare_images(src_dir: Path, out_dir: Path, max_size: int, quality: int, pr
             tmp = dst.with_name(f".tmp-{dst.name}")
             fmt = "JPEG" if path.suffix.lower() in (".jpg", ".jpeg") else None
             kwargs = {"quality": quality, "exif": rescaled_exif(im, nw / w)} if fmt == "JPEG" else {}
+            if fmt == "JPEG" and im.info.get("xmp"):
+                kwargs["xmp"] = im.info["xmp"]  # the drone's gimbal attitude (georeference.py)
             if copy.mode not in ("RGB", "L"):
                 copy = copy.convert("RGB")
             copy.save(tmp, format=fmt or Image.registered_extensions().get(path.suffix.lower()), **kwargs)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pycolmap
 
-from . import features, georeference, mapping, matching
+from . import features, georeference, mapping, matching, screening
 from .config import ReconOptions
 from .errors import ReconError
 from .images import fingerprint, prepare_images
@@ -64,6 +64,10 @@ def reconstruct(image_dir: Path, site: Path, opts: ReconOptions, progress) -> di
     t = time.monotonic()
     images, skipped = prepare_images(image_dir, img_dir, opts.max_image_size, opts.jpeg_quality, progress)
     seconds["images"] = time.monotonic() - t
+    t = time.monotonic()
+    n_readable = len(images)
+    images, screened = screening.screen(images, img_dir, opts.screen, progress)
+    seconds["screen"] = time.monotonic() - t
     # Remove stale copies of images that are no longer inputs (COLMAP must see exactly the inputs).
     names = {im.name for im in images}
     for p in img_dir.iterdir():
@@ -106,7 +110,7 @@ def reconstruct(image_dir: Path, site: Path, opts: ReconOptions, progress) -> di
     pairs = matching.pair_statistics(db_path)
 
     t = time.monotonic()
-    rec, mapper_used, map_info = mapping.map_images(db_path, img_dir, work, opts, len(images), progress)
+    rec, mapper_used, unsupported, map_info = mapping.map_images(db_path, img_dir, work, opts, len(images), progress)
     seconds["map"] = time.monotonic() - t
     if rec is None or rec.num_reg_images() < 2:
         raise ReconError(
@@ -145,11 +149,19 @@ def reconstruct(image_dir: Path, site: Path, opts: ReconOptions, progress) -> di
     seconds["total"] = time.monotonic() - t_all
 
     reg_names = {im.name for im in rec.images.values() if im.has_pose}
+    # Why each image is out: unsupported in the chosen model, else unsupported in another mapper's model, else unposed.
+    why = {u["image"]: f"the {a['mapper']} mapper posed it, but {u['reason']}"
+           for a in map_info["attempts"] for m in a["models"] for u in m["unsupported"]}
+    why.update({u.name: u.reason for u in unsupported})
     report = {
-        "images_total": len(images),
+        "images_total": n_readable,
+        "images_after_screening": len(images),
         "images_registered": len(reg_names),
         "images_skipped": skipped,
-        "unregistered_images": sorted(names - reg_names),
+        "images_screened": screened,
+        "unregistered_images": [{"image": n, "reason": why.get(n, "not posed by the mapper (too few matches with "
+                                                                   "the registered images)")}
+                                for n in sorted(names - reg_names)],
         "points3d": int(rec.num_points3D()),
         "mean_reprojection_error_px": float(rec.compute_mean_reprojection_error()),
         "mean_track_length": float(rec.compute_mean_track_length()),

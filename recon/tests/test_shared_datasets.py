@@ -27,9 +27,14 @@ def test_brighton_beach_metric_enu(tmp_path):
     assert rep["mean_reprojection_error_px"] < 1.0
 
 
-def test_banana_all_registered(tmp_path):
+def test_banana_registered_means_supported(tmp_path):
+    """Incremental mapping registers 15/16; the global mapper also poses DSC_0434, but with no triangulated point
+    and its centre ~30,000 units from the others: it is dropped, so 15 supported images remain."""
     rep = _run("banana", tmp_path)
-    assert rep["images_registered"] == rep["images_total"] == 16
+    assert rep["images_total"] == 16
+    assert rep["images_registered"] == 15
+    assert [u["image"] for u in rep["unregistered_images"]] == ["DSC_0434.JPG"]
+    assert rep["unregistered_images"][0]["reason"]
     assert rep["frame"]["type"] == "arbitrary"
 
 
