@@ -27,6 +27,9 @@ pub struct Args {
     /// Training steps on the banana photos (train; 0 skips it).
     #[arg(long, default_value_t = 1000)]
     pub banana_steps: u32,
+    /// Train the shipped brighton survey at the demo preset (600 steps, 320 px) from our own reconstruction (train).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub brighton: bool,
     /// The site whose collision mesh is measured (mesh); default: the demo's site.
     #[arg(long, default_value = "out/demo/site")]
     pub site: std::path::PathBuf,
@@ -170,16 +173,21 @@ fn bench_render(a: &Args) -> Result<()> {
 }
 
 /// A site folder for the banana photos with the COLMAP model Brush trained from (`shared/datasets/banana_brush`).
-fn banana_site(dir: &std::path::Path) -> Result<std::path::PathBuf> {
-    let shared = crate::repo_root().join("../shared/datasets");
-    let model = shared.join("banana_brush/sparse/0");
-    let images = shared.join("banana/images");
-    if !model.is_dir() || !images.is_dir() {
+/// A folder of `../shared/datasets` (beside the repository), or an error saying where it was looked for.
+fn shared_dataset(rel: &str) -> Result<std::path::PathBuf> {
+    let p = crate::repo_root().join("../shared/datasets").join(rel);
+    if !p.is_dir() {
         bail!(
-            "the banana data is not at {} (shared/datasets beside the repository)",
-            shared.display()
+            "{} is missing (the shared datasets are expected beside the repository)",
+            p.display()
         );
     }
+    Ok(p)
+}
+
+fn banana_site(dir: &std::path::Path) -> Result<std::path::PathBuf> {
+    let model = shared_dataset("banana_brush/sparse/0")?;
+    let images = shared_dataset("banana/images")?;
     let site = dir.join("banana_site");
     std::fs::create_dir_all(site.join("sparse/0"))?;
     for f in std::fs::read_dir(&model)? {
@@ -220,16 +228,77 @@ fn bench_train(a: &Args) -> Result<()> {
     print(&serde_json::to_value(&b)?);
     if a.banana_steps > 0 {
         let tmp = tempfile::tempdir()?;
-        let site = banana_site(tmp.path())?;
         let cfg = splat_train::TrainConfig {
             steps: a.banana_steps,
             max_resolution: 200,
             seed: 42,
             ..Default::default()
         };
+        let row = |scene: &str, site: &std::path::Path| -> Result<serde_json::Value> {
+            let r =
+                splat_train::site::train_site(&ctx, site, &cfg, &Default::default(), &mut |_| {})?;
+            Ok(serde_json::json!({
+                "scene": scene,
+                "width": r["width"],
+                "height": r["height"],
+                "steps": r["steps"],
+                "splats": r["splats"],
+                "steps_per_second": r["steps_per_second"],
+                "psnr_eval": r["psnr_eval"],
+                "ssim_eval": r["ssim_eval"],
+                "adapter": r["adapter"],
+                "seconds": r["seconds"],
+                "train_views": r["train_views"],
+                "ignored_cameras": r["ignored_cameras"],
+            }))
+        };
+        print(&row(
+            "banana (Brush's COLMAP model)",
+            &banana_site(tmp.path())?,
+        )?);
+        // End to end as a user runs it: our own reconstruction of the photos (800 px), then the same training.
+        let ours = tmp.path().join("banana_ours");
+        let rep = crate::reconstruct::run(
+            crate::reconstruct::Args {
+                images: shared_dataset("banana/images")?,
+                output: ours.clone(),
+                max_image_size: 800,
+                matcher: "auto".into(),
+                mapper: "auto".into(),
+                camera_model: "SIMPLE_RADIAL".into(),
+                screen: "auto".into(),
+                no_gps: false,
+                seed: 0,
+            },
+            0,
+        )?;
+        let mut r = row("banana (our reconstruction, 800 px)", &ours)?;
+        r["images_registered"] = rep["images_registered"].clone();
+        print(&r);
+    }
+    if a.brighton {
+        // The drone survey users bring: the shipped photos, our reconstruction, the demo budget.
+        let tmp = tempfile::tempdir()?;
+        let site = tmp.path().join("brighton");
+        crate::reconstruct::run(
+            crate::reconstruct::Args {
+                images: crate::repo_root().join("datasets/brighton_beach/images"),
+                output: site.clone(),
+                max_image_size: 1600,
+                matcher: "auto".into(),
+                mapper: "auto".into(),
+                camera_model: "SIMPLE_RADIAL".into(),
+                screen: "auto".into(),
+                no_gps: false,
+                seed: 0,
+            },
+            0,
+        )?;
+        let mut cfg = splat_train::TrainConfig::default();
+        splat_train::Preset::Demo.apply(&mut cfg);
         let r = splat_train::site::train_site(&ctx, &site, &cfg, &Default::default(), &mut |_| {})?;
         print(&serde_json::json!({
-            "scene": "banana (Brush's COLMAP model)",
+            "scene": "brighton (our reconstruction, demo preset)",
             "width": r["width"],
             "height": r["height"],
             "steps": r["steps"],
@@ -237,6 +306,8 @@ fn bench_train(a: &Args) -> Result<()> {
             "steps_per_second": r["steps_per_second"],
             "psnr_eval": r["psnr_eval"],
             "ssim_eval": r["ssim_eval"],
+            "psnr_eval_interior": r["psnr_eval_interior"],
+            "ssim_eval_interior": r["ssim_eval_interior"],
             "adapter": r["adapter"],
             "seconds": r["seconds"],
         }));

@@ -23,13 +23,16 @@ pub struct Args {
     pub max_image_size: u32,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Training steps for the site's splats (0: skip training and render the splats initialised from the sparse
-    /// points). An existing SITE/splats.ply is kept.
-    #[arg(long, default_value_t = 600)]
-    pub train_steps: u32,
-    /// Longest image side for training.
-    #[arg(long, default_value_t = 320)]
-    pub train_resolution: u32,
+    /// Training budget for the site's splats (see `swarmtwin train --preset`). An existing SITE/splats.ply is kept.
+    #[arg(long, default_value = "demo")]
+    pub train_preset: splat_train::Preset,
+    /// Training steps instead of the preset's (0: skip training and render the splats initialised from the sparse
+    /// points).
+    #[arg(long)]
+    pub train_steps: Option<u32>,
+    /// Longest image side for training instead of the preset's.
+    #[arg(long)]
+    pub train_resolution: Option<u32>,
     /// Frames of the rendered fly-through along the registered photos.
     #[arg(long, default_value_t = 48)]
     pub fly_through_frames: usize,
@@ -98,16 +101,18 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
             matcher: "auto".into(),
             mapper: "auto".into(),
             camera_model: "SIMPLE_RADIAL".into(),
+            screen: "auto".into(),
             no_gps: false,
             seed: a.seed,
         },
         verbose,
     )?;
-    if a.train_steps > 0 && !site.join("splats.ply").is_file() {
+    if a.train_steps != Some(0) && !site.join("splats.ply").is_file() {
         crate::train::run(crate::train::Args {
             site: site.clone(),
-            steps: Some(a.train_steps),
-            max_resolution: Some(a.train_resolution),
+            preset: Some(a.train_preset),
+            steps: a.train_steps,
+            max_resolution: a.train_resolution,
             seed: Some(a.seed),
             checkpoint_every: Some(200),
             resume: true,

@@ -1,4 +1,5 @@
-//! `swarmtwin train SITE_DIR [--steps N] [--max-resolution PX] [--seed S]`: trains splats on a reconstructed site.
+//! `swarmtwin train SITE_DIR [--preset demo|default|quality] [--steps N] [--max-resolution PX] [--seed S]`: trains
+//! splats on a reconstructed site.
 //! Writes `SITE/splats.ply`, `SITE/train.json` (`steps`, `splats`, `psnr_eval`, `ssim_eval`, `steps_per_second`,
 //! `seconds`, `config`, ...), and `SITE/train/checkpoint.bin` every `--checkpoint-every` steps (`--resume` continues).
 
@@ -7,17 +8,22 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use splat_train::site::{SiteRun, train_site};
-use splat_train::{StrategyKind, TrainConfig};
+use splat_train::{Preset, StrategyKind, TrainConfig};
 
-/// Flags left out keep the value of `--config FILE` (or the built-in default); a flag given explicitly overrides it.
+/// Precedence, lowest first: the built-in hyper-parameters, the `default` preset (when there is no `--config`),
+/// `--config FILE`, `--preset` given explicitly, then each flag given explicitly.
 #[derive(clap::Args, Clone, Default)]
 pub struct Args {
     /// A site folder written by `swarmtwin reconstruct` (sparse/0 + images).
     pub site: PathBuf,
-    /// Training steps [default 30000].
+    /// Training budget: demo (600 steps at 320 px), default (3000 at 640 px), quality (30000 at 1600 px)
+    /// [default: default, or the --config file's steps and resolution].
+    #[arg(long)]
+    pub preset: Option<Preset>,
+    /// Training steps [default: the preset's].
     #[arg(long)]
     pub steps: Option<u32>,
-    /// Longest image side in pixels for training [default 1600].
+    /// Longest image side in pixels for training [default: the preset's].
     #[arg(long)]
     pub max_resolution: Option<u32>,
     /// [default 0]
@@ -53,8 +59,15 @@ pub fn config(a: &Args) -> Result<TrainConfig> {
             toml::from_str(&text)
                 .with_context(|| format!("{}: not a training config", p.display()))?
         }
-        None => TrainConfig::default(),
+        None => {
+            let mut c = TrainConfig::default();
+            Preset::Default.apply(&mut c);
+            c
+        }
     };
+    if let Some(p) = a.preset {
+        p.apply(&mut cfg);
+    }
     if let Some(v) = a.steps {
         cfg.steps = v;
     }
@@ -94,6 +107,8 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         ProgressStyle::with_template("train {bar:30} {pos}/{len} {msg}  eta {eta}")
             .expect("template"),
     );
+    let on_cpu = ctx.is_cpu();
+    let mut estimated = false;
     let report = train_site(
         &ctx,
         &a.site,
@@ -103,6 +118,16 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
             save_eval_renders: a.save_eval_renders,
         },
         &mut |r| {
+            if !estimated && r.step >= ESTIMATE_AFTER_STEPS && r.steps_per_second > 0.0 {
+                estimated = true;
+                let msg = duration_estimate(&cfg, r.step, r.steps_per_second as f64, on_cpu);
+                // A hidden bar (no terminal) drops println: the estimate must reach logs too.
+                if bar.is_hidden() {
+                    eprintln!("{msg}");
+                } else {
+                    bar.println(msg);
+                }
+            }
             bar.set_position(r.step as u64);
             bar.set_message(format!(
                 "loss {:.4}  psnr {:.2} dB  {} splats  {:.2} steps/s",
@@ -111,15 +136,84 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         },
     )?;
     bar.finish_and_clear();
+    let f = |k: &str| {
+        report[k]
+            .as_f64()
+            .map_or("-".to_string(), |v| format!("{v:.2}"))
+    };
+    let g = |k: &str| {
+        report[k]
+            .as_f64()
+            .map_or("-".to_string(), |v| format!("{v:.3}"))
+    };
     eprintln!(
-        "{} steps, {} splats, held-out PSNR {} dB / SSIM {} -> {}",
+        "{} steps, {} splats, held-out PSNR {} dB / SSIM {} (interior views: {} dB / {}) -> {}",
         report["steps"],
         report["splats"],
-        report["psnr_eval"],
-        report["ssim_eval"],
+        f("psnr_eval"),
+        g("ssim_eval"),
+        f("psnr_eval_interior"),
+        g("ssim_eval_interior"),
         a.site.join("splats.ply").display()
     );
     Ok(report)
+}
+
+/// Steps measured before the duration estimate is printed.
+const ESTIMATE_AFTER_STEPS: u32 = 20;
+
+/// Longest run on a CPU adapter that passes without a suggestion (seconds).
+const CPU_PATIENCE_S: f64 = 1800.0;
+
+fn human(seconds: f64) -> String {
+    match seconds {
+        s if s < 90.0 => format!("{s:.0} s"),
+        s if s < 5400.0 => format!("{:.0} min", s / 60.0),
+        s if s < 172_800.0 => format!("{:.1} h", s / 3600.0),
+        s => format!("{:.1} days", s / 86_400.0),
+    }
+}
+
+/// "about T for N steps" after the first steps; on a CPU adapter, when that is long, the preset that fits.
+/// Step time scales with the pixels per view (the other presets' figures are estimated that way).
+fn duration_estimate(cfg: &TrainConfig, step: u32, steps_per_second: f64, on_cpu: bool) -> String {
+    let left = cfg.steps.saturating_sub(step) as f64 / steps_per_second;
+    let mut msg = format!(
+        "{:.2} steps/s after {step} steps: about {} for the remaining {} of {} steps at {} px",
+        steps_per_second,
+        human(left),
+        cfg.steps.saturating_sub(step),
+        cfg.steps,
+        cfg.max_resolution
+    );
+    if on_cpu && left > CPU_PATIENCE_S {
+        let per_step = 1.0 / steps_per_second;
+        let fits = Preset::ALL.into_iter().rev().find(|p| {
+            let (steps, res) = p.budget();
+            let px = (res.min(cfg.max_resolution) as f64 / cfg.max_resolution as f64).powi(2);
+            steps as f64 * per_step * px <= CPU_PATIENCE_S
+        });
+        msg.push_str(&format!(
+            "\nthis adapter is a CPU (no GPU found): {}",
+            match fits {
+                Some(p) => format!(
+                    "--preset {} ({} steps at {} px) fits in about {}",
+                    p.name(),
+                    p.budget().0,
+                    p.budget().1,
+                    human(
+                        p.budget().0 as f64
+                            * per_step
+                            * (p.budget().1.min(cfg.max_resolution) as f64
+                                / cfg.max_resolution as f64)
+                                .powi(2)
+                    )
+                ),
+                None => "even --preset demo takes over 30 min here; use a GPU".to_string(),
+            }
+        ));
+    }
+    msg
 }
 
 #[cfg(test)]
@@ -166,10 +260,32 @@ mod tests {
             (cfg.steps, cfg.max_resolution, cfg.strategy),
             (50, 400, StrategyKind::Default)
         );
-        // No file, no flags: the built-in defaults.
-        assert_eq!(
-            config(&Args::default()).unwrap().steps,
-            TrainConfig::default().steps
-        );
+        // No file, no flags: the `default` preset over the built-in hyper-parameters.
+        let bare = config(&Args::default()).unwrap();
+        assert_eq!((bare.steps, bare.max_resolution), Preset::Default.budget());
+        assert_eq!(bare.lr_position, TrainConfig::default().lr_position);
+        // A preset given explicitly wins over the file; a flag wins over the preset.
+        let a = Args {
+            config: Some(d.path().join("train.toml")),
+            preset: Some(Preset::Demo),
+            max_resolution: Some(256),
+            ..Default::default()
+        };
+        let cfg = config(&a).unwrap();
+        assert_eq!((cfg.steps, cfg.max_resolution, cfg.seed), (600, 256, 9));
+    }
+
+    #[test]
+    fn the_estimate_suggests_a_preset_that_fits_on_a_cpu() {
+        let mut cfg = TrainConfig::default();
+        Preset::Quality.apply(&mut cfg);
+        // 1 step/s at 1600 px: 30 000 steps are ~8 h; demo (600 steps, 320 px: 1/25 the pixels) takes ~24 s.
+        let m = duration_estimate(&cfg, 20, 1.0, true);
+        assert!(m.contains("8.3 h"), "{m}");
+        assert!(m.contains("--preset default"), "{m}");
+        // On a GPU, or when the run is short, no suggestion.
+        assert!(!duration_estimate(&cfg, 20, 1.0, false).contains("--preset"));
+        Preset::Demo.apply(&mut cfg);
+        assert!(!duration_estimate(&cfg, 20, 10.0, true).contains("--preset"));
     }
 }

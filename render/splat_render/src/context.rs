@@ -79,6 +79,11 @@ impl GpuContext {
         )
     }
 
+    /// Whether the adapter is a CPU rasteriser (lavapipe / llvmpipe): training budgets need to be small.
+    pub fn is_cpu(&self) -> bool {
+        self.adapter_info.device_type == wgpu::DeviceType::Cpu
+    }
+
     /// Largest storage binding in bytes (128 MiB on lavapipe).
     pub fn max_binding(&self) -> u64 {
         self.limits.max_storage_buffer_binding_size

@@ -15,6 +15,54 @@ pub enum StrategyKind {
     Mcmc,
 }
 
+/// A training budget: steps and resolution. Held-out figures on brighton are in the README.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// 600 steps at 320 px: what `make demo` trains (minutes on a CPU adapter).
+    Demo,
+    /// 3 000 steps at 640 px: a usable site (about an hour on a 2-core CPU adapter, a minute on a GPU).
+    Default,
+    /// 30 000 steps at 1 600 px: the published 3DGS budget (a GPU job).
+    Quality,
+}
+
+impl Preset {
+    pub const ALL: [Preset; 3] = [Preset::Demo, Preset::Default, Preset::Quality];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Demo => "demo",
+            Preset::Default => "default",
+            Preset::Quality => "quality",
+        }
+    }
+
+    /// (steps, max_resolution)
+    pub fn budget(self) -> (u32, u32) {
+        match self {
+            Preset::Demo => (600, 320),
+            Preset::Default => (3_000, 640),
+            Preset::Quality => (30_000, 1_600),
+        }
+    }
+
+    /// Set the preset's steps and resolution; every other field stays.
+    pub fn apply(self, cfg: &mut TrainConfig) {
+        (cfg.steps, cfg.max_resolution) = self.budget();
+    }
+}
+
+impl std::str::FromStr for Preset {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| format!("unknown preset {s:?}: use demo, default or quality"))
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
@@ -55,6 +103,10 @@ pub struct TrainConfig {
     /// Initialisation: opacity and the multiplier of the nearest-neighbour scale.
     pub init_opacity: f32,
     pub init_scale: f32,
+    /// Extra initial points where the sparse points leave holes (`depth_init`): cell size in training pixels
+    /// (0: none) and the most points added over all views.
+    pub init_fill_grid_px: u32,
+    pub init_fill_max_points: usize,
     pub strategy: StrategyKind,
     pub densify: DefaultStrategyConfig,
     pub mcmc: McmcConfig,
@@ -153,6 +205,8 @@ impl Default for TrainConfig {
             adam_eps: 1e-15,
             init_opacity: 0.1,
             init_scale: 1.0,
+            init_fill_grid_px: 8,
+            init_fill_max_points: 60_000,
             strategy: StrategyKind::Default,
             densify: DefaultStrategyConfig::default(),
             mcmc: McmcConfig::default(),

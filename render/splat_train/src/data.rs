@@ -10,6 +10,7 @@ use sparse_model::{CameraModel, SparseModel};
 use splat_render::Camera;
 
 use crate::error::TrainError;
+use crate::robust::{self, IgnoredCamera};
 
 /// One photo at training resolution (linear RGB in 0..1, row-major) and its camera.
 #[derive(Debug, Clone)]
@@ -23,8 +24,13 @@ pub struct View {
 pub struct Dataset {
     pub train: Vec<View>,
     pub eval: Vec<View>,
-    /// 1.1 × the largest distance of a camera centre from their mean (multiplies the position LR and 3-D sizes).
+    /// 1.1 × the largest distance of a trusted camera centre from their mean (multiplies the position LR and 3-D
+    /// sizes; see [`crate::robust`]).
     pub scene_scale: f32,
+    /// Per held-out view: whether it lies inside the training cameras' footprint ([`interior`]).
+    pub eval_interior: Vec<bool>,
+    /// Cameras of the model left out of training and evaluation (no support, outlying centre), with the reason.
+    pub ignored_cameras: Vec<IgnoredCamera>,
 }
 
 /// Pinhole size for a model camera of `w` x `h` with the longest side capped at `max`.
@@ -131,7 +137,9 @@ fn load_view(
     })
 }
 
-/// Load every registered image of `model` from `images_dir` (in parallel), split into train and eval.
+/// Load every registered image of `model` that it supports from `images_dir` (in parallel), split into train and
+/// eval. The split is by position in the name order of all the model's images, so ignoring a camera does not move
+/// the others between the sets.
 pub fn load(
     images_dir: &Path,
     model: &SparseModel,
@@ -159,19 +167,39 @@ pub fn load(
             count: images.len(),
         });
     }
-    let views: Vec<View> = images
-        .par_iter()
-        .map(|im| load_view(images_dir, model, im, max_resolution))
-        .collect::<Result<_, _>>()?;
-    let centres: Vec<Vec3> = views.iter().map(|v| v.camera.centre()).collect();
-    let mean = centres.iter().copied().sum::<Vec3>() / centres.len() as f32;
-    let radius = centres
+    let names: Vec<String> = images.iter().map(|im| im.name.clone()).collect();
+    let centres: Vec<Vec3> = images
         .iter()
-        .map(|c| (*c - mean).length())
-        .fold(0.0, f32::max);
-    let scene_scale = (1.1 * radius).max(1e-3);
+        .map(|im| im.cam_from_world.centre().as_vec3())
+        .collect();
+    let observations: Vec<usize> = images
+        .iter()
+        .map(|im| {
+            im.points2d
+                .iter()
+                .filter(|p| p.point3d_id.is_some())
+                .count()
+        })
+        .collect();
+    let (kept, ignored_cameras) = robust::screen_cameras(&names, &centres, &observations);
+    for c in &ignored_cameras {
+        tracing::warn!(
+            "camera {} ignored: {} (its pose is not backed by the model; reconstruct again or remove it)",
+            c.name,
+            c.reason
+        );
+    }
+    if kept.len() < 2 {
+        return Err(TrainError::TooFewImages { count: kept.len() });
+    }
+    let views: Vec<(usize, View)> = kept
+        .par_iter()
+        .map(|&i| load_view(images_dir, model, images[i], max_resolution).map(|v| (i, v)))
+        .collect::<Result<_, _>>()?;
+    let kept_centres: Vec<Vec3> = kept.iter().map(|&i| centres[i]).collect();
+    let scene_scale = robust::scene_scale(&kept_centres);
     let (mut train, mut eval) = (Vec::new(), Vec::new());
-    for (i, v) in views.into_iter().enumerate() {
+    for (i, v) in views {
         if holdout_every > 0 && i % holdout_every == 0 {
             eval.push(v);
         } else {
@@ -181,16 +209,96 @@ pub fn load(
     if train.is_empty() {
         return Err(TrainError::TooFewImages { count: 0 });
     }
+    let eval_interior = interior(&train, &eval);
     Ok(Dataset {
+        eval_interior,
         train,
         eval,
         scene_scale,
+        ignored_cameras,
+    })
+}
+
+/// Which held-out views interpolate rather than extrapolate: a view is interior when its camera centre, seen from
+/// above (x, y of the site frame, which is z-up), lies inside the convex hull of the training centres; when those
+/// lie on a line (one strip), when it projects between the line's ends. The first photo of a strip is not
+/// interior: nothing was trained beyond it.
+pub fn interior(train: &[View], eval: &[View]) -> Vec<bool> {
+    let pts: Vec<glam::Vec2> = train.iter().map(|v| v.camera.centre().truncate()).collect();
+    eval.iter()
+        .map(|v| inside_footprint(&pts, v.camera.centre().truncate()))
+        .collect()
+}
+
+fn inside_footprint(pts: &[glam::Vec2], q: glam::Vec2) -> bool {
+    use glam::Vec2;
+    if pts.len() < 2 {
+        return false;
+    }
+    let cross = |o: Vec2, a: Vec2, b: Vec2| (a - o).perp_dot(b - o);
+    // Andrew's monotone chain.
+    let mut p: Vec<Vec2> = pts.to_vec();
+    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    let mut hull: Vec<Vec2> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &c in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], c) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(c);
+        }
+        hull.pop();
+    }
+    let extent = p.iter().fold(0.0f32, |m, a| m.max((*a - p[0]).length()));
+    let area: f32 = (0..hull.len())
+        .map(|i| hull[i].perp_dot(hull[(i + 1) % hull.len()]))
+        .sum::<f32>()
+        * 0.5;
+    if hull.len() < 3 || area.abs() < 1e-3 * extent * extent {
+        // A strip: between the two farthest-apart centres along their line.
+        let (a, b) = (p[0], p[p.len() - 1]);
+        let d = b - a;
+        let t = (q - a).dot(d) / d.length_squared().max(1e-12);
+        return t > 0.0 && t < 1.0;
+    }
+    let tol = 1e-4 * extent;
+    (0..hull.len()).all(|i| {
+        let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+        (b - a).perp_dot(q - a) >= -tol * (b - a).length()
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn footprint_interior_for_a_grid_and_a_strip() {
+        use glam::Vec2;
+        let grid: Vec<Vec2> = (0..3)
+            .flat_map(|j| (0..6).map(move |i| Vec2::new(i as f32 * 10.0, j as f32 * 20.0)))
+            .collect();
+        assert!(inside_footprint(&grid, Vec2::new(25.0, 15.0)));
+        assert!(
+            !inside_footprint(&grid, Vec2::new(-5.0, 0.0)),
+            "before the first photo"
+        );
+        assert!(!inside_footprint(&grid, Vec2::new(25.0, 45.0)));
+        let strip: Vec<Vec2> = (1..8).map(|i| Vec2::new(i as f32 * 5.0, 0.0)).collect();
+        assert!(inside_footprint(&strip, Vec2::new(12.0, 0.5)));
+        assert!(
+            !inside_footprint(&strip, Vec2::new(0.0, 0.0)),
+            "a strip's end"
+        );
+    }
 
     #[test]
     fn training_size_caps_the_long_side() {

@@ -16,14 +16,16 @@ pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod data;
+pub mod depth_init;
 pub mod error;
 pub mod loss;
 pub mod model;
+pub mod robust;
 pub mod site;
 pub mod strategy;
 pub mod synthetic;
 pub mod trainer;
 
-pub use config::{StrategyKind, TrainConfig};
+pub use config::{Preset, StrategyKind, TrainConfig};
 pub use error::TrainError;
 pub use trainer::{StepReport, TrainResult, train};

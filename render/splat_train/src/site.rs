@@ -75,7 +75,37 @@ pub fn train_site(
         cfg.max_resolution,
         cfg.holdout_every,
     )?;
-    let (points, colours) = model.point_cloud();
+    let (all_points, all_colours) = model.point_cloud();
+    let keep = crate::robust::screen_points(&all_points);
+    let points_dropped = all_points.len() - keep.len();
+    if points_dropped > 0 {
+        tracing::warn!(
+            "{points_dropped} of {} sparse points lie far outside the scene (or are not finite) and do not seed \
+             splats",
+            all_points.len()
+        );
+    }
+    let mut points: Vec<Vec3> = keep.iter().map(|&i| all_points[i]).collect();
+    let mut colours: Vec<Vec3> = keep.iter().map(|&i| all_colours[i]).collect();
+    let sparse_points = points.len();
+    let (fill, fill_colours) = crate::depth_init::fill_points(
+        &data.train,
+        &points,
+        &crate::depth_init::DepthFill {
+            grid_px: cfg.init_fill_grid_px,
+            max_gap_fraction: 0.25,
+            max_points: cfg.init_fill_max_points,
+        },
+    );
+    if !fill.is_empty() {
+        tracing::info!(
+            "{} extra initial points where the {sparse_points} sparse points leave holes in the views",
+            fill.len()
+        );
+    }
+    let fill_points = fill.len();
+    points.extend(fill);
+    colours.extend(fill_colours);
     let init = from_points(
         &points,
         &colours,
@@ -143,6 +173,9 @@ pub fn train_site(
         "splats": result.model.len(),
         "psnr_eval": last.map(|e| e.psnr),
         "ssim_eval": last.map(|e| e.ssim),
+        "psnr_eval_interior": last.and_then(|e| e.psnr_interior),
+        "ssim_eval_interior": last.and_then(|e| e.ssim_interior),
+        "eval_views_interior": data.eval_interior.iter().filter(|i| **i).count(),
         "steps_per_second": result.steps_run as f64 / result.seconds.max(1e-9),
         "seconds": result.seconds,
         "config": cfg,
@@ -153,6 +186,11 @@ pub fn train_site(
         "width": data.train[0].camera.width,
         "height": data.train[0].camera.height,
         "scene_scale": data.scene_scale,
+        "ignored_cameras": data.ignored_cameras,
+        "init_points": points.len(),
+        "init_points_sparse": sparse_points,
+        "init_points_fill": fill_points,
+        "init_points_dropped": points_dropped,
         "final_loss": result.final_loss,
         "resumed_from_step": resumed_from,
         "splats_ply": ply.display().to_string(),

@@ -138,11 +138,14 @@ pub fn dataset(
             ..Default::default()
         },
     );
+    let eval_interior = crate::data::interior(&train, &eval);
     Ok((
         Dataset {
             train,
             eval,
             scene_scale: 5.5,
+            eval_interior,
+            ignored_cameras: Vec::new(),
         },
         init,
     ))

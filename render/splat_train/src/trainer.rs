@@ -35,13 +35,48 @@ pub struct StepReport {
     pub refine: RefineReport,
 }
 
-/// Held-out quality at one step.
+/// Held-out quality at one step: the mean over all held-out views, the mean over the interior ones (inside the
+/// training cameras' footprint, see [`crate::data::interior`]; `None` when there is none), and each view's.
 #[derive(Debug, Clone, Serialize)]
 pub struct Evaluation {
     pub step: u32,
     pub psnr: f32,
     pub ssim: f32,
+    pub psnr_interior: Option<f32>,
+    pub ssim_interior: Option<f32>,
     pub splats: usize,
+    pub views: Vec<ViewScore>,
+}
+
+/// One held-out view's scores.
+#[derive(Debug, Clone, Serialize)]
+pub struct ViewScore {
+    pub name: String,
+    pub psnr: f32,
+    pub ssim: f32,
+    pub interior: bool,
+}
+
+/// What [`evaluate`] measured: the means over the views, each view's scores, and the renders (clamped to 0..1).
+pub struct EvalOutput {
+    pub psnr: f32,
+    pub ssim: f32,
+    pub views: Vec<ViewScore>,
+    pub renders: Vec<Vec<Vec3>>,
+}
+
+impl EvalOutput {
+    /// Mean PSNR and SSIM over the interior views, if any.
+    pub fn interior(&self) -> Option<(f32, f32)> {
+        let v: Vec<&ViewScore> = self.views.iter().filter(|v| v.interior).collect();
+        (!v.is_empty()).then(|| {
+            let n = v.len() as f32;
+            (
+                v.iter().map(|s| s.psnr).sum::<f32>() / n,
+                v.iter().map(|s| s.ssim).sum::<f32>() / n,
+            )
+        })
+    }
 }
 
 pub struct TrainResult {
@@ -84,35 +119,50 @@ pub fn evaluate(
     model: &Model,
     degree: u32,
     views: &[View],
+    interior: &[bool],
     cfg: &TrainConfig,
-) -> Result<(f32, f32, Vec<Vec<Vec3>>), TrainError> {
+) -> Result<EvalOutput, TrainError> {
     if views.is_empty() {
-        return Ok((f32::NAN, f32::NAN, Vec::new()));
+        return Ok(EvalOutput {
+            psnr: f32::NAN,
+            ssim: f32::NAN,
+            views: Vec::new(),
+            renders: Vec::new(),
+        });
     }
     let scene = renderer.upload(&model.at_degree(degree))?;
     let cams: Vec<_> = views.iter().map(|v| v.camera).collect();
     let frames = renderer.render(&scene, &cams, &settings(cfg), None)?;
-    let (mut p, mut s) = (0.0, 0.0);
+    let mut scores = Vec::new();
     let mut renders = Vec::new();
-    for (v, f) in views.iter().zip(frames) {
+    for (k, (v, f)) in views.iter().zip(frames).enumerate() {
         let clamped: Vec<Vec3> = f
             .rgb
             .iter()
             .map(|c| c.clamp(Vec3::ZERO, Vec3::ONE))
             .collect();
-        p += loss::psnr(&clamped, &v.pixels);
-        s += loss::ssim(
-            &clamped,
-            &v.pixels,
-            f.width as usize,
-            f.height as usize,
-            false,
-        )
-        .0;
+        scores.push(ViewScore {
+            name: v.name.clone(),
+            psnr: loss::psnr(&clamped, &v.pixels),
+            ssim: loss::ssim(
+                &clamped,
+                &v.pixels,
+                f.width as usize,
+                f.height as usize,
+                false,
+            )
+            .0,
+            interior: interior.get(k).copied().unwrap_or(false),
+        });
         renders.push(clamped);
     }
     let n = views.len() as f32;
-    Ok((p / n, s / n, renders))
+    Ok(EvalOutput {
+        psnr: scores.iter().map(|s| s.psnr).sum::<f32>() / n,
+        ssim: scores.iter().map(|s| s.ssim).sum::<f32>() / n,
+        views: scores,
+        renders,
+    })
 }
 
 fn active_degree(cfg: &TrainConfig, step: u32) -> u32 {
@@ -214,21 +264,32 @@ pub fn train(
         final_loss = l.value;
 
         if (cfg.eval_every > 0 && step % cfg.eval_every == 0) || step == cfg.steps {
-            let (psnr, ssim, renders) = evaluate(&mut renderer, &model, degree, &data.eval, cfg)?;
+            let e = evaluate(
+                &mut renderer,
+                &model,
+                degree,
+                &data.eval,
+                &data.eval_interior,
+                cfg,
+            )?;
             tracing::info!(
                 step,
-                psnr,
-                ssim,
+                psnr = e.psnr,
+                ssim = e.ssim,
                 splats = model.len(),
                 "held-out evaluation"
             );
+            let interior = e.interior();
             evaluations.push(Evaluation {
                 step,
-                psnr,
-                ssim,
+                psnr: e.psnr,
+                ssim: e.ssim,
+                psnr_interior: interior.map(|i| i.0),
+                ssim_interior: interior.map(|i| i.1),
                 splats: model.len(),
+                views: e.views,
             });
-            eval_renders = renders;
+            eval_renders = e.renders;
         }
         if let Some(path) = &files.checkpoint
             && (step % cfg.checkpoint_every == 0 || step == cfg.steps)

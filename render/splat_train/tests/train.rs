@@ -41,14 +41,16 @@ fn training_improves_held_out_psnr_and_densifies() {
     assert_eq!((data.train.len(), data.eval.len()), (14, 2));
     let cfg = small_config(200);
     let mut r = splat_render::SplatRenderer::new(&ctx);
-    let (before, _, _) = evaluate(
+    let before = evaluate(
         &mut r,
         &splat_train::model::Model::new(init.clone()),
         0,
         &data.eval,
+        &data.eval_interior,
         &cfg,
     )
-    .unwrap();
+    .unwrap()
+    .psnr;
     let mut reports = Vec::new();
     let out = train(&ctx, &cfg, &data, init, none(), &mut |s| reports.push(*s)).unwrap();
     let after = out.evaluations.last().unwrap().psnr;
