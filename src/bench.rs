@@ -234,45 +234,22 @@ fn bench_train(a: &Args) -> Result<()> {
             seed: 42,
             ..Default::default()
         };
-        let row = |scene: &str, site: &std::path::Path| -> Result<serde_json::Value> {
-            let r =
-                splat_train::site::train_site(&ctx, site, &cfg, &Default::default(), &mut |_| {})?;
-            Ok(serde_json::json!({
-                "scene": scene,
-                "width": r["width"],
-                "height": r["height"],
-                "steps": r["steps"],
-                "splats": r["splats"],
-                "steps_per_second": r["steps_per_second"],
-                "psnr_eval": r["psnr_eval"],
-                "ssim_eval": r["ssim_eval"],
-                "adapter": r["adapter"],
-                "seconds": r["seconds"],
-                "train_views": r["train_views"],
-                "ignored_cameras": r["ignored_cameras"],
-            }))
-        };
-        print(&row(
+        print(&train_row(
+            &ctx,
             "banana (Brush's COLMAP model)",
             &banana_site(tmp.path())?,
+            &cfg,
         )?);
         // End to end as a user runs it: our own reconstruction of the photos (800 px), then the same training.
         let ours = tmp.path().join("banana_ours");
         let rep = crate::reconstruct::run(
             crate::reconstruct::Args {
-                images: shared_dataset("banana/images")?,
-                output: ours.clone(),
                 max_image_size: 800,
-                matcher: "auto".into(),
-                mapper: "auto".into(),
-                camera_model: "SIMPLE_RADIAL".into(),
-                screen: "auto".into(),
-                no_gps: false,
-                seed: 0,
+                ..crate::reconstruct::Args::defaults(&shared_dataset("banana/images")?, &ours)
             },
             0,
         )?;
-        let mut r = row("banana (our reconstruction, 800 px)", &ours)?;
+        let mut r = train_row(&ctx, "banana (our reconstruction, 800 px)", &ours, &cfg)?;
         r["images_registered"] = rep["images_registered"].clone();
         print(&r);
     }
@@ -280,39 +257,47 @@ fn bench_train(a: &Args) -> Result<()> {
         // The drone survey users bring: the shipped photos, our reconstruction, the demo budget.
         let tmp = tempfile::tempdir()?;
         let site = tmp.path().join("brighton");
-        crate::reconstruct::run(
-            crate::reconstruct::Args {
-                images: crate::repo_root().join("datasets/brighton_beach/images"),
-                output: site.clone(),
-                max_image_size: 1600,
-                matcher: "auto".into(),
-                mapper: "auto".into(),
-                camera_model: "SIMPLE_RADIAL".into(),
-                screen: "auto".into(),
-                no_gps: false,
-                seed: 0,
-            },
-            0,
-        )?;
+        let images = crate::repo_root().join("datasets/brighton_beach/images");
+        crate::reconstruct::run(crate::reconstruct::Args::defaults(&images, &site), 0)?;
         let mut cfg = splat_train::TrainConfig::default();
         splat_train::Preset::Demo.apply(&mut cfg);
-        let r = splat_train::site::train_site(&ctx, &site, &cfg, &Default::default(), &mut |_| {})?;
-        print(&serde_json::json!({
-            "scene": "brighton (our reconstruction, demo preset)",
-            "width": r["width"],
-            "height": r["height"],
-            "steps": r["steps"],
-            "splats": r["splats"],
-            "steps_per_second": r["steps_per_second"],
-            "psnr_eval": r["psnr_eval"],
-            "ssim_eval": r["ssim_eval"],
-            "psnr_eval_interior": r["psnr_eval_interior"],
-            "ssim_eval_interior": r["ssim_eval_interior"],
-            "adapter": r["adapter"],
-            "seconds": r["seconds"],
-        }));
+        print(&train_row(
+            &ctx,
+            "brighton (our reconstruction, demo preset)",
+            &site,
+            &cfg,
+        )?);
     }
     Ok(())
+}
+
+/// Train `site` with `cfg` and return the benchmark row (the keys of `train.json` that compare runs).
+fn train_row(
+    ctx: &splat_render::GpuContext,
+    scene: &str,
+    site: &std::path::Path,
+    cfg: &splat_train::TrainConfig,
+) -> Result<serde_json::Value> {
+    let r = splat_train::site::train_site(ctx, site, cfg, &Default::default(), &mut |_| {})?;
+    let mut row = serde_json::json!({ "scene": scene });
+    for k in [
+        "width",
+        "height",
+        "steps",
+        "splats",
+        "steps_per_second",
+        "psnr_eval",
+        "ssim_eval",
+        "psnr_eval_interior",
+        "ssim_eval_interior",
+        "adapter",
+        "seconds",
+        "train_views",
+        "ignored_cameras",
+    ] {
+        row[k] = r[k].clone();
+    }
+    Ok(row)
 }
 
 /// Ray casts against a site's collision mesh: `rays` random rays (origins uniform in the mesh's bounds grown by

@@ -36,6 +36,26 @@ pub struct Args {
     pub seed: u64,
 }
 
+impl Args {
+    /// The command's own defaults for `images` -> `output`, as `swarmtwin reconstruct IMAGES -o OUTPUT` parses them
+    /// (the defaults live in the flags' attributes only).
+    pub fn defaults(images: &std::path::Path, output: &std::path::Path) -> Self {
+        #[derive(clap::Parser)]
+        struct Cmd {
+            #[command(flatten)]
+            args: Args,
+        }
+        use clap::Parser;
+        Cmd::parse_from([
+            std::ffi::OsStr::new("reconstruct"),
+            images.as_os_str(),
+            std::ffi::OsStr::new("-o"),
+            output.as_os_str(),
+        ])
+        .args
+    }
+}
+
 /// Run the stage; returns the parsed report.
 pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let python = crate::python::interpreter()?;
@@ -98,4 +118,25 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         report_path.display()
     );
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_flags_defaults() {
+        let a = Args::defaults(std::path::Path::new("imgs"), std::path::Path::new("site"));
+        assert_eq!(a.images, PathBuf::from("imgs"));
+        assert_eq!(a.output, PathBuf::from("site"));
+        assert_eq!(
+            (
+                a.max_image_size,
+                a.matcher.as_str(),
+                a.screen.as_str(),
+                a.no_gps
+            ),
+            (1600, "auto", "auto", false)
+        );
+    }
 }

@@ -95,15 +95,9 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
     let t = std::time::Instant::now();
     crate::reconstruct::run(
         crate::reconstruct::Args {
-            images: a.images.clone(),
-            output: site.clone(),
             max_image_size: a.max_image_size,
-            matcher: "auto".into(),
-            mapper: "auto".into(),
-            camera_model: "SIMPLE_RADIAL".into(),
-            screen: "auto".into(),
-            no_gps: false,
             seed: a.seed,
+            ..crate::reconstruct::Args::defaults(&a.images, &site)
         },
         verbose,
     )?;

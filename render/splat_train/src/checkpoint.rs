@@ -8,6 +8,7 @@ use gaussians::Gaussians;
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
+use crate::appearance::Appearance;
 use crate::config::TrainConfig;
 use crate::error::TrainError;
 use crate::model::{AdamState, Model};
@@ -20,6 +21,9 @@ struct Header {
     sh_degree: u32,
     strategy: String,
     strategy_state: serde_json::Value,
+    /// Per-view appearance transforms and their moments (absent in checkpoints written before them).
+    #[serde(default)]
+    appearance: Option<Appearance>,
     config: TrainConfig,
 }
 
@@ -30,6 +34,7 @@ pub struct Checkpoint {
     pub model: Model,
     pub strategy: String,
     pub strategy_state: serde_json::Value,
+    pub appearance: Option<Appearance>,
     pub config: TrainConfig,
 }
 
@@ -58,6 +63,7 @@ pub fn save(
     model: &Model,
     strategy: &str,
     strategy_state: serde_json::Value,
+    appearance: Option<&Appearance>,
     config: &TrainConfig,
 ) -> Result<(), TrainError> {
     let header = Header {
@@ -67,6 +73,7 @@ pub fn save(
         sh_degree: model.splats.sh_degree,
         strategy: strategy.into(),
         strategy_state,
+        appearance: appearance.cloned(),
         config: config.clone(),
     };
     let tmp = path.with_extension("tmp");
@@ -138,6 +145,7 @@ pub fn load(path: &Path) -> Result<Checkpoint, TrainError> {
         model: Model { splats: g, adam },
         strategy: h.strategy,
         strategy_state: h.strategy_state,
+        appearance: h.appearance,
         config: h.config,
     })
 }

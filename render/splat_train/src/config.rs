@@ -108,6 +108,8 @@ pub struct TrainConfig {
     pub init_fill_grid_px: u32,
     pub init_fill_max_points: usize,
     pub strategy: StrategyKind,
+    /// Per-training-view affine colour compensation (`appearance.rs`), left out when rendering novel views.
+    pub appearance: crate::appearance::AppearanceConfig,
     pub densify: DefaultStrategyConfig,
     pub mcmc: McmcConfig,
 }
@@ -208,6 +210,7 @@ impl Default for TrainConfig {
             init_fill_grid_px: 8,
             init_fill_max_points: 60_000,
             strategy: StrategyKind::Default,
+            appearance: Default::default(),
             densify: DefaultStrategyConfig::default(),
             mcmc: McmcConfig::default(),
         }

@@ -12,6 +12,7 @@
 //! * [`trainer`]: the loop; [`checkpoint`]: resumable state;
 //! * [`site`]: training a site folder end to end; [`synthetic`]: scenes with known poses for tests and benches.
 
+pub mod appearance;
 pub mod bench;
 pub mod checkpoint;
 pub mod config;

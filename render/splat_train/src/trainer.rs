@@ -14,6 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use splat_render::{GpuContext, RenderSettings, SplatRenderer};
 
+use crate::appearance::Appearance;
 use crate::checkpoint;
 use crate::config::{StrategyKind, TrainConfig};
 use crate::data::{Dataset, View};
@@ -181,7 +182,7 @@ pub fn train(
     cfg.validate()?;
     let mut renderer = SplatRenderer::new(ctx);
     let mut strategy = strategy(cfg);
-    let (mut model, start) = match files.resume {
+    let (mut model, start, mut appearance) = match files.resume {
         Some(c) => {
             strategy
                 .restore(&c.strategy_state)
@@ -189,9 +190,13 @@ pub fn train(
                     path: files.checkpoint.clone().unwrap_or_default(),
                     detail,
                 })?;
-            (c.model, c.step)
+            let app = c
+                .appearance
+                .filter(|a| a.params.len() == data.train.len())
+                .unwrap_or_else(|| Appearance::new(data.train.len()));
+            (c.model, c.step, app)
         }
-        None => (Model::new(init), 0),
+        None => (Model::new(init), 0, Appearance::new(data.train.len())),
     };
     let settings = settings(cfg);
     let n_train = data.train.len();
@@ -217,7 +222,8 @@ pub fn train(
             ));
             order_epoch = epoch;
         }
-        let view = &data.train[order[(step as u64 - 1) as usize % n_train]];
+        let view_index = order[(step as u64 - 1) as usize % n_train];
+        let view = &data.train[view_index];
         let mut rng =
             ChaCha8Rng::seed_from_u64(cfg.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ step as u64);
         let degree = active_degree(cfg, step).min(model.splats.sh_degree);
@@ -241,8 +247,27 @@ pub fn train(
             .render(&scene, &[view.camera], &settings, None)?
             .remove(0);
         let (w, h) = (frame.width as usize, frame.height as usize);
-        let l = loss::photometric(&frame.rgb, &view.pixels, w, h, cfg.lambda_dssim);
-        let mut grads = renderer.backward(&scene, &l.grad)?;
+        let learn_appearance = cfg.appearance.enabled && step > cfg.appearance.start;
+        let (l, grad_render) = if learn_appearance {
+            // The render as this photo's camera recorded it (exposure, white balance), then the loss.
+            let seen = appearance.apply(view_index, &frame.rgb);
+            let l = loss::photometric(&seen, &view.pixels, w, h, cfg.lambda_dssim);
+            let (g, gp) = appearance.backward(view_index, &frame.rgb, &l.grad, cfg.appearance.reg);
+            appearance.adam_step(
+                view_index,
+                &gp,
+                cfg.appearance.lr,
+                cfg.adam_beta1,
+                cfg.adam_beta2,
+                cfg.adam_eps,
+            );
+            (l, g)
+        } else {
+            let l = loss::photometric(&frame.rgb, &view.pixels, w, h, cfg.lambda_dssim);
+            let g = l.grad.clone();
+            (l, g)
+        };
+        let mut grads = renderer.backward(&scene, &grad_render)?;
         strategy.before_optimizer_step(&info, &model, &mut grads);
         let checkpoint_name = || last_good.clone();
         if !l.value.is_finite() {
@@ -294,7 +319,15 @@ pub fn train(
         if let Some(path) = &files.checkpoint
             && (step % cfg.checkpoint_every == 0 || step == cfg.steps)
         {
-            checkpoint::save(path, step, &model, strategy.name(), strategy.state(), cfg)?;
+            checkpoint::save(
+                path,
+                step,
+                &model,
+                strategy.name(),
+                strategy.state(),
+                Some(&appearance),
+                cfg,
+            )?;
             last_good = path.display().to_string();
         }
         let elapsed = t0.elapsed().as_secs_f32().max(1e-6);

@@ -77,7 +77,13 @@ fn training_improves_held_out_psnr_and_densifies() {
 fn a_killed_run_resumed_from_its_checkpoint_equals_the_uninterrupted_run() {
     let ctx = gpu();
     let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 2).unwrap();
-    let cfg = small_config(70);
+    let mut cfg = small_config(70);
+    // With per-view appearance learning on: its transforms and moments must come back from the checkpoint too.
+    cfg.appearance = splat_train::appearance::AppearanceConfig {
+        enabled: true,
+        start: 10,
+        ..Default::default()
+    };
     let whole = train(&ctx, &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap();
 
     let dir = tempfile::tempdir().unwrap();
