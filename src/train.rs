@@ -187,12 +187,16 @@ fn duration_estimate(cfg: &TrainConfig, step: u32, steps_per_second: f64, on_cpu
         cfg.max_resolution
     );
     if on_cpu && left > CPU_PATIENCE_S {
-        let per_step = 1.0 / steps_per_second;
-        let fits = Preset::ALL.into_iter().rev().find(|p| {
+        // A preset's time at the measured speed, scaled by its pixels per view against this run's.
+        let seconds = |p: Preset| {
             let (steps, res) = p.budget();
             let px = (res.min(cfg.max_resolution) as f64 / cfg.max_resolution as f64).powi(2);
-            steps as f64 * per_step * px <= CPU_PATIENCE_S
-        });
+            steps as f64 / steps_per_second * px
+        };
+        let fits = Preset::ALL
+            .into_iter()
+            .rev()
+            .find(|p| seconds(*p) <= CPU_PATIENCE_S);
         msg.push_str(&format!(
             "\nthis adapter is a CPU (no GPU found): {}",
             match fits {
@@ -201,13 +205,7 @@ fn duration_estimate(cfg: &TrainConfig, step: u32, steps_per_second: f64, on_cpu
                     p.name(),
                     p.budget().0,
                     p.budget().1,
-                    human(
-                        p.budget().0 as f64
-                            * per_step
-                            * (p.budget().1.min(cfg.max_resolution) as f64
-                                / cfg.max_resolution as f64)
-                                .powi(2)
-                    )
+                    human(seconds(p))
                 ),
                 None => "even --preset demo takes over 30 min here; use a GPU".to_string(),
             }

@@ -7,9 +7,10 @@ of the sparse points), so the ground lies near z = 0.
 
 GPS altitude is often the weak part: consumer drones write barometric or relative altitudes that drift during the
 flight. When the full 3-D alignment leaves vertical residuals that are large and trend with capture time while the
-horizontal ones are small, the georeference falls back to a horizontal-only similarity: up from gravity (the ground
-plane / camera up vectors, as without GPS), then scale, yaw and the east/north offset fitted to the GPS positions in
-the plane, and the height offset from the median altitude (`georeference = "horizontal"`, with a warning).
+horizontal ones are small, the georeference falls back to a horizontal-only similarity: up from gravity (the gimbal
+pitch the drone recorded, else nadir-looking cameras, else the ground plane / camera up vectors as without GPS), then
+scale, yaw and the east/north offset fitted to the GPS positions in the plane, and the height offset from the median
+altitude (`georeference = "horizontal"`, with a warning).
 
 Without GPS: the scale stays arbitrary; up is the normal of the dominant (ground) plane of the points when the
 cameras look down onto it or stand upright above it, else the mean of the cameras' up vectors; the model is rotated
@@ -262,9 +263,9 @@ def align_gps(rec, images, opts: ReconOptions, progress) -> tuple[dict, float | 
     gps_images = [by_name[im.name] for im in reg]
     enu, origin = gps_enu(gps_images)
     names = [im.name for im in reg]
-    times = np.array([g.exif.timestamp if g.exif.timestamp is not None else i for i, g in enumerate(gps_images)],
-                     dtype=np.float64)
-    if any(g.exif.timestamp is None for g in gps_images):
+    if all(g.exif.timestamp is not None for g in gps_images):
+        times = np.array([g.exif.timestamp for g in gps_images], dtype=np.float64)
+    else:
         times = np.argsort(np.argsort(names)).astype(np.float64)  # capture order unknown: name order
     gimbal = {im.name: (im.exif.gimbal_pitch_deg, im.exif.gimbal_roll_deg) for im in images}
     sim, mode, facts = choose_georeference(rec, names, enu, times, gimbal, opts)

@@ -20,7 +20,7 @@ def _key(rec) -> tuple:
     return (rec.num_reg_images(), -rec.compute_mean_reprojection_error(), rec.compute_mean_track_length())
 
 
-def _screen(recs: dict, opts: ReconOptions, mapper: str) -> tuple:
+def _keep_supported(recs: dict, opts: ReconOptions, mapper: str) -> tuple:
     """Drop unsupported images from every model; returns (best model or None, its dropped images, attempt info)."""
     models, best, best_dropped = [], None, []
     for k, r in sorted(recs.items()):
@@ -74,7 +74,7 @@ def map_images(db_path: Path, image_dir: Path, work: Path, opts: ReconOptions, n
     info: dict = {"attempts": []}
     if opts.mapper in ("auto", "incremental"):
         recs = run_incremental(db_path, image_dir, work, opts, n_images, progress)
-        best, dropped, attempt = _screen(recs, opts, "incremental")
+        best, dropped, attempt = _keep_supported(recs, opts, "incremental")
         used = "incremental"
         info["attempts"].append(attempt)
         _warn_dropped(progress, used, dropped)
@@ -84,7 +84,7 @@ def map_images(db_path: Path, image_dir: Path, work: Path, opts: ReconOptions, n
                           "trying global mapping (GLOMAP)")
             progress.step("map", "start", "global (fallback)", total=n_images)
             grecs = run_global(db_path, image_dir, work, opts, progress)
-            gbest, gdropped, gattempt = _screen(grecs, opts, "global")
+            gbest, gdropped, gattempt = _keep_supported(grecs, opts, "global")
             info["attempts"].append(gattempt)
             _warn_dropped(progress, "global", gdropped)
             if gbest is not None and (best is None or _key(gbest) > _key(best)):
@@ -95,7 +95,7 @@ def map_images(db_path: Path, image_dir: Path, work: Path, opts: ReconOptions, n
                               "track length); keeping the incremental model")
     else:
         recs = run_global(db_path, image_dir, work, opts, progress)
-        best, dropped, attempt = _screen(recs, opts, "global")
+        best, dropped, attempt = _keep_supported(recs, opts, "global")
         used = "global"
         info["attempts"].append(attempt)
         _warn_dropped(progress, used, dropped)

@@ -23,7 +23,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-MODES = ("auto", "off", "strict")
+from .errors import ReconError
+
 WORK_SIZE = 1024
 MIN_KEPT = 3
 CLIP_FRACTION = 1.0 / 3.0
@@ -43,7 +44,8 @@ def score(path: Path) -> dict:
     """Sharpness and exposure statistics of one image file."""
     grey = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if grey is None:
-        raise ValueError(f"OpenCV cannot decode {path}")
+        raise ReconError("screen_unreadable", f"OpenCV cannot decode {path} for screening",
+                         "convert the photo to JPEG or PNG, or run with --screen off", str(path))
     h, w = grey.shape
     s = min(1.0, WORK_SIZE / max(h, w))
     if s < 1.0:

@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
+from drone_sfm.errors import ReconError
 from drone_sfm.screening import MIN_KEPT, judge, score
 
 SHIPPED = Path(__file__).resolve().parents[2] / "datasets" / "brighton_beach" / "images"
@@ -70,3 +71,11 @@ def test_never_drops_below_the_budget_or_the_minimum(photo_set):
     assert sum(e["kept"] for e in entries) >= MIN_KEPT
     kept_bad = [e for e in entries if e["kept"] and e["why"]]
     assert all("drops at most" in e["why"] for e in kept_bad)
+
+
+def test_an_undecodable_file_is_a_clear_error(tmp_path):
+    bad = tmp_path / "broken.jpg"
+    bad.write_bytes(b"not a jpeg at all")
+    with pytest.raises(ReconError) as e:
+        score(bad)
+    assert "broken.jpg" in str(e.value) and "--screen off" in e.value.hint

@@ -4,7 +4,7 @@ import numpy as np
 import pycolmap
 
 from drone_sfm.config import ReconOptions
-from drone_sfm.mapping import _screen
+from drone_sfm.mapping import _keep_supported
 from drone_sfm.support import drop_unsupported, find_unsupported
 
 
@@ -67,7 +67,7 @@ def test_mapper_choice_counts_supported_images_only():
     good.deregister_frame(good.find_image_with_name(names[0]).frame_id)
     _strip_observations(padded, names[0], keep=0)
     opts = ReconOptions()
-    best, dropped, info = _screen({0: padded}, opts, "global")
+    best, dropped, info = _keep_supported({0: padded}, opts, "global")
     assert best.num_reg_images() == good.num_reg_images() == len(names) - 1
     assert [u.name for u in dropped] == [names[0]]
     m = info["models"][0]

@@ -60,8 +60,8 @@ pub fn synthetic_run(
         steps,
         splats: r.model.len(),
         steps_per_second: r.steps_run as f64 / r.seconds,
-        psnr_eval: last.as_ref().map_or(f32::NAN, |e| e.psnr),
-        ssim_eval: last.as_ref().map_or(f32::NAN, |e| e.ssim),
+        psnr_eval: last.as_ref().map_or(f32::NAN, |e| e.held_out.psnr),
+        ssim_eval: last.as_ref().map_or(f32::NAN, |e| e.held_out.ssim),
         adapter: r.adapter,
         seconds: r.seconds,
     })

@@ -248,6 +248,7 @@ impl TrainConfig {
             ("lr_scale", self.lr_scale),
             ("lr_rotation", self.lr_rotation),
             ("init_scale", self.init_scale),
+            ("appearance.lr", self.appearance.lr),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(field, format!("{v} must be a positive number"));
@@ -261,6 +262,12 @@ impl TrainConfig {
         }
         if self.densify.refine_every == 0 || self.mcmc.refine_every == 0 {
             return bad("refine_every", "must be at least 1".into());
+        }
+        if !(self.appearance.reg.is_finite() && self.appearance.reg >= 0.0) {
+            return bad(
+                "appearance.reg",
+                format!("{} must be 0 or more", self.appearance.reg),
+            );
         }
         if self.mcmc.grow_rate < 1.0 {
             return bad("mcmc.grow_rate", "must be at least 1".into());

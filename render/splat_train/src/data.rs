@@ -225,55 +225,76 @@ pub fn load(
 /// interior: nothing was trained beyond it.
 pub fn interior(train: &[View], eval: &[View]) -> Vec<bool> {
     let pts: Vec<glam::Vec2> = train.iter().map(|v| v.camera.centre().truncate()).collect();
+    let footprint = Footprint::new(&pts);
     eval.iter()
-        .map(|v| inside_footprint(&pts, v.camera.centre().truncate()))
+        .map(|v| footprint.contains(v.camera.centre().truncate()))
         .collect()
 }
 
-fn inside_footprint(pts: &[glam::Vec2], q: glam::Vec2) -> bool {
-    use glam::Vec2;
-    if pts.len() < 2 {
-        return false;
-    }
-    let cross = |o: Vec2, a: Vec2, b: Vec2| (a - o).perp_dot(b - o);
-    // Andrew's monotone chain.
-    let mut p: Vec<Vec2> = pts.to_vec();
-    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    let mut hull: Vec<Vec2> = Vec::new();
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
-            Box::new(p.iter())
-        } else {
-            Box::new(p.iter().rev())
-        };
-        for &c in iter {
-            while hull.len() >= start + 2
-                && cross(hull[hull.len() - 2], hull[hull.len() - 1], c) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(c);
+/// The training cameras' footprint seen from above: their convex hull, or a segment when they lie on a line.
+enum Footprint {
+    Empty,
+    Strip(glam::Vec2, glam::Vec2),
+    Hull { hull: Vec<glam::Vec2>, tol: f32 },
+}
+
+impl Footprint {
+    fn new(pts: &[glam::Vec2]) -> Self {
+        use glam::Vec2;
+        if pts.len() < 2 {
+            return Footprint::Empty;
         }
-        hull.pop();
+        let cross = |o: Vec2, a: Vec2, b: Vec2| (a - o).perp_dot(b - o);
+        // Andrew's monotone chain.
+        let mut p: Vec<Vec2> = pts.to_vec();
+        p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+        let mut hull: Vec<Vec2> = Vec::new();
+        for pass in 0..2 {
+            let start = hull.len();
+            let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
+                Box::new(p.iter())
+            } else {
+                Box::new(p.iter().rev())
+            };
+            for &c in iter {
+                while hull.len() >= start + 2
+                    && cross(hull[hull.len() - 2], hull[hull.len() - 1], c) <= 0.0
+                {
+                    hull.pop();
+                }
+                hull.push(c);
+            }
+            hull.pop();
+        }
+        let extent = p.iter().fold(0.0f32, |m, a| m.max((*a - p[0]).length()));
+        let area: f32 = (0..hull.len())
+            .map(|i| hull[i].perp_dot(hull[(i + 1) % hull.len()]))
+            .sum::<f32>()
+            * 0.5;
+        if hull.len() < 3 || area.abs() < 1e-3 * extent * extent {
+            // A strip: the two extreme centres of the sorted order bound it.
+            return Footprint::Strip(p[0], p[p.len() - 1]);
+        }
+        Footprint::Hull {
+            hull,
+            tol: 1e-4 * extent,
+        }
     }
-    let extent = p.iter().fold(0.0f32, |m, a| m.max((*a - p[0]).length()));
-    let area: f32 = (0..hull.len())
-        .map(|i| hull[i].perp_dot(hull[(i + 1) % hull.len()]))
-        .sum::<f32>()
-        * 0.5;
-    if hull.len() < 3 || area.abs() < 1e-3 * extent * extent {
-        // A strip: between the two farthest-apart centres along their line.
-        let (a, b) = (p[0], p[p.len() - 1]);
-        let d = b - a;
-        let t = (q - a).dot(d) / d.length_squared().max(1e-12);
-        return t > 0.0 && t < 1.0;
+
+    fn contains(&self, q: glam::Vec2) -> bool {
+        match self {
+            Footprint::Empty => false,
+            Footprint::Strip(a, b) => {
+                let d = *b - *a;
+                let t = (q - *a).dot(d) / d.length_squared().max(1e-12);
+                t > 0.0 && t < 1.0
+            }
+            Footprint::Hull { hull, tol } => (0..hull.len()).all(|i| {
+                let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+                (b - a).perp_dot(q - a) >= -tol * (b - a).length()
+            }),
+        }
     }
-    let tol = 1e-4 * extent;
-    (0..hull.len()).all(|i| {
-        let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
-        (b - a).perp_dot(q - a) >= -tol * (b - a).length()
-    })
 }
 
 #[cfg(test)]
@@ -286,18 +307,18 @@ mod tests {
         let grid: Vec<Vec2> = (0..3)
             .flat_map(|j| (0..6).map(move |i| Vec2::new(i as f32 * 10.0, j as f32 * 20.0)))
             .collect();
-        assert!(inside_footprint(&grid, Vec2::new(25.0, 15.0)));
+        let grid = Footprint::new(&grid);
+        assert!(grid.contains(Vec2::new(25.0, 15.0)));
         assert!(
-            !inside_footprint(&grid, Vec2::new(-5.0, 0.0)),
+            !grid.contains(Vec2::new(-5.0, 0.0)),
             "before the first photo"
         );
-        assert!(!inside_footprint(&grid, Vec2::new(25.0, 45.0)));
+        assert!(!grid.contains(Vec2::new(25.0, 45.0)));
         let strip: Vec<Vec2> = (1..8).map(|i| Vec2::new(i as f32 * 5.0, 0.0)).collect();
-        assert!(inside_footprint(&strip, Vec2::new(12.0, 0.5)));
-        assert!(
-            !inside_footprint(&strip, Vec2::new(0.0, 0.0)),
-            "a strip's end"
-        );
+        let strip = Footprint::new(&strip);
+        assert!(strip.contains(Vec2::new(12.0, 0.5)));
+        assert!(!strip.contains(Vec2::new(0.0, 0.0)), "a strip's end");
+        assert!(!Footprint::new(&[Vec2::ZERO]).contains(Vec2::ZERO));
     }
 
     #[test]

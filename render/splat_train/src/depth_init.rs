@@ -16,6 +16,9 @@ use crate::data::View;
 /// Sparse points whose median depth sets a filled cell's depth.
 pub const NEIGHBOURS: usize = 8;
 
+/// Default `max_gap_fraction`: a quarter of the image diagonal.
+pub const MAX_GAP_FRACTION: f32 = 0.25;
+
 #[derive(Debug, Clone, Copy)]
 pub struct DepthFill {
     /// Cell size in training pixels (0: no extra points).

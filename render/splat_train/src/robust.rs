@@ -64,17 +64,17 @@ pub fn screen_cameras(
     if kept.len() >= 3 {
         let pts: Vec<Vec3> = kept.iter().map(|&i| centres[i]).collect();
         let med = median_point(&pts);
-        let mut dist: Vec<f32> = pts.iter().map(|c| (*c - med).length()).collect();
+        let dist: Vec<f32> = pts.iter().map(|c| (*c - med).length()).collect();
         let typical = quantile(&mut dist.clone(), 0.5);
         if typical > 0.0 {
             let mut keep2 = Vec::new();
-            for (&i, d) in kept.iter().zip(dist.iter_mut()) {
-                if *d > OUTLIER_FACTOR * typical {
+            for (&i, &d) in kept.iter().zip(&dist) {
+                if d > OUTLIER_FACTOR * typical {
                     ignored.push((
                         i,
                         format!(
                             "its centre lies {:.0}x the median distance from the other cameras",
-                            *d / typical
+                            d / typical
                         ),
                     ));
                 } else {

@@ -93,7 +93,7 @@ pub fn train_site(
         &points,
         &crate::depth_init::DepthFill {
             grid_px: cfg.init_fill_grid_px,
-            max_gap_fraction: 0.25,
+            max_gap_fraction: crate::depth_init::MAX_GAP_FRACTION,
             max_points: cfg.init_fill_max_points,
         },
     );
@@ -171,10 +171,10 @@ pub fn train_site(
     let report = json!({
         "steps": cfg.steps,
         "splats": result.model.len(),
-        "psnr_eval": last.map(|e| e.psnr),
-        "ssim_eval": last.map(|e| e.ssim),
-        "psnr_eval_interior": last.and_then(|e| e.psnr_interior),
-        "ssim_eval_interior": last.and_then(|e| e.ssim_interior),
+        "psnr_eval": last.map(|e| e.held_out.psnr),
+        "ssim_eval": last.map(|e| e.held_out.ssim),
+        "psnr_eval_interior": last.and_then(|e| e.held_out.interior()).map(|i| i.0),
+        "ssim_eval_interior": last.and_then(|e| e.held_out.interior()).map(|i| i.1),
         "eval_views_interior": data.eval_interior.iter().filter(|i| **i).count(),
         "steps_per_second": result.steps_run as f64 / result.seconds.max(1e-9),
         "seconds": result.seconds,

@@ -36,20 +36,24 @@ pub struct StepReport {
     pub refine: RefineReport,
 }
 
-/// Held-out quality at one step: the mean over all held-out views, the mean over the interior ones (inside the
-/// training cameras' footprint, see [`crate::data::interior`]; `None` when there is none), and each view's.
+/// Held-out quality at one step.
 #[derive(Debug, Clone, Serialize)]
 pub struct Evaluation {
     pub step: u32,
+    pub splats: usize,
+    #[serde(flatten)]
+    pub held_out: HeldOut,
+}
+
+/// Scores on the held-out views: the means over all of them and each view's.
+#[derive(Debug, Clone, Serialize)]
+pub struct HeldOut {
     pub psnr: f32,
     pub ssim: f32,
-    pub psnr_interior: Option<f32>,
-    pub ssim_interior: Option<f32>,
-    pub splats: usize,
     pub views: Vec<ViewScore>,
 }
 
-/// One held-out view's scores.
+/// One held-out view's scores; `interior`: inside the training cameras' footprint ([`crate::data::interior`]).
 #[derive(Debug, Clone, Serialize)]
 pub struct ViewScore {
     pub name: String,
@@ -58,16 +62,8 @@ pub struct ViewScore {
     pub interior: bool,
 }
 
-/// What [`evaluate`] measured: the means over the views, each view's scores, and the renders (clamped to 0..1).
-pub struct EvalOutput {
-    pub psnr: f32,
-    pub ssim: f32,
-    pub views: Vec<ViewScore>,
-    pub renders: Vec<Vec<Vec3>>,
-}
-
-impl EvalOutput {
-    /// Mean PSNR and SSIM over the interior views, if any.
+impl HeldOut {
+    /// Mean PSNR and SSIM over the interior views; `None` when there is none.
     pub fn interior(&self) -> Option<(f32, f32)> {
         let v: Vec<&ViewScore> = self.views.iter().filter(|v| v.interior).collect();
         (!v.is_empty()).then(|| {
@@ -122,14 +118,14 @@ pub fn evaluate(
     views: &[View],
     interior: &[bool],
     cfg: &TrainConfig,
-) -> Result<EvalOutput, TrainError> {
+) -> Result<(HeldOut, Vec<Vec<Vec3>>), TrainError> {
     if views.is_empty() {
-        return Ok(EvalOutput {
+        let none = HeldOut {
             psnr: f32::NAN,
             ssim: f32::NAN,
             views: Vec::new(),
-            renders: Vec::new(),
-        });
+        };
+        return Ok((none, Vec::new()));
     }
     let scene = renderer.upload(&model.at_degree(degree))?;
     let cams: Vec<_> = views.iter().map(|v| v.camera).collect();
@@ -158,12 +154,12 @@ pub fn evaluate(
         renders.push(clamped);
     }
     let n = views.len() as f32;
-    Ok(EvalOutput {
+    let held_out = HeldOut {
         psnr: scores.iter().map(|s| s.psnr).sum::<f32>() / n,
         ssim: scores.iter().map(|s| s.ssim).sum::<f32>() / n,
         views: scores,
-        renders,
-    })
+    };
+    Ok((held_out, renders))
 }
 
 fn active_degree(cfg: &TrainConfig, step: u32) -> u32 {
@@ -248,10 +244,16 @@ pub fn train(
             .remove(0);
         let (w, h) = (frame.width as usize, frame.height as usize);
         let learn_appearance = cfg.appearance.enabled && step > cfg.appearance.start;
-        let (l, grad_render) = if learn_appearance {
-            // The render as this photo's camera recorded it (exposure, white balance), then the loss.
-            let seen = appearance.apply(view_index, &frame.rgb);
-            let l = loss::photometric(&seen, &view.pixels, w, h, cfg.lambda_dssim);
+        // With appearance learning, the loss compares the render as this photo's camera recorded it.
+        let seen = learn_appearance.then(|| appearance.apply(view_index, &frame.rgb));
+        let l = loss::photometric(
+            seen.as_deref().unwrap_or(&frame.rgb),
+            &view.pixels,
+            w,
+            h,
+            cfg.lambda_dssim,
+        );
+        let grad_render = if learn_appearance {
             let (g, gp) = appearance.backward(view_index, &frame.rgb, &l.grad, cfg.appearance.reg);
             appearance.adam_step(
                 view_index,
@@ -261,11 +263,9 @@ pub fn train(
                 cfg.adam_beta2,
                 cfg.adam_eps,
             );
-            (l, g)
+            g
         } else {
-            let l = loss::photometric(&frame.rgb, &view.pixels, w, h, cfg.lambda_dssim);
-            let g = l.grad.clone();
-            (l, g)
+            l.grad
         };
         let mut grads = renderer.backward(&scene, &grad_render)?;
         strategy.before_optimizer_step(&info, &model, &mut grads);
@@ -289,7 +289,7 @@ pub fn train(
         final_loss = l.value;
 
         if (cfg.eval_every > 0 && step % cfg.eval_every == 0) || step == cfg.steps {
-            let e = evaluate(
+            let (held_out, renders) = evaluate(
                 &mut renderer,
                 &model,
                 degree,
@@ -299,22 +299,17 @@ pub fn train(
             )?;
             tracing::info!(
                 step,
-                psnr = e.psnr,
-                ssim = e.ssim,
+                psnr = held_out.psnr,
+                ssim = held_out.ssim,
                 splats = model.len(),
                 "held-out evaluation"
             );
-            let interior = e.interior();
             evaluations.push(Evaluation {
                 step,
-                psnr: e.psnr,
-                ssim: e.ssim,
-                psnr_interior: interior.map(|i| i.0),
-                ssim_interior: interior.map(|i| i.1),
                 splats: model.len(),
-                views: e.views,
+                held_out,
             });
-            eval_renders = e.renders;
+            eval_renders = renders;
         }
         if let Some(path) = &files.checkpoint
             && (step % cfg.checkpoint_every == 0 || step == cfg.steps)
@@ -325,7 +320,7 @@ pub fn train(
                 &model,
                 strategy.name(),
                 strategy.state(),
-                Some(&appearance),
+                cfg.appearance.enabled.then_some(&appearance),
                 cfg,
             )?;
             last_good = path.display().to_string();

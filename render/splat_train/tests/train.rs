@@ -50,10 +50,11 @@ fn training_improves_held_out_psnr_and_densifies() {
         &cfg,
     )
     .unwrap()
+    .0
     .psnr;
     let mut reports = Vec::new();
     let out = train(&ctx, &cfg, &data, init, none(), &mut |s| reports.push(*s)).unwrap();
-    let after = out.evaluations.last().unwrap().psnr;
+    let after = out.evaluations.last().unwrap().held_out.psnr;
     println!(
         "held-out PSNR {before:.2} -> {after:.2} dB, {} splats",
         out.model.len()
@@ -109,8 +110,8 @@ fn a_killed_run_resumed_from_its_checkpoint_equals_the_uninterrupted_run() {
         "resumed and uninterrupted runs differ"
     );
     assert_eq!(
-        resumed.evaluations.last().unwrap().psnr,
-        whole.evaluations.last().unwrap().psnr
+        resumed.evaluations.last().unwrap().held_out.psnr,
+        whole.evaluations.last().unwrap().held_out.psnr
     );
 }
 
