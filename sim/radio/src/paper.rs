@@ -36,15 +36,29 @@ impl Default for PaperSinr {
 }
 
 impl PaperSinr {
-    /// SINR (linear) of a link of length `d_link` with jammers at distances `d_jammers` from the receiver.
-    pub fn sinr(&self, d_link: f64, d_jammers: impl IntoIterator<Item = f64>) -> f64 {
-        let g = |d: f64| self.beta0 * d.max(self.d_floor).powf(-self.alpha);
-        let interference: f64 = d_jammers
+    /// Channel gain `β0 · max(d, d_floor)^−α` of a link of length `d`.
+    pub fn gain(&self, d: f64) -> f64 {
+        self.beta0 * d.max(self.d_floor).powf(-self.alpha)
+    }
+
+    /// Interference power at a receiver from jammers at distances `d_jammers` (only those within `jam_range`).
+    pub fn interference(&self, d_jammers: impl IntoIterator<Item = f64>) -> f64 {
+        d_jammers
             .into_iter()
             .filter(|&d| d < self.jam_range)
-            .map(|d| self.pi * g(d))
-            .sum();
-        self.pt * g(d_link) / (self.pn + interference)
+            .map(|d| self.pi * self.gain(d))
+            .sum()
+    }
+
+    /// SINR (linear) of a link of length `d_link` at a receiver that suffers `interference` (from
+    /// [`Self::interference`]): compute the interference once per receiver, then every link to it.
+    pub fn sinr_with(&self, d_link: f64, interference: f64) -> f64 {
+        self.pt * self.gain(d_link) / (self.pn + interference)
+    }
+
+    /// SINR (linear) of a link of length `d_link` with jammers at distances `d_jammers` from the receiver.
+    pub fn sinr(&self, d_link: f64, d_jammers: impl IntoIterator<Item = f64>) -> f64 {
+        self.sinr_with(d_link, self.interference(d_jammers))
     }
 }
 

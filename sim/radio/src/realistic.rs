@@ -120,8 +120,13 @@ impl RealisticChannel {
 
     /// SINR (dB) from the wanted signal and interferer powers (dBm).
     pub fn sinr_db(&self, signal_dbm: f64, interferers_dbm: impl IntoIterator<Item = f64>) -> f64 {
-        let i: f64 = interferers_dbm.into_iter().map(dbm_to_mw).sum();
-        signal_dbm - mw_to_dbm(dbm_to_mw(self.noise_dbm()) + i)
+        self.sinr_db_with(signal_dbm, interferers_dbm.into_iter().map(dbm_to_mw).sum())
+    }
+
+    /// SINR (dB) from the wanted signal (dBm) and the summed interference at the receiver (mW): compute the
+    /// interference once per receiver, then every link to it.
+    pub fn sinr_db_with(&self, signal_dbm: f64, interference_mw: f64) -> f64 {
+        signal_dbm - mw_to_dbm(dbm_to_mw(self.noise_dbm()) + interference_mw)
     }
 }
 

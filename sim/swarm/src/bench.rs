@@ -19,6 +19,8 @@ pub struct SimBench {
     pub uav_steps_per_second: f64,
     pub uav_control_steps_per_second: f64,
     pub seconds: f64,
+    /// Where the time goes: each stage's share of the step time, in `crate::step::STAGES` order.
+    pub stage_fractions: std::collections::BTreeMap<String, f64>,
 }
 
 /// Time `swarm_steps` steps of `n` UAVs in a grid with `n / 100 + 1` disturbances (flocking + disturbances).
@@ -55,10 +57,19 @@ pub fn bench_world(n: usize, swarm_steps: usize) -> SimBench {
     );
     w.step(); // warm-up
     let t = Instant::now();
+    let mut stages = [0.0; 6];
     for _ in 0..swarm_steps {
-        w.step();
+        for (a, b) in stages.iter_mut().zip(w.step_profiled()) {
+            *a += b;
+        }
     }
     let s = t.elapsed().as_secs_f64();
+    let total: f64 = stages.iter().sum::<f64>().max(1e-12);
+    let stage_fractions = crate::step::STAGES
+        .iter()
+        .zip(stages)
+        .map(|(name, v)| (name.to_string(), (v / total * 1000.0).round() / 1000.0))
+        .collect();
     let control = (n * swarm_steps) as f64 / s;
     SimBench {
         uavs: n,
@@ -68,5 +79,6 @@ pub fn bench_world(n: usize, swarm_steps: usize) -> SimBench {
         uav_steps_per_second: control * cfg.substeps() as f64,
         uav_control_steps_per_second: control,
         seconds: s,
+        stage_fractions,
     }
 }

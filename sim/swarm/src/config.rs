@@ -21,6 +21,7 @@ pub struct SimConfig {
     pub channel: ChannelConfig,
     pub metrics: MetricsConfig,
     pub reward: RewardConfig,
+    pub perception: crate::perception::PerceptionConfig,
 }
 
 /// The confrontation reward (§7): the paper's terms, unit weights by default (model choice, configurable).
@@ -483,9 +484,25 @@ pub struct ChannelConfig {
     /// Jammer transmit power of a disturbance in realistic mode (dBm).
     pub jammer_power_dbm: f64,
     pub receiver: Receiver,
-    /// Neighbour information only over links whose SINR is at least `link_threshold_db`.
+    /// Neighbour information (and camera detections) only over working links, as `link` decides from each link's
+    /// SINR in the channel `mode`; off: every link works.
     pub in_the_loop: bool,
     pub link_threshold_db: f64,
+    /// How a link's SINR decides whether a packet gets through.
+    pub link: LinkModel,
+    /// Width (dB) of the `logistic` packet-error curve: 10 %–90 % delivery over about 4.4 widths.
+    pub link_width_db: f64,
+}
+
+/// Packet delivery from a link's SINR.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinkModel {
+    /// Delivered when the SINR is at least `link_threshold_db`.
+    Threshold,
+    /// Delivered with probability `1 / (1 + exp(−(SINR_dB − link_threshold_db) / link_width_db))` (a packet-error
+    /// curve; one draw per link and step from the receiver's stream).
+    Logistic,
 }
 
 impl Default for ChannelConfig {
@@ -498,6 +515,8 @@ impl Default for ChannelConfig {
             receiver: Receiver::ParentCentroid,
             in_the_loop: true,
             link_threshold_db: -15.0,
+            link: LinkModel::Threshold,
+            link_width_db: 2.0,
         }
     }
 }
@@ -749,6 +768,18 @@ impl SimConfig {
             c.paper.alpha > 0.0,
             "> 0",
         )?;
+        check(
+            "channel.link_threshold_db",
+            c.link_threshold_db,
+            c.link_threshold_db.is_finite(),
+            "a finite number of dB",
+        )?;
+        check(
+            "channel.link_width_db",
+            c.link_width_db,
+            c.link_width_db > 0.0 && c.link_width_db.is_finite(),
+            "> 0 dB",
+        )?;
         let r = &self.reward;
         for (name, w) in [
             ("reward.w_sinr", r.w_sinr),
@@ -759,6 +790,84 @@ impl SimConfig {
         ] {
             check(name, w, w.is_finite(), "a finite number")?;
         }
+        let p = &self.perception;
+        check(
+            "perception.rate_hz",
+            p.rate_hz,
+            p.rate_hz > 0.0 && p.rate_hz.is_finite(),
+            "> 0 (at most one tick happens per swarm step)",
+        )?;
+        let cam = &p.camera;
+        check(
+            "perception.camera.width",
+            cam.width as f64,
+            (8..=4096).contains(&cam.width),
+            "8..=4096 pixels",
+        )?;
+        check(
+            "perception.camera.height",
+            cam.height as f64,
+            (8..=4096).contains(&cam.height),
+            "8..=4096 pixels",
+        )?;
+        check(
+            "perception.camera.hfov_deg",
+            cam.hfov_deg,
+            cam.hfov_deg > 1.0 && cam.hfov_deg < 170.0,
+            "1 < hfov_deg < 170",
+        )?;
+        check(
+            "perception.camera.tilt_down_deg",
+            cam.tilt_down_deg,
+            (-89.0..=89.0).contains(&cam.tilt_down_deg),
+            "-89..=89 degrees",
+        )?;
+        let d = &p.detection;
+        check(
+            "perception.detection.colour_threshold",
+            d.colour_threshold as f64,
+            d.colour_threshold > 0.0 && d.colour_threshold < 1.0,
+            "0 < threshold < 1",
+        )?;
+        check(
+            "perception.detection.max_range_m",
+            d.max_range_m,
+            d.max_range_m > 0.0,
+            "> 0",
+        )?;
+        let c = &p.conditions;
+        check(
+            "perception.conditions.fog_beta",
+            c.fog_beta as f64,
+            c.fog_beta >= 0.0 && c.fog_beta.is_finite(),
+            ">= 0 per metre",
+        )?;
+        check(
+            "perception.conditions.brightness",
+            c.brightness as f64,
+            c.brightness > 0.0 && c.brightness <= 4.0,
+            "0 < brightness <= 4",
+        )?;
+        check(
+            "perception.conditions.noise_sigma",
+            c.noise_sigma as f64,
+            (0.0..=0.5).contains(&c.noise_sigma),
+            "0..=0.5",
+        )?;
+        let t = &p.tracker;
+        check("perception.tracker.q", t.q, t.q > 0.0, "> 0")?;
+        check(
+            "perception.tracker.gate_chi2",
+            t.gate_chi2,
+            t.gate_chi2 > 0.0,
+            "> 0",
+        )?;
+        check(
+            "perception.tracker.max_coast_s",
+            t.max_coast_s,
+            t.max_coast_s > 0.0,
+            "> 0",
+        )?;
         check("reward.y_max", r.y_max, r.y_max > 0.0, "> 0")?;
         check("reward.x_max", r.x_max, r.x_max > 0.0, "> 0")?;
         Ok(())
@@ -829,6 +938,11 @@ impl SimConfig {
         c.channel.paper.jam_range *= s;
         c.reward.y_max *= s;
         c.reward.x_max *= s;
+        let b = &mut c.perception.bodies;
+        for v in [&mut b.uav_span, &mut b.disturbance_span] {
+            *v *= s;
+        }
+        c.perception.detection.friend_gate_m *= s;
         c
     }
 

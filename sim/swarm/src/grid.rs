@@ -3,11 +3,14 @@
 
 use std::collections::HashMap;
 
+/// Cell lookups dominate neighbour queries: a fast fixed-seed hash (deterministic; nothing iterates the map).
+type CellMap = HashMap<u64, (u32, u32), foldhash::fast::FixedState>;
+
 pub struct Grid {
     cell: f64,
     /// (cell key, index into `points`), sorted by key.
     order: Vec<(u64, u32)>,
-    ranges: HashMap<u64, (u32, u32)>,
+    ranges: CellMap,
     points: Vec<[f64; 3]>,
     /// The occupied cells' bounding box `(min_ix, max_ix, min_iy, max_iy)`: queries never look outside it
     /// (a k-nearest query in a group smaller than k would otherwise walk every ring up to its radius).
@@ -48,7 +51,7 @@ impl Grid {
                 bbox.3.max(iy),
             );
         }
-        let mut ranges = HashMap::with_capacity(order.len() / 2 + 1);
+        let mut ranges = CellMap::with_capacity_and_hasher(order.len() / 2 + 1, Default::default());
         let mut start = 0usize;
         for i in 1..=order.len() {
             if i == order.len() || order[i].0 != order[start].0 {

@@ -7,6 +7,7 @@
 
 pub mod autopilot;
 pub mod bench;
+pub mod channel;
 pub mod config;
 pub mod controller;
 pub mod disturbance;
@@ -16,11 +17,15 @@ pub mod grid;
 pub mod guidance;
 pub mod metrics;
 pub mod output;
+pub mod perception;
 pub mod plots;
 pub mod policy_hook;
 pub mod run;
 pub mod scenario;
 pub mod scenarios;
+pub mod step;
+pub mod threats;
+pub mod tracking;
 pub mod world;
 
 pub use config::SimConfig;
@@ -28,5 +33,6 @@ pub use error::SimError;
 pub use guidance::{LureHeuristic, SubswarmGuidance};
 pub use policy_hook::ConfrontPolicy;
 pub use run::{RunResult, run_scenario};
-pub use scenario::{BUILTIN, OBS_DIM, RewardTerms, Scenario, builtin, load};
+pub use scenario::{OBS_DIM, RewardTerms, Scenario};
+pub use scenarios::{BUILTIN, builtin, load};
 pub use world::World;

@@ -1,19 +1,15 @@
-//! Scenarios, VMAS-style: `make_world`, `reset`, `observation`, `reward`, each with a heuristic policy; one file
-//! per scenario under `scenarios/`, a registry of built-ins, and TOML scenario files that name a built-in `base`
-//! and override any config field.
+//! The scenario trait, VMAS-style: `make_world`, `reset`, `observation`, `reward`, each scenario with a heuristic
+//! policy; the default observation and reward (§7). The scenarios themselves, their registry and scenario files
+//! are in `crate::scenarios`.
 
-use std::path::Path;
 use std::sync::Arc;
 
-use serde::Deserialize;
 use site::Obstacles;
 
 use crate::config::SimConfig;
 use crate::controller::{V3, norm, scale, sub};
-use crate::error::SimError;
 use crate::fission::Phase;
 use crate::guidance::{LureHeuristic, SubswarmGuidance};
-use crate::scenarios::{fission_fusion::FissionFusion, sea_reconnaissance::SeaReconnaissance};
 use crate::world::World;
 
 pub trait Scenario: Send + Sync {
@@ -77,8 +73,8 @@ pub fn default_observation(w: &World, agent: usize) -> Vec<f64> {
         .disturbances
         .iter()
         .map(|&o| {
-            let d = &w.disturbances[o];
-            (sub(d.position(), c_sub), sub(d.state.velocity(), v_sub))
+            let d = &w.threats[o];
+            (sub(d.position, c_sub), sub(d.velocity, v_sub))
         })
         .collect();
     ds.sort_by(|a, b| norm(a.0).total_cmp(&norm(b.0)));
@@ -161,7 +157,7 @@ pub fn default_reward(w: &World, agent: usize) -> RewardTerms {
         risk: s
             .disturbances
             .iter()
-            .map(|&o| risk(norm(sub(w.disturbances[o].position(), parent)), rc.y_max))
+            .map(|&o| risk(norm(sub(w.threats[o].position, parent)), rc.y_max))
             .sum(),
         cost: s.centroid_path.min(rc.x_max) / rc.x_max,
         total: 0.0,
@@ -172,73 +168,4 @@ pub fn default_reward(w: &World, agent: usize) -> RewardTerms {
         - rc.w_risk * t.risk
         - rc.w_cost * t.cost;
     t
-}
-
-/// The registry of built-in scenarios.
-pub fn builtin(name: &str, cfg: Option<SimConfig>) -> Result<Box<dyn Scenario>, SimError> {
-    let s: Box<dyn Scenario> = match name {
-        "fission_fusion" => Box::new(FissionFusion::new(cfg)),
-        "sea_reconnaissance" => Box::new(SeaReconnaissance::new(cfg)),
-        _ => {
-            return Err(SimError::UnknownScenario {
-                name: name.to_string(),
-                known: BUILTIN.join(", "),
-            });
-        }
-    };
-    s.config().validate()?;
-    Ok(s)
-}
-
-pub const BUILTIN: [&str; 2] = ["fission_fusion", "sea_reconnaissance"];
-
-/// Unknown keys are not allowed: they reach `SimConfig` (deny_unknown_fields) through the merge.
-#[derive(Deserialize)]
-struct ScenarioFile {
-    /// The built-in scenario this file starts from.
-    base: String,
-    #[serde(flatten)]
-    overrides: toml::Table,
-}
-
-/// Load a built-in by name, or a TOML file: `base = "fission_fusion"` plus any `[section] field = value`.
-pub fn load(name_or_path: &str, seed: Option<u64>) -> Result<Box<dyn Scenario>, SimError> {
-    let path = Path::new(name_or_path);
-    let mut scenario = if path.extension().is_some_and(|e| e == "toml") || path.is_file() {
-        let err = |message: String| SimError::ScenarioFile {
-            path: path.to_path_buf(),
-            message,
-        };
-        let text =
-            std::fs::read_to_string(path).map_err(|e| err(format!("cannot read it: {e}")))?;
-        let file: ScenarioFile = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
-        let base = builtin(&file.base, None).map_err(|e| err(e.to_string()))?;
-        // Merge: the base scenario's config, then the file's tables on top.
-        let mut merged = toml::Table::try_from(base.config()).map_err(|e| err(e.to_string()))?;
-        merge(&mut merged, file.overrides);
-        let cfg: SimConfig = merged
-            .try_into()
-            .map_err(|e: toml::de::Error| err(e.to_string()))?;
-        cfg.validate().map_err(|e| err(e.to_string()))?;
-        builtin(&file.base, Some(cfg))?
-    } else {
-        builtin(name_or_path, None)?
-    };
-    if let Some(seed) = seed {
-        let mut cfg = scenario.config().clone();
-        cfg.seed = seed;
-        scenario = scenario.with_config(cfg);
-    }
-    Ok(scenario)
-}
-
-fn merge(base: &mut toml::Table, over: toml::Table) {
-    for (k, v) in over {
-        match (base.get_mut(&k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
-            (_, v) => {
-                base.insert(k, v);
-            }
-        }
-    }
 }

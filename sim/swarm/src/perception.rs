@@ -1,0 +1,337 @@
+//! Perception in the loop: where the threat picture comes from. `perception.mode = "ground_truth"` reads the
+//! disturbances' true states (the paper's assumption); `"camera"` runs a [`Sensor`] (the `perception` crate renders
+//! every UAV's camera from the site and detects in the frames) at `rate_hz` of simulated time, sends each UAV's
+//! detections over its working links, and fuses them into tracks ([`crate::tracking`]) that become the threat
+//! picture. Between ticks the tracks are predicted.
+//!
+//! This module holds the configuration (every field a scenario-file value), the sensor interface and the glue into
+//! the world; nothing here renders.
+
+use serde::{Deserialize, Serialize};
+
+use crate::controller::V3;
+use crate::threats::{Threat, ThreatSource};
+use crate::tracking::{Measurement, Tracker, TrackerConfig};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PerceptionConfig {
+    pub mode: ThreatSource,
+    /// Perception ticks per second of simulated time; at most one tick happens per swarm step, so the effective rate
+    /// is `min(rate_hz, 1 / time.dt_swarm)` (the paper's 1 s step gives 1 Hz).
+    pub rate_hz: f64,
+    pub camera: CameraMount,
+    pub detection: DetectionConfig,
+    pub conditions: Conditions,
+    pub bodies: Bodies,
+    pub tracker: TrackerConfig,
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        Self {
+            mode: ThreatSource::GroundTruth,
+            rate_hz: 2.0,
+            camera: CameraMount::default(),
+            detection: DetectionConfig::default(),
+            conditions: Conditions::default(),
+            bodies: Bodies::default(),
+            tracker: TrackerConfig::default(),
+        }
+    }
+}
+
+/// One camera per UAV, fixed to its body: looking along the heading, pitched down (AirSim's default camera is
+/// 256 x 144 with a 90° horizontal field of view).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraMount {
+    pub width: u32,
+    pub height: u32,
+    pub hfov_deg: f64,
+    /// Pitch below the horizon (degrees).
+    pub tilt_down_deg: f64,
+    /// Mount offset in the body frame (forward, left, up; metres).
+    pub offset: V3,
+}
+
+impl Default for CameraMount {
+    fn default() -> Self {
+        Self {
+            width: 256,
+            height: 144,
+            hfov_deg: 90.0,
+            tilt_down_deg: 15.0,
+            offset: [0.0; 3],
+        }
+    }
+}
+
+/// Detection in a frame by differencing against the UAV's prior map (the static site rendered from the same pose).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DetectionConfig {
+    /// A pixel changed when its largest channel difference exceeds this (0..1).
+    pub colour_threshold: f32,
+    /// Blobs smaller than this many pixels are noise.
+    pub min_pixels: usize,
+    /// Blobs covering more than this fraction of the frame are not a target (a friend right in front, a glitch).
+    pub max_fraction: f32,
+    /// Range noise: standard deviation `range_sigma_m + range_sigma_per_m · range` (metres).
+    pub range_sigma_m: f64,
+    pub range_sigma_per_m: f64,
+    /// Bearing noise (degrees, each image axis).
+    pub bearing_sigma_deg: f64,
+    /// A detection within this distance of a position heard over the links (a friend) is dropped (paper units ×
+    /// `units.length_scale`).
+    pub friend_gate_m: f64,
+    /// Detections farther than this are discarded (metres).
+    pub max_range_m: f64,
+}
+
+impl Default for DetectionConfig {
+    fn default() -> Self {
+        Self {
+            colour_threshold: 0.12,
+            min_pixels: 2,
+            max_fraction: 0.2,
+            range_sigma_m: 0.2,
+            range_sigma_per_m: 0.02,
+            bearing_sigma_deg: 0.3,
+            friend_gate_m: 1.0,
+            max_range_m: 60.0,
+        }
+    }
+}
+
+/// Weather and light, applied to every rendered frame (the prior map gets the same fog: the UAV knows the
+/// visibility it flies in; sensor noise and blur are on the observed frame only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Conditions {
+    /// A name for reports (`clear`, `fog`, `dusk`, or your own).
+    pub name: String,
+    /// Fog extinction coefficient β (1/m): `c' = c e^{−βd} + fog (1 − e^{−βd})`.
+    pub fog_beta: f32,
+    pub fog_colour: [f32; 3],
+    /// Exposure gain applied to the scene radiance (dusk < 1).
+    pub brightness: f32,
+    /// Sensor noise: standard deviation of additive Gaussian noise (0..1 units) before the gain is undone.
+    pub noise_sigma: f32,
+    /// Horizontal motion blur length in pixels (0: off).
+    pub motion_blur_px: u32,
+}
+
+impl Default for Conditions {
+    fn default() -> Self {
+        Self::preset("clear").expect("a preset")
+    }
+}
+
+impl Conditions {
+    pub const PRESETS: [&'static str; 3] = ["clear", "fog", "dusk"];
+
+    /// `clear`: as rendered, light sensor noise. `fog`: visibility about 60 m (β = 0.05 /m, grey-white).
+    /// `dusk`: a quarter of the light with the gain raised back (so the noise is four times larger), slight blur.
+    pub fn preset(name: &str) -> Option<Self> {
+        let clear = Self {
+            name: "clear".into(),
+            fog_beta: 0.0,
+            fog_colour: [0.8, 0.82, 0.85],
+            brightness: 1.0,
+            noise_sigma: 0.01,
+            motion_blur_px: 0,
+        };
+        match name {
+            "clear" => Some(clear),
+            "fog" => Some(Self {
+                name: "fog".into(),
+                fog_beta: 0.05,
+                ..clear
+            }),
+            "dusk" => Some(Self {
+                name: "dusk".into(),
+                brightness: 0.25,
+                noise_sigma: 0.01,
+                motion_blur_px: 2,
+                ..clear
+            }),
+            _ => None,
+        }
+    }
+}
+
+/// What the other aircraft look like in the frames: all the same dark grey (friend or foe is not in the colour).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Bodies {
+    /// Span of a swarm UAV's quadrotor body (paper units × `units.length_scale`).
+    pub uav_span: f64,
+    /// Span of a disturbance's body (paper units × `units.length_scale`).
+    pub disturbance_span: f64,
+    pub colour: [f32; 3],
+}
+
+impl Default for Bodies {
+    fn default() -> Self {
+        Self {
+            uav_span: 0.1,
+            disturbance_span: 0.5,
+            colour: [0.12, 0.12, 0.14],
+        }
+    }
+}
+
+/// One aircraft as a sensor sees the world (true state: the renderer draws the world as it is).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Body {
+    pub position: V3,
+    /// Heading (rad, from +x east counter-clockwise).
+    pub heading: f64,
+    /// Fixed-wing (else quadrotor).
+    pub fixed_wing: bool,
+}
+
+/// What a sensor is given at a perception tick.
+pub struct SensorInput<'a> {
+    pub t: f64,
+    /// The swarm's UAVs (camera carriers and friendly bodies), by id.
+    pub uavs: &'a [Body],
+    pub disturbances: &'a [Body],
+    /// Per UAV, the positions of the friends it knows from its links (its connected part of the swarm).
+    pub friends: &'a [Vec<V3>],
+}
+
+/// One detection by one UAV: the target's estimated position (scene ENU) from bearing and range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    pub observer: usize,
+    pub position: V3,
+    pub range: f64,
+    /// Position standard deviation per axis (metres).
+    pub sigma: f64,
+}
+
+/// A camera sensor: detections from every UAV's frames at one tick.
+pub trait Sensor: Send + Sync {
+    fn observe(&mut self, input: &SensorInput) -> Result<Vec<Detection>, String>;
+    /// Anything the sensor wants in the run's outputs (detection statistics), as JSON.
+    fn report(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+}
+
+/// The running state of camera perception in a world.
+pub struct CameraPerception {
+    pub sensor: Box<dyn Sensor>,
+    pub tracker: Tracker,
+    pub next_tick: f64,
+    /// Track id -> index in the world's threat picture (once confirmed).
+    pub threat_of_track: Vec<Option<usize>>,
+    /// Detections made / delivered over working links, over the run.
+    pub detections: u64,
+    pub delivered: u64,
+    /// The first sensor failure (the run stops perceiving; the caller reports it).
+    pub error: Option<String>,
+}
+
+impl CameraPerception {
+    pub fn new(sensor: Box<dyn Sensor>, cfg: &PerceptionConfig) -> Self {
+        Self {
+            sensor,
+            tracker: Tracker::new(cfg.tracker.clone()),
+            next_tick: 0.0,
+            threat_of_track: Vec::new(),
+            detections: 0,
+            delivered: 0,
+            error: None,
+        }
+    }
+
+    /// Fuse the delivered detections of a tick at `t`, then refresh `threats` from the tracks: a confirmed track
+    /// gets (and keeps) one entry; a dropped track's entry is marked dead.
+    pub fn fuse(&mut self, t: f64, delivered: &[Detection], threats: &mut Vec<Threat>) {
+        let m: Vec<Measurement> = delivered
+            .iter()
+            .map(|d| Measurement {
+                position: d.position,
+                sigma: d.sigma,
+            })
+            .collect();
+        self.tracker.update(t, &m);
+        self.refresh(threats);
+    }
+
+    /// Predict the tracks to `t` (no detections) and refresh `threats`.
+    pub fn coast(&mut self, t: f64, threats: &mut Vec<Threat>) {
+        self.tracker.predict(t);
+        self.refresh(threats);
+    }
+
+    fn refresh(&mut self, threats: &mut Vec<Threat>) {
+        self.threat_of_track.resize(self.tracker.tracks.len(), None);
+        for tr in &self.tracker.tracks {
+            match self.threat_of_track[tr.id] {
+                Some(o) => {
+                    let th = &mut threats[o];
+                    th.position = tr.position;
+                    th.velocity = tr.velocity;
+                    th.alive = tr.alive;
+                }
+                None if tr.alive && tr.confirmed => {
+                    self.threat_of_track[tr.id] = Some(threats.len());
+                    threats.push(Threat::seen(tr.position, tr.velocity));
+                }
+                None => {}
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_exist_and_fog_and_dusk_degrade() {
+        for p in Conditions::PRESETS {
+            assert_eq!(Conditions::preset(p).expect("preset").name, p);
+        }
+        assert!(Conditions::preset("rain").is_none());
+        let (clear, fog, dusk) = (
+            Conditions::preset("clear").expect("clear"),
+            Conditions::preset("fog").expect("fog"),
+            Conditions::preset("dusk").expect("dusk"),
+        );
+        assert!(fog.fog_beta > clear.fog_beta);
+        assert!(dusk.brightness < clear.brightness);
+    }
+
+    struct Fixed(Vec<Detection>);
+    impl Sensor for Fixed {
+        fn observe(&mut self, _: &SensorInput) -> Result<Vec<Detection>, String> {
+            Ok(self.0.clone())
+        }
+    }
+
+    #[test]
+    fn confirmed_tracks_become_threats_and_dropped_ones_die() {
+        let cfg = PerceptionConfig::default();
+        let d = Detection {
+            observer: 0,
+            position: [5.0, 0.0, 10.0],
+            range: 5.0,
+            sigma: 0.3,
+        };
+        let mut p = CameraPerception::new(Box::new(Fixed(vec![d])), &cfg);
+        let mut threats = Vec::new();
+        p.fuse(0.0, &[d], &mut threats);
+        assert!(threats.is_empty(), "one sighting is not a track yet");
+        p.fuse(0.5, &[d], &mut threats);
+        assert_eq!(threats.len(), 1);
+        assert!(threats[0].alive);
+        p.coast(0.5 + cfg.tracker.max_coast_s + 0.1, &mut threats);
+        assert_eq!(threats.len(), 1);
+        assert!(!threats[0].alive);
+    }
+}

@@ -1,0 +1,233 @@
+//! Algorithm 1 (§6), the stateful part: each step, the sub-swarms' phase changes (confront → fuse → done) and
+//! new fissions for threat groups that entered R_c of the parent. It reads and writes only the threat picture and
+//! the groups; the rules themselves (grouping, member choice, disengagement) are `crate::fission`'s.
+
+use crate::controller::{V3, norm, sub};
+use crate::fission::{Event, Phase, Subswarm, closest, may_disengage, single_linkage};
+use crate::grid::dist2;
+use crate::guidance::centroid;
+use crate::threats::ThreatSource;
+use crate::world::{GroupStats, World};
+
+/// Algorithm 1 on the threat picture: phase changes of existing sub-swarms, then detection and fission of new threat
+/// groups. With ground truth the fission bookkeeping is mirrored onto the disturbances (their `group` colours the
+/// trajectories; `ever_assigned` feeds the counterpoint metric).
+pub fn regroup(w: &mut World, stats: &[GroupStats]) {
+    w.regroup(stats);
+    match w.threat_source {
+        ThreatSource::GroundTruth => {
+            for (d, t) in w.disturbances.iter_mut().zip(&w.threats) {
+                d.group = t.group;
+                d.armed = t.armed;
+                d.ever_assigned = t.ever_assigned;
+            }
+        }
+        ThreatSource::Camera => label_disturbances(w),
+    }
+}
+
+/// For the outputs only (trajectory colours, the counterpoint metric): a disturbance takes the group of the nearest
+/// live track within `R_c / 4` of it, if that track is assigned. The swarm never reads this.
+fn label_disturbances(w: &mut World) {
+    let gate = w.cfg.swarm.r_c / 4.0;
+    for d in w.disturbances.iter_mut() {
+        let p = d.position();
+        let nearest = w
+            .threats
+            .iter()
+            .filter(|t| t.alive)
+            .map(|t| (norm(sub(t.position, p)), t.group))
+            .filter(|&(r, _)| r <= gate)
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        d.group = nearest.and_then(|(_, g)| g);
+        d.ever_assigned |= d.group.is_some();
+    }
+}
+
+impl World {
+    fn regroup(&mut self, stats: &[GroupStats]) {
+        let fc = self.cfg.fission.clone();
+        let r_c = self.cfg.swarm.r_c;
+        let r_p = self.cfg.disturbance.r_p;
+        let c_parent = stats[0].centroid;
+        let parent_pos: Vec<V3> = self
+            .uavs
+            .iter()
+            .filter(|u| u.group == 0)
+            .map(|u| u.s.position())
+            .collect();
+        // Phase changes.
+        for k in 0..self.subswarms.len() {
+            let s = &self.subswarms[k];
+            match s.phase {
+                Phase::Confront => {
+                    // Dropped tracks are no longer a reason to stay.
+                    let live: Vec<usize> = s
+                        .disturbances
+                        .iter()
+                        .copied()
+                        .filter(|&o| self.threats[o].alive)
+                        .collect();
+                    let d: Vec<f64> = live
+                        .iter()
+                        .map(|&o| norm(sub(self.threats[o].position, c_parent)))
+                        .collect();
+                    // For each of the group's threats: is any of `uavs` within R_p of it?
+                    let within_rp = |uavs: &[V3]| -> Vec<bool> {
+                        live.iter()
+                            .map(|&o| {
+                                let p = self.threats[o].position;
+                                uavs.iter().any(|q| dist2(q, &p) < r_p * r_p)
+                            })
+                            .collect()
+                    };
+                    let sub_pos: Vec<V3> = s
+                        .members
+                        .iter()
+                        .map(|&m| self.uavs[m].s.position())
+                        .collect();
+                    let near = within_rp(&parent_pos);
+                    let sub_near = within_rp(&sub_pos);
+                    if may_disengage(&fc, r_c, self.t - s.t_fission, &d, &near, &sub_near) {
+                        let s = &mut self.subswarms[k];
+                        s.phase = Phase::Fuse;
+                        s.t_disengage = Some(self.t);
+                        self.events.push(Event {
+                            t: self.t,
+                            kind: "disengage",
+                            group: s.id,
+                            members: s.members.clone(),
+                            disturbances: s.disturbances.clone(),
+                        });
+                    }
+                }
+                Phase::Fuse => {
+                    let c_sub = stats[s.id].centroid;
+                    if norm(sub(c_sub, c_parent)) < fc.d_join {
+                        let s = &mut self.subswarms[k];
+                        s.phase = Phase::Done;
+                        s.t_fusion = Some(self.t);
+                        for &m in &s.members {
+                            self.uavs[m].group = 0;
+                        }
+                        for &o in &s.disturbances {
+                            self.threats[o].group = None;
+                            self.threats[o].armed = false;
+                        }
+                        self.events.push(Event {
+                            t: self.t,
+                            kind: "fusion",
+                            group: s.id,
+                            members: s.members.clone(),
+                            disturbances: s.disturbances.clone(),
+                        });
+                    }
+                }
+                Phase::Done => {}
+            }
+        }
+        // Re-arm threats that have left the confrontation range.
+        for d in self.threats.iter_mut() {
+            if !d.armed
+                && d.group.is_none()
+                && norm(sub(d.position, c_parent)) >= r_c + fc.disengage_margin
+            {
+                d.armed = true;
+            }
+        }
+        // Detection: an armed, unassigned, live threat inside R_c of the parent centroid.
+        let free: Vec<usize> = (0..self.threats.len())
+            .filter(|&o| {
+                let d = &self.threats[o];
+                d.group.is_none() && d.armed && d.alive
+            })
+            .collect();
+        let detected = |o: usize, w: &World| norm(sub(w.threats[o].position, c_parent)) < r_c;
+        if !free.iter().any(|&o| detected(o, self)) {
+            return;
+        }
+        // A detection close to a group already being confronted joins that group.
+        let mut joined = Vec::new();
+        let newly: Vec<usize> = free
+            .iter()
+            .copied()
+            .filter(|&o| detected(o, self))
+            .collect();
+        for o in newly {
+            let p = self.threats[o].position;
+            let near = self.subswarms.iter().position(|s| {
+                s.phase == Phase::Confront
+                    && s.disturbances.iter().any(|&q| {
+                        dist2(&self.threats[q].position, &p) <= fc.group_radius * fc.group_radius
+                    })
+            });
+            if let Some(k) = near {
+                self.subswarms[k].disturbances.push(o);
+                self.threats[o].group = Some(self.subswarms[k].id);
+                self.threats[o].ever_assigned = true;
+                joined.push(o);
+            }
+        }
+        let free: Vec<usize> = free.into_iter().filter(|o| !joined.contains(o)).collect();
+        // Threat groups: single linkage over all free disturbances (so threats approaching together form one
+        // group), keeping the groups that contain a detected one; nearest group first.
+        let pts: Vec<V3> = free.iter().map(|&o| self.threats[o].position).collect();
+        let mut groups: Vec<Vec<usize>> = single_linkage(&pts, fc.group_radius)
+            .into_iter()
+            .map(|g| g.into_iter().map(|i| free[i]).collect::<Vec<usize>>())
+            .filter(|g| g.iter().any(|&o| detected(o, self)))
+            .collect();
+        let gc = |g: &Vec<usize>, w: &World| {
+            centroid(&g.iter().map(|&o| w.threats[o].position).collect::<Vec<_>>())
+                .unwrap_or(c_parent)
+        };
+        groups.sort_by(|a, b| {
+            norm(sub(gc(a, self), c_parent))
+                .total_cmp(&norm(sub(gc(b, self), c_parent)))
+                .then(a.cmp(b))
+        });
+        for g in groups {
+            let cands: Vec<(usize, V3)> = self
+                .uavs
+                .iter()
+                .filter(|u| u.group == 0)
+                .map(|u| (u.id, u.s.position()))
+                .collect();
+            // Keep the parent at least as large as the sub-swarm.
+            let n = fc
+                .n_sub
+                .min(cands.len().saturating_sub(fc.n_sub.max(fc.n_min)));
+            if n < fc.n_min {
+                continue;
+            }
+            let members = closest(&cands, gc(&g, self), n);
+            let id = self.subswarms.len() + 1;
+            for &m in &members {
+                self.uavs[m].group = id;
+            }
+            for &o in &g {
+                self.threats[o].group = Some(id);
+                self.threats[o].ever_assigned = true;
+            }
+            self.events.push(Event {
+                t: self.t,
+                kind: "fission",
+                group: id,
+                members: members.clone(),
+                disturbances: g.clone(),
+            });
+            self.subswarms.push(Subswarm {
+                id,
+                members,
+                disturbances: g,
+                phase: Phase::Confront,
+                t_fission: self.t,
+                t_disengage: None,
+                t_fusion: None,
+                centroid_path: 0.0,
+                last_centroid: None,
+                parent_velocity_at_fission: stats[0].velocity,
+            });
+        }
+    }
+}
