@@ -151,3 +151,75 @@ fn uav_markers_show_up_where_they_project() {
     assert!((f.depth[k] - 5.0).abs() < 0.25);
     assert_eq!(f.rgb[32 * 64 + 32], Vec3::ZERO);
 }
+
+#[test]
+fn the_background_shows_wherever_no_mesh_covers_a_pixel() {
+    let ctx = gpu();
+    let mut r = SplatRenderer::new(&ctx);
+    let scene = r.upload(&red_splat()).unwrap();
+    let cam = look_at(Vec3::new(0.0, -4.0, 0.0), Vec3::ZERO, 64, 48, 60.0);
+    let s = RenderSettings {
+        background: Vec3::new(0.6, 0.7, 0.85),
+        ..Default::default()
+    };
+    // A small box far to the left: most pixels see no mesh.
+    let marker = MeshScene::new(
+        &ctx,
+        &[TriangleMesh::cuboid(
+            Vec3::new(-2.2, 0.0, -0.1),
+            Vec3::new(-2.0, 0.2, 0.1),
+            Vec3::ONE,
+        )],
+    );
+    let with = &r.render(&scene, &[cam], &s, Some(&marker)).unwrap()[0];
+    let without = &r.render(&scene, &[cam], &s, None).unwrap()[0];
+    let same = with
+        .rgb
+        .iter()
+        .zip(&without.rgb)
+        .filter(|(a, b)| (**a - **b).abs().max_element() < 1e-4)
+        .count();
+    assert!(
+        same * 10 >= with.rgb.len() * 9,
+        "{same} of {} pixels unchanged",
+        with.rgb.len()
+    );
+    assert!(
+        with.rgb
+            .iter()
+            .zip(&without.rgb)
+            .any(|(a, b)| (*a - *b).abs().max_element() > 0.1)
+    );
+}
+
+#[test]
+fn render_with_prior_equals_two_renders() {
+    let ctx = gpu();
+    let mut r = SplatRenderer::new(&ctx);
+    let g = random_scene(1500, 1, 5);
+    let scene = r.upload(&g).unwrap();
+    let cams = [
+        look_at(Vec3::new(0.0, -4.0, 0.0), Vec3::ZERO, 64, 48, 70.0),
+        look_at(Vec3::new(3.0, -3.0, 1.0), Vec3::ZERO, 80, 40, 60.0),
+    ];
+    let s = RenderSettings {
+        background: Vec3::new(0.6, 0.7, 0.85),
+        ..Default::default()
+    };
+    let marker = MeshScene::new(
+        &ctx,
+        &[TriangleMesh::cuboid(
+            Vec3::new(-0.3, -1.0, -0.3),
+            Vec3::new(0.3, -0.8, 0.3),
+            Vec3::new(0.1, 0.1, 0.1),
+        )],
+    );
+    let both = r.render_with_prior(&scene, &cams, &s, &marker).unwrap();
+    let with = r.render(&scene, &cams, &s, Some(&marker)).unwrap();
+    let without = r.render(&scene, &cams, &s, None).unwrap();
+    for (k, (a, b)) in both.iter().enumerate() {
+        assert_eq!(a, &with[k], "camera {k}: with meshes");
+        assert_eq!(b, &without[k], "camera {k}: the prior");
+        assert_ne!(a.rgb, b.rgb, "the marker is in view of camera {k}");
+    }
+}

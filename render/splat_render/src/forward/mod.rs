@@ -229,6 +229,47 @@ impl SplatRenderer {
         settings: &RenderSettings,
         meshes: Option<&MeshScene>,
     ) -> Result<Vec<Frame>, RenderError> {
+        let frames = self.render_batches(scene, cameras, settings, meshes, false)?;
+        self.last_single = (cameras.len() == 1 && meshes.is_none_or(|m| m.is_empty()))
+            .then(|| (cameras[0], scene.len()));
+        Ok(frames)
+    }
+
+    /// Render every camera with `meshes` and, from the same projection and sorts, without them (the splats
+    /// alone: what a UAV's prior map of a static site shows from that pose). Returns `(with, without)` per camera;
+    /// one extra rasterisation per camera instead of a second render.
+    pub fn render_with_prior(
+        &mut self,
+        scene: &GpuScene,
+        cameras: &[Camera],
+        settings: &RenderSettings,
+        meshes: &MeshScene,
+    ) -> Result<Vec<(Frame, Frame)>, RenderError> {
+        if meshes.is_empty() {
+            let frames = self.render(scene, cameras, settings, None)?;
+            return Ok(frames.into_iter().map(|f| (f.clone(), f)).collect());
+        }
+        let frames = self.render_batches(scene, cameras, settings, Some(meshes), true)?;
+        self.last_single = None;
+        let mut it = frames.into_iter();
+        let mut out = Vec::with_capacity(cameras.len());
+        while let (Some(a), Some(b)) = (it.next(), it.next()) {
+            out.push((a, b));
+        }
+        Ok(out)
+    }
+
+    /// Validate the cameras, then render them in groups that fit the read-back budget. With `prior`, each camera
+    /// yields two frames (with meshes, then without), adjacent.
+    fn render_batches(
+        &mut self,
+        scene: &GpuScene,
+        cameras: &[Camera],
+        settings: &RenderSettings,
+        meshes: Option<&MeshScene>,
+        prior: bool,
+    ) -> Result<Vec<Frame>, RenderError> {
+        let per_camera = if prior { 2 } else { 1 };
         let max_side = self.ctx.limits.max_texture_dimension_2d.min(1 << 14);
         let max_pixels = self.ctx.max_binding() / RGBA_BYTES;
         for (index, cam) in cameras.iter().enumerate() {
@@ -255,18 +296,22 @@ impl SplatRenderer {
             let mut bytes = 0u64;
             while end < cameras.len() {
                 let px = cameras[end].width as u64 * cameras[end].height as u64;
-                let b = px * (RGBA_BYTES + DEPTH_BYTES);
+                let b = px * (RGBA_BYTES + DEPTH_BYTES) * per_camera;
                 if end > start && bytes + b > STAGING_BUDGET {
                     break;
                 }
                 bytes += b;
                 end += 1;
             }
-            frames.extend(self.render_group(scene, &cameras[start..end], settings, meshes)?);
+            frames.extend(self.render_group(
+                scene,
+                &cameras[start..end],
+                settings,
+                meshes,
+                prior,
+            )?);
             start = end;
         }
-        self.last_single = (cameras.len() == 1 && meshes.is_none_or(|m| m.is_empty()))
-            .then(|| (cameras[0], scene.len()));
         Ok(frames)
     }
 
@@ -276,9 +321,10 @@ impl SplatRenderer {
         cameras: &[Camera],
         settings: &RenderSettings,
         meshes: Option<&MeshScene>,
+        prior: bool,
     ) -> Result<Vec<Frame>, RenderError> {
         loop {
-            let (frames, worst) = self.try_render_group(scene, cameras, settings, meshes)?;
+            let (frames, worst) = self.try_render_group(scene, cameras, settings, meshes, prior)?;
             let capacity = self.work.as_ref().map_or(0, |w| w.capacity);
             if worst <= capacity as u64 {
                 let per_splat = worst as f32 / scene.len().max(1) as f32;
@@ -305,6 +351,7 @@ impl SplatRenderer {
         cameras: &[Camera],
         settings: &RenderSettings,
         meshes: Option<&MeshScene>,
+        prior: bool,
     ) -> Result<(Vec<Frame>, u64), RenderError> {
         let n = scene.len();
         let max_pixels = cameras
@@ -323,8 +370,11 @@ impl SplatRenderer {
         let limit = (self.ctx.max_binding() / KEY_VALUE_BYTES) as u32;
         let want =
             ((n as f32 * self.intersections_per_splat) as u64).clamp(1 << 14, limit as u64) as u32;
-        self.ensure_work(n, want, max_pixels, max_tiles, cameras.len() as u32);
         let has_mesh = meshes.is_some_and(|m| !m.is_empty());
+        // With a prior, a second uniform per camera (after the first `cameras.len()`) rasterises without meshes.
+        let prior = prior && has_mesh;
+        let uniform_count = cameras.len() * if prior { 2 } else { 1 };
+        self.ensure_work(n, want, max_pixels, max_tiles, uniform_count as u32);
         let (mesh_w, mesh_h) = if has_mesh {
             (
                 cameras.iter().map(|c| c.width).max().unwrap_or(1),
@@ -338,10 +388,11 @@ impl SplatRenderer {
         let capacity = work.capacity;
 
         // Uniforms for every camera at 256-byte strides.
-        let mut uniforms = vec![0u8; CAMERA_STRIDE as usize * cameras.len()];
-        for (i, cam) in cameras.iter().enumerate() {
-            let u = CameraUniform::new(cam, settings, n, has_mesh, capacity);
-            let at = i * CAMERA_STRIDE as usize;
+        let mut uniforms = vec![0u8; CAMERA_STRIDE as usize * uniform_count];
+        for k in 0..uniform_count {
+            let cam = &cameras[k % cameras.len()];
+            let u = CameraUniform::new(cam, settings, n, has_mesh && k < cameras.len(), capacity);
+            let at = k * CAMERA_STRIDE as usize;
             uniforms[at..at + size_of::<CameraUniform>()].copy_from_slice(bytemuck::bytes_of(&u));
         }
         self.ctx.queue.write_buffer(&work.cameras, 0, &uniforms);
@@ -369,7 +420,12 @@ impl SplatRenderer {
             work.raster_group = Some((g, (mesh_w, mesh_h)));
         }
 
-        let pixel_offsets: Vec<u64> = cameras
+        // Output frames in order: per camera its frame (and, with a prior, the prior right after it).
+        let outputs: Vec<&Camera> = cameras
+            .iter()
+            .flat_map(|c| std::iter::repeat_n(c, if prior { 2 } else { 1 }))
+            .collect();
+        let pixel_offsets: Vec<u64> = outputs
             .iter()
             .scan(0u64, |acc, c| {
                 let at = *acc;
@@ -377,7 +433,7 @@ impl SplatRenderer {
                 Some(at)
             })
             .collect();
-        let total_pixels: u64 = cameras
+        let total_pixels: u64 = outputs
             .iter()
             .map(|c| c.width as u64 * c.height as u64)
             .sum();
@@ -449,27 +505,33 @@ impl SplatRenderer {
                 pass.set_bind_group(0, &work.ranges_group, &offset);
                 pass.dispatch_workgroups_indirect(&work.totals, 4);
             }
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.pipelines.raster);
-                let (g, _) = work.raster_group.as_ref().expect("raster bind group");
-                pass.set_bind_group(0, g, &offset);
-                pass.dispatch_workgroups(tx, ty, 1);
+            let passes = if prior { 2 } else { 1 };
+            for p in 0..passes {
+                // Pass 1 (prior): the uniform without meshes, over the same sorted intersections.
+                let uniform = [(((i + p * cameras.len()) as u64) * CAMERA_STRIDE) as u32];
+                let out = pixel_offsets[i * passes + p];
+                {
+                    let mut pass = encoder.begin_compute_pass(&Default::default());
+                    pass.set_pipeline(&self.pipelines.raster);
+                    let (g, _) = work.raster_group.as_ref().expect("raster bind group");
+                    pass.set_bind_group(0, g, &uniform);
+                    pass.dispatch_workgroups(tx, ty, 1);
+                }
+                encoder.copy_buffer_to_buffer(
+                    &work.out_rgba,
+                    0,
+                    &staging,
+                    out * RGBA_BYTES,
+                    pixels * RGBA_BYTES,
+                );
+                encoder.copy_buffer_to_buffer(
+                    &work.out_depth,
+                    0,
+                    &staging,
+                    depth_base + out * DEPTH_BYTES,
+                    pixels * DEPTH_BYTES,
+                );
             }
-            encoder.copy_buffer_to_buffer(
-                &work.out_rgba,
-                0,
-                &staging,
-                pixel_offsets[i] * RGBA_BYTES,
-                pixels * RGBA_BYTES,
-            );
-            encoder.copy_buffer_to_buffer(
-                &work.out_depth,
-                0,
-                &staging,
-                depth_base + pixel_offsets[i] * DEPTH_BYTES,
-                pixels * DEPTH_BYTES,
-            );
         }
         self.ctx.queue.submit([encoder.finish()]);
         let bytes = gpu_util::read_back(&self.ctx, &staging, staging_bytes)?;
@@ -479,7 +541,7 @@ impl SplatRenderer {
         let rgba: &[[f32; 4]] = bytemuck::cast_slice(&bytes[..depth_base as usize]);
         let depth: &[[f32; 2]] =
             bytemuck::cast_slice(&bytes[depth_base as usize..totals_base as usize]);
-        let frames = cameras
+        let frames = outputs
             .iter()
             .enumerate()
             .map(|(i, cam)| {

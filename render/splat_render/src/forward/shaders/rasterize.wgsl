@@ -34,9 +34,13 @@ fn main(
     let tile = wid.y * cam.size.z + wid.x;
     let range = ranges[tile];
 
+    // Where the mesh layer is empty (w <= 0) the background stays behind the splats.
     var mesh = vec4<f32>(cam.background.xyz, -1.0);
     if inside && cam.scene.y != 0u {
-        mesh = textureLoad(mesh_layer, vec2<i32>(pix), 0);
+        let layer = textureLoad(mesh_layer, vec2<i32>(pix), 0);
+        if layer.w > 0.0 {
+            mesh = layer;
+        }
     }
     let has_mesh = mesh.w > 0.0;
 
