@@ -66,8 +66,10 @@ lint:
 runtime-dir:
 	@mkdir -p -m 0700 $(XDG_RUNTIME_DIR)
 
+# In the release profile: it shares every dependency with `make build` (no second compile of wgpu, candle, parry)
+# and the GPU, training and simulation tests run optimised.
 test-rust: runtime-dir
-	SWARMTWIN_PYTHON=$(abspath $(PY)) cargo test --workspace --locked
+	SWARMTWIN_PYTHON=$(abspath $(PY)) cargo test --workspace --release --locked
 
 test-python:
 	cd recon && ../$(PY) -m pytest -q

@@ -4,7 +4,7 @@ use anyhow::{Context, Result, bail};
 
 #[derive(clap::Args, Clone)]
 pub struct Args {
-    /// Which stage: sim | render | train | mesh | rpc | ppo.
+    /// Which stage: sim | render | train | mesh | rpc | ppo | perception.
     pub stage: String,
     /// Print one JSON object per measurement (otherwise a table).
     #[arg(long)]
@@ -30,7 +30,8 @@ pub struct Args {
     /// Train the shipped brighton survey at the demo preset (600 steps, 320 px) from our own reconstruction (train).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub brighton: bool,
-    /// The site whose collision mesh is measured (mesh); default: the demo's site.
+    /// The site whose collision mesh is measured (mesh) or whose splats the cameras render (perception); default: the
+    /// demo's site.
     #[arg(long, default_value = "out/demo/site")]
     pub site: std::path::PathBuf,
     /// Random rays to cast (mesh).
@@ -54,6 +55,9 @@ pub struct Args {
     /// Skip the pendulum check's full 300k-step run (ppo).
     #[arg(long)]
     pub no_pendulum: bool,
+    /// Simulated seconds of the 20-UAV fission-fusion run with camera perception at 2 Hz (perception).
+    #[arg(long, default_value_t = 10.0)]
+    pub perception_seconds: f64,
     /// Seconds to time each measurement for, at least (render, rpc).
     #[arg(long, default_value_t = 2.0)]
     pub min_seconds: f64,
@@ -67,10 +71,78 @@ pub fn run(a: Args) -> Result<()> {
         "mesh" => bench_mesh(&a),
         "rpc" => bench_rpc(&a),
         "ppo" => bench_ppo(&a),
+        "perception" => bench_perception(&a),
         other => {
-            bail!("unknown bench stage {other:?}; available: sim, render, train, mesh, rpc, ppo")
+            bail!(
+                "unknown bench stage {other:?}; available: sim, render, train, mesh, rpc, ppo, perception"
+            )
         }
     }
+}
+
+/// Camera perception in the loop: 20 UAVs, one 256x144 camera each, a tick every 0.5 s of simulated time (the
+/// swarm step set to 0.5 s so that 2 Hz is reached), on the site's trained splats.
+fn bench_perception(a: &Args) -> Result<()> {
+    let site = a.site.clone();
+    let mut scenario = swarm::load("fission_fusion", Some(0))?;
+    let mut cfg = scenario.config().clone();
+    cfg.perception.mode = swarm::threats::ThreatSource::Camera;
+    cfg.perception.rate_hz = 2.0;
+    cfg.time.dt_swarm = 0.5;
+    cfg.time.duration = a.perception_seconds;
+    cfg.validate()?;
+    scenario = scenario.with_config(cfg.clone());
+    let obstacles = crate::simulate::site_for_sim(Some(&site))?.obstacles;
+    let sensor = crate::simulate::camera_sensor(&cfg, Some(&site), obstacles.clone(), None)
+        .with_context(|| format!("bench perception renders the site {}", site.display()))?;
+    let adapter = splat_render::GpuContext::new()?.adapter_description();
+    let t = std::time::Instant::now();
+    let mut r = swarm::run_scenario_with_sensor(
+        scenario.as_ref(),
+        obstacles,
+        None,
+        Some(Box::new(sensor)),
+        |_, _, _| {},
+    );
+    let wall = t.elapsed().as_secs_f64();
+    let tmp = tempfile::tempdir()?;
+    let cam = r.world.camera.as_mut().context("camera perception")?;
+    if let Some(e) = &cam.error {
+        bail!("camera perception failed {e}");
+    }
+    let stats = cam
+        .sensor
+        .finish(tmp.path())
+        .map_err(|e| anyhow::anyhow!(e))?;
+    let ticks = stats["ticks"].as_f64().unwrap_or(0.0);
+    let sensor_seconds = stats["seconds"].as_f64().unwrap_or(wall);
+    let row = serde_json::json!({
+        "uavs": cfg.world.n_uavs,
+        "width": cfg.perception.camera.width,
+        "height": cfg.perception.camera.height,
+        "rate_hz": cfg.perception.rate_hz,
+        "splats": gaussians::read_ply(&site.join("splats.ply")).map(|g| g.len()).ok(),
+        // Camera frames (each rendered with its prior map) turned into detections per wall second of the sensor.
+        "frames_per_second": ticks * cfg.world.n_uavs as f64 / sensor_seconds.max(1e-9),
+        "sim_seconds_per_wall_second": cfg.time.duration / wall,
+        "sensor_share": sensor_seconds / wall,
+        "adapter": adapter,
+    });
+    if a.json {
+        println!("{row}");
+    } else {
+        println!(
+            "perception: {} UAVs x {}x{} at {} Hz: {:.1} camera frames/s, {:.3} simulated s per wall s ({})",
+            row["uavs"],
+            row["width"],
+            row["height"],
+            row["rate_hz"],
+            row["frames_per_second"].as_f64().unwrap_or(0.0),
+            row["sim_seconds_per_wall_second"].as_f64().unwrap_or(0.0),
+            row["adapter"]
+        );
+    }
+    Ok(())
 }
 
 fn bench_ppo(a: &Args) -> Result<()> {

@@ -8,10 +8,12 @@ mod ppo;
 mod python;
 mod reconstruct;
 mod render;
+mod report;
 mod run;
 mod serve;
 mod simulate;
 mod train;
+mod validate;
 
 use std::path::PathBuf;
 
@@ -44,8 +46,11 @@ enum Command {
     Mesh(mesh::Args),
     /// Stage 5: run a swarm scenario (open world, or in a reconstructed site) and write metrics and plots.
     Simulate(simulate::Args),
-    /// The whole job: reconstruct the photos, then simulate the default scenario in the site.
+    /// Build the site and show it: reconstruct, train, mesh, a rendered fly-through, the default scenario in the site.
     Run(run::Args),
+    /// The main job: build the site, then validate the swarm in it with ground-truth and camera perception (and the
+    /// realistic channel) -> OUT/report.json and a self-contained OUT/report.html.
+    Validate(validate::Args),
     /// An AirSim-compatible RPC server: stock AirSim Python scripts fly the simulator's vehicles.
     Serve(serve::Args),
     /// Train the PPO confrontation policy (or the pendulum check) -> POLICY_DIR/policy.safetensors, training.csv.
@@ -78,6 +83,7 @@ fn main() {
         Command::Mesh(a) => mesh::run(a, cli.verbose).map(|_| ()),
         Command::Simulate(a) => simulate::run(a).map(|_| ()),
         Command::Run(a) => run::run(a, cli.verbose),
+        Command::Validate(a) => validate::run(a, cli.verbose).map(|_| ()),
         Command::Serve(a) => serve::run(a),
         Command::TrainPolicy(a) => ppo::train(a).map(|_| ()),
         Command::EvalPolicy(a) => ppo::eval(a).map(|_| ()),

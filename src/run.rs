@@ -90,30 +90,79 @@ fn site_splats(site: &Path) -> Result<PathBuf> {
     Ok(init)
 }
 
-pub fn run(a: Args, verbose: u8) -> Result<()> {
-    let site = a.output.join("site");
+/// How `run` and `validate` build a site from photos.
+pub struct SiteJob<'a> {
+    pub images: &'a Path,
+    pub site: &'a Path,
+    pub max_image_size: u32,
+    pub seed: u64,
+    pub train_preset: splat_train::Preset,
+    pub train_steps: Option<u32>,
+    pub train_resolution: Option<u32>,
+    pub mesh_reference: Option<PathBuf>,
+}
+
+/// Reconstruct, train (unless `train_steps` is 0) and mesh a site; each stage resumes or is skipped when its
+/// outputs exist. Returns the wall seconds per stage run.
+pub fn build_site(j: &SiteJob, verbose: u8) -> Result<Vec<(&'static str, f64)>> {
+    let site = j.site.to_path_buf();
+    let mut seconds = Vec::new();
     let t = std::time::Instant::now();
     crate::reconstruct::run(
         crate::reconstruct::Args {
-            max_image_size: a.max_image_size,
-            seed: a.seed,
-            ..crate::reconstruct::Args::defaults(&a.images, &site)
+            max_image_size: j.max_image_size,
+            seed: j.seed,
+            ..crate::reconstruct::Args::defaults(j.images, &site)
         },
         verbose,
     )?;
-    if a.train_steps != Some(0) && !site.join("splats.ply").is_file() {
+    seconds.push(("reconstruct", t.elapsed().as_secs_f64()));
+    if j.train_steps != Some(0) && !site.join("splats.ply").is_file() {
+        let t = std::time::Instant::now();
         crate::train::run(crate::train::Args {
             site: site.clone(),
-            preset: Some(a.train_preset),
-            steps: a.train_steps,
-            max_resolution: a.train_resolution,
-            seed: Some(a.seed),
+            preset: Some(j.train_preset),
+            steps: j.train_steps,
+            max_resolution: j.train_resolution,
+            seed: Some(j.seed),
             checkpoint_every: Some(200),
             resume: true,
             save_eval_renders: true,
             ..Default::default()
         })?;
+        seconds.push(("train", t.elapsed().as_secs_f64()));
     }
+    if site.join("splats.ply").is_file() && !site::Site::exists(&site) {
+        let t = std::time::Instant::now();
+        crate::mesh::run(
+            crate::mesh::Args {
+                site: site.clone(),
+                reference: j.mesh_reference.clone(),
+                ..crate::mesh::Args::defaults(site.clone())
+            },
+            verbose,
+        )?;
+        seconds.push(("mesh", t.elapsed().as_secs_f64()));
+    }
+    Ok(seconds)
+}
+
+pub fn run(a: Args, verbose: u8) -> Result<()> {
+    let site = a.output.join("site");
+    let t = std::time::Instant::now();
+    build_site(
+        &SiteJob {
+            images: &a.images,
+            site: &site,
+            max_image_size: a.max_image_size,
+            seed: a.seed,
+            train_preset: a.train_preset,
+            train_steps: a.train_steps,
+            train_resolution: a.train_resolution,
+            mesh_reference: a.mesh_reference.clone(),
+        },
+        verbose,
+    )?;
     let splats = site_splats(&site)?;
     if site.join("splats.ply").is_file() && !site::Site::exists(&site) {
         crate::mesh::run(
@@ -135,12 +184,8 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
     ))?;
     let run_dir = site.join("runs").join(&a.scenario);
     crate::simulate::run(crate::simulate::Args {
-        scenario: a.scenario.clone(),
-        site: Some(site.clone()),
         seed: Some(a.seed),
-        output: run_dir.clone(),
-        no_plots: false,
-        policy: None,
+        ..crate::simulate::Args::defaults(&a.scenario, Some(site.clone()), run_dir.clone())
     })?;
     println!("\ndone in {:.0} s. Outputs:", t.elapsed().as_secs_f64());
     println!("  site model      {}", site.join("sparse/0").display());

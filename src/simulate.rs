@@ -27,6 +27,99 @@ pub struct Args {
     /// the heuristic, in place of the heuristic alone.
     #[arg(long)]
     pub policy: Option<PathBuf>,
+    /// Where the swarm's threat picture comes from (overrides `perception.mode` of the scenario): the true states,
+    /// or the UAVs' cameras rendered from the site's splats (needs `--site` with `splats.ply`).
+    #[arg(long, value_enum)]
+    pub perception: Option<PerceptionMode>,
+    /// Weather and light for camera perception: clear, fog or dusk (overrides `perception.conditions`).
+    #[arg(long)]
+    pub conditions: Option<String>,
+    /// Write every UAV's camera stream (PNG per camera and tick) and a mosaic per tick to RUN_DIR/frames.
+    #[arg(long)]
+    pub record_frames: bool,
+    /// The radio channel model (overrides `channel.mode`): the paper's linear SINR or the realistic channel
+    /// (path loss, shadowing, fading, line of sight from the site).
+    #[arg(long, value_enum)]
+    pub channel: Option<ChannelArg>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ChannelArg {
+    Paper,
+    Realistic,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PerceptionMode {
+    GroundTruth,
+    Camera,
+}
+
+impl Args {
+    /// A run of `scenario` in `site` writing to `output`, everything else at its default.
+    pub fn defaults(scenario: &str, site: Option<PathBuf>, output: PathBuf) -> Self {
+        Self {
+            scenario: scenario.to_string(),
+            site,
+            seed: None,
+            output,
+            no_plots: false,
+            policy: None,
+            perception: None,
+            conditions: None,
+            record_frames: false,
+            channel: None,
+        }
+    }
+}
+
+/// The splats camera perception renders: the site's trained splats, else its initial ones.
+fn site_splats(site: Option<&PathBuf>) -> Result<PathBuf> {
+    let Some(dir) = site else {
+        anyhow::bail!(
+            "camera perception renders the site: pass --site SITE_DIR (with splats.ply from `swarmtwin train`)"
+        );
+    };
+    for name in ["splats.ply", "splats_init.ply"] {
+        if dir.join(name).is_file() {
+            return Ok(dir.join(name));
+        }
+    }
+    anyhow::bail!(
+        "camera perception needs the site's splats: {} has no splats.ply; run `swarmtwin train {}` first",
+        dir.display(),
+        dir.display()
+    )
+}
+
+/// The camera sensor for a run: the site's splats on the GPU adapter, the run's perception config (scaled).
+pub fn camera_sensor(
+    cfg: &swarm::SimConfig,
+    site: Option<&PathBuf>,
+    obstacles: Arc<dyn Obstacles>,
+    record: Option<PathBuf>,
+) -> Result<perception::CameraSensor> {
+    let path = site_splats(site)?;
+    let splats = gaussians::read_ply(&path)
+        .with_context(|| format!("reading the site's splats {}", path.display()))?;
+    let ctx = splat_render::GpuContext::new()?;
+    tracing::info!(
+        "camera perception: {} splats from {} on {}",
+        splats.len(),
+        path.display(),
+        ctx.adapter_description()
+    );
+    let scaled = cfg.scaled();
+    Ok(perception::CameraSensor::new(
+        &ctx,
+        &splats,
+        perception::SensorOptions {
+            perception: scaled.perception.clone(),
+            seed: cfg.seed,
+            obstacles,
+            record,
+        },
+    )?)
 }
 
 /// What a site folder gives the simulator: its obstacles and, when it has one, a picture for the plots.
@@ -110,9 +203,59 @@ pub fn site_for_sim(site: Option<&PathBuf>) -> Result<SiteForSim> {
 }
 
 pub fn run(a: Args) -> Result<serde_json::Value> {
-    let scenario = swarm::load(&a.scenario, a.seed)?;
+    let mut scenario = swarm::load(&a.scenario, a.seed)?;
     let site = site_for_sim(a.site.as_ref())?;
     let obstacles = site.obstacles.clone();
+    {
+        let mut cfg = scenario.config().clone();
+        match a.perception {
+            Some(PerceptionMode::Camera) => {
+                cfg.perception.mode = swarm::threats::ThreatSource::Camera
+            }
+            Some(PerceptionMode::GroundTruth) => {
+                cfg.perception.mode = swarm::threats::ThreatSource::GroundTruth
+            }
+            None => {}
+        }
+        if let Some(name) = &a.conditions {
+            cfg.perception.conditions = swarm::perception::Conditions::preset(name).with_context(|| {
+                format!(
+                    "unknown --conditions {name}: use one of {}, or set [perception.conditions] in a scenario file",
+                    swarm::perception::Conditions::PRESETS.join(", ")
+                )
+            })?;
+        }
+        match a.channel {
+            Some(ChannelArg::Paper) => cfg.channel.mode = swarm::config::ChannelMode::Paper,
+            Some(ChannelArg::Realistic) => cfg.channel.mode = swarm::config::ChannelMode::Realistic,
+            None => {}
+        }
+        // In a site with a collision mesh the realistic channel takes line of sight from the mesh.
+        if a.site.as_ref().is_some_and(|d| Site::exists(d)) {
+            cfg.channel.realistic.los = radio::LosMode::Raycast;
+        }
+        cfg.validate()?;
+        scenario = scenario.with_config(cfg);
+    }
+    let cfg = scenario.config().clone();
+    let camera = cfg.perception.mode == swarm::threats::ThreatSource::Camera;
+    if camera && 1.0 / cfg.time.dt_swarm < cfg.perception.rate_hz {
+        tracing::warn!(
+            "perception.rate_hz = {} but one swarm step is {} s: the cameras tick once per step",
+            cfg.perception.rate_hz,
+            cfg.time.dt_swarm
+        );
+    }
+    let sensor: Option<Box<dyn swarm::perception::Sensor>> = if camera {
+        Some(Box::new(camera_sensor(
+            &cfg,
+            a.site.as_ref(),
+            obstacles.clone(),
+            a.record_frames.then(|| a.output.join("frames")),
+        )?))
+    } else {
+        None
+    };
     let trained = match &a.policy {
         Some(dir) => Some(crate::ppo::load_policy(dir, scenario.name())?),
         None => None,
@@ -127,10 +270,24 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         .expect("valid"),
     );
     bar.set_message(scenario.name().to_string());
-    let result = swarm::run_scenario(scenario.as_ref(), obstacles, policy, |_, k, _| {
-        bar.set_position(k as u64)
-    });
+    let mut result =
+        swarm::run_scenario_with_sensor(scenario.as_ref(), obstacles, policy, sensor, |_, k, _| {
+            bar.set_position(k as u64)
+        });
     bar.finish();
+    if let Some(cam) = result.world.camera.as_mut() {
+        if let Some(e) = &cam.error {
+            anyhow::bail!(
+                "camera perception failed {e}; nothing was written to {}",
+                a.output.display()
+            );
+        }
+        let detection = cam
+            .sensor
+            .finish(&a.output)
+            .map_err(|e| anyhow::anyhow!("writing the perception outputs: {e}"))?;
+        result.extra.insert("detection".into(), detection);
+    }
     swarm::output::write_run(&a.output, scenario.as_ref(), &result)?;
     let summary = swarm::output::summary_json(scenario.as_ref(), &result);
     if !a.no_plots {

@@ -32,7 +32,7 @@ pub use config::SimConfig;
 pub use error::SimError;
 pub use guidance::{LureHeuristic, SubswarmGuidance};
 pub use policy_hook::ConfrontPolicy;
-pub use run::{RunResult, run_scenario};
+pub use run::{RunResult, run_scenario, run_scenario_with_sensor};
 pub use scenario::{OBS_DIM, RewardTerms, Scenario};
 pub use scenarios::{BUILTIN, builtin, load};
 pub use world::World;

@@ -131,7 +131,8 @@ impl Default for Conditions {
 impl Conditions {
     pub const PRESETS: [&'static str; 3] = ["clear", "fog", "dusk"];
 
-    /// `clear`: as rendered, light sensor noise. `fog`: visibility about 60 m (β = 0.05 /m, grey-white).
+    /// `clear`: as rendered, light sensor noise. `fog`: visibility about 50 m (Koschmieder: 3.9 / β with
+    /// β = 0.08 /m), grey-white.
     /// `dusk`: a quarter of the light with the gain raised back (so the noise is four times larger), slight blur.
     pub fn preset(name: &str) -> Option<Self> {
         let clear = Self {
@@ -146,7 +147,7 @@ impl Conditions {
             "clear" => Some(clear),
             "fog" => Some(Self {
                 name: "fog".into(),
-                fog_beta: 0.05,
+                fog_beta: 0.08,
                 ..clear
             }),
             "dusk" => Some(Self {
@@ -176,7 +177,7 @@ impl Default for Bodies {
     fn default() -> Self {
         Self {
             uav_span: 0.1,
-            disturbance_span: 0.5,
+            disturbance_span: 0.8,
             colour: [0.12, 0.12, 0.14],
         }
     }
@@ -215,9 +216,10 @@ pub struct Detection {
 /// A camera sensor: detections from every UAV's frames at one tick.
 pub trait Sensor: Send + Sync {
     fn observe(&mut self, input: &SensorInput) -> Result<Vec<Detection>, String>;
-    /// Anything the sensor wants in the run's outputs (detection statistics), as JSON.
-    fn report(&self) -> serde_json::Value {
-        serde_json::Value::Null
+    /// At the end of a run: write the sensor's own outputs (detection statistics, pictures) into `dir` and return
+    /// its summary as JSON.
+    fn finish(&mut self, _dir: &std::path::Path) -> Result<serde_json::Value, String> {
+        Ok(serde_json::Value::Null)
     }
 }
 

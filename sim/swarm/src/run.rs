@@ -5,6 +5,7 @@ use std::sync::Arc;
 use site::Obstacles;
 
 use crate::metrics::{StepMetrics, Summary};
+use crate::perception::Sensor;
 use crate::policy_hook::{ConfrontPolicy, apply_policy};
 use crate::scenario::Scenario;
 use crate::world::World;
@@ -49,6 +50,34 @@ fn record(w: &World, out: &mut Vec<TrajectoryRow>) {
             v: d.state.velocity(),
         });
     }
+    // With camera perception, also what the swarm believes: its live tracks.
+    if w.camera.is_some() {
+        for (id, th) in w.threats.iter().enumerate().filter(|(_, t)| t.alive) {
+            out.push(TrajectoryRow {
+                t: w.t,
+                kind: "track",
+                id,
+                group: th.group.unwrap_or(0),
+                p: th.position,
+                v: th.velocity,
+            });
+        }
+    }
+}
+
+/// How the run perceived threats: the mode, and with cameras the detection and track counts.
+fn perception_summary(w: &World) -> serde_json::Value {
+    match &w.camera {
+        None => serde_json::json!({ "mode": "ground_truth" }),
+        Some(c) => serde_json::json!({
+            "mode": "camera",
+            "detections": c.detections,
+            "delivered_over_links": c.delivered,
+            "tracks": c.tracker.tracks.len(),
+            "confirmed_tracks": c.tracker.tracks.iter().filter(|t| t.confirmed).count(),
+            "error": c.error,
+        }),
+    }
 }
 
 /// Run `scenario` for its configured duration, with `policy` (if any) acting on top of the heuristic guidance in
@@ -57,9 +86,24 @@ pub fn run_scenario(
     scenario: &dyn Scenario,
     obstacles: Arc<dyn Obstacles>,
     policy: Option<&dyn ConfrontPolicy>,
+    on_step: impl FnMut(&World, usize, usize),
+) -> RunResult {
+    run_scenario_with_sensor(scenario, obstacles, policy, None, on_step)
+}
+
+/// [`run_scenario`] with camera perception when `sensor` is given: the threat picture comes from its detections
+/// (`perception` in the config) instead of the disturbances' true states.
+pub fn run_scenario_with_sensor(
+    scenario: &dyn Scenario,
+    obstacles: Arc<dyn Obstacles>,
+    policy: Option<&dyn ConfrontPolicy>,
+    sensor: Option<Box<dyn Sensor>>,
     mut on_step: impl FnMut(&World, usize, usize),
 ) -> RunResult {
     let mut world = scenario.make_world(obstacles);
+    if let Some(s) = sensor {
+        world.attach_sensor(s);
+    }
     let n = (world.cfg.time.duration / world.cfg.time.dt_swarm).round() as usize;
     let every = world.cfg.metrics.trajectory_every;
     let mut timeline = Vec::with_capacity(n + 1);
@@ -79,7 +123,8 @@ pub fn run_scenario(
         on_step(&world, k + 1, n);
     }
     let summary = Summary::from_run(&world, &timeline);
-    let extra = scenario.extra_summary(&world);
+    let mut extra = scenario.extra_summary(&world);
+    extra.insert("perception".into(), perception_summary(&world));
     RunResult {
         world,
         timeline,

@@ -1,0 +1,312 @@
+//! [`CameraSensor`]: the `swarm` sensor that renders every UAV's camera from the site and detects in the frames.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::Vec3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use site::Obstacles;
+use splat_render::{Camera, GpuContext, GpuScene, MeshScene, RenderSettings, SplatRenderer};
+use swarm::perception::{Detection, PerceptionConfig, Sensor, SensorInput};
+
+use crate::bodies::body_mesh;
+use crate::conditions::{fog, ray_distance, sensor};
+use crate::detect::{Sighting, blobs, changed, friend_or_foe, sightings};
+use crate::rig::uav_camera;
+use crate::score::{Scorer, in_view};
+
+/// The sky behind everything the splats do not cover (an overcast blue-grey).
+pub const SKY: Vec3 = Vec3::new(0.62, 0.72, 0.85);
+
+pub struct SensorOptions {
+    /// The run's perception config, scaled (`SimConfig::scaled`).
+    pub perception: PerceptionConfig,
+    pub seed: u64,
+    /// The site, for the line-of-sight test when scoring (never for detecting).
+    pub obstacles: Arc<dyn Obstacles>,
+    /// Write every camera's observed frames (PNG per camera and tick) and a mosaic per tick here.
+    pub record: Option<PathBuf>,
+}
+
+/// One camera's result at a tick, kept for mosaics.
+struct CameraView {
+    rgb: Vec<Vec3>,
+    foes: Vec<Sighting>,
+    friends: Vec<Sighting>,
+    cam: Camera,
+}
+
+pub struct CameraSensor {
+    renderer: SplatRenderer,
+    scene: GpuScene,
+    settings: RenderSettings,
+    cfg: PerceptionConfig,
+    rng: ChaCha8Rng,
+    obstacles: Arc<dyn Obstacles>,
+    record: Option<PathBuf>,
+    scorer: Scorer,
+    ticks: u64,
+    /// Wall time spent rendering and detecting (s), and camera frames rendered (each with its prior map).
+    pub seconds: f64,
+    pub frames: u64,
+    /// The mosaic of the tick with the most foe sightings (for the report).
+    best: Option<(usize, image::RgbImage)>,
+}
+
+impl CameraSensor {
+    pub fn new(
+        ctx: &GpuContext,
+        splats: &gaussians::Gaussians,
+        opts: SensorOptions,
+    ) -> Result<Self, splat_render::RenderError> {
+        let renderer = SplatRenderer::new(ctx);
+        let scene = renderer.upload(splats)?;
+        Ok(Self {
+            renderer,
+            scene,
+            settings: RenderSettings {
+                background: SKY,
+                ..Default::default()
+            },
+            cfg: opts.perception,
+            rng: ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5e75_0a11),
+            obstacles: opts.obstacles,
+            record: opts.record,
+            scorer: Scorer::default(),
+            ticks: 0,
+            seconds: 0.0,
+            frames: 0,
+            best: None,
+        })
+    }
+
+    /// The cameras of a tick, in UAV order.
+    pub fn cameras(&self, input: &SensorInput) -> Vec<Camera> {
+        input
+            .uavs
+            .iter()
+            .map(|b| {
+                uav_camera(
+                    &self.cfg.camera,
+                    b.position,
+                    b.heading,
+                    self.cfg.bodies.uav_span,
+                )
+            })
+            .collect()
+    }
+
+    fn view(
+        &mut self,
+        input: &SensorInput,
+        i: usize,
+        cam: &Camera,
+        obs: &splat_render::Frame,
+        prior: &splat_render::Frame,
+    ) -> CameraView {
+        let c = &self.cfg.conditions;
+        let det = &self.cfg.detection;
+        let dist = ray_distance(obs, cam);
+        let mut rgb = obs.rgb.clone();
+        fog(&mut rgb, &dist, c);
+        sensor(&mut rgb, cam.width, c, &mut self.rng);
+        let mut expected = prior.rgb.clone();
+        fog(&mut expected, &ray_distance(prior, cam), c);
+        let mask = changed(&rgb, &expected, det.colour_threshold);
+        let seen = sightings(
+            &blobs(&mask, cam.width as usize, &dist),
+            cam,
+            det,
+            &mut self.rng,
+        );
+        let me = input.uavs[i].position;
+        let friends: Vec<[f64; 3]> = input.friends[i]
+            .iter()
+            .copied()
+            .filter(|f| *f != me)
+            .collect();
+        let (friends_seen, foes): (Vec<Sighting>, Vec<Sighting>) = seen
+            .into_iter()
+            .partition(|s| friend_or_foe(s, &friends, det.friend_gate_m));
+        self.scorer.friend_rejections += friends_seen.len() as u64;
+        let centre = cam.centre();
+        let visible: Vec<Vec3> = input
+            .disturbances
+            .iter()
+            .map(|d| {
+                Vec3::new(
+                    d.position[0] as f32,
+                    d.position[1] as f32,
+                    d.position[2] as f32,
+                )
+            })
+            .filter(|p| {
+                in_view(cam, *p, det.max_range_m) && self.obstacles.line_of_sight(centre, *p)
+            })
+            .collect();
+        self.scorer.score(cam, &foes, &visible);
+        CameraView {
+            rgb,
+            foes,
+            friends: friends_seen,
+            cam: *cam,
+        }
+    }
+
+    fn record_tick(&mut self, views: &[CameraView]) -> Result<(), String> {
+        let n_foes: usize = views.iter().map(|v| v.foes.len()).sum();
+        let want_best = self.best.as_ref().is_none_or(|(n, _)| n_foes > *n);
+        if self.record.is_none() && !want_best {
+            return Ok(());
+        }
+        let mosaic = mosaic(views);
+        if let Some(dir) = &self.record {
+            for (i, v) in views.iter().enumerate() {
+                let d = dir.join(format!("uav_{i:02}"));
+                std::fs::create_dir_all(&d).map_err(|e| format!("{}: {e}", d.display()))?;
+                let img = to_image(&v.rgb, v.cam.width, v.cam.height);
+                let p = d.join(format!("{:05}.png", self.ticks));
+                img.save(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+            }
+            let d = dir.join("mosaic");
+            std::fs::create_dir_all(&d).map_err(|e| format!("{}: {e}", d.display()))?;
+            let p = d.join(format!("{:05}.png", self.ticks));
+            mosaic
+                .save(&p)
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+        }
+        if want_best {
+            self.best = Some((n_foes, mosaic));
+        }
+        Ok(())
+    }
+}
+
+fn to_image(rgb: &[Vec3], w: u32, h: u32) -> image::RgbImage {
+    let bytes = rgb
+        .iter()
+        .flat_map(|c| {
+            c.to_array()
+                .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+        })
+        .collect();
+    image::RgbImage::from_raw(w, h, bytes).expect("w * h pixels")
+}
+
+/// All cameras of a tick side by side (5 per row), foe sightings boxed red, friends green.
+fn mosaic(views: &[CameraView]) -> image::RgbImage {
+    let (w, h) = views
+        .first()
+        .map_or((1, 1), |v| (v.cam.width, v.cam.height));
+    let cols = views.len().clamp(1, 5) as u32;
+    let rows = (views.len() as u32).div_ceil(cols).max(1);
+    let mut out = image::RgbImage::new(cols * w, rows * h);
+    for (k, v) in views.iter().enumerate() {
+        let (ox, oy) = ((k as u32 % cols) * w, (k as u32 / cols) * h);
+        let mut img = to_image(&v.rgb, w, h);
+        for (list, colour) in [(&v.foes, [230u8, 30, 30]), (&v.friends, [40u8, 200, 60])] {
+            for s in list.iter() {
+                let q = v.cam.to_camera(s.position);
+                if q.z <= 0.0 {
+                    continue;
+                }
+                let (u, vv) = v.cam.project(q);
+                let r = ((s.pixels as f32).sqrt() * 0.8 + 3.0) as i64;
+                draw_box(&mut img, u as i64, vv as i64, r, colour);
+            }
+        }
+        image::imageops::overlay(&mut out, &img, ox as i64, oy as i64);
+    }
+    out
+}
+
+fn draw_box(img: &mut image::RgbImage, cx: i64, cy: i64, r: i64, c: [u8; 3]) {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    for d in -r..=r {
+        for (x, y) in [
+            (cx + d, cy - r),
+            (cx + d, cy + r),
+            (cx - r, cy + d),
+            (cx + r, cy + d),
+        ] {
+            if (0..w).contains(&x) && (0..h).contains(&y) {
+                img.put_pixel(x as u32, y as u32, image::Rgb(c));
+            }
+        }
+    }
+}
+
+impl Sensor for CameraSensor {
+    fn observe(&mut self, input: &SensorInput) -> Result<Vec<Detection>, String> {
+        let t0 = std::time::Instant::now();
+        let cams = self.cameras(input);
+        let b = &self.cfg.bodies;
+        let meshes: Vec<_> = input
+            .uavs
+            .iter()
+            .map(|u| body_mesh(u, b.uav_span, b.colour))
+            .chain(
+                input
+                    .disturbances
+                    .iter()
+                    .map(|d| body_mesh(d, b.disturbance_span, b.colour)),
+            )
+            .collect();
+        let ctx = self.renderer.context().clone();
+        let bodies = MeshScene::new(&ctx, &meshes);
+        // The view with the aircraft and the prior map without them share one projection and sort.
+        let frames = self
+            .renderer
+            .render_with_prior(&self.scene, &cams, &self.settings, &bodies)
+            .map_err(|e| e.to_string())?;
+        self.frames += cams.len() as u64;
+        let mut views = Vec::with_capacity(cams.len());
+        for (i, (cam, (observed, prior))) in cams.iter().zip(&frames).enumerate() {
+            views.push(self.view(input, i, cam, observed, prior));
+        }
+        self.record_tick(&views)?;
+        self.ticks += 1;
+        self.seconds += t0.elapsed().as_secs_f64();
+        Ok(views
+            .iter()
+            .enumerate()
+            .flat_map(|(i, v)| {
+                v.foes.iter().map(move |s| Detection {
+                    observer: i,
+                    position: [
+                        s.position.x as f64,
+                        s.position.y as f64,
+                        s.position.z as f64,
+                    ],
+                    range: s.range as f64,
+                    sigma: s.sigma as f64,
+                })
+            })
+            .collect())
+    }
+
+    fn finish(&mut self, dir: &Path) -> Result<serde_json::Value, String> {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let mut mosaic_file = serde_json::Value::Null;
+        if let Some((_, img)) = &self.best {
+            let p = dir.join("camera_mosaic.png");
+            img.save(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+            mosaic_file = "camera_mosaic.png".into();
+        }
+        let total = self.scorer.total();
+        Ok(serde_json::json!({
+            "conditions": self.cfg.conditions.name,
+            "precision": total.precision,
+            "recall": total.recall,
+            "range_error_m": total.range_error_m,
+            "by_distance": self.scorer.bands(),
+            "friend_rejections": self.scorer.friend_rejections,
+            "ticks": self.ticks,
+            "frames_rendered": self.frames,
+            "seconds": self.seconds,
+            "frames_per_second": if self.seconds > 0.0 { self.frames as f64 / self.seconds } else { 0.0 },
+            "mosaic": mosaic_file,
+        }))
+    }
+}
