@@ -13,7 +13,7 @@ export XDG_RUNTIME_DIR ?= /tmp/swarmtwin-runtime-$(shell id -u)
 AIRSIM_VENV := .venv-airsim
 COSYS_VENV := .venv-cosys
 
-.PHONY: setup apt venv build demo test lint test-rust test-python test-airsim clients clean runtime-dir
+.PHONY: setup apt venv build demo validate test lint test-rust test-python test-airsim clients clean runtime-dir
 
 setup: apt venv build
 
@@ -58,6 +58,13 @@ $(COSYS_VENV)/.installed:
 
 demo: setup runtime-dir
 	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT)
+
+# The main job with sensor-in-the-loop: the demo's site (reused when `make demo` built it), then the swarm with
+# ground-truth perception, camera perception (clear and fog) and the realistic channel -> $(DEMO_OUT)/report.html.
+# Camera frames are small and ticks sparse so that a CPU adapter finishes (see README).
+VALIDATE_CAMERA ?= --camera-size 128x72 --perception-hz 0.25
+validate: setup runtime-dir
+	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA)
 
 lint:
 	cargo fmt --all --check

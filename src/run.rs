@@ -9,36 +9,44 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use glam::Vec3;
 
+/// How `run` and `validate` build a site from photos (the flags both commands share).
 #[derive(clap::Args, Clone)]
-pub struct Args {
+pub struct SiteOptions {
     /// Folder of photos.
     pub images: PathBuf,
-    /// Output folder: the site goes to OUT/site, the simulation to OUT/site/runs/<scenario>.
-    #[arg(short, long)]
-    pub output: PathBuf,
-    /// Scenario to simulate in the site.
-    #[arg(long, default_value = "fission_fusion")]
-    pub scenario: String,
     #[arg(long, default_value_t = 1600)]
     pub max_image_size: u32,
+    /// Seed of every stage (reconstruction, training, simulation).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Training budget for the site's splats (see `swarmtwin train --preset`). An existing SITE/splats.ply is kept.
     #[arg(long, default_value = "demo")]
     pub train_preset: splat_train::Preset,
-    /// Training steps instead of the preset's (0: skip training and render the splats initialised from the sparse
+    /// Training steps instead of the preset's (0: skip training and use the splats initialised from the sparse
     /// points).
     #[arg(long)]
     pub train_steps: Option<u32>,
     /// Longest image side for training instead of the preset's.
     #[arg(long)]
     pub train_resolution: Option<u32>,
-    /// Frames of the rendered fly-through along the registered photos.
-    #[arg(long, default_value_t = 48)]
-    pub fly_through_frames: usize,
     /// Score the site's collision mesh against this reference cloud (.laz/.las with a CRS).
     #[arg(long)]
     pub mesh_reference: Option<PathBuf>,
+}
+
+#[derive(clap::Args, Clone)]
+pub struct Args {
+    #[command(flatten)]
+    pub site: SiteOptions,
+    /// Output folder: the site goes to OUT/site, the simulation to OUT/site/runs/<scenario>.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Scenario to simulate in the site.
+    #[arg(long, default_value = "fission_fusion")]
+    pub scenario: String,
+    /// Frames of the rendered fly-through along the registered photos.
+    #[arg(long, default_value_t = 48)]
+    pub fly_through_frames: usize,
     /// Width of the fly-through frames in pixels.
     #[arg(long, default_value_t = 480)]
     pub render_width: u32,
@@ -90,29 +98,17 @@ fn site_splats(site: &Path) -> Result<PathBuf> {
     Ok(init)
 }
 
-/// How `run` and `validate` build a site from photos.
-pub struct SiteJob<'a> {
-    pub images: &'a Path,
-    pub site: &'a Path,
-    pub max_image_size: u32,
-    pub seed: u64,
-    pub train_preset: splat_train::Preset,
-    pub train_steps: Option<u32>,
-    pub train_resolution: Option<u32>,
-    pub mesh_reference: Option<PathBuf>,
-}
-
 /// Reconstruct, train (unless `train_steps` is 0) and mesh a site; each stage resumes or is skipped when its
 /// outputs exist. Returns the wall seconds per stage run.
-pub fn build_site(j: &SiteJob, verbose: u8) -> Result<Vec<(&'static str, f64)>> {
-    let site = j.site.to_path_buf();
+pub fn build_site(site: &Path, j: &SiteOptions, verbose: u8) -> Result<Vec<(&'static str, f64)>> {
+    let site = site.to_path_buf();
     let mut seconds = Vec::new();
     let t = std::time::Instant::now();
     crate::reconstruct::run(
         crate::reconstruct::Args {
             max_image_size: j.max_image_size,
             seed: j.seed,
-            ..crate::reconstruct::Args::defaults(j.images, &site)
+            ..crate::reconstruct::Args::defaults(&j.images, &site)
         },
         verbose,
     )?;
@@ -150,30 +146,8 @@ pub fn build_site(j: &SiteJob, verbose: u8) -> Result<Vec<(&'static str, f64)>> 
 pub fn run(a: Args, verbose: u8) -> Result<()> {
     let site = a.output.join("site");
     let t = std::time::Instant::now();
-    build_site(
-        &SiteJob {
-            images: &a.images,
-            site: &site,
-            max_image_size: a.max_image_size,
-            seed: a.seed,
-            train_preset: a.train_preset,
-            train_steps: a.train_steps,
-            train_resolution: a.train_resolution,
-            mesh_reference: a.mesh_reference.clone(),
-        },
-        verbose,
-    )?;
+    build_site(&site, &a.site, verbose)?;
     let splats = site_splats(&site)?;
-    if site.join("splats.ply").is_file() && !site::Site::exists(&site) {
-        crate::mesh::run(
-            crate::mesh::Args {
-                site: site.clone(),
-                reference: a.mesh_reference.clone(),
-                ..crate::mesh::Args::defaults(site.clone())
-            },
-            verbose,
-        )?;
-    }
     let flythrough = site.join("render/flythrough");
     crate::render::run(crate::render::Args::fly_through(
         splats.clone(),
@@ -184,7 +158,7 @@ pub fn run(a: Args, verbose: u8) -> Result<()> {
     ))?;
     let run_dir = site.join("runs").join(&a.scenario);
     crate::simulate::run(crate::simulate::Args {
-        seed: Some(a.seed),
+        seed: Some(a.site.seed),
         ..crate::simulate::Args::defaults(&a.scenario, Some(site.clone()), run_dir.clone())
     })?;
     println!("\ndone in {:.0} s. Outputs:", t.elapsed().as_secs_f64());

@@ -41,6 +41,12 @@ pub struct Args {
     /// (path loss, shadowing, fading, line of sight from the site).
     #[arg(long, value_enum)]
     pub channel: Option<ChannelArg>,
+    /// Camera frame size WxH for camera perception (overrides `perception.camera.width/height`).
+    #[arg(long)]
+    pub camera_size: Option<String>,
+    /// Perception ticks per simulated second (overrides `perception.rate_hz`).
+    #[arg(long)]
+    pub perception_hz: Option<f64>,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -69,6 +75,8 @@ impl Args {
             conditions: None,
             record_frames: false,
             channel: None,
+            camera_size: None,
+            perception_hz: None,
         }
     }
 }
@@ -224,6 +232,19 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
                     swarm::perception::Conditions::PRESETS.join(", ")
                 )
             })?;
+        }
+        if let Some(size) = &a.camera_size {
+            let (w, h) = size
+                .split_once('x')
+                .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+                .with_context(|| {
+                    format!("--camera-size {size:?}: write WIDTHxHEIGHT, e.g. 256x144")
+                })?;
+            cfg.perception.camera.width = w;
+            cfg.perception.camera.height = h;
+        }
+        if let Some(hz) = a.perception_hz {
+            cfg.perception.rate_hz = hz;
         }
         match a.channel {
             Some(ChannelArg::Paper) => cfg.channel.mode = swarm::config::ChannelMode::Paper,

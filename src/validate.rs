@@ -13,8 +13,8 @@ use crate::simulate::{ChannelArg, PerceptionMode};
 
 #[derive(clap::Args, Clone)]
 pub struct Args {
-    /// Folder of photos of the site.
-    pub images: PathBuf,
+    #[command(flatten)]
+    pub site: crate::run::SiteOptions,
     /// Output folder: the site in OUT/site, the runs in OUT/runs, the report in OUT/report.{json,html}.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -24,20 +24,16 @@ pub struct Args {
     /// Weather and light for the camera runs, comma-separated (each is one camera run): clear, fog, dusk.
     #[arg(long, value_delimiter = ',', default_value = "clear")]
     pub conditions: Vec<String>,
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    #[arg(long, default_value_t = 1600)]
-    pub max_image_size: u32,
-    /// Training budget for the site's splats (see `swarmtwin train --preset`).
-    #[arg(long, default_value = "demo")]
-    pub train_preset: splat_train::Preset,
-    #[arg(long)]
-    pub train_steps: Option<u32>,
-    #[arg(long)]
-    pub train_resolution: Option<u32>,
     /// Also write every camera's frames of the first camera run (PNG per camera and tick, a mosaic per tick).
     #[arg(long)]
     pub record_frames: bool,
+    /// Camera frame size WxH for the camera runs instead of the scenario's (256x144 by default; smaller is faster
+    /// on a CPU adapter).
+    #[arg(long)]
+    pub camera_size: Option<String>,
+    /// Perception ticks per simulated second for the camera runs instead of the scenario's.
+    #[arg(long)]
+    pub perception_hz: Option<f64>,
     /// Fly the runs again even when their outputs exist.
     #[arg(long)]
     pub rerun: bool,
@@ -92,22 +88,10 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     }
     let t_all = std::time::Instant::now();
     let site = a.output.join("site");
-    let mut seconds: Vec<(String, f64)> = crate::run::build_site(
-        &crate::run::SiteJob {
-            images: &a.images,
-            site: &site,
-            max_image_size: a.max_image_size,
-            seed: a.seed,
-            train_preset: a.train_preset,
-            train_steps: a.train_steps,
-            train_resolution: a.train_resolution,
-            mesh_reference: None,
-        },
-        verbose,
-    )?
-    .into_iter()
-    .map(|(k, v)| (k.to_string(), v))
-    .collect();
+    let mut seconds: Vec<(String, f64)> = crate::run::build_site(&site, &a.site, verbose)?
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
     let mut specs = vec![RunSpec {
         name: "ground_truth".into(),
         perception: PerceptionMode::GroundTruth,
@@ -139,11 +123,13 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
             println!("validate: simulating {} ...", s.name);
             let t = std::time::Instant::now();
             crate::simulate::run(crate::simulate::Args {
-                seed: Some(a.seed),
+                seed: Some(a.site.seed),
                 perception: Some(s.perception),
                 conditions: s.conditions.clone(),
                 channel: s.channel,
                 record_frames: s.record,
+                camera_size: a.camera_size.clone(),
+                perception_hz: a.perception_hz,
                 ..crate::simulate::Args::defaults(&a.scenario, Some(site.clone()), dir.clone())
             })
             .with_context(|| format!("the {} run", s.name))?;
@@ -176,10 +162,10 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let seconds_obj: serde_json::Map<String, Value> =
         seconds.iter().map(|(k, v)| (k.clone(), json!(v))).collect();
     let report = json!({
-        "images": a.images,
+        "images": a.site.images,
         "site": site,
         "scenario": a.scenario,
-        "seed": a.seed,
+        "seed": a.site.seed,
         "detection": {
             "conditions": a.conditions[0],
             "precision": main.get("precision"),

@@ -190,3 +190,59 @@ fn fit_channel_writes_a_preset_that_a_scenario_file_accepts() {
         "{err}"
     );
 }
+
+#[test]
+fn perception_and_validate_flags_fail_with_a_fix() {
+    let d = tempfile::tempdir().unwrap();
+    let err = run_err(
+        swarmtwin()
+            .args(["simulate", "fission_fusion", "--perception", "camera", "-o"])
+            .arg(d.path().join("run")),
+    );
+    assert!(err.contains("--site"), "{err}");
+    let err = run_err(
+        swarmtwin()
+            .args(["simulate", "fission_fusion", "--conditions", "rain", "-o"])
+            .arg(d.path().join("run")),
+    );
+    assert!(
+        err.contains("rain") && err.contains("clear, fog, dusk"),
+        "{err}"
+    );
+    let err = run_err(
+        swarmtwin()
+            .args(["validate", "photos", "--conditions", "clear,rain", "-o"])
+            .arg(d.path().join("val")),
+    );
+    assert!(
+        err.contains("rain") && err.contains("clear, fog, dusk"),
+        "{err}"
+    );
+    assert!(
+        !d.path().join("val").exists(),
+        "nothing is built before the flags are checked"
+    );
+}
+
+#[test]
+fn realistic_channel_run_from_the_command_line() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("run");
+    run_ok(
+        swarmtwin()
+            .args([
+                "simulate",
+                "fission_fusion",
+                "--channel",
+                "realistic",
+                "--no-plots",
+                "-o",
+            ])
+            .arg(&out),
+    );
+    let cfg = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(cfg.contains("mode = \"realistic\""), "{cfg}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["perception"]["mode"], "ground_truth");
+}

@@ -1,7 +1,7 @@
 //! Scoring detections against the truth (for the reports only; the swarm never sees this). Per distance band:
 //! recall over the disturbances a camera could see (inside its image, within `max_range_m`, line of sight clear of
 //! the site), precision over the foe sightings it made, and the range error of the sightings that match a
-//! disturbance (within `max(2 m, 3σ)`).
+//! disturbance (within `max(1 m, 3σ)`).
 
 use glam::Vec3;
 use serde::Serialize;
@@ -76,7 +76,7 @@ impl Scorer {
     pub fn score(&mut self, cam: &Camera, foes: &[Sighting], visible: &[Vec3]) {
         self.frames += 1;
         let c = cam.centre();
-        let gate = |s: &Sighting| (3.0 * s.sigma).max(2.0);
+        let gate = |s: &Sighting| (3.0 * s.sigma).max(1.0);
         for t in visible {
             let r = t.distance(c) as f64;
             let b = &mut self.bands[band(r)];

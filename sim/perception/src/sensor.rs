@@ -156,7 +156,9 @@ impl CameraSensor {
 
     fn record_tick(&mut self, views: &[CameraView]) -> Result<(), String> {
         let n_foes: usize = views.iter().map(|v| v.foes.len()).sum();
-        let want_best = self.best.as_ref().is_none_or(|(n, _)| n_foes > *n);
+        // Not the first tick: nobody has heard anybody yet, so every friend in view is a foe sighting (none of
+        // them reaches the swarm: a UAV without a working link delivers nothing).
+        let want_best = self.ticks > 0 && self.best.as_ref().is_none_or(|(n, _)| n_foes > *n);
         if self.record.is_none() && !want_best {
             return Ok(());
         }

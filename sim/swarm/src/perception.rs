@@ -238,10 +238,14 @@ pub struct CameraPerception {
 }
 
 impl CameraPerception {
-    pub fn new(sensor: Box<dyn Sensor>, cfg: &PerceptionConfig) -> Self {
+    /// `tick_s`: the time between perception ticks (the effective rate's period). A track may coast for at least
+    /// 2.5 ticks whatever `tracker.max_coast_s` says, so sparse ticks do not drop every track between them.
+    pub fn new(sensor: Box<dyn Sensor>, cfg: &PerceptionConfig, tick_s: f64) -> Self {
+        let mut tracker = cfg.tracker.clone();
+        tracker.max_coast_s = tracker.max_coast_s.max(2.5 * tick_s);
         Self {
             sensor,
-            tracker: Tracker::new(cfg.tracker.clone()),
+            tracker: Tracker::new(tracker),
             next_tick: 0.0,
             threat_of_track: Vec::new(),
             detections: 0,
@@ -325,7 +329,7 @@ mod tests {
             range: 5.0,
             sigma: 0.3,
         };
-        let mut p = CameraPerception::new(Box::new(Fixed(vec![d])), &cfg);
+        let mut p = CameraPerception::new(Box::new(Fixed(vec![d])), &cfg, 0.5);
         let mut threats = Vec::new();
         p.fuse(0.0, &[d], &mut threats);
         assert!(threats.is_empty(), "one sighting is not a track yet");

@@ -20,7 +20,7 @@ pub struct TrackerConfig {
     pub gate_chi2: f64,
     /// Updates before a track enters the threat picture.
     pub confirm_hits: u32,
-    /// A track not updated for this long is dropped (s).
+    /// A track not updated for this long is dropped (s); at least 2.5 perception ticks in a world.
     pub max_coast_s: f64,
     /// Initial velocity standard deviation of a new track (m/s).
     pub init_speed_sigma: f64,

@@ -180,7 +180,8 @@ impl World {
     /// Perceive threats through `sensor` (camera perception) instead of reading the disturbances: the threat
     /// picture starts empty and is built from fused detections (`perception` in the config: rate, tracker).
     pub fn attach_sensor(&mut self, sensor: Box<dyn Sensor>) {
-        self.camera = Some(CameraPerception::new(sensor, &self.cfg.perception));
+        let tick_s = (1.0 / self.cfg.perception.rate_hz).max(self.cfg.time.dt_swarm);
+        self.camera = Some(CameraPerception::new(sensor, &self.cfg.perception, tick_s));
         self.threat_source = ThreatSource::Camera;
         self.threats.clear();
         for d in self.disturbances.iter_mut() {
