@@ -39,6 +39,12 @@ fn fission_and_fusion_with_camera_perception() {
     let cam = r.world.camera.as_ref().expect("camera perception");
     assert!(cam.error.is_none(), "{:?}", cam.error);
     assert!(cam.detections > 0, "the cameras saw the threats");
+    // Friends are told apart over the links: no track explosion from the swarm's own UAVs (3 disturbances).
+    assert!(
+        cam.tracker.tracks.len() <= 6,
+        "{} tracks",
+        cam.tracker.tracks.len()
+    );
     let s = &r.summary;
     let fission = s.fission_time_s.expect("fission from camera tracks");
     assert!(

@@ -304,8 +304,16 @@ impl Summary {
             .map(|e| e.t)
             .fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.max(t))));
         let all_fused = w.subswarms.iter().all(|s| s.phase == Phase::Done);
-        let parent_size = w.subswarms.first().map_or(w.uavs.len(), |_| {
-            w.uavs.len() - w.subswarms.iter().map(|s| s.members.len()).sum::<usize>()
+        // The parent's size right after the first fission (sub-swarms split off at that time); later fissions,
+        // possibly of UAVs that had fused back, do not count.
+        let parent_size = w.subswarms.first().map_or(w.uavs.len(), |first| {
+            w.uavs.len().saturating_sub(
+                w.subswarms
+                    .iter()
+                    .filter(|s| s.t_fission == first.t_fission)
+                    .map(|s| s.members.len())
+                    .sum::<usize>(),
+            )
         });
         let last = timeline.last();
         let polarization_before_fission = fission.and_then(|tf| {

@@ -75,8 +75,6 @@ pub struct World {
     pub step_energy: f64,
     /// Camera perception, when the threat picture comes from a sensor ([`World::attach_sensor`]).
     pub camera: Option<CameraPerception>,
-    /// Per UAV, whom it heard at the last step (kept only with camera perception: friend-or-foe needs it).
-    pub last_heard: Vec<Vec<u32>>,
 }
 
 /// A per-entity RNG stream: same seed and id -> same stream, whatever the thread count.
@@ -173,7 +171,6 @@ impl World {
             hits: 0,
             step_energy: 0.0,
             camera: None,
-            last_heard: vec![Vec::new(); n],
         }
     }
 

@@ -57,9 +57,6 @@ impl World {
         );
         lap(2);
         let controls = control::control(&self.cfg, self.t, &mut self.uavs, &sensed, &plan, &links);
-        if self.camera.is_some() {
-            self.last_heard = links.into_iter().map(|l| l.heard).collect();
-        }
         lap(3);
         act::act(self, &plan, &controls);
         lap(4);

@@ -69,7 +69,10 @@ pub fn perceive(w: &mut World) {
         })
         .collect();
     let positions: Vec<V3> = uavs.iter().map(|b| b.position).collect();
-    let friends = known_friends(&w.last_heard, &positions);
+    let jammers: Vec<V3> = w.disturbances.iter().map(|d| d.position()).collect();
+    let mut rng = crate::world::stream(w.cfg.seed, 3, w.steps as usize);
+    let links = broadcast_links(&w.cfg, w.obstacles.as_ref(), &positions, &jammers, &mut rng);
+    let friends = known_friends(&links, &positions);
     let input = SensorInput {
         t: w.t,
         uavs: &uavs,
@@ -78,11 +81,18 @@ pub fn perceive(w: &mut World) {
     };
     match cam.sensor.observe(&input) {
         Ok(detections) => {
+            // A detection reaches the shared picture when its UAV's broadcast is heard by another UAV.
             let alone = w.uavs.len() == 1;
+            let mut heard_by_someone = vec![false; positions.len()];
+            for l in &links {
+                for &j in l {
+                    heard_by_someone[j as usize] = true;
+                }
+            }
             let delivered: Vec<_> = detections
                 .iter()
                 .copied()
-                .filter(|d| alone || w.uavs[d.observer].heard > 0)
+                .filter(|d| alone || heard_by_someone[d.observer])
                 .collect();
             cam.detections += detections.len() as u64;
             cam.delivered += delivered.len() as u64;
@@ -96,9 +106,46 @@ pub fn perceive(w: &mut World) {
     }
 }
 
-/// Per UAV, the positions of the UAVs it knows over its links: its connected part of the last step's "heard"
-/// graph (positions are relayed hop by hop), itself included.
-pub fn known_friends(last_heard: &[Vec<u32>], positions: &[V3]) -> Vec<Vec<V3>> {
+/// Per UAV, whose position broadcast it receives this step: every other UAV whose link to it delivers under the
+/// jamming it suffers (the channel model of `channel`; with `in_the_loop = false` every link works). Independent
+/// of the flocking neighbourhood: a UAV hears the whole swarm's broadcasts, sub-swarms included, as far as the
+/// radio carries them.
+pub fn broadcast_links<R: rand::Rng + ?Sized>(
+    cfg: &crate::config::SimConfig,
+    obstacles: &dyn site::Obstacles,
+    positions: &[V3],
+    jammers: &[V3],
+    rng: &mut R,
+) -> Vec<Vec<u32>> {
+    let channel = crate::channel::Channel::new(&cfg.channel, obstacles);
+    let jam_radius = cfg.swarm.r_c.max(cfg.channel.paper.jam_range);
+    positions
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| {
+            let near: Vec<V3> = jammers
+                .iter()
+                .copied()
+                .filter(|q| crate::controller::norm(crate::controller::sub(*q, p)) <= jam_radius)
+                .collect();
+            let jam = channel.jamming(p, &near, rng);
+            (0..positions.len())
+                .filter(|&j| {
+                    j != i
+                        && (!cfg.channel.in_the_loop || {
+                            let sinr = channel.sinr(positions[j], p, jam, rng);
+                            channel.delivers(sinr, rng)
+                        })
+                })
+                .map(|j| j as u32)
+                .collect()
+        })
+        .collect()
+}
+
+/// Per UAV, the positions of the UAVs it knows over its links: its connected part of the `heard` graph
+/// (positions are relayed hop by hop), itself included.
+pub fn known_friends(heard: &[Vec<u32>], positions: &[V3]) -> Vec<Vec<V3>> {
     let n = positions.len();
     let mut parent: Vec<usize> = (0..n).collect();
     fn root(p: &mut [usize], mut i: usize) -> usize {
@@ -108,8 +155,8 @@ pub fn known_friends(last_heard: &[Vec<u32>], positions: &[V3]) -> Vec<Vec<V3>> 
         }
         i
     }
-    for (i, heard) in last_heard.iter().enumerate().take(n) {
-        for &j in heard {
+    for (i, from) in heard.iter().enumerate().take(n) {
+        for &j in from {
             let (a, b) = (root(&mut parent, i), root(&mut parent, j as usize));
             if a != b {
                 parent[a.max(b)] = a.min(b);
@@ -150,6 +197,24 @@ mod tests {
         assert_eq!(f[0].len(), 3);
         assert_eq!(f[2], f[0]);
         assert_eq!(f[3], vec![pos[3]]);
+    }
+
+    #[test]
+    fn broadcasts_reach_every_uav_the_radio_carries_to_whatever_its_group() {
+        let mut w = world(6, 1);
+        w.uavs[5].group = 1;
+        let pos: Vec<V3> = w.uavs.iter().map(|u| u.s.position()).collect();
+        let mut rng = crate::world::stream(0, 3, 0);
+        let far_jammer = [[1e4, 0.0, 0.0]];
+        let l = broadcast_links(&w.cfg, w.obstacles.as_ref(), &pos, &far_jammer, &mut rng);
+        assert!(l.iter().all(|h| h.len() == 5), "{l:?}");
+        // A strong jammer on UAV 0: it hears nobody, the others still hear it.
+        w.cfg.channel.paper.pi = 1e6;
+        w.cfg.channel.paper.jam_range = 0.2;
+        let on_0 = [pos[0]];
+        let l = broadcast_links(&w.cfg, w.obstacles.as_ref(), &pos, &on_0, &mut rng);
+        assert!(l[0].is_empty());
+        assert!(l[5].contains(&0));
     }
 
     #[test]
