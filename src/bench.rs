@@ -121,7 +121,7 @@ fn bench_perception(a: &Args) -> Result<()> {
         "width": cfg.perception.camera.width,
         "height": cfg.perception.camera.height,
         "rate_hz": cfg.perception.rate_hz,
-        "splats": gaussians::read_ply(&site.join("splats.ply")).map(|g| g.len()).ok(),
+        "splats": stats["splats"],
         // Camera frames (each rendered with its prior map) turned into detections per wall second of the sensor.
         "frames_per_second": ticks * cfg.world.n_uavs as f64 / sensor_seconds.max(1e-9),
         "sim_seconds_per_wall_second": cfg.time.duration / wall,

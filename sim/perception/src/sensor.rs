@@ -299,6 +299,7 @@ impl Sensor for CameraSensor {
         let total = self.scorer.total();
         Ok(serde_json::json!({
             "conditions": self.cfg.conditions.name,
+            "splats": self.scene.len(),
             "precision": total.precision,
             "recall": total.recall,
             "range_error_m": total.range_error_m,

@@ -7,6 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::autopilot::{AirState, Autopilot, Command};
 use crate::config::{AutopilotConfig, DisturbanceConfig, DisturbanceKinematics, Fallback};
 use crate::controller::{V3, add, norm, scale, sub, unit};
+use crate::threats::Threat;
 
 pub struct Disturbance {
     pub id: usize,
@@ -27,6 +28,18 @@ pub struct Disturbance {
 impl Disturbance {
     pub fn position(&self) -> V3 {
         self.state.position()
+    }
+
+    /// This disturbance as a threat known exactly (ground-truth perception).
+    pub fn as_threat(&self) -> Threat {
+        Threat {
+            position: self.position(),
+            velocity: self.state.velocity(),
+            group: self.group,
+            armed: self.armed,
+            ever_assigned: self.ever_assigned,
+            alive: true,
+        }
     }
 }
 

@@ -26,6 +26,7 @@ pub mod scenarios;
 pub mod step;
 pub mod threats;
 pub mod tracking;
+pub mod vec3;
 pub mod world;
 
 pub use config::SimConfig;

@@ -9,9 +9,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::controller::V3;
 use crate::threats::{Threat, ThreatSource};
 use crate::tracking::{Measurement, Tracker, TrackerConfig};
+use crate::vec3::V3;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

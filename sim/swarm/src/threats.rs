@@ -5,8 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::controller::V3;
-use crate::disturbance::Disturbance;
+use crate::vec3::V3;
 
 /// Where the threat picture comes from (`perception.mode` in the scenario).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -36,18 +35,6 @@ pub struct Threat {
 }
 
 impl Threat {
-    /// A threat known exactly: a disturbance's true state.
-    pub fn from_truth(d: &Disturbance) -> Self {
-        Self {
-            position: d.position(),
-            velocity: d.state.velocity(),
-            group: d.group,
-            armed: d.armed,
-            ever_assigned: d.ever_assigned,
-            alive: true,
-        }
-    }
-
     /// A new threat first seen at `position` moving at `velocity` (a new track).
     pub fn seen(position: V3, velocity: V3) -> Self {
         Self {

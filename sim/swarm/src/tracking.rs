@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{V3, add, scale, sub};
+use crate::vec3::{V3, add, scale, sub};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -172,7 +172,7 @@ impl Tracker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::norm;
+    use crate::vec3::norm;
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
 

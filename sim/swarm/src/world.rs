@@ -54,8 +54,6 @@ pub struct World {
     /// What the swarm knows of the threats (ground truth, or fused camera detections): the fission–fusion logic
     /// and the controllers read only this.
     pub threats: Vec<Threat>,
-    /// Where the threat picture comes from (set by `crate::step::sense`).
-    pub threat_source: ThreatSource,
     pub subswarms: Vec<Subswarm>,
     pub events: Vec<Event>,
     pub obstacles: Arc<dyn Obstacles>,
@@ -146,7 +144,7 @@ impl World {
                 armed: true,
             })
             .collect::<Vec<Disturbance>>();
-        let threats = disturbances.iter().map(Threat::from_truth).collect();
+        let threats = disturbances.iter().map(Disturbance::as_threat).collect();
         let n = uavs.len();
         Self {
             cfg,
@@ -155,7 +153,6 @@ impl World {
             uavs,
             disturbances,
             threats,
-            threat_source: ThreatSource::GroundTruth,
             subswarms: Vec::new(),
             events: Vec::new(),
             obstacles,
@@ -174,12 +171,20 @@ impl World {
         }
     }
 
+    /// Where the threat picture comes from: a sensor once one is attached, else the disturbances' true states.
+    pub fn threat_source(&self) -> ThreatSource {
+        if self.camera.is_some() {
+            ThreatSource::Camera
+        } else {
+            ThreatSource::GroundTruth
+        }
+    }
+
     /// Perceive threats through `sensor` (camera perception) instead of reading the disturbances: the threat
     /// picture starts empty and is built from fused detections (`perception` in the config: rate, tracker).
     pub fn attach_sensor(&mut self, sensor: Box<dyn Sensor>) {
         let tick_s = (1.0 / self.cfg.perception.rate_hz).max(self.cfg.time.dt_swarm);
         self.camera = Some(CameraPerception::new(sensor, &self.cfg.perception, tick_s));
-        self.threat_source = ThreatSource::Camera;
         self.threats.clear();
         for d in self.disturbances.iter_mut() {
             d.group = None;

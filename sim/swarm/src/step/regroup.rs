@@ -14,7 +14,7 @@ use crate::world::{GroupStats, World};
 /// trajectories; `ever_assigned` feeds the counterpoint metric).
 pub fn regroup(w: &mut World, stats: &[GroupStats]) {
     w.regroup(stats);
-    match w.threat_source {
+    match w.threat_source() {
         ThreatSource::GroundTruth => {
             for (d, t) in w.disturbances.iter_mut().zip(&w.threats) {
                 d.group = t.group;

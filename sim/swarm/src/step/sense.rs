@@ -21,7 +21,7 @@ pub struct Sensed {
 /// state (the fission bookkeeping on it is kept); with camera perception a tick renders and detects ([`perceive`]),
 /// other steps predict the tracks.
 pub fn sense(w: &mut World) -> Sensed {
-    match w.threat_source {
+    match w.threat_source() {
         ThreatSource::GroundTruth => {
             for (t, d) in w.threats.iter_mut().zip(&w.disturbances) {
                 t.position = d.position();
@@ -219,9 +219,24 @@ mod tests {
 
     #[test]
     fn camera_threats_are_not_overwritten_by_the_truth() {
+        struct Blind;
+        impl crate::perception::Sensor for Blind {
+            fn observe(
+                &mut self,
+                _: &SensorInput,
+            ) -> Result<Vec<crate::perception::Detection>, String> {
+                Ok(Vec::new())
+            }
+        }
         let mut w = world(6, 2);
-        w.threat_source = ThreatSource::Camera;
-        w.threats[0].position = [1.0, 2.0, 3.0];
+        w.attach_sensor(Box::new(Blind));
+        assert_eq!(w.threat_source(), ThreatSource::Camera);
+        assert!(
+            w.threats.is_empty(),
+            "camera perception starts knowing nothing"
+        );
+        w.threats
+            .push(crate::threats::Threat::seen([1.0, 2.0, 3.0], [0.0; 3]));
         sense(&mut w);
         assert_eq!(w.threats[0].position, [1.0, 2.0, 3.0]);
     }
