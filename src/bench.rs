@@ -30,7 +30,8 @@ pub struct Args {
     /// Train the shipped brighton survey at the demo preset (600 steps, 320 px) from our own reconstruction (train).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub brighton: bool,
-    /// The site whose collision mesh is measured (mesh) or whose splats the cameras render (perception); default: the
+    /// The site whose collision mesh is measured (mesh) or whose splats the cameras render (perception, and the last
+    /// row of render); default: the
     /// demo's site.
     #[arg(long, default_value = "out/demo/site")]
     pub site: std::path::PathBuf,
@@ -231,15 +232,34 @@ fn bench_render(a: &Args) -> Result<()> {
                 1
             };
             let b = splat_render::bench::bench_render(&ctx, n, w, h, cameras, a.min_seconds)?;
-            if a.json {
-                println!("{}", serde_json::to_string(&b)?);
-            } else {
-                println!(
-                    "{:>9} splats  {:>4}x{:<4} x{:<3} {:>8.2} frames/s  ({})",
-                    b.splats, b.width, b.height, b.cameras, b.frames_per_second, b.adapter
-                );
-            }
+            print_render_row(&b, a.json)?;
         }
+    }
+    // The demo site's trained splats seen by a 20-UAV swarm's cameras (what camera perception renders each tick).
+    let splats = a.site.join("splats.ply");
+    if splats.is_file() {
+        let g = gaussians::read_ply(&splats)?;
+        let cams = splat_render::bench::site_cameras(&g, a.cameras.max(1), 256, 144);
+        let label = splats.display().to_string();
+        let b = splat_render::bench::bench_scene(&ctx, &label, &g, &cams, a.min_seconds)?;
+        print_render_row(&b, a.json)?;
+    } else {
+        eprintln!(
+            "bench render: no {} (run `make demo` or pass --site) - the site row is skipped",
+            splats.display()
+        );
+    }
+    Ok(())
+}
+
+fn print_render_row(b: &splat_render::bench::RenderBench, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(b)?);
+    } else {
+        println!(
+            "{:>9} splats  {:>4}x{:<4} x{:<3} {:>8.2} frames/s  {} ({})",
+            b.splats, b.width, b.height, b.cameras, b.frames_per_second, b.scene, b.adapter
+        );
     }
     Ok(())
 }

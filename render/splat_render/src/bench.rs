@@ -14,7 +14,7 @@ use crate::camera::{Camera, Intrinsics};
 use crate::context::GpuContext;
 use crate::error::RenderError;
 use crate::forward::SplatRenderer;
-use crate::reference::RenderSettings;
+use crate::types::RenderSettings;
 
 /// `n` random degree-`degree` splats in a 20 m cube centred on the origin (seeded).
 pub fn synthetic_scene(n: usize, degree: u32, seed: u64) -> Gaussians {
@@ -68,8 +68,43 @@ pub fn orbit_cameras(count: usize, width: u32, height: u32) -> Vec<Camera> {
         .collect()
 }
 
+/// `count` UAV-like cameras of `width` x `height` (90° horizontal FOV, 15° down) over a trained site: on a circle
+/// of a quarter of the splats' horizontal extent around their centre, 10 m above their median height, each looking
+/// along the circle (what a swarm's cameras see in `sim/perception`).
+pub fn site_cameras(g: &Gaussians, count: usize, width: u32, height: u32) -> Vec<Camera> {
+    let sorted = |axis: fn(&Vec3) -> f32| {
+        let mut v: Vec<f32> = g.means.iter().map(axis).collect();
+        v.sort_by(f32::total_cmp);
+        v
+    };
+    let (xs, ys, zs) = (sorted(|p| p.x), sorted(|p| p.y), sorted(|p| p.z));
+    let q = |v: &[f32], f: f32| {
+        v.get((v.len().saturating_sub(1) as f32 * f) as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    let centre = Vec3::new(q(&xs, 0.5), q(&ys, 0.5), q(&zs, 0.5) + 10.0);
+    let radius = 0.25 * (q(&xs, 0.95) - q(&xs, 0.05)).max(q(&ys, 0.95) - q(&ys, 0.05));
+    (0..count)
+        .map(|i| {
+            let a = i as f32 / count as f32 * std::f32::consts::TAU;
+            let eye = centre + radius * Vec3::new(a.cos(), a.sin(), 0.0);
+            let ahead = Vec3::new(-a.sin(), a.cos(), -15f32.to_radians().tan());
+            Camera::look_at(
+                eye,
+                eye + ahead,
+                Vec3::Z,
+                Intrinsics::from_fov(width, height, 90.0),
+            )
+            .expect("site camera")
+        })
+        .collect()
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct RenderBench {
+    /// `random` (the synthetic cube) or the site's splat file.
+    pub scene: String,
     pub splats: usize,
     pub width: u32,
     pub height: u32,
@@ -82,7 +117,8 @@ pub struct RenderBench {
     pub seconds: f64,
 }
 
-/// Render `cameras` cameras per batch, once to warm up and then until `min_seconds` have passed (at least once).
+/// Render `cameras` cameras per batch of the random cube scene, once to warm up and then until `min_seconds` have
+/// passed (at least once).
 pub fn bench_render(
     ctx: &GpuContext,
     splats: usize,
@@ -92,26 +128,38 @@ pub fn bench_render(
     min_seconds: f64,
 ) -> Result<RenderBench, RenderError> {
     let g = synthetic_scene(splats, 3, 42);
-    let mut r = SplatRenderer::new(ctx);
-    let scene = r.upload(&g)?;
     let cams = orbit_cameras(cameras, width, height);
+    bench_scene(ctx, "random", &g, &cams, min_seconds)
+}
+
+/// Render the batch `cams` of `g`, once to warm up and then until `min_seconds` have passed (at least once).
+pub fn bench_scene(
+    ctx: &GpuContext,
+    scene: &str,
+    g: &Gaussians,
+    cams: &[Camera],
+    min_seconds: f64,
+) -> Result<RenderBench, RenderError> {
+    let mut r = SplatRenderer::new(ctx);
+    let uploaded = r.upload(g)?;
     let s = RenderSettings::default();
-    r.render(&scene, &cams, &s, None)?;
+    r.render(&uploaded, cams, &s, None)?;
     let t = Instant::now();
     let mut repeats = 0;
     while repeats == 0 || t.elapsed().as_secs_f64() < min_seconds {
-        r.render(&scene, &cams, &s, None)?;
+        r.render(&uploaded, cams, &s, None)?;
         repeats += 1;
     }
     let seconds = t.elapsed().as_secs_f64();
     Ok(RenderBench {
-        splats,
-        width,
-        height,
-        cameras,
-        frames_per_second: (repeats * cameras) as f64 / seconds,
+        scene: scene.to_string(),
+        splats: g.len(),
+        width: cams.first().map_or(0, |c| c.width),
+        height: cams.first().map_or(0, |c| c.height),
+        cameras: cams.len(),
+        frames_per_second: (repeats * cams.len()) as f64 / seconds,
         adapter: ctx.adapter_description(),
-        sh_degree: 3,
+        sh_degree: g.sh_degree,
         repeats,
         seconds,
     })

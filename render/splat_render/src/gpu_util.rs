@@ -11,8 +11,8 @@ pub enum Binding {
     Uniform,
     StorageRead,
     StorageReadWrite,
-    /// An unfilterable float texture read with `textureLoad`.
-    Texture,
+    /// An array of unfilterable float textures read with `textureLoad` (one layer per camera of a batch).
+    TextureArray,
 }
 
 pub fn layout(
@@ -40,9 +40,9 @@ pub fn layout(
                     has_dynamic_offset: false,
                     min_binding_size: None,
                 },
-                Binding::Texture => wgpu::BindingType::Texture {
+                Binding::TextureArray => wgpu::BindingType::Texture {
                     sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                    view_dimension: wgpu::TextureViewDimension::D2,
+                    view_dimension: wgpu::TextureViewDimension::D2Array,
                     multisampled: false,
                 },
             },
@@ -58,11 +58,16 @@ pub fn layout(
 /// The shared declarations every splat pass starts with.
 pub const COMMON_WGSL: &str = include_str!("forward/shaders/common.wgsl");
 
-/// `(name, common.wgsl + body)` for each shader of a pass family.
+/// `(name, constants + common.wgsl + body)` for each shader of a pass family.
 pub fn with_common(bodies: &[(&'static str, &str)]) -> Vec<(&'static str, String)> {
     bodies
         .iter()
-        .map(|(name, body)| (*name, format!("{COMMON_WGSL}\n{body}")))
+        .map(|(name, body)| {
+            (
+                *name,
+                format!("{}\n{COMMON_WGSL}\n{body}", crate::types::wgsl_constants()),
+            )
+        })
         .collect()
 }
 

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use image::{ImageBuffer, Luma, Rgb};
 
-use crate::reference::Frame;
+use crate::types::Frame;
 
 fn save_atomic<P, C>(img: &ImageBuffer<P, C>, path: &Path) -> std::io::Result<()>
 where

@@ -9,7 +9,8 @@
 //! * [`GpuContext`]: the adapter, picked from `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` (lavapipe works).
 //! * [`SplatRenderer`]: the tile-based compute rasteriser, for batches of cameras ([`forward`]).
 //! * [`mesh`]: triangle meshes depth-tested against the splats.
-//! * [`reference`]: the plain-Rust rasteriser that every GPU kernel is tested against (slow and clear).
+//! * [`reference`]: the plain-Rust rasteriser that every GPU kernel is tested against (slow and clear), and
+//!   [`reference_backward`], its f64 forward and backward; both use one projection and the constants of [`types`].
 //! * [`cameras`]: camera files (`CAMERAS.json`, COLMAP models, trajectories).
 
 pub mod backward;
@@ -20,16 +21,21 @@ pub mod cameras;
 pub mod context;
 pub mod error;
 pub mod forward;
+pub mod gpu_types;
 mod gpu_util;
 pub mod image_io;
 
 pub mod mesh;
 pub mod reference;
 pub mod reference_backward;
+mod reference_project;
+pub mod types;
 
+pub use backward::SplatBackward;
 pub use camera::{Camera, Intrinsics};
 pub use context::GpuContext;
 pub use error::RenderError;
-pub use forward::{GpuScene, SplatRenderer};
+pub use forward::{GpuScene, RenderOutput, SplatRenderer};
 pub use mesh::{MeshScene, TriangleMesh};
-pub use reference::{Frame, RenderSettings, render_reference};
+pub use reference::render_reference;
+pub use types::{Frame, RenderSettings};

@@ -8,7 +8,7 @@ use wgpu::util::DeviceExt;
 
 use crate::camera::Camera;
 use crate::context::GpuContext;
-use crate::forward::CameraUniform;
+use crate::gpu_types::CameraUniform;
 use crate::gpu_util::{self, Binding, Resource};
 
 /// One vertex as the mesh shader reads it (flat shading: normals per face).
@@ -139,15 +139,27 @@ impl MeshScene {
 const LAYER_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
+/// The mesh layers of a batch: one array layer per camera, a view of each to draw into and one of the whole array
+/// for the rasteriser, and the depth buffer the cameras share in turn.
+struct Target {
+    layers: wgpu::Texture,
+    layer_views: Vec<wgpu::TextureView>,
+    array_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+}
+
 pub(crate) struct MeshPass {
     device: wgpu::Device,
     pipeline: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
-    target: Option<(wgpu::Texture, wgpu::TextureView, wgpu::TextureView)>,
+    target: Option<Target>,
 }
 
-pub fn shader_source() -> &'static str {
-    include_str!("shaders/mesh.wgsl")
+/// The mesh shader, after the shared constants and `common.wgsl` (its `Camera` struct).
+pub fn shader_source() -> String {
+    gpu_util::with_common(&[("mesh", include_str!("shaders/mesh.wgsl"))])
+        .remove(0)
+        .1
 }
 
 impl MeshPass {
@@ -213,30 +225,34 @@ impl MeshPass {
             layout,
             target: None,
         };
-        pass.ensure_target(ctx, 1, 1);
+        pass.ensure_target(ctx, 1, 1, 1);
         pass
     }
 
-    /// Make the mesh layer at least `width` x `height`.
-    pub fn ensure_target(&mut self, ctx: &GpuContext, width: u32, height: u32) {
-        if let Some((t, _, _)) = &self.target
-            && t.width() >= width
-            && t.height() >= height
+    /// Make the mesh layers at least `width` x `height`, `count` of them; true when they were (re)made.
+    pub fn ensure_target(&mut self, ctx: &GpuContext, width: u32, height: u32, count: u32) -> bool {
+        if let Some(t) = &self.target
+            && t.layers.width() >= width
+            && t.layers.height() >= height
+            && t.layers.depth_or_array_layers() >= count
         {
-            return;
+            return false;
         }
-        let (w, h) = self.target.as_ref().map_or((width, height), |(t, _, _)| {
-            (t.width().max(width), t.height().max(height))
+        let (w, h, n) = self.target.as_ref().map_or((width, height, count), |t| {
+            (
+                t.layers.width().max(width),
+                t.layers.height().max(height),
+                t.layers.depth_or_array_layers().max(count),
+            )
         });
-        let size = wgpu::Extent3d {
-            width: w,
-            height: h,
-            depth_or_array_layers: 1,
-        };
-        let make = |label, format, usage| {
+        let make = |label, format, usage, layers| {
             ctx.device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
-                size,
+                size: wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: layers,
+                },
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
@@ -245,26 +261,48 @@ impl MeshPass {
                 view_formats: &[],
             })
         };
-        let layer = make(
-            "mesh layer",
+        let layers = make(
+            "mesh layers",
             LAYER_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            n,
         );
         let depth = make(
             "mesh depth",
             DEPTH_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT,
+            1,
         );
-        let layer_view = layer.create_view(&Default::default());
+        let layer_views = (0..n)
+            .map(|l| {
+                layers.create_view(&wgpu::TextureViewDescriptor {
+                    dimension: Some(wgpu::TextureViewDimension::D2),
+                    base_array_layer: l,
+                    array_layer_count: Some(1),
+                    ..Default::default()
+                })
+            })
+            .collect();
+        let array_view = layers.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            ..Default::default()
+        });
         let depth_view = depth.create_view(&Default::default());
-        self.target = Some((layer, layer_view, depth_view));
+        self.target = Some(Target {
+            layers,
+            layer_views,
+            array_view,
+            depth_view,
+        });
+        true
     }
 
-    pub fn layer_view(&self) -> &wgpu::TextureView {
-        &self.target.as_ref().expect("mesh target").1
+    /// All layers, as the rasteriser reads them.
+    pub fn layers_view(&self) -> &wgpu::TextureView {
+        &self.target.as_ref().expect("mesh target").array_view
     }
 
-    /// Draw `meshes` for one camera whose uniform sits at `offset` in `cameras`.
+    /// Draw `meshes` into layer `layer` for one camera whose uniform sits at `offset` in `cameras`.
     pub fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -272,11 +310,13 @@ impl MeshPass {
         offset: u32,
         cam: &Camera,
         meshes: &MeshScene,
+        layer: u32,
     ) {
         let Some(vertices) = &meshes.vertices else {
             return;
         };
-        let (_, layer, depth) = self.target.as_ref().expect("mesh target");
+        let t = self.target.as_ref().expect("mesh target");
+        let (layer, depth) = (&t.layer_views[layer as usize], &t.depth_view);
         let group = gpu_util::bind_group(
             &self.device,
             "mesh camera",

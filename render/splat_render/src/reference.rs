@@ -1,78 +1,14 @@
-//! The reference rasteriser: per splat EWA projection (Jacobian clamp 1.3 · tan(FoV/2), low-pass 0.3, 3σ radius),
-//! depth sort, then per pixel of each touched 16×16 tile front-to-back alpha blending (α ≤ 0.99, skip α < 1/255, stop before T < 1e-4).
+//! The f32 reference rasteriser: per splat EWA projection (Jacobian clamp [`TAN_CLAMP`] · tan(FoV/2), low-pass,
+//! 3σ radius), depth sort, then per pixel of each touched 16×16 tile front-to-back alpha blending (α ≤
+//! [`ALPHA_MAX`], skip α < [`ALPHA_MIN`], stop before T < [`T_MIN`]); the constants live in [`crate::types`].
 
-use gaussians::{Gaussians, sh};
-use glam::{Mat2, Mat3, Vec2, Vec3};
+use gaussians::Gaussians;
+use glam::{Mat2, Vec2, Vec3};
 
 use crate::camera::Camera;
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RenderSettings {
-    pub near: f32,
-    pub far: f32,
-    pub background: Vec3,
-    /// Variance added to the 2-D covariance (anti-aliasing low-pass), pixels².
-    pub low_pass: f32,
-}
-
-impl Default for RenderSettings {
-    fn default() -> Self {
-        Self {
-            near: 0.01,
-            far: 1e10,
-            background: Vec3::ZERO,
-            low_pass: 0.3,
-        }
-    }
-}
-
-/// One rendered camera: row-major pixels, top row first.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Frame {
-    pub width: u32,
-    pub height: u32,
-    pub rgb: Vec<Vec3>,
-    pub alpha: Vec<f32>,
-    /// Expected camera-space depth `Σ α T z / (1 − T)` (0 where nothing was hit). With a mesh layer the mesh is an
-    /// opaque last layer: `Σ α T z + T z_mesh`.
-    pub depth: Vec<f32>,
-    /// Median depth: the camera z of the splat (or mesh) at which the accumulated opacity first reaches ½; 0 where it
-    /// never does.
-    pub depth_median: Vec<f32>,
-}
-
-impl Frame {
-    /// Depth as distance from the camera centre (AirSim `DepthPerspective`) from camera-z depth (`DepthPlanar`).
-    pub fn perspective_depth(&self, cam: &Camera, planar: &[f32]) -> Vec<f32> {
-        (0..self.height)
-            .flat_map(|j| (0..self.width).map(move |i| (i, j)))
-            .zip(planar)
-            .map(|((i, j), z)| {
-                let x = (i as f32 + 0.5 - cam.cx) / cam.fx;
-                let y = (j as f32 + 0.5 - cam.cy) / cam.fy;
-                z * (x * x + y * y + 1.0).sqrt()
-            })
-            .collect()
-    }
-
-    /// 8-bit sRGB-less RGB bytes (values clamped to 0..1), row-major, top row first.
-    pub fn rgb8(&self) -> Vec<u8> {
-        self.rgb
-            .iter()
-            .flat_map(|c| {
-                c.to_array()
-                    .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
-            })
-            .collect()
-    }
-}
-
-/// What an opaque mesh leaves at one pixel: its shaded colour and camera z.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MeshSample {
-    pub colour: Vec3,
-    pub z: f32,
-}
+use crate::reference_project;
+use crate::types::{ALPHA_MAX, ALPHA_MIN, T_MIN, pixel_rect};
+pub use crate::types::{Frame, MeshSample, RenderSettings};
 
 /// A splat after projection.
 #[derive(Debug, Clone, Copy)]
@@ -87,57 +23,18 @@ pub struct Projected {
     pub opacity: f32,
 }
 
-fn quat_to_mat(q: glam::Quat) -> Mat3 {
-    Mat3::from_quat(q.normalize())
-}
-
-/// Stage 1 for one splat; None when culled.
+/// Stage 1 for one splat (the references' one projection, [`crate::reference_project`], rounded to f32); None when
+/// culled.
 pub fn project(g: &Gaussians, i: usize, cam: &Camera, s: &RenderSettings) -> Option<Projected> {
-    let p = cam.to_camera(g.means[i]);
-    if p.z <= s.near || p.z >= s.far {
-        return None;
-    }
-    let r = quat_to_mat(g.rotations[i]);
-    let sc = g.scale(i);
-    let m = r * Mat3::from_diagonal(sc);
-    let sigma = m * m.transpose();
-    let sigma_cam = cam.rot_cw * sigma * cam.rot_cw.transpose();
-    let tan_x = 0.5 * cam.width as f32 / cam.fx;
-    let tan_y = 0.5 * cam.height as f32 / cam.fy;
-    let tx = (p.x / p.z).clamp(-1.3 * tan_x, 1.3 * tan_x) * p.z;
-    let ty = (p.y / p.z).clamp(-1.3 * tan_y, 1.3 * tan_y) * p.z;
-    // J rows: [fx/z, 0, −fx tx/z²], [0, fy/z, −fy ty/z²].
-    let j0 = Vec3::new(cam.fx / p.z, 0.0, -cam.fx * tx / (p.z * p.z));
-    let j1 = Vec3::new(0.0, cam.fy / p.z, -cam.fy * ty / (p.z * p.z));
-    let a = j0.dot(sigma_cam * j0) + s.low_pass;
-    let b = j0.dot(sigma_cam * j1);
-    let c = j1.dot(sigma_cam * j1) + s.low_pass;
-    let det = a * c - b * b;
-    if det <= 0.0 {
-        return None;
-    }
-    let conic = Vec3::new(c / det, -b / det, a / det);
-    let mid = 0.5 * (a + c);
-    let lambda = mid + (mid * mid - det).max(0.1).sqrt();
-    let radius = (3.0 * lambda.sqrt()).ceil();
-    let mean2d = Vec2::from(cam.project(p));
-    if mean2d.x + radius < 0.0
-        || mean2d.y + radius < 0.0
-        || mean2d.x - radius > cam.width as f32
-        || mean2d.y - radius > cam.height as f32
-    {
-        return None;
-    }
-    let dir = (g.means[i] - cam.centre()).normalize();
-    let colour = sh::eval_colour(g.sh_degree, g.sh_of(i), dir);
-    Some(Projected {
-        index: i,
-        mean2d,
-        conic,
-        radius,
-        depth: p.z,
-        colour,
-        opacity: g.opacity(i),
+    let c = reference_project::cam_d(cam);
+    reference_project::project(g, i, &c, cam, s).map(|p| Projected {
+        index: p.index,
+        mean2d: p.mean2d.as_vec2(),
+        conic: p.conic.as_vec3(),
+        radius: p.radius as f32,
+        depth: p.p.z as f32,
+        colour: p.colour.as_vec3(),
+        opacity: p.opacity as f32,
     })
 }
 
@@ -159,35 +56,31 @@ pub fn render_reference_with_mesh(
     s: &RenderSettings,
     mesh: Option<&[Option<MeshSample>]>,
 ) -> Frame {
-    let (w, h) = (cam.width as usize, cam.height as usize);
     let mut splats: Vec<Projected> = (0..g.len()).filter_map(|i| project(g, i, cam, s)).collect();
     splats.sort_by(|a, b| a.depth.total_cmp(&b.depth).then(a.index.cmp(&b.index)));
+    rasterize(&splats, cam.width, cam.height, s, mesh)
+}
+
+/// Stages 2-5 for one camera: blend `splats` (projected and sorted front to back) into a `width` x `height` frame
+/// over an optional mesh layer.
+pub fn rasterize(
+    splats: &[Projected],
+    width: u32,
+    height: u32,
+    s: &RenderSettings,
+    mesh: Option<&[Option<MeshSample>]>,
+) -> Frame {
+    let (w, h) = (width as usize, height as usize);
     let mut rgb = vec![Vec3::ZERO; w * h];
     let mut depth = vec![0.0f32; w * h];
     let mut t = vec![1.0f32; w * h];
     let mut done = vec![false; w * h];
     let mut median = vec![0.0f32; w * h];
     let mesh_at = |k: usize| mesh.and_then(|m| m[k]);
-    for sp in &splats {
+    for sp in splats {
         // Every pixel of the 16×16 tiles the splat's 3σ square touches, as the tiled GPU rasteriser (and the
         // reference 3DGS) evaluates them: opaque splats still pass the 1/255 cut a little beyond 3σ.
-        let tile = crate::forward::TILE as f32;
-        let tiles_x = w.div_ceil(crate::forward::TILE as usize) as f32;
-        let tiles_y = h.div_ceil(crate::forward::TILE as usize) as f32;
-        let tx0 = ((sp.mean2d.x - sp.radius) / tile)
-            .floor()
-            .clamp(0.0, tiles_x) as usize;
-        let ty0 = ((sp.mean2d.y - sp.radius) / tile)
-            .floor()
-            .clamp(0.0, tiles_y) as usize;
-        let tx1 = ((sp.mean2d.x + sp.radius) / tile)
-            .ceil()
-            .clamp(0.0, tiles_x) as usize;
-        let ty1 = ((sp.mean2d.y + sp.radius) / tile)
-            .ceil()
-            .clamp(0.0, tiles_y) as usize;
-        let t16 = crate::forward::TILE as usize;
-        let (x0, y0, x1, y1) = (tx0 * t16, ty0 * t16, (tx1 * t16).min(w), (ty1 * t16).min(h));
+        let [x0, y0, x1, y1] = pixel_rect(sp.mean2d, sp.radius, width, height);
         for py in y0..y1 {
             for px in x0..x1 {
                 let k = py * w + px;
@@ -206,12 +99,12 @@ pub fn render_reference_with_mesh(
                 if power > 0.0 {
                     continue;
                 }
-                let alpha = (sp.opacity * power.exp()).min(0.99);
-                if alpha < 1.0 / 255.0 {
+                let alpha = (sp.opacity * power.exp()).min(ALPHA_MAX);
+                if alpha < ALPHA_MIN {
                     continue;
                 }
                 let next = t[k] * (1.0 - alpha);
-                if next < 1e-4 {
+                if next < T_MIN {
                     done[k] = true;
                     continue;
                 }
@@ -243,8 +136,8 @@ pub fn render_reference_with_mesh(
         }
     }
     Frame {
-        width: cam.width,
-        height: cam.height,
+        width,
+        height,
         rgb,
         alpha,
         depth,

@@ -7,11 +7,11 @@
 //! gradient through the SH viewing direction.
 
 use gaussians::{Gaussians, sh};
-use glam::{DMat2, DMat3, DQuat, DVec2, DVec3, Vec3};
+use glam::{DMat2, DMat3, DQuat, DVec2, DVec3};
 
 use crate::camera::Camera;
-use crate::forward::TILE;
-use crate::reference::RenderSettings;
+use crate::reference_project::{CamD, Proj, cam_d, project, rot, v};
+use crate::types::{ALPHA_MAX, ALPHA_MIN, RenderSettings, T_MIN};
 
 /// Which hard cuts the rasteriser applies.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,9 +26,9 @@ pub struct Thresholds {
 impl Thresholds {
     /// The renderer's constants.
     pub const RENDER: Self = Self {
-        alpha_max: 0.99,
-        alpha_min: 1.0 / 255.0,
-        t_min: 1e-4,
+        alpha_max: ALPHA_MAX as f64,
+        alpha_min: ALPHA_MIN as f64,
+        t_min: T_MIN as f64,
         tile_cut: true,
     };
 
@@ -69,116 +69,15 @@ impl Grads {
     }
 }
 
-/// One splat after projection, with what its backward needs.
-#[derive(Debug, Clone, Copy)]
-struct Proj {
-    index: usize,
-    p: DVec3,
-    mean2d: DVec2,
-    conic: DVec3,
-    radius: f64,
-    colour: DVec3,
-    /// Which colour channels were clamped at 0.
-    clamped: [bool; 3],
-    opacity: f64,
-}
-
-fn rot(q: DQuat) -> DMat3 {
-    DMat3::from_quat(q.normalize())
-}
-
-fn v(a: Vec3) -> DVec3 {
-    a.as_dvec3()
-}
-
-struct CamD {
-    w: DMat3,
-    t: DVec3,
-    fx: f64,
-    fy: f64,
-    cx: f64,
-    cy: f64,
-    lim_x: f64,
-    lim_y: f64,
-    centre: DVec3,
-}
-
-fn cam_d(cam: &Camera) -> CamD {
-    CamD {
-        w: cam.rot_cw.as_dmat3(),
-        t: v(cam.t_cw),
-        fx: cam.fx as f64,
-        fy: cam.fy as f64,
-        cx: cam.cx as f64,
-        cy: cam.cy as f64,
-        lim_x: 1.3 * 0.5 * cam.width as f64 / cam.fx as f64,
-        lim_y: 1.3 * 0.5 * cam.height as f64 / cam.fy as f64,
-        centre: v(cam.centre()),
-    }
-}
-
-fn project(g: &Gaussians, i: usize, c: &CamD, cam: &Camera, s: &RenderSettings) -> Option<Proj> {
-    let p = c.w * v(g.means[i]) + c.t;
-    if p.z <= s.near as f64 || p.z >= s.far as f64 {
-        return None;
-    }
-    let m = rot(g.rotations[i].as_dquat()) * DMat3::from_diagonal(v(g.log_scales[i]).exp());
-    let sigma_c = c.w * (m * m.transpose()) * c.w.transpose();
-    let tx = (p.x / p.z).clamp(-c.lim_x, c.lim_x) * p.z;
-    let ty = (p.y / p.z).clamp(-c.lim_y, c.lim_y) * p.z;
-    let j0 = DVec3::new(c.fx / p.z, 0.0, -c.fx * tx / (p.z * p.z));
-    let j1 = DVec3::new(0.0, c.fy / p.z, -c.fy * ty / (p.z * p.z));
-    let lp = s.low_pass as f64;
-    let a = j0.dot(sigma_c * j0) + lp;
-    let b = j0.dot(sigma_c * j1);
-    let cc = j1.dot(sigma_c * j1) + lp;
-    let det = a * cc - b * b;
-    if det <= 0.0 {
-        return None;
-    }
-    let mid = 0.5 * (a + cc);
-    let lambda = mid + (mid * mid - det).max(0.1).sqrt();
-    let radius = (3.0 * lambda.sqrt()).ceil();
-    let mean2d = DVec2::new(c.fx * p.x / p.z + c.cx, c.fy * p.y / p.z + c.cy);
-    if mean2d.x + radius < 0.0
-        || mean2d.y + radius < 0.0
-        || mean2d.x - radius > cam.width as f64
-        || mean2d.y - radius > cam.height as f64
-    {
-        return None;
-    }
-    let dir = (v(g.means[i]) - c.centre).normalize();
-    let basis = sh::basis(g.sh_degree, dir.as_vec3());
-    let mut raw = DVec3::splat(0.5);
-    for (k, b) in basis.iter().enumerate() {
-        raw += DVec3::from_array(g.sh_of(i)[k].map(|x| x as f64)) * *b as f64;
-    }
-    Some(Proj {
-        index: i,
-        p,
-        mean2d,
-        conic: DVec3::new(cc / det, -b / det, a / det),
-        radius,
-        colour: raw.max(DVec3::ZERO),
-        clamped: [raw.x < 0.0, raw.y < 0.0, raw.z < 0.0],
-        opacity: 1.0 / (1.0 + (-(g.opacity_logits[i] as f64)).exp()),
-    })
-}
-
 /// Pixel rectangle `[x0, x1) × [y0, y1)` a splat is evaluated over.
 fn pixel_rect(sp: &Proj, w: usize, h: usize, th: &Thresholds) -> (usize, usize, usize, usize) {
     if !th.tile_cut {
         return (0, 0, w, h);
     }
-    let t = TILE as f64;
-    let tiles_x = w.div_ceil(TILE as usize) as f64;
-    let tiles_y = h.div_ceil(TILE as usize) as f64;
-    let tx0 = ((sp.mean2d.x - sp.radius) / t).floor().clamp(0.0, tiles_x) as usize;
-    let ty0 = ((sp.mean2d.y - sp.radius) / t).floor().clamp(0.0, tiles_y) as usize;
-    let tx1 = ((sp.mean2d.x + sp.radius) / t).ceil().clamp(0.0, tiles_x) as usize;
-    let ty1 = ((sp.mean2d.y + sp.radius) / t).ceil().clamp(0.0, tiles_y) as usize;
-    let t16 = TILE as usize;
-    (tx0 * t16, ty0 * t16, (tx1 * t16).min(w), (ty1 * t16).min(h))
+    // The GPU's tile rectangle (in f32, as the GPU computes it).
+    let [x0, y0, x1, y1] =
+        crate::types::pixel_rect(sp.mean2d.as_vec2(), sp.radius as f32, w as u32, h as u32);
+    (x0, y0, x1, y1)
 }
 
 fn alpha_of(sp: &Proj, px: usize, py: usize, th: &Thresholds) -> Option<(f64, f64, DVec2)> {

@@ -8,7 +8,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use splat_render::RenderSettings;
 use splat_render::reference_backward::{Thresholds, backward_f64};
-use splat_render::{Camera, SplatRenderer};
+use splat_render::{Camera, SplatBackward, SplatRenderer};
 
 fn setup(n: usize, degree: u32, seed: u64) -> (gaussians::Gaussians, Camera, Vec<Vec3>) {
     let mut g = random_scene(n, degree, seed);
@@ -48,6 +48,7 @@ fn close(name: &str, gpu: &[f64], cpu: &[f64], rel: f64) {
 fn gpu_gradients_match_the_reference_backward() {
     let ctx = gpu();
     let mut r = SplatRenderer::new(&ctx);
+    let back = SplatBackward::new(&r);
     for (n, degree, seed) in [(200usize, 0u32, 1u64), (600, 1, 2), (300, 3, 3)] {
         let (g, cam, dl) = setup(n, degree, seed);
         let s = RenderSettings {
@@ -55,8 +56,9 @@ fn gpu_gradients_match_the_reference_backward() {
             ..Default::default()
         };
         let scene = r.upload(&g).unwrap();
-        r.render(&scene, &[cam], &s, None).unwrap();
-        let gg = r.backward(&scene, &dl).unwrap();
+        let (_, out) = r.render_for_backward(&scene, &cam, &s).unwrap();
+        let gg = back.backward(&scene, &out, &dl).unwrap();
+        r.reclaim(out);
         let dl64: Vec<DVec3> = dl.iter().map(|v| v.as_dvec3()).collect();
         let cpu = backward_f64(&g, &cam, &s, &Thresholds::RENDER, &dl64);
         let what = |w: &str| format!("{w} (n {n}, degree {degree})");
@@ -128,17 +130,25 @@ fn gpu_gradients_match_the_reference_backward() {
 }
 
 #[test]
-fn gradients_repeat_bit_identically_and_need_a_single_camera_render() {
+fn gradients_repeat_bit_identically_and_check_their_render() {
     let ctx = gpu();
     let mut r = SplatRenderer::new(&ctx);
+    let back = SplatBackward::new(&r);
     let (g, cam, dl) = setup(800, 2, 5);
     let s = RenderSettings::default();
     let scene = r.upload(&g).unwrap();
-    r.render(&scene, &[cam], &s, None).unwrap();
-    let a = r.backward(&scene, &dl).unwrap();
-    r.render(&scene, &[cam], &s, None).unwrap();
-    let b = r.backward(&scene, &dl).unwrap();
-    assert_eq!(a, b);
+    let (_, first) = r.render_for_backward(&scene, &cam, &s).unwrap();
+    let a = back.backward(&scene, &first, &dl).unwrap();
+    // A render in between (other cameras, other buffers) leaves `first` intact.
     r.render(&scene, &[cam, cam], &s, None).unwrap();
-    assert!(r.backward(&scene, &dl).is_err());
+    let again = back.backward(&scene, &first, &dl).unwrap();
+    r.reclaim(first);
+    let (_, second) = r.render_for_backward(&scene, &cam, &s).unwrap();
+    let b = back.backward(&scene, &second, &dl).unwrap();
+    assert_eq!(a, again);
+    assert_eq!(a, b);
+    // A gradient image of the wrong size, or another scene, is refused.
+    assert!(back.backward(&scene, &second, &dl[1..]).is_err());
+    let other = r.upload(&setup(20, 2, 6).0).unwrap();
+    assert!(back.backward(&other, &second, &dl).is_err());
 }

@@ -115,6 +115,75 @@ fn a_batch_equals_one_camera_at_a_time_and_repeats_bit_identically() {
 }
 
 #[test]
+fn cameras_of_different_sizes_share_a_batch() {
+    // Tile grids of different shapes in one batch (each camera's tiles at its own offset, the raster grid the
+    // largest one): every frame equals its single-camera render bit for bit.
+    let ctx = gpu();
+    let mut r = SplatRenderer::new(&ctx);
+    let g = random_scene(1500, 1, 11);
+    let scene = r.upload(&g).unwrap();
+    let cams: Vec<_> = [(256u32, 144u32), (33, 17), (100, 200), (16, 16), (1, 1)]
+        .iter()
+        .enumerate()
+        .map(|(i, &(w, h))| {
+            let a = i as f32 * 1.3;
+            look_at(
+                Vec3::new(3.5 * a.cos(), 3.5 * a.sin(), 1.0),
+                Vec3::ZERO,
+                w,
+                h,
+                0.6 * w.max(h) as f32,
+            )
+        })
+        .collect();
+    let s = RenderSettings::default();
+    let batch = r.render(&scene, &cams, &s, None).unwrap();
+    for (i, cam) in cams.iter().enumerate() {
+        let single = r
+            .render(&scene, std::slice::from_ref(cam), &s, None)
+            .unwrap();
+        assert_eq!(
+            single[0], batch[i],
+            "camera {i} ({}x{})",
+            cam.width, cam.height
+        );
+    }
+    assert_close(
+        &batch[2],
+        &render_reference(&g, &cams[2], &s),
+        "100x200 camera",
+    );
+}
+
+#[test]
+fn pixels_per_invocation_change_nothing_but_speed() {
+    let ctx = gpu();
+    let g = random_scene(2000, 2, 12);
+    let cams: Vec<_> = (0..3)
+        .map(|i| {
+            let a = i as f32 * 2.0;
+            look_at(
+                Vec3::new(3.5 * a.cos(), 3.5 * a.sin(), 1.0),
+                Vec3::ZERO,
+                70,
+                45,
+                60.0,
+            )
+        })
+        .collect();
+    let s = RenderSettings::default();
+    let frames = |rows| {
+        let mut r = SplatRenderer::with_raster_rows(&ctx, rows);
+        let scene = r.upload(&g).unwrap();
+        r.render(&scene, &cams, &s, None).unwrap()
+    };
+    let one = frames(1);
+    for rows in [2, 8, 16] {
+        assert_eq!(frames(rows), one, "{rows} pixels per invocation");
+    }
+}
+
+#[test]
 fn intersection_buffers_grow_when_a_frame_needs_more() {
     let ctx = gpu();
     let mut r = SplatRenderer::new(&ctx);

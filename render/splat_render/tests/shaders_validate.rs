@@ -25,7 +25,11 @@ fn validate_all(sources: &[(&str, String)], expected: usize) {
 
 #[test]
 fn every_forward_shader_validates() {
-    validate_all(&splat_render::forward::shader_sources(), 5);
+    validate_all(&splat_render::forward::shader_sources(), 6);
+    // The rasteriser as a GPU runs it (one pixel per invocation) and other divisors of the tile side.
+    for rows in [1, 2, 16] {
+        validate_all(&splat_render::forward::shader_sources_for(rows), 6);
+    }
 }
 
 #[test]
@@ -35,7 +39,7 @@ fn every_backward_shader_validates() {
 
 #[test]
 fn the_mesh_shader_validates() {
-    validate("mesh", splat_render::mesh::shader_source());
+    validate("mesh", &splat_render::mesh::shader_source());
 }
 
 #[test]
@@ -84,4 +88,83 @@ fn every_wgsl_file_is_covered() {
         .collect();
     named.sort();
     assert_eq!(files, named);
+}
+
+/// Size and field offsets of WGSL struct `name` as naga lays it out (uniform/storage layout rules).
+fn wgsl_layout(source: &str, name: &str) -> (u32, Vec<(String, u32)>) {
+    let module = naga::front::wgsl::parse_str(source).expect("parses");
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    let (handle, ty) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("no struct {name} in the WGSL"));
+    let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+        panic!("{name} is not a struct");
+    };
+    let fields = members
+        .iter()
+        .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+        .collect();
+    (layouter[handle].size, fields)
+}
+
+/// A Rust mirror's size and `(field, offset)` list equal the WGSL struct's.
+macro_rules! assert_mirrors {
+    ($source:expr, $wgsl:literal, $rust:ty, [$($field:ident),+ $(,)?]) => {{
+        let (size, fields) = wgsl_layout($source, $wgsl);
+        let rust: Vec<(String, u32)> =
+            vec![$((stringify!($field).to_string(), std::mem::offset_of!($rust, $field) as u32)),+];
+        assert_eq!(fields, rust, "{} vs {}: field offsets", $wgsl, stringify!($rust));
+        assert_eq!(size as usize, size_of::<$rust>(), "{} vs {}: size", $wgsl, stringify!($rust));
+    }};
+}
+
+#[test]
+fn rust_mirrors_match_naga_layouts_of_the_wgsl_structs() {
+    use splat_render::gpu_types::{CameraUniform, ChunkUniform, ProjectedGpu};
+    let sources = splat_render::forward::shader_sources();
+    let project = &sources.iter().find(|(n, _)| *n == "project").unwrap().1;
+    assert_mirrors!(
+        project,
+        "Camera",
+        CameraUniform,
+        [
+            view, centre, focal, clip, tan_clamp, background, size, scene, batch, pad
+        ]
+    );
+    assert_mirrors!(
+        project,
+        "Projected",
+        ProjectedGpu,
+        [xy_depth_opacity, conic_radius, colour]
+    );
+    assert_mirrors!(
+        project,
+        "Chunk",
+        ChunkUniform,
+        [offset, count, sh_degree, coeffs]
+    );
+    assert_mirrors!(project, "KeyValue", lampshade::KeyValue, [key, value]);
+    // The mesh shader reads the same camera struct.
+    assert_mirrors!(
+        splat_render::mesh::shader_source().as_str(),
+        "Camera",
+        CameraUniform,
+        [
+            view, centre, focal, clip, tan_clamp, background, size, scene, batch, pad
+        ]
+    );
+}
+
+#[test]
+fn the_generated_constants_are_the_rust_ones() {
+    let c = splat_render::types::wgsl_constants();
+    assert!(c.contains(&format!(
+        "const TILE: u32 = {}u;",
+        splat_render::types::TILE
+    )));
+    assert!(c.contains("const ALPHA_MAX: f32 = 0.99;"), "{c}");
+    assert!(c.contains("const T_MIN: f32 = 0.0001;"), "{c}");
 }

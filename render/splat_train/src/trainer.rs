@@ -12,7 +12,7 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use splat_render::{GpuContext, RenderSettings, SplatRenderer};
+use splat_render::{GpuContext, RenderSettings, SplatBackward, SplatRenderer};
 
 use crate::appearance::Appearance;
 use crate::checkpoint;
@@ -177,6 +177,7 @@ pub fn train(
 ) -> Result<TrainResult, TrainError> {
     cfg.validate()?;
     let mut renderer = SplatRenderer::new(ctx);
+    let backward = SplatBackward::new(&renderer);
     let mut strategy = strategy(cfg);
     let (mut model, start, mut appearance) = match files.resume {
         Some(c) => {
@@ -239,9 +240,7 @@ pub fn train(
         };
 
         let scene = renderer.upload(&model.at_degree(degree))?;
-        let frame = renderer
-            .render(&scene, &[view.camera], &settings, None)?
-            .remove(0);
+        let (frame, output) = renderer.render_for_backward(&scene, &view.camera, &settings)?;
         let (w, h) = (frame.width as usize, frame.height as usize);
         let learn_appearance = cfg.appearance.enabled && step > cfg.appearance.start;
         // With appearance learning, the loss compares the render as this photo's camera recorded it.
@@ -267,7 +266,8 @@ pub fn train(
         } else {
             l.grad
         };
-        let mut grads = renderer.backward(&scene, &grad_render)?;
+        let mut grads = backward.backward(&scene, &output, &grad_render)?;
+        renderer.reclaim(output);
         strategy.before_optimizer_step(&info, &model, &mut grads);
         let checkpoint_name = || last_good.clone();
         if !l.value.is_finite() {

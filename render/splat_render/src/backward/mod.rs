@@ -1,5 +1,6 @@
-//! The GPU backward pass (`shared/design/splatting.md` §4): from `dL/d(colour image)` of the last single-camera
-//! render to gradients of every raw splat parameter.
+//! The GPU backward pass (`shared/design/splatting.md` §4): from `dL/d(colour image)` of a single-camera render
+//! ([`SplatRenderer::render_for_backward`]'s [`RenderOutput`]) to gradients of every raw splat parameter. It
+//! depends on the forward pass, never the other way round.
 //!
 //! 1. `rasterize_backward`: per tile, each pixel's blended splats back to front; per-intersection gradients of
 //!    mean2d, conic, opacity and colour, summed over the tile's pixels in a fixed order;
@@ -11,9 +12,12 @@
 
 use glam::Vec3;
 
+use crate::context::GpuContext;
 use crate::error::RenderError;
-use crate::forward::{CameraUniform, GpuScene, SplatRenderer, tiles};
+use crate::forward::{GpuScene, RenderOutput, SplatRenderer};
+use crate::gpu_types::CameraUniform;
 use crate::gpu_util::{self, Binding, Resource};
+use crate::types::tiles;
 
 /// Gradients of the loss for every splat, in the layout of [`GpuScene`]'s inputs.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,7 +46,9 @@ pub fn shader_sources() -> Vec<(&'static str, String)> {
     ])
 }
 
-pub(crate) struct BackwardPass {
+/// The backward pipelines, made once per renderer (their splat-chunk layout is the renderer's).
+pub struct SplatBackward {
+    ctx: GpuContext,
     raster: wgpu::ComputePipeline,
     reduce: wgpu::ComputePipeline,
     project: wgpu::ComputePipeline,
@@ -51,8 +57,11 @@ pub(crate) struct BackwardPass {
     project_layout: wgpu::BindGroupLayout,
 }
 
-impl BackwardPass {
-    fn new(device: &wgpu::Device, chunk_layout: &wgpu::BindGroupLayout) -> Self {
+impl SplatBackward {
+    pub fn new(renderer: &SplatRenderer) -> Self {
+        let ctx = renderer.context().clone();
+        let device = &ctx.device;
+        let chunk_layout = &renderer.pipelines.chunk_layout;
         use Binding::*;
         let cs = wgpu::ShaderStages::COMPUTE;
         let raster_layout = gpu_util::layout(
@@ -82,6 +91,7 @@ impl BackwardPass {
                 StorageRead,
                 StorageRead,
                 StorageReadWrite,
+                StorageRead,
             ],
         );
         let project_layout = gpu_util::layout(
@@ -100,6 +110,7 @@ impl BackwardPass {
         );
         let sources = shader_sources();
         Self {
+            ctx: ctx.clone(),
             raster: gpu_util::named_pipeline(
                 device,
                 &sources,
@@ -120,21 +131,16 @@ impl BackwardPass {
     }
 }
 
-impl SplatRenderer {
-    /// Gradients of a loss whose derivative with respect to the last render's colour image is `dl_drgb`
-    /// (row-major, one RGB per pixel). The last [`SplatRenderer::render`] call must have rendered exactly one camera
-    /// of `scene` without meshes.
+impl SplatBackward {
+    /// Gradients of a loss whose derivative with respect to `output`'s colour image is `dl_drgb` (row-major, one
+    /// RGB per pixel); `scene` is the scene `output` rendered.
     pub fn backward(
-        &mut self,
+        &self,
         scene: &GpuScene,
+        output: &RenderOutput,
         dl_drgb: &[Vec3],
     ) -> Result<SplatGrads, RenderError> {
-        let Some((cam, n)) = self.last_single else {
-            return Err(RenderError::Gpu(
-                "backward needs a render of exactly one camera (and no meshes) just before it"
-                    .into(),
-            ));
-        };
+        let (cam, n) = (output.camera, output.num_splats);
         if n != scene.len() || dl_drgb.len() != (cam.width * cam.height) as usize {
             return Err(RenderError::Gpu(format!(
                 "backward: the gradient image has {} pixels for a {}x{} render of {} splats (scene has {})",
@@ -154,14 +160,8 @@ impl SplatRenderer {
                 limit,
             });
         }
-        if self.backward.is_none() {
-            self.backward = Some(BackwardPass::new(
-                &self.ctx.device,
-                &self.pipelines.chunk_layout,
-            ));
-        }
-        let pass = self.backward.as_ref().expect("backward pipelines");
-        let work = self.work.as_ref().expect("a render happened");
+        let pass = self;
+        let work = &output.work;
         let d = &self.ctx.device;
         let none = wgpu::BufferUsages::empty();
         let capacity = work.capacity as u64;
@@ -211,6 +211,7 @@ impl SplatRenderer {
                 Resource::Buffer(&work.tile_offsets),
                 Resource::Buffer(&grad_isect),
                 Resource::Buffer(&grad2d),
+                Resource::Buffer(&work.visible_count),
             ],
         );
         let project_group = gpu_util::bind_group(
@@ -243,6 +244,7 @@ impl SplatRenderer {
         let offset = [0u32];
         let mut encoder = d.create_command_encoder(&Default::default());
         encoder.clear_buffer(&grad_isect, 0, None);
+        encoder.clear_buffer(&grad2d, 0, None);
         {
             let mut p = encoder.begin_compute_pass(&Default::default());
             p.set_pipeline(&pass.raster);

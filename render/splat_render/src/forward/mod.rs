@@ -1,44 +1,70 @@
-//! The GPU forward rasteriser (`shared/design/splatting.md` §3), one batch of cameras per submission:
+//! The GPU forward rasteriser (`shared/design/splatting.md` §3). A batch of cameras is one chain of dispatches,
+//! each pass over all cameras at once (the camera index is part of the work item), and one read-back:
 //!
-//! 1. `project` (per splat chunk): EWA projection, culling, SH colour, depth key;
-//! 2. radix sort of all splats by depth (lampshade, 32-bit keys; culled splats sort last);
-//! 3. `count_tiles` + exclusive prefix sum: each splat's slot in the intersection list;
-//! 4. `emit_intersections`: (tile, splat) pairs in depth order, then a stable radix sort by tile id on
-//!    `⌈log2 tiles⌉` bits, so each tile's run stays front to back;
-//! 5. `tile_ranges`, then `rasterize`: one workgroup per 16×16 tile.
+//! 1. `project` (per splat chunk, workgroup z = camera): EWA projection, culling, SH colour, depth key and a
+//!    visibility mask for every (camera, splat) pair;
+//! 2. the visible pairs compacted (lampshade, stable), `visible_dispatch` sizes the passes over them, and one radix
+//!    sort of the batch's visible pairs by depth (32-bit keys, stable: equal depths keep camera and splat order);
+//! 3. `count_tiles` + exclusive prefix sum: each visible pair's slot in the intersection list;
+//! 4. `emit_intersections`: (tile, slot) pairs in depth order, tile ids running over the whole batch, then a
+//!    stable radix sort by tile id on `⌈log2 tiles⌉` bits, so each tile's run stays front to back;
+//! 5. `tile_ranges`, then `rasterize`: one workgroup per 16×16 tile of every camera (and, for
+//!    [`SplatRenderer::render_with_prior`], a second rasterisation without meshes over the same lists).
 //!
-//! Buffers are kept between calls and grown when a batch needs more. The intersection list is sized from the
-//! previous frames; when a frame needs more, it is grown and the batch rendered again. Every storage binding
-//! stays under the adapter's `max_storage_buffer_binding_size` (128 MiB on lavapipe): splat parameters are split
-//! into chunks, each with its own buffers.
+//! Each camera's frame is what a batch of one gives, bit for bit (tests check it). Buffers are kept between
+//! calls and grown when a batch needs more. The intersection list is sized from the previous frames; when a batch
+//! needs more, it is grown and the batch rendered again. Every storage binding stays under the adapter's
+//! `max_storage_buffer_binding_size` (128 MiB on lavapipe): splat parameters are split into chunks, each with its
+//! own buffers, and a batch takes only as many cameras as its per-pair and per-pixel buffers fit.
 
-mod gpu_types;
+pub mod inspect;
 mod scene;
 
-pub use gpu_types::{CAMERA_STRIDE, CameraUniform, ChunkUniform, ProjectedGpu, TILE, tiles};
 pub use scene::GpuScene;
 
 use glam::Vec3;
-use lampshade::{KeyValueSorter, Scanner};
+use lampshade::{KeyValueCompactor, KeyValueSorter, Scanner};
 
 use crate::camera::Camera;
 use crate::context::GpuContext;
 use crate::error::RenderError;
+use crate::gpu_types::{BatchSlot, CAMERA_STRIDE, CameraUniform, ProjectedGpu};
 use crate::gpu_util::{self, Binding, Resource};
 use crate::mesh::{MeshPass, MeshScene};
-use crate::reference::{Frame, RenderSettings};
+use crate::types::{Frame, RenderSettings, tiles};
 
-/// The WGSL sources of the forward passes, each prefixed with `common.wgsl` (naga validates them in a test).
+/// Pixels each rasteriser invocation blends (`ROWS` in `rasterize.wgsl`). On a CPU adapter (lavapipe) the reads of
+/// the splat batch from workgroup memory, not the arithmetic, bound the pass: 8 pixels per read renders 2.4x faster
+/// than 1 there (20 x 256x144, 10k splats). On a GPU, one pixel per invocation keeps occupancy up.
+pub fn raster_rows(cpu_adapter: bool) -> u32 {
+    if cpu_adapter { 8 } else { 1 }
+}
+
+/// The WGSL sources of the forward passes as a CPU adapter runs them (naga validates them in a test).
 pub fn shader_sources() -> Vec<(&'static str, String)> {
+    shader_sources_for(raster_rows(true))
+}
+
+/// The WGSL sources of the forward passes, each prefixed with the constants and `common.wgsl`, the rasteriser
+/// blending `rows` pixels per invocation (a divisor of the tile side).
+pub fn shader_sources_for(rows: u32) -> Vec<(&'static str, String)> {
+    let raster = format!(
+        "const ROWS: u32 = {rows}u;\n{}",
+        include_str!("shaders/rasterize.wgsl")
+    );
     gpu_util::with_common(&[
         ("project", include_str!("shaders/project.wgsl")),
+        (
+            "visible_dispatch",
+            include_str!("shaders/visible_dispatch.wgsl"),
+        ),
         ("count_tiles", include_str!("shaders/count_tiles.wgsl")),
         (
             "emit_intersections",
             include_str!("shaders/emit_intersections.wgsl"),
         ),
         ("tile_ranges", include_str!("shaders/tile_ranges.wgsl")),
-        ("rasterize", include_str!("shaders/rasterize.wgsl")),
+        ("rasterize", &raster),
     ])
 }
 
@@ -48,14 +74,18 @@ const DEPTH_BYTES: u64 = 8;
 const KEY_VALUE_BYTES: u64 = 8;
 /// Cameras' outputs read back per submission at most (bytes), so huge batches are split.
 const STAGING_BUDGET: u64 = 256 << 20;
+/// Camera entries per batch at most (mesh layers are an array texture; wgpu's default limit is 256 layers).
+const MAX_BATCH_ENTRIES: usize = 256;
 
 pub(crate) struct Pipelines {
     project: wgpu::ComputePipeline,
+    visible_dispatch: wgpu::ComputePipeline,
     count_tiles: wgpu::ComputePipeline,
     emit: wgpu::ComputePipeline,
     ranges: wgpu::ComputePipeline,
     raster: wgpu::ComputePipeline,
     project_layout: wgpu::BindGroupLayout,
+    visible_layout: wgpu::BindGroupLayout,
     count_layout: wgpu::BindGroupLayout,
     emit_layout: wgpu::BindGroupLayout,
     ranges_layout: wgpu::BindGroupLayout,
@@ -63,16 +93,24 @@ pub(crate) struct Pipelines {
     pub(crate) chunk_layout: wgpu::BindGroupLayout,
 }
 
-/// Working buffers for one camera at a time, reused across the cameras of a batch and across calls.
+/// Working buffers of one batch, reused across batches and calls. "Pairs" are (camera, splat) pairs, at
+/// `camera * splats + splat`; after compaction and the depth sort only the visible ones are listed.
 pub(crate) struct Work {
-    pub(crate) num_splats: u32,
+    pub(crate) max_pairs: u32,
     pub(crate) capacity: u32,
     pub(crate) max_pixels: u32,
     pub(crate) max_tiles: u32,
     pub(crate) max_cameras: u32,
+    /// One [`CameraUniform`] per batch entry at [`CAMERA_STRIDE`] (a storage array and dynamic-offset uniforms).
     pub(crate) cameras: wgpu::Buffer,
     pub(crate) projected: wgpu::Buffer,
     pub(crate) depth_keys: wgpu::Buffer,
+    pub(crate) visible: wgpu::Buffer,
+    pub(crate) visible_keys: wgpu::Buffer,
+    /// [0]: visible pairs (the compaction's count, the depth sort's length).
+    pub(crate) visible_count: wgpu::Buffer,
+    /// Indirect dispatch over the visible pairs.
+    pub(crate) visible_args: wgpu::Buffer,
     pub(crate) depth_sorted: wgpu::Buffer,
     pub(crate) tile_counts: wgpu::Buffer,
     pub(crate) tile_offsets: wgpu::Buffer,
@@ -84,34 +122,63 @@ pub(crate) struct Work {
     pub(crate) out_depth: wgpu::Buffer,
     pub(crate) isect_splat: wgpu::Buffer,
     pub(crate) out_last: wgpu::Buffer,
-    pub(crate) project_group: wgpu::BindGroup,
-    pub(crate) count_group: wgpu::BindGroup,
-    pub(crate) emit_group: wgpu::BindGroup,
-    pub(crate) ranges_group: wgpu::BindGroup,
-    /// Raster bind group and the mesh layer size it was made with.
-    pub(crate) raster_group: Option<(wgpu::BindGroup, (u32, u32))>,
+    project_group: wgpu::BindGroup,
+    visible_group: wgpu::BindGroup,
+    count_group: wgpu::BindGroup,
+    emit_group: wgpu::BindGroup,
+    ranges_group: wgpu::BindGroup,
+    /// Raster bind group, made again when the mesh layers are.
+    raster_group: Option<wgpu::BindGroup>,
+}
+
+/// What a single-camera render hands its backward pass (Brush's `render_aux`): the working buffers it filled
+/// (projection, depth and tile sorts, per-pixel last splat) and the camera and scene size they belong to. Only
+/// [`SplatRenderer::render_for_backward`] makes one, so differentiating anything else is a type error; give it back
+/// with [`SplatRenderer::reclaim`] to reuse its buffers.
+pub struct RenderOutput {
+    pub(crate) work: Work,
+    pub(crate) camera: Camera,
+    pub(crate) num_splats: u32,
+}
+
+impl RenderOutput {
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    pub fn num_splats(&self) -> u32 {
+        self.num_splats
+    }
 }
 
 /// Renders splat scenes (and optional meshes) for batches of cameras.
 pub struct SplatRenderer {
     pub(crate) ctx: GpuContext,
     pub(crate) pipelines: Pipelines,
-    pub(crate) backward: Option<crate::backward::BackwardPass>,
-    /// The single camera of the last render (what a backward pass differentiates).
-    pub(crate) last_single: Option<(Camera, u32)>,
     depth_sorter: KeyValueSorter,
     tile_sorter: KeyValueSorter,
+    compactor: KeyValueCompactor,
     scanner: Scanner,
     mesh: MeshPass,
-    pub(crate) work: Option<Work>,
-    /// Intersections per splat the last frames needed (the next buffer size guess).
-    intersections_per_splat: f32,
+    work: Option<Work>,
+    /// Intersections per (camera, splat) pair the last batches needed (the next buffer size guess).
+    intersections_per_pair: f32,
     /// Largest splat-parameter binding in bytes (the adapter's limit unless lowered to test chunking).
     chunk_limit: u64,
 }
 
 impl SplatRenderer {
     pub fn new(ctx: &GpuContext) -> Self {
+        Self::with_raster_rows(ctx, raster_rows(ctx.is_cpu()))
+    }
+
+    /// A renderer whose rasteriser blends `rows` pixels per invocation (1, 2, 4, 8 or 16; [`raster_rows`] picks it
+    /// for the adapter): the frames are the same bit for bit, only the speed differs.
+    pub fn with_raster_rows(ctx: &GpuContext, rows: u32) -> Self {
+        assert!(
+            rows > 0 && crate::types::TILE.is_multiple_of(rows),
+            "raster rows must divide the tile side"
+        );
         let device = &ctx.device;
         let cs = wgpu::ShaderStages::COMPUTE;
         use Binding::*;
@@ -119,21 +186,38 @@ impl SplatRenderer {
             device,
             "project",
             cs,
-            &[DynamicUniform, StorageReadWrite, StorageReadWrite],
+            &[
+                StorageRead,
+                StorageReadWrite,
+                StorageReadWrite,
+                StorageReadWrite,
+            ],
         );
         let chunk_layout = scene::chunk_layout(device);
+        let visible_layout = gpu_util::layout(
+            device,
+            "visible_dispatch",
+            cs,
+            &[StorageRead, StorageReadWrite],
+        );
         let count_layout = gpu_util::layout(
             device,
             "count_tiles",
             cs,
-            &[DynamicUniform, StorageRead, StorageRead, StorageReadWrite],
+            &[
+                StorageRead,
+                StorageRead,
+                StorageRead,
+                StorageReadWrite,
+                StorageRead,
+            ],
         );
         let emit_layout = gpu_util::layout(
             device,
             "emit_intersections",
             cs,
             &[
-                DynamicUniform,
+                StorageRead,
                 StorageRead,
                 StorageRead,
                 StorageRead,
@@ -141,37 +225,44 @@ impl SplatRenderer {
                 StorageReadWrite,
                 StorageReadWrite,
                 StorageReadWrite,
+                StorageRead,
             ],
         );
         let ranges_layout = gpu_util::layout(
             device,
             "tile_ranges",
             cs,
-            &[DynamicUniform, StorageRead, StorageRead, StorageReadWrite],
+            &[StorageRead, StorageRead, StorageRead, StorageReadWrite],
         );
         let raster_layout = gpu_util::layout(
             device,
             "rasterize",
             cs,
             &[
-                DynamicUniform,
+                StorageRead,
                 StorageRead,
                 StorageRead,
                 StorageRead,
                 StorageReadWrite,
                 StorageReadWrite,
-                Texture,
+                TextureArray,
                 StorageReadWrite,
                 StorageRead,
             ],
         );
-        let sources = shader_sources();
+        let sources = shader_sources_for(rows);
         let pipelines = Pipelines {
             project: gpu_util::named_pipeline(
                 device,
                 &sources,
                 "project",
                 &[&project_layout, &chunk_layout],
+            ),
+            visible_dispatch: gpu_util::named_pipeline(
+                device,
+                &sources,
+                "visible_dispatch",
+                &[&visible_layout],
             ),
             count_tiles: gpu_util::named_pipeline(
                 device,
@@ -183,6 +274,7 @@ impl SplatRenderer {
             ranges: gpu_util::named_pipeline(device, &sources, "tile_ranges", &[&ranges_layout]),
             raster: gpu_util::named_pipeline(device, &sources, "rasterize", &[&raster_layout]),
             project_layout,
+            visible_layout,
             count_layout,
             emit_layout,
             ranges_layout,
@@ -194,12 +286,11 @@ impl SplatRenderer {
             pipelines,
             depth_sorter: KeyValueSorter::new_for_adapter(device, &ctx.queue, &ctx.adapter_info),
             tile_sorter: KeyValueSorter::new_for_adapter(device, &ctx.queue, &ctx.adapter_info),
+            compactor: KeyValueCompactor::new(device, &ctx.queue),
             scanner: Scanner::new_for_adapter(device, &ctx.queue, &ctx.adapter_info),
             mesh: MeshPass::new(ctx),
             work: None,
-            backward: None,
-            last_single: None,
-            intersections_per_splat: 4.0,
+            intersections_per_pair: 1.0,
             chunk_limit: ctx.max_binding(),
         }
     }
@@ -229,10 +320,36 @@ impl SplatRenderer {
         settings: &RenderSettings,
         meshes: Option<&MeshScene>,
     ) -> Result<Vec<Frame>, RenderError> {
-        let frames = self.render_batches(scene, cameras, settings, meshes, false)?;
-        self.last_single = (cameras.len() == 1 && meshes.is_none_or(|m| m.is_empty()))
-            .then(|| (cameras[0], scene.len()));
-        Ok(frames)
+        self.render_batches(scene, cameras, settings, meshes, false)
+    }
+
+    /// Render one camera without meshes and keep what the backward pass needs (see [`RenderOutput`]).
+    pub fn render_for_backward(
+        &mut self,
+        scene: &GpuScene,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<(Frame, RenderOutput), RenderError> {
+        let mut frames =
+            self.render_batches(scene, std::slice::from_ref(camera), settings, None, false)?;
+        let work = self
+            .work
+            .take()
+            .expect("a render fills the working buffers");
+        let frame = frames.pop().expect("one frame per camera");
+        let output = RenderOutput {
+            work,
+            camera: *camera,
+            num_splats: scene.len(),
+        };
+        Ok((frame, output))
+    }
+
+    /// Take back the buffers of a [`RenderOutput`] whose backward pass is done (the next render reuses them).
+    pub fn reclaim(&mut self, output: RenderOutput) {
+        if self.work.is_none() {
+            self.work = Some(output.work);
+        }
     }
 
     /// Render every camera with `meshes` and, from the same projection and sorts, without them (the splats
@@ -250,7 +367,6 @@ impl SplatRenderer {
             return Ok(frames.into_iter().map(|f| (f.clone(), f)).collect());
         }
         let frames = self.render_batches(scene, cameras, settings, Some(meshes), true)?;
-        self.last_single = None;
         let mut it = frames.into_iter();
         let mut out = Vec::with_capacity(cameras.len());
         while let (Some(a), Some(b)) = (it.next(), it.next()) {
@@ -259,8 +375,8 @@ impl SplatRenderer {
         Ok(out)
     }
 
-    /// Validate the cameras, then render them in groups that fit the read-back budget. With `prior`, each camera
-    /// yields two frames (with meshes, then without), adjacent.
+    /// Validate the cameras, then render them in batches that fit the read-back budget and the per-binding limit.
+    /// With `prior`, each camera yields two frames (with meshes, then without), adjacent.
     fn render_batches(
         &mut self,
         scene: &GpuScene,
@@ -270,14 +386,15 @@ impl SplatRenderer {
         prior: bool,
     ) -> Result<Vec<Frame>, RenderError> {
         let per_camera = if prior { 2 } else { 1 };
+        let limit = self.ctx.max_binding();
         let max_side = self.ctx.limits.max_texture_dimension_2d.min(1 << 14);
-        let max_pixels = self.ctx.max_binding() / RGBA_BYTES;
+        let max_pixels = limit / RGBA_BYTES;
         for (index, cam) in cameras.iter().enumerate() {
             if cam.width == 0
                 || cam.height == 0
                 || cam.width > max_side
                 || cam.height > max_side
-                || cam.width as u64 * cam.height as u64 > max_pixels
+                || cam.width as u64 * cam.height as u64 * per_camera > max_pixels
             {
                 return Err(RenderError::BadCameraSize {
                     index,
@@ -288,19 +405,26 @@ impl SplatRenderer {
             }
             cam.validate(index)?;
         }
-        let mut frames = Vec::with_capacity(cameras.len());
+        let pair_bytes = scene.len().max(1) as u64 * size_of::<ProjectedGpu>() as u64;
+        let mut frames = Vec::with_capacity(cameras.len() * per_camera as usize);
         let mut start = 0;
         while start < cameras.len() {
-            // As many cameras as fit the read-back budget (at least one).
+            // As many cameras as the staging budget, the per-pixel and per-pair bindings and the layer limit allow
+            // (at least one).
             let mut end = start;
-            let mut bytes = 0u64;
+            let (mut staging, mut pixels) = (0u64, 0u64);
             while end < cameras.len() {
-                let px = cameras[end].width as u64 * cameras[end].height as u64;
-                let b = px * (RGBA_BYTES + DEPTH_BYTES) * per_camera;
-                if end > start && bytes + b > STAGING_BUDGET {
+                let px = cameras[end].width as u64 * cameras[end].height as u64 * per_camera;
+                let count = (end - start + 1) as u64;
+                let fits = staging + px * (RGBA_BYTES + DEPTH_BYTES) <= STAGING_BUDGET
+                    && (pixels + px) * RGBA_BYTES <= limit
+                    && count * pair_bytes <= limit
+                    && count * per_camera <= MAX_BATCH_ENTRIES as u64;
+                if end > start && !fits {
                     break;
                 }
-                bytes += b;
+                staging += px * (RGBA_BYTES + DEPTH_BYTES);
+                pixels += px;
                 end += 1;
             }
             frames.extend(self.render_group(
@@ -323,28 +447,30 @@ impl SplatRenderer {
         meshes: Option<&MeshScene>,
         prior: bool,
     ) -> Result<Vec<Frame>, RenderError> {
+        let pairs = (scene.len() as u64 * cameras.len() as u64).max(1);
         loop {
-            let (frames, worst) = self.try_render_group(scene, cameras, settings, meshes, prior)?;
+            let (frames, needed) =
+                self.try_render_group(scene, cameras, settings, meshes, prior)?;
             let capacity = self.work.as_ref().map_or(0, |w| w.capacity);
-            if worst <= capacity as u64 {
-                let per_splat = worst as f32 / scene.len().max(1) as f32;
-                self.intersections_per_splat = self.intersections_per_splat.max(per_splat * 1.1);
+            if needed <= capacity as u64 {
+                let per_pair = needed as f32 / pairs as f32;
+                self.intersections_per_pair = self.intersections_per_pair.max(per_pair * 1.1);
                 return Ok(frames);
             }
             let limit = self.ctx.max_binding() / KEY_VALUE_BYTES;
-            if worst > limit {
+            if needed > limit {
                 return Err(RenderError::TooManyIntersections {
-                    count: worst,
+                    count: needed,
                     limit,
                 });
             }
-            tracing::debug!(needed = worst, capacity, "growing the intersection buffers");
-            self.intersections_per_splat = (worst as f32 * 1.25) / scene.len().max(1) as f32;
+            tracing::debug!(needed, capacity, "growing the intersection buffers");
+            self.intersections_per_pair = (needed as f32 * 1.25) / pairs as f32;
         }
     }
 
-    /// Render once with the current capacity; returns the frames and the largest intersection count any camera
-    /// needed (frames are wrong when that exceeds the capacity).
+    /// Render one batch with the current capacity; returns the frames and the intersections the batch needed (more
+    /// than the capacity: the frames are incomplete and the caller grows the buffers and renders again).
     fn try_render_group(
         &mut self,
         scene: &GpuScene,
@@ -354,76 +480,17 @@ impl SplatRenderer {
         prior: bool,
     ) -> Result<(Vec<Frame>, u64), RenderError> {
         let n = scene.len();
-        let max_pixels = cameras
-            .iter()
-            .map(|c| c.width * c.height)
-            .max()
-            .unwrap_or(1);
-        let max_tiles = cameras
-            .iter()
-            .map(|c| {
-                let (x, y) = tiles(c.width, c.height);
-                x * y
-            })
-            .max()
-            .unwrap_or(1);
-        let limit = (self.ctx.max_binding() / KEY_VALUE_BYTES) as u32;
-        let want =
-            ((n as f32 * self.intersections_per_splat) as u64).clamp(1 << 14, limit as u64) as u32;
+        let count = cameras.len() as u32;
+        let pairs = n * count;
         let has_mesh = meshes.is_some_and(|m| !m.is_empty());
-        // With a prior, a second uniform per camera (after the first `cameras.len()`) rasterises without meshes.
-        let prior = prior && has_mesh;
-        let uniform_count = cameras.len() * if prior { 2 } else { 1 };
-        self.ensure_work(n, want, max_pixels, max_tiles, uniform_count as u32);
-        let (mesh_w, mesh_h) = if has_mesh {
-            (
-                cameras.iter().map(|c| c.width).max().unwrap_or(1),
-                cameras.iter().map(|c| c.height).max().unwrap_or(1),
-            )
-        } else {
-            (1, 1)
-        };
-        self.mesh.ensure_target(&self.ctx, mesh_w, mesh_h);
-        let work = self.work.as_mut().expect("work buffers");
-        let capacity = work.capacity;
-
-        // Uniforms for every camera at 256-byte strides.
-        let mut uniforms = vec![0u8; CAMERA_STRIDE as usize * uniform_count];
-        for k in 0..uniform_count {
-            let cam = &cameras[k % cameras.len()];
-            let u = CameraUniform::new(cam, settings, n, has_mesh && k < cameras.len(), capacity);
-            let at = k * CAMERA_STRIDE as usize;
-            uniforms[at..at + size_of::<CameraUniform>()].copy_from_slice(bytemuck::bytes_of(&u));
-        }
-        self.ctx.queue.write_buffer(&work.cameras, 0, &uniforms);
-        if work
-            .raster_group
-            .as_ref()
-            .is_none_or(|(_, size)| *size != (mesh_w, mesh_h))
-        {
-            let g = gpu_util::bind_group(
-                &self.ctx.device,
-                "rasterize",
-                &self.pipelines.raster_layout,
-                &[
-                    Resource::BufferHead(&work.cameras, size_of::<CameraUniform>() as u64),
-                    Resource::Buffer(&work.projected),
-                    Resource::Buffer(&work.intersections_sorted),
-                    Resource::Buffer(&work.ranges),
-                    Resource::Buffer(&work.out_rgba),
-                    Resource::Buffer(&work.out_depth),
-                    Resource::Texture(self.mesh.layer_view()),
-                    Resource::Buffer(&work.out_last),
-                    Resource::Buffer(&work.isect_splat),
-                ],
-            );
-            work.raster_group = Some((g, (mesh_w, mesh_h)));
-        }
+        // With a prior, a second entry per camera (after the first `count`) rasterises without meshes.
+        let passes = if prior && has_mesh { 2 } else { 1 };
+        let entries = count as usize * passes;
 
         // Output frames in order: per camera its frame (and, with a prior, the prior right after it).
         let outputs: Vec<&Camera> = cameras
             .iter()
-            .flat_map(|c| std::iter::repeat_n(c, if prior { 2 } else { 1 }))
+            .flat_map(|c| std::iter::repeat_n(c, passes))
             .collect();
         let pixel_offsets: Vec<u64> = outputs
             .iter()
@@ -437,7 +504,92 @@ impl SplatRenderer {
             .iter()
             .map(|c| c.width as u64 * c.height as u64)
             .sum();
-        let staging_bytes = total_pixels * (RGBA_BYTES + DEPTH_BYTES) + 4 * cameras.len() as u64;
+        let first_tiles: Vec<u32> = cameras
+            .iter()
+            .scan(0u32, |acc, c| {
+                let at = *acc;
+                let (x, y) = tiles(c.width, c.height);
+                *acc += x * y;
+                Some(at)
+            })
+            .collect();
+        let total_tiles: u32 = cameras
+            .iter()
+            .map(|c| {
+                let (x, y) = tiles(c.width, c.height);
+                x * y
+            })
+            .sum();
+        let (grid_x, grid_y) = cameras.iter().fold((1, 1), |(gx, gy), c| {
+            let (x, y) = tiles(c.width, c.height);
+            (gx.max(x), gy.max(y))
+        });
+
+        let limit = (self.ctx.max_binding() / KEY_VALUE_BYTES) as u32;
+        let want = ((pairs.max(1) as f32 * self.intersections_per_pair) as u64)
+            .clamp(1 << 14, limit as u64) as u32;
+        self.ensure_work(
+            pairs.max(1),
+            want,
+            total_pixels as u32,
+            total_tiles,
+            entries as u32,
+        );
+        let (mesh_w, mesh_h, layers) = if has_mesh {
+            (
+                cameras.iter().map(|c| c.width).max().unwrap_or(1),
+                cameras.iter().map(|c| c.height).max().unwrap_or(1),
+                count,
+            )
+        } else {
+            (1, 1, 1)
+        };
+        let remade = self.mesh.ensure_target(&self.ctx, mesh_w, mesh_h, layers);
+        let work = self.work.as_mut().expect("work buffers");
+        let capacity = work.capacity;
+
+        // One camera entry per (camera, pass) at 256-byte strides.
+        let mut uniforms = vec![0u8; CAMERA_STRIDE as usize * entries];
+        for k in 0..entries {
+            let (i, pass) = (k % count as usize, k / count as usize);
+            let slot = BatchSlot {
+                camera: i as u32,
+                first_tile: first_tiles[i],
+                first_pixel: pixel_offsets[i * passes + pass] as u32,
+                cameras: count,
+            };
+            let u = CameraUniform::new(
+                &cameras[i],
+                settings,
+                n,
+                has_mesh && pass == 0,
+                capacity,
+                slot,
+            );
+            let at = k * CAMERA_STRIDE as usize;
+            uniforms[at..at + size_of::<CameraUniform>()].copy_from_slice(bytemuck::bytes_of(&u));
+        }
+        self.ctx.queue.write_buffer(&work.cameras, 0, &uniforms);
+        if remade || work.raster_group.is_none() {
+            work.raster_group = Some(gpu_util::bind_group(
+                &self.ctx.device,
+                "rasterize",
+                &self.pipelines.raster_layout,
+                &[
+                    Resource::Buffer(&work.cameras),
+                    Resource::Buffer(&work.projected),
+                    Resource::Buffer(&work.intersections_sorted),
+                    Resource::Buffer(&work.ranges),
+                    Resource::Buffer(&work.out_rgba),
+                    Resource::Buffer(&work.out_depth),
+                    Resource::Texture(self.mesh.layers_view()),
+                    Resource::Buffer(&work.out_last),
+                    Resource::Buffer(&work.isect_splat),
+                ],
+            ));
+        }
+
+        let staging_bytes = total_pixels * (RGBA_BYTES + DEPTH_BYTES) + 16;
         let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("frames read-back"),
             size: staging_bytes.next_multiple_of(16),
@@ -446,98 +598,118 @@ impl SplatRenderer {
         });
         let depth_base = total_pixels * RGBA_BYTES;
         let totals_base = total_pixels * (RGBA_BYTES + DEPTH_BYTES);
-        let tile_bits = (32 - (max_tiles.max(2) - 1).leading_zeros()).max(1);
+        let tile_bits = (32 - (total_tiles.max(2) - 1).leading_zeros()).max(1);
+        let gpu_err = |what: &str| {
+            let what = what.to_string();
+            move |e: lampshade::Error| RenderError::Gpu(format!("{what}: {e}"))
+        };
 
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
-        for (i, cam) in cameras.iter().enumerate() {
-            let offset = [(i as u64 * CAMERA_STRIDE) as u32];
-            let pixels = cam.width as u64 * cam.height as u64;
-            let (tx, ty) = tiles(cam.width, cam.height);
-            encoder.clear_buffer(&work.totals, 0, None);
-            encoder.clear_buffer(&work.ranges, 0, None);
-            if has_mesh && let Some(m) = meshes {
+        encoder.clear_buffer(&work.totals, 0, None);
+        encoder.clear_buffer(&work.ranges, 0, Some(total_tiles as u64 * 8));
+        if n == 0 {
+            // No pair is projected: nothing may stay marked visible from an earlier batch.
+            encoder.clear_buffer(&work.visible, 0, None);
+        }
+        if has_mesh && let Some(m) = meshes {
+            for (i, cam) in cameras.iter().enumerate() {
+                let offset = (i as u64 * CAMERA_STRIDE) as u32;
                 self.mesh
-                    .record(&mut encoder, &work.cameras, offset[0], cam, m);
-            }
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.pipelines.project);
-                pass.set_bind_group(0, &work.project_group, &offset);
-                for chunk in scene.chunks() {
-                    pass.set_bind_group(1, &chunk.bind_group, &[]);
-                    let (gx, gy) = gpu_util::groups_1d(chunk.count);
-                    pass.dispatch_workgroups(gx, gy, 1);
-                }
-            }
-            self.depth_sorter
-                .record_sort(&mut encoder, &work.depth_keys, &work.depth_sorted, n)
-                .map_err(|e| RenderError::Gpu(format!("depth sort: {e}")))?;
-            let (gx, gy) = gpu_util::groups_1d(n);
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.pipelines.count_tiles);
-                pass.set_bind_group(0, &work.count_group, &offset);
-                pass.dispatch_workgroups(gx, gy, 1);
-            }
-            self.scanner
-                .record_exclusive_scan(&mut encoder, &work.tile_counts, &work.tile_offsets, n)
-                .map_err(|e| RenderError::Gpu(format!("prefix sum: {e}")))?;
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.pipelines.emit);
-                pass.set_bind_group(0, &work.emit_group, &offset);
-                pass.dispatch_workgroups(gx, gy, 1);
-            }
-            encoder.copy_buffer_to_buffer(&work.totals, 0, &staging, totals_base + 4 * i as u64, 4);
-            self.tile_sorter
-                .record_sort_counted_with_key_bits(
-                    &mut encoder,
-                    &work.intersections,
-                    &work.intersections_sorted,
-                    &work.totals,
-                    capacity,
-                    tile_bits,
-                )
-                .map_err(|e| RenderError::Gpu(format!("tile sort: {e}")))?;
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.pipelines.ranges);
-                pass.set_bind_group(0, &work.ranges_group, &offset);
-                pass.dispatch_workgroups_indirect(&work.totals, 4);
-            }
-            let passes = if prior { 2 } else { 1 };
-            for p in 0..passes {
-                // Pass 1 (prior): the uniform without meshes, over the same sorted intersections.
-                let uniform = [(((i + p * cameras.len()) as u64) * CAMERA_STRIDE) as u32];
-                let out = pixel_offsets[i * passes + p];
-                {
-                    let mut pass = encoder.begin_compute_pass(&Default::default());
-                    pass.set_pipeline(&self.pipelines.raster);
-                    let (g, _) = work.raster_group.as_ref().expect("raster bind group");
-                    pass.set_bind_group(0, g, &uniform);
-                    pass.dispatch_workgroups(tx, ty, 1);
-                }
-                encoder.copy_buffer_to_buffer(
-                    &work.out_rgba,
-                    0,
-                    &staging,
-                    out * RGBA_BYTES,
-                    pixels * RGBA_BYTES,
-                );
-                encoder.copy_buffer_to_buffer(
-                    &work.out_depth,
-                    0,
-                    &staging,
-                    depth_base + out * DEPTH_BYTES,
-                    pixels * DEPTH_BYTES,
-                );
+                    .record(&mut encoder, &work.cameras, offset, cam, m, i as u32);
             }
         }
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipelines.project);
+            pass.set_bind_group(0, &work.project_group, &[]);
+            for chunk in scene.chunks() {
+                pass.set_bind_group(1, &chunk.bind_group, &[]);
+                let (gx, gy) = gpu_util::groups_1d(chunk.count);
+                pass.dispatch_workgroups(gx, gy, count);
+            }
+        }
+        let pairs = pairs.max(1);
+        self.compactor
+            .record_compact(
+                &mut encoder,
+                &work.depth_keys,
+                &work.visible,
+                &work.visible_keys,
+                &work.visible_count,
+                pairs,
+            )
+            .map_err(gpu_err("visible-pair compaction"))?;
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipelines.visible_dispatch);
+            pass.set_bind_group(0, &work.visible_group, &[]);
+            pass.dispatch_workgroups(1, 1, 1);
+        }
+        self.depth_sorter
+            .record_sort_counted_with_key_bits(
+                &mut encoder,
+                &work.visible_keys,
+                &work.depth_sorted,
+                &work.visible_count,
+                pairs,
+                32,
+            )
+            .map_err(gpu_err("depth sort"))?;
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipelines.count_tiles);
+            pass.set_bind_group(0, &work.count_group, &[]);
+            pass.dispatch_workgroups_indirect(&work.visible_args, 0);
+        }
+        self.scanner
+            .record_exclusive_scan(&mut encoder, &work.tile_counts, &work.tile_offsets, pairs)
+            .map_err(gpu_err("prefix sum"))?;
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipelines.emit);
+            pass.set_bind_group(0, &work.emit_group, &[]);
+            pass.dispatch_workgroups_indirect(&work.visible_args, 0);
+        }
+        encoder.copy_buffer_to_buffer(&work.totals, 0, &staging, totals_base, 4);
+        self.tile_sorter
+            .record_sort_counted_with_key_bits(
+                &mut encoder,
+                &work.intersections,
+                &work.intersections_sorted,
+                &work.totals,
+                capacity,
+                tile_bits,
+            )
+            .map_err(gpu_err("tile sort"))?;
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipelines.ranges);
+            pass.set_bind_group(0, &work.ranges_group, &[]);
+            pass.dispatch_workgroups_indirect(&work.totals, 4);
+        }
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipelines.raster);
+            let g = work.raster_group.as_ref().expect("raster bind group");
+            pass.set_bind_group(0, g, &[]);
+            pass.dispatch_workgroups(grid_x, grid_y, entries as u32);
+        }
+        encoder.copy_buffer_to_buffer(&work.out_rgba, 0, &staging, 0, total_pixels * RGBA_BYTES);
+        encoder.copy_buffer_to_buffer(
+            &work.out_depth,
+            0,
+            &staging,
+            depth_base,
+            total_pixels * DEPTH_BYTES,
+        );
         self.ctx.queue.submit([encoder.finish()]);
         let bytes = gpu_util::read_back(&self.ctx, &staging, staging_bytes)?;
 
-        let totals: &[u32] = bytemuck::cast_slice(&bytes[totals_base as usize..]);
-        let worst = totals[..cameras.len()].iter().copied().max().unwrap_or(0) as u64;
+        let needed = u32::from_le_bytes(
+            bytes[totals_base as usize..totals_base as usize + 4]
+                .try_into()
+                .expect("4 bytes"),
+        ) as u64;
         let rgba: &[[f32; 4]] = bytemuck::cast_slice(&bytes[..depth_base as usize]);
         let depth: &[[f32; 2]] =
             bytemuck::cast_slice(&bytes[depth_base as usize..totals_base as usize]);
@@ -559,21 +731,21 @@ impl SplatRenderer {
                 }
             })
             .collect();
-        Ok((frames, worst))
+        Ok((frames, needed))
     }
 
-    /// Make sure the working buffers hold `num_splats` splats, `capacity` intersections, `max_pixels` pixels and
-    /// `max_tiles` tiles per camera, and `max_cameras` camera uniforms; (re)create what is too small.
+    /// Make sure the working buffers hold `max_pairs` (camera, splat) pairs, `capacity` intersections,
+    /// `max_pixels` output pixels, `max_tiles` tiles and `max_cameras` camera entries; (re)create what is too small.
     fn ensure_work(
         &mut self,
-        num_splats: u32,
+        max_pairs: u32,
         capacity: u32,
         max_pixels: u32,
         max_tiles: u32,
         max_cameras: u32,
     ) {
         if let Some(w) = &self.work
-            && w.num_splats == num_splats
+            && w.max_pairs >= max_pairs
             && w.capacity >= capacity
             && w.max_pixels >= max_pixels
             && w.max_tiles >= max_tiles
@@ -583,26 +755,31 @@ impl SplatRenderer {
         }
         let old = self.work.take();
         let keep = |f: fn(&Work) -> u32, want: u32| old.as_ref().map_or(want, |w| f(w).max(want));
-        let capacity = if old.as_ref().is_some_and(|w| w.capacity < capacity) {
-            capacity
-        } else {
-            keep(|w| w.capacity, capacity)
-        };
+        let max_pairs = keep(|w| w.max_pairs, max_pairs);
+        let capacity = keep(|w| w.capacity, capacity);
         let max_pixels = keep(|w| w.max_pixels, max_pixels);
         let max_tiles = keep(|w| w.max_tiles, max_tiles);
         let max_cameras = keep(|w| w.max_cameras, max_cameras);
+        drop(old);
         let d = &self.ctx.device;
         let none = wgpu::BufferUsages::empty();
-        let n = num_splats as u64;
+        let n = max_pairs as u64;
         let cameras = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("camera uniforms"),
+            label: Some("cameras"),
             size: CAMERA_STRIDE * max_cameras as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            usage: wgpu::BufferUsages::UNIFORM
+                | wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         let projected =
             gpu_util::storage(d, "projected", n * size_of::<ProjectedGpu>() as u64, none);
         let depth_keys = gpu_util::storage(d, "depth keys", n * KEY_VALUE_BYTES, none);
+        let visible = gpu_util::storage(d, "visible", n * 4, none);
+        let visible_keys = gpu_util::storage(d, "visible keys", n * KEY_VALUE_BYTES, none);
+        let visible_count = gpu_util::storage(d, "visible count", 16, none);
+        let visible_args =
+            gpu_util::storage(d, "visible dispatch", 16, wgpu::BufferUsages::INDIRECT);
         let depth_sorted = gpu_util::storage(d, "depth sorted", n * KEY_VALUE_BYTES, none);
         let tile_counts = gpu_util::storage(d, "tile counts", n * 4, none);
         let tile_offsets = gpu_util::storage(d, "tile offsets", n * 4, none);
@@ -614,66 +791,68 @@ impl SplatRenderer {
             capacity as u64 * KEY_VALUE_BYTES,
             none,
         );
-        let isect_splat = gpu_util::storage(d, "intersection splats", capacity as u64 * 4, none);
+        let isect_splat = gpu_util::storage(d, "intersection pairs", capacity as u64 * 4, none);
         let out_last = gpu_util::storage(d, "out last", max_pixels as u64 * 4, none);
         let totals = gpu_util::storage(d, "totals", 16, wgpu::BufferUsages::INDIRECT);
         let ranges = gpu_util::storage(d, "tile ranges", max_tiles as u64 * 8, none);
         let out_rgba = gpu_util::storage(d, "out rgba", max_pixels as u64 * RGBA_BYTES, none);
         let out_depth = gpu_util::storage(d, "out depth", max_pixels as u64 * DEPTH_BYTES, none);
-        let cam = || Resource::BufferHead(&cameras, size_of::<CameraUniform>() as u64);
         let p = &self.pipelines;
-        let project_group = gpu_util::bind_group(
-            d,
+        let group = |label, layout, buffers: &[&wgpu::Buffer]| {
+            let resources: Vec<Resource> = buffers.iter().map(|b| Resource::Buffer(b)).collect();
+            gpu_util::bind_group(d, label, layout, &resources)
+        };
+        let project_group = group(
             "project",
             &p.project_layout,
-            &[
-                cam(),
-                Resource::Buffer(&projected),
-                Resource::Buffer(&depth_keys),
-            ],
+            &[&cameras, &projected, &depth_keys, &visible],
         );
-        let count_group = gpu_util::bind_group(
-            d,
+        let visible_group = group(
+            "visible_dispatch",
+            &p.visible_layout,
+            &[&visible_count, &visible_args],
+        );
+        let count_group = group(
             "count_tiles",
             &p.count_layout,
             &[
-                cam(),
-                Resource::Buffer(&projected),
-                Resource::Buffer(&depth_sorted),
-                Resource::Buffer(&tile_counts),
+                &cameras,
+                &projected,
+                &depth_sorted,
+                &tile_counts,
+                &visible_count,
             ],
         );
-        let emit_group = gpu_util::bind_group(
-            d,
+        let emit_group = group(
             "emit_intersections",
             &p.emit_layout,
             &[
-                cam(),
-                Resource::Buffer(&projected),
-                Resource::Buffer(&depth_sorted),
-                Resource::Buffer(&tile_counts),
-                Resource::Buffer(&tile_offsets),
-                Resource::Buffer(&intersections),
-                Resource::Buffer(&totals),
-                Resource::Buffer(&isect_splat),
+                &cameras,
+                &projected,
+                &depth_sorted,
+                &tile_counts,
+                &tile_offsets,
+                &intersections,
+                &totals,
+                &isect_splat,
+                &visible_count,
             ],
         );
-        let ranges_group = gpu_util::bind_group(
-            d,
+        let ranges_group = group(
             "tile_ranges",
             &p.ranges_layout,
-            &[
-                cam(),
-                Resource::Buffer(&intersections_sorted),
-                Resource::Buffer(&totals),
-                Resource::Buffer(&ranges),
-            ],
+            &[&cameras, &intersections_sorted, &totals, &ranges],
         );
         // Lavapipe reports reads of never-written memory: start every buffer cleared.
         let mut encoder = d.create_command_encoder(&Default::default());
         for b in [
+            &cameras,
             &projected,
             &depth_keys,
+            &visible,
+            &visible_keys,
+            &visible_count,
+            &visible_args,
             &depth_sorted,
             &tile_counts,
             &tile_offsets,
@@ -690,7 +869,7 @@ impl SplatRenderer {
         }
         self.ctx.queue.submit([encoder.finish()]);
         self.work = Some(Work {
-            num_splats,
+            max_pairs,
             capacity,
             max_pixels,
             max_tiles,
@@ -698,6 +877,10 @@ impl SplatRenderer {
             cameras,
             projected,
             depth_keys,
+            visible,
+            visible_keys,
+            visible_count,
+            visible_args,
             depth_sorted,
             tile_counts,
             tile_offsets,
@@ -710,6 +893,7 @@ impl SplatRenderer {
             isect_splat,
             out_last,
             project_group,
+            visible_group,
             count_group,
             emit_group,
             ranges_group,

@@ -3,9 +3,9 @@
 use gaussians::Gaussians;
 use wgpu::util::DeviceExt;
 
-use super::gpu_types::{ChunkUniform, ProjectedGpu};
 use crate::context::GpuContext;
 use crate::error::RenderError;
+use crate::gpu_types::{ChunkUniform, ProjectedGpu};
 use crate::gpu_util::{self, Binding, Resource};
 
 pub(crate) struct Chunk {

@@ -1,17 +1,7 @@
 // Opaque triangle meshes drawn into the mesh layer that the splat rasteriser depth-tests against: rgb = shaded
-// colour, a = camera-space z (the clear value -1 means "no mesh here"). Uses the splat passes' `Camera` uniform.
+// colour, a = camera-space z (the clear value -1 means "no mesh here"). Uses the splat passes' `Camera` uniform
+// (`common.wgsl`, prepended with the constants).
 // Clip space is wgpu's, reversed-Z with an infinite far plane (z_ndc = near / z), so the depth test is `Greater`.
-
-struct Camera {
-    view: mat4x4<f32>,
-    centre: vec4<f32>,
-    focal: vec4<f32>,
-    clip: vec4<f32>,
-    tan_clamp: vec4<f32>,
-    background: vec4<f32>,
-    size: vec4<u32>,
-    scene: vec4<u32>,
-}
 
 @group(0) @binding(0) var<uniform> cam: Camera;
 

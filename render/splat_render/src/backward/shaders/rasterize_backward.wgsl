@@ -85,8 +85,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) 
                     continue;
                 }
                 let gauss = exp(power);
-                let alpha = min(0.99, xyo.w * gauss);
-                if alpha < 1.0 / 255.0 {
+                let alpha = min(ALPHA_MAX, xyo.w * gauss);
+                if alpha < ALPHA_MIN {
                     continue;
                 }
                 let ti = t[i] / (1.0 - alpha);
@@ -94,7 +94,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) 
                 g_colour += dl[i] * (alpha * ti);
                 let d_alpha = dot(dl[i], colour * ti - behind[i] / (1.0 - alpha));
                 behind[i] += colour * (alpha * ti);
-                if xyo.w * gauss > 0.99 {
+                if xyo.w * gauss > ALPHA_MAX {
                     continue;
                 }
                 g_opacity += d_alpha * gauss;

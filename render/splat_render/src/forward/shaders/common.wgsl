@@ -1,4 +1,4 @@
-// Shared declarations of the forward splat passes. Rust mirrors: `forward/gpu_types.rs` (sizes checked there).
+// Shared declarations of the splat passes (after the constants `types::wgsl_constants` generates). Rust mirrors: `forward/gpu_types.rs` (sizes checked there).
 //
 // Frames: `view` maps the scene frame (metric ENU) to COLMAP/OpenCV camera axes (x right, y down, z forward);
 // pixel (i, j) has its centre at (i + 0.5, j + 0.5).
@@ -11,10 +11,12 @@ struct Camera {
     tan_clamp: vec4<f32>,   // 1.3 tan(fov_x / 2), 1.3 tan(fov_y / 2), unused, unused
     background: vec4<f32>,  // rgb, unused
     size: vec4<u32>,        // width, height, tiles_x, tiles_y
-    scene: vec4<u32>,       // splat count, has_mesh (0/1), intersection capacity, unused
+    scene: vec4<u32>,       // splat count, has_mesh (0/1), intersection capacity, cameras in the batch
+    batch: vec4<u32>,       // this camera's index in the batch, its first tile id, its first pixel, unused
+    pad: array<vec4<u32>, 4>,  // to 256 bytes: the same buffer is a storage array and dynamic-offset uniforms
 }
 
-// One projected splat; radius 0 means culled.
+// One projected (camera, splat) pair, at `camera * splat count + splat`; radius 0 means culled.
 struct Projected {
     xy_depth_opacity: vec4<f32>,  // mean2d (px), camera-space z, activated opacity
     conic_radius: vec4<f32>,      // inverse 2-D covariance (a, b, c), radius in px
@@ -26,7 +28,6 @@ struct KeyValue {
     value: u32,
 }
 
-const TILE: u32 = 16u;
 const WORKGROUP: u32 = 256u;
 const CULLED: u32 = 0xffffffffu;
 

@@ -1,9 +1,11 @@
-// Stage 1: project each splat of one chunk for one camera (EWA with the clamped Jacobian, low-pass, 3-sigma
-// radius, frustum and screen culling, SH colour) and write its depth sort key.
+// Stage 1: project each splat of one chunk for every camera of the batch (workgroup z = camera): EWA with the
+// clamped Jacobian, low-pass, 3-sigma radius, frustum and screen culling, SH colour. Writes the pair's projection,
+// its depth sort key and whether it is visible (the mask the visible pairs are compacted by before the sort).
 
-@group(0) @binding(0) var<uniform> cam: Camera;
+@group(0) @binding(0) var<storage, read> cams: array<Camera>;
 @group(0) @binding(1) var<storage, read_write> projected: array<Projected>;
 @group(0) @binding(2) var<storage, read_write> depth_keys: array<KeyValue>;
+@group(0) @binding(3) var<storage, read_write> visible: array<u32>;
 
 @group(1) @binding(0) var<uniform> chunk: Chunk;
 @group(1) @binding(1) var<storage, read> means: array<vec4<f32>>;       // xyz, opacity logit
@@ -54,11 +56,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if local >= chunk.count {
         return;
     }
-    let id = chunk.offset + local;
+    let cam = cams[gid.z];
+    let id = gid.z * cam.scene.x + chunk.offset + local;
     var out: Projected;
     out.conic_radius = vec4<f32>(0.0);
     projected[id] = out;
     depth_keys[id] = KeyValue(CULLED, id);
+    visible[id] = 0u;
 
     let m = means[local];
     let p = (cam.view * vec4<f32>(m.xyz, 1.0)).xyz;
@@ -92,8 +96,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let mid = 0.5 * (a + c);
-    let lambda = mid + sqrt(max(mid * mid - det, 0.1));
-    let radius = ceil(3.0 * sqrt(lambda));
+    let lambda = mid + sqrt(max(mid * mid - det, EIGEN_FLOOR));
+    let radius = ceil(SIGMAS * sqrt(lambda));
     let mean2d = vec2<f32>(fx * p.x / p.z + cam.focal.z, fy * p.y / p.z + cam.focal.w);
     let size = vec2<f32>(f32(cam.size.x), f32(cam.size.y));
     if any(mean2d + vec2<f32>(radius) < vec2<f32>(0.0)) || any(mean2d - vec2<f32>(radius) > size) {
@@ -108,4 +112,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     projected[id] = out;
     // Positive f32 bit patterns sort like the values.
     depth_keys[id] = KeyValue(bitcast<u32>(p.z), id);
+    visible[id] = 1u;
 }

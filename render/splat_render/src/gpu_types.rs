@@ -1,10 +1,11 @@
-//! Rust mirrors of the structs in `shaders/common.wgsl` and `shaders/project.wgsl`; the tests pin their sizes.
+//! Rust mirrors of the structs in `forward/shaders/common.wgsl` and `forward/shaders/project.wgsl`, shared by the
+//! forward, backward and mesh passes; the tests pin their sizes.
 
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 
 use crate::camera::Camera;
-use crate::reference::RenderSettings;
+use crate::types::{RenderSettings, TAN_CLAMP, tiles};
 
 /// `Camera` in `common.wgsl`.
 #[repr(C)]
@@ -18,10 +19,26 @@ pub struct CameraUniform {
     pub background: [f32; 4],
     pub size: [u32; 4],
     pub scene: [u32; 4],
+    pub batch: [u32; 4],
+    pub pad: [[u32; 4]; 4],
 }
 
-/// Bytes between two cameras' uniforms in the per-batch uniform buffer (the dynamic-offset alignment).
+/// Bytes between two cameras in the per-batch camera buffer: the struct's size (it is read as a storage array by
+/// the batched passes) and the dynamic-offset alignment (the mesh and backward passes read one camera as a uniform).
 pub const CAMERA_STRIDE: u64 = 256;
+
+/// Where one camera's work sits in a batch.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BatchSlot {
+    /// The camera's index among the batch's cameras (its projected pairs start at `camera * splat count`).
+    pub camera: u32,
+    /// Its first tile in the batch's tile id space.
+    pub first_tile: u32,
+    /// Its first pixel in the batch's output images.
+    pub first_pixel: u32,
+    /// Cameras in the batch.
+    pub cameras: u32,
+}
 
 impl CameraUniform {
     pub fn new(
@@ -30,6 +47,7 @@ impl CameraUniform {
         num_splats: u32,
         has_mesh: bool,
         capacity: u32,
+        slot: BatchSlot,
     ) -> Self {
         let (tiles_x, tiles_y) = tiles(cam.width, cam.height);
         let view = cam.view_matrix();
@@ -41,10 +59,12 @@ impl CameraUniform {
             centre: [c.x, c.y, c.z, 0.0],
             focal: [cam.fx, cam.fy, cam.cx, cam.cy],
             clip: [s.near, s.far, s.low_pass, 0.0],
-            tan_clamp: [1.3 * tan_x, 1.3 * tan_y, 0.0, 0.0],
+            tan_clamp: [TAN_CLAMP * tan_x, TAN_CLAMP * tan_y, 0.0, 0.0],
             background: [s.background.x, s.background.y, s.background.z, 0.0],
             size: [cam.width, cam.height, tiles_x, tiles_y],
-            scene: [num_splats, has_mesh as u32, capacity, 0],
+            scene: [num_splats, has_mesh as u32, capacity, slot.cameras],
+            batch: [slot.camera, slot.first_tile, slot.first_pixel, 0],
+            pad: [[0; 4]; 4],
         }
     }
 }
@@ -68,22 +88,13 @@ pub struct ProjectedGpu {
     pub colour: [f32; 4],
 }
 
-/// Side of a square screen tile in pixels (`TILE` in `common.wgsl`).
-pub const TILE: u32 = 16;
-
-/// Tiles across and down an image.
-pub fn tiles(width: u32, height: u32) -> (u32, u32) {
-    (width.div_ceil(TILE), height.div_ceil(TILE))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn gpu_struct_sizes_match_wgsl() {
-        assert_eq!(size_of::<CameraUniform>(), 176);
-        assert!(size_of::<CameraUniform>() as u64 <= CAMERA_STRIDE);
+        assert_eq!(size_of::<CameraUniform>() as u64, CAMERA_STRIDE);
         assert_eq!(size_of::<ChunkUniform>(), 16);
         assert_eq!(size_of::<ProjectedGpu>(), 48);
         assert_eq!(size_of::<lampshade::KeyValue>(), 8);

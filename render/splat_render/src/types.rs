@@ -1,0 +1,138 @@
+//! The core types and constants of the rasteriser, shared by the GPU passes and the CPU references (which import
+//! this module and nothing of the GPU path): render settings, the output [`Frame`], the tile size and the hard
+//! cuts of the blending (`shared/design/splatting.md` §3). The WGSL passes get the same constants from
+//! [`wgsl_constants`], prepended to every shader, so no number is written twice.
+
+use glam::{Vec2, Vec3};
+
+use crate::camera::Camera;
+
+/// Side of a square screen tile in pixels.
+pub const TILE: u32 = 16;
+/// Largest alpha one splat contributes at a pixel.
+pub const ALPHA_MAX: f32 = 0.99;
+/// Alphas below this are skipped.
+pub const ALPHA_MIN: f32 = 1.0 / 255.0;
+/// A pixel stops blending before its transmittance would fall below this.
+pub const T_MIN: f32 = 1e-4;
+/// The projection Jacobian is evaluated with x/z and y/z clamped to this many times tan(FoV / 2).
+pub const TAN_CLAMP: f32 = 1.3;
+/// Splats reach this many standard deviations (the radius of the screen-space square they cover).
+pub const SIGMAS: f32 = 3.0;
+/// Floor of the discriminant in the larger eigenvalue of the 2-D covariance (keeps the radius finite).
+pub const EIGEN_FLOOR: f32 = 0.1;
+
+/// The constants above as WGSL declarations (the head of every splat shader).
+pub fn wgsl_constants() -> String {
+    format!(
+        "// Generated from render/splat_render/src/types.rs: do not edit here.\n\
+         const TILE: u32 = {TILE}u;\n\
+         const ALPHA_MAX: f32 = {ALPHA_MAX:?};\n\
+         const ALPHA_MIN: f32 = {ALPHA_MIN:?};\n\
+         const T_MIN: f32 = {T_MIN:?};\n\
+         const TAN_CLAMP: f32 = {TAN_CLAMP:?};\n\
+         const SIGMAS: f32 = {SIGMAS:?};\n\
+         const EIGEN_FLOOR: f32 = {EIGEN_FLOOR:?};\n"
+    )
+}
+
+/// Tiles across and down an image.
+pub fn tiles(width: u32, height: u32) -> (u32, u32) {
+    (width.div_ceil(TILE), height.div_ceil(TILE))
+}
+
+/// Tile rectangle `[x0, y0, x1, y1)` covered by the square of half-side `radius` around `mean2d` (pixels), in an
+/// image of `tiles` tiles (`tile_rect` in `common.wgsl`).
+pub fn tile_rect(mean2d: Vec2, radius: f32, tiles: (u32, u32)) -> [u32; 4] {
+    let t = TILE as f32;
+    let (nx, ny) = (tiles.0 as f32, tiles.1 as f32);
+    let lo = |v: f32, n: f32| ((v - radius) / t).floor().clamp(0.0, n) as u32;
+    let hi = |v: f32, n: f32| ((v + radius) / t).ceil().clamp(0.0, n) as u32;
+    [
+        lo(mean2d.x, nx),
+        lo(mean2d.y, ny),
+        hi(mean2d.x, nx),
+        hi(mean2d.y, ny),
+    ]
+}
+
+/// Pixel rectangle `[x0, y0, x1, y1)` of the tiles [`tile_rect`] covers in a `width` x `height` image: the pixels a
+/// splat is evaluated at.
+pub fn pixel_rect(mean2d: Vec2, radius: f32, width: u32, height: u32) -> [usize; 4] {
+    let [tx0, ty0, tx1, ty1] = tile_rect(mean2d, radius, tiles(width, height));
+    let t = TILE as usize;
+    [
+        tx0 as usize * t,
+        ty0 as usize * t,
+        (tx1 as usize * t).min(width as usize),
+        (ty1 as usize * t).min(height as usize),
+    ]
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderSettings {
+    pub near: f32,
+    pub far: f32,
+    pub background: Vec3,
+    /// Variance added to the 2-D covariance (anti-aliasing low-pass), pixels².
+    pub low_pass: f32,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            near: 0.01,
+            far: 1e10,
+            background: Vec3::ZERO,
+            low_pass: 0.3,
+        }
+    }
+}
+
+/// One rendered camera: row-major pixels, top row first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    pub rgb: Vec<Vec3>,
+    pub alpha: Vec<f32>,
+    /// Expected camera-space depth `Σ α T z / (1 − T)` (0 where nothing was hit). With a mesh layer the mesh is an
+    /// opaque last layer: `Σ α T z + T z_mesh`.
+    pub depth: Vec<f32>,
+    /// Median depth: the camera z of the splat (or mesh) at which the accumulated opacity first reaches ½; 0 where it
+    /// never does.
+    pub depth_median: Vec<f32>,
+}
+
+impl Frame {
+    /// Depth as distance from the camera centre (AirSim `DepthPerspective`) from camera-z depth (`DepthPlanar`).
+    pub fn perspective_depth(&self, cam: &Camera, planar: &[f32]) -> Vec<f32> {
+        (0..self.height)
+            .flat_map(|j| (0..self.width).map(move |i| (i, j)))
+            .zip(planar)
+            .map(|((i, j), z)| {
+                let x = (i as f32 + 0.5 - cam.cx) / cam.fx;
+                let y = (j as f32 + 0.5 - cam.cy) / cam.fy;
+                z * (x * x + y * y + 1.0).sqrt()
+            })
+            .collect()
+    }
+
+    /// 8-bit sRGB-less RGB bytes (values clamped to 0..1), row-major, top row first.
+    pub fn rgb8(&self) -> Vec<u8> {
+        self.rgb
+            .iter()
+            .flat_map(|c| {
+                c.to_array()
+                    .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+            })
+            .collect()
+    }
+}
+
+/// What an opaque mesh leaves at one pixel: its shaded colour and camera z.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshSample {
+    pub colour: Vec3,
+    pub z: f32,
+}
