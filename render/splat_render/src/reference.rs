@@ -78,9 +78,10 @@ pub fn rasterize(
     let mut median = vec![0.0f32; w * h];
     let mesh_at = |k: usize| mesh.and_then(|m| m[k]);
     for sp in splats {
-        // Every pixel of the 16×16 tiles the splat's 3σ square touches, as the tiled GPU rasteriser (and the
-        // reference 3DGS) evaluates them: opaque splats still pass the 1/255 cut a little beyond 3σ.
-        let [x0, y0, x1, y1] = pixel_rect(sp.mean2d, sp.radius, width, height);
+        // Every pixel of the 16×16 tiles the GPU lists the splat in (its 3σ square's, as in the reference 3DGS, less
+        // those where it cannot reach α = 1/255): opaque splats still pass the 1/255 cut a little beyond 3σ.
+        let [x0, y0, x1, y1] =
+            pixel_rect(sp.mean2d, sp.radius, sp.conic, sp.opacity, width, height);
         for py in y0..y1 {
             for px in x0..x1 {
                 let k = py * w + px;

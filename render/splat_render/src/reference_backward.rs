@@ -75,8 +75,14 @@ fn pixel_rect(sp: &Proj, w: usize, h: usize, th: &Thresholds) -> (usize, usize, 
         return (0, 0, w, h);
     }
     // The GPU's tile rectangle (in f32, as the GPU computes it).
-    let [x0, y0, x1, y1] =
-        crate::types::pixel_rect(sp.mean2d.as_vec2(), sp.radius as f32, w as u32, h as u32);
+    let [x0, y0, x1, y1] = crate::types::pixel_rect(
+        sp.mean2d.as_vec2(),
+        sp.radius as f32,
+        sp.conic.as_vec3(),
+        sp.opacity as f32,
+        w as u32,
+        h as u32,
+    );
     (x0, y0, x1, y1)
 }
 

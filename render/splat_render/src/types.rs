@@ -56,10 +56,47 @@ pub fn tile_rect(mean2d: Vec2, radius: f32, tiles: (u32, u32)) -> [u32; 4] {
     ]
 }
 
-/// Pixel rectangle `[x0, y0, x1, y1)` of the tiles [`tile_rect`] covers in a `width` x `height` image: the pixels a
-/// splat is evaluated at.
-pub fn pixel_rect(mean2d: Vec2, radius: f32, width: u32, height: u32) -> [usize; 4] {
-    let [tx0, ty0, tx1, ty1] = tile_rect(mean2d, radius, tiles(width, height));
+/// Tiles a projected splat (centre, radius, conic `(a, b, c)`, opacity) is listed in: those its 3σ square touches
+/// ([`tile_rect`]), cut to the bounding box of the ellipse where its alpha can reach [`ALPHA_MIN`]
+/// (`dᵀ conic d ≤ 2 ln(opacity / ALPHA_MIN)`, widened by 1 % + 0.01 px against rounding): the dropped tiles hold no
+/// pixel the splat changes. `splat_tile_rect` in `common.wgsl` is the same formula.
+pub fn splat_tile_rect(
+    mean2d: Vec2,
+    radius: f32,
+    conic: Vec3,
+    opacity: f32,
+    tiles: (u32, u32),
+) -> [u32; 4] {
+    let square = tile_rect(mean2d, radius, tiles);
+    let q = 2.0 * (opacity / ALPHA_MIN).max(1.0).ln();
+    let det = conic.x * conic.z - conic.y * conic.y;
+    let extent = (q * Vec2::new(conic.z, conic.x) / det).map(f32::sqrt) * 1.01 + Vec2::splat(0.01);
+    let t = TILE as f32;
+    let (nx, ny) = (tiles.0 as f32, tiles.1 as f32);
+    let lo = |v: f32, e: f32, n: f32| ((v - e) / t).floor().clamp(0.0, n) as u32;
+    let hi = |v: f32, e: f32, n: f32| ((v + e) / t).ceil().clamp(0.0, n) as u32;
+    let x0 = square[0].max(lo(mean2d.x, extent.x, nx));
+    let y0 = square[1].max(lo(mean2d.y, extent.y, ny));
+    [
+        x0,
+        y0,
+        square[2].min(hi(mean2d.x, extent.x, nx)).max(x0),
+        square[3].min(hi(mean2d.y, extent.y, ny)).max(y0),
+    ]
+}
+
+/// Pixel rectangle `[x0, y0, x1, y1)` of the tiles [`splat_tile_rect`] lists a splat in, in a `width` x `height`
+/// image: the pixels it is evaluated at.
+pub fn pixel_rect(
+    mean2d: Vec2,
+    radius: f32,
+    conic: Vec3,
+    opacity: f32,
+    width: u32,
+    height: u32,
+) -> [usize; 4] {
+    let [tx0, ty0, tx1, ty1] =
+        splat_tile_rect(mean2d, radius, conic, opacity, tiles(width, height));
     let t = TILE as usize;
     [
         tx0 as usize * t,

@@ -11,7 +11,7 @@ use glam::{Vec2, Vec3};
 use splat_render::forward::inspect::BatchPasses;
 use splat_render::gpu_types::ProjectedGpu;
 use splat_render::reference::{self, Projected};
-use splat_render::types::{tile_rect, tiles};
+use splat_render::types::{splat_tile_rect, tiles};
 use splat_render::{Camera, RenderSettings, SplatRenderer};
 
 struct Fixture {
@@ -54,7 +54,15 @@ fn visible(p: &ProjectedGpu) -> bool {
 
 fn rect(p: &ProjectedGpu, cam: &Camera) -> [u32; 4] {
     let xy = Vec2::new(p.xy_depth_opacity[0], p.xy_depth_opacity[1]);
-    tile_rect(xy, p.conic_radius[3], tiles(cam.width, cam.height))
+    let conic = Vec3::from_slice(&p.conic_radius[..3]);
+    let opacity = p.xy_depth_opacity[3];
+    splat_tile_rect(
+        xy,
+        p.conic_radius[3],
+        conic,
+        opacity,
+        tiles(cam.width, cam.height),
+    )
 }
 
 fn first_tiles(cams: &[Camera]) -> Vec<u32> {

@@ -43,11 +43,27 @@ fn tile_rect(xy: vec2<f32>, r: f32, tiles: vec2<u32>) -> vec4<u32> {
     return vec4<u32>(lo, hi);
 }
 
+// Tiles a projected splat is listed in: those its 3-sigma square touches, cut to the bounding box of the ellipse
+// where its alpha can reach ALPHA_MIN (d^T conic d <= 2 ln(opacity / ALPHA_MIN), widened by 1 % + 0.01 px against
+// rounding), so dropping the other tiles changes no pixel. Mirrors `types::splat_tile_rect`.
+fn splat_tile_rect(p: Projected, tiles: vec2<u32>) -> vec4<u32> {
+    let xy = p.xy_depth_opacity.xy;
+    let square = tile_rect(xy, p.conic_radius.w, tiles);
+    let conic = p.conic_radius.xyz;
+    let q = 2.0 * log(max(p.xy_depth_opacity.w / ALPHA_MIN, 1.0));
+    let det = conic.x * conic.z - conic.y * conic.y;
+    let extent = sqrt(q * vec2<f32>(conic.z, conic.x) / det) * 1.01 + vec2<f32>(0.01);
+    let lo = vec2<u32>(clamp(floor((xy - extent) / f32(TILE)), vec2<f32>(0.0), vec2<f32>(tiles)));
+    let hi = vec2<u32>(clamp(ceil((xy + extent) / f32(TILE)), vec2<f32>(0.0), vec2<f32>(tiles)));
+    let a = max(square.xy, lo);
+    return vec4<u32>(a, max(min(square.zw, hi), a));
+}
+
 fn tile_count(p: Projected, tiles: vec2<u32>) -> u32 {
     if p.conic_radius.w <= 0.0 {
         return 0u;
     }
-    let rect = tile_rect(p.xy_depth_opacity.xy, p.conic_radius.w, tiles);
+    let rect = splat_tile_rect(p, tiles);
     return (rect.z - rect.x) * (rect.w - rect.y);
 }
 

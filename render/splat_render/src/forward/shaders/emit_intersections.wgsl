@@ -41,7 +41,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let pair = sorted_by_depth[i].value;
     let cam = cams[pair / cams[0].scene.x];
     let p = projected[pair];
-    let rect = tile_rect(p.xy_depth_opacity.xy, p.conic_radius.w, cam.size.zw);
+    let rect = splat_tile_rect(p, cam.size.zw);
     var k = tile_offsets[i];
     for (var ty = rect.y; ty < rect.w; ty++) {
         for (var tx = rect.x; tx < rect.z; tx++) {
