@@ -56,8 +56,11 @@ $(COSYS_VENV)/.installed:
 	$(COSYS_VENV)/bin/pip install -q cosysairsim==3.5.0 "numpy<2" pytest==8.4.2
 	touch $@
 
+# The whole job, then the main one: `run` (site, splats, mesh, fly-through, a swarm run), then `validate` on the same
+# site (ground-truth vs camera perception, clear and fog, the realistic channel) -> $(DEMO_OUT)/report.html.
 demo: setup runtime-dir
 	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT)
+	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA)
 
 # The main job with sensor-in-the-loop: the demo's site (reused when `make demo` built it), then the swarm with
 # ground-truth perception, camera perception (clear and fog) and the realistic channel -> $(DEMO_OUT)/report.html.

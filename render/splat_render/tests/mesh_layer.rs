@@ -221,5 +221,10 @@ fn render_with_prior_equals_two_renders() {
         assert_eq!(a, &with[k], "camera {k}: with meshes");
         assert_eq!(b, &without[k], "camera {k}: the prior");
         assert_ne!(a.rgb, b.rgb, "the marker is in view of camera {k}");
+        // Each camera's mesh layer is its own: the batch equals the camera rendered alone.
+        let alone = r
+            .render(&scene, std::slice::from_ref(&cams[k]), &s, Some(&marker))
+            .unwrap();
+        assert_eq!(a, &alone[0], "camera {k}: batch vs alone, with meshes");
     }
 }
