@@ -1,4 +1,5 @@
-// Shared declarations of the splat passes (after the constants `types::wgsl_constants` generates). Rust mirrors: `forward/gpu_types.rs` (sizes checked there).
+// Shared declarations of the splat passes (after the constants `types::wgsl_constants` generates). Rust mirrors:
+// `gpu_types.rs` (naga layouts checked against them in `tests/shaders_validate.rs`).
 //
 // Frames: `view` maps the scene frame (metric ENU) to COLMAP/OpenCV camera axes (x right, y down, z forward);
 // pixel (i, j) has its centre at (i + 0.5, j + 0.5).
