@@ -1,5 +1,5 @@
 //! Rust mirrors of the structs in `forward/shaders/common.wgsl` and `forward/shaders/project.wgsl`, shared by the
-//! forward, backward and mesh passes; the tests pin their sizes.
+//! forward, backward and mesh passes; `tests/shaders_validate.rs` checks them against naga's layout of the WGSL.
 
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
@@ -93,17 +93,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn gpu_struct_sizes_match_wgsl() {
+    fn one_camera_fills_its_stride() {
+        // The batched passes index the camera buffer as an array: the struct must be exactly one stride.
         assert_eq!(size_of::<CameraUniform>() as u64, CAMERA_STRIDE);
-        assert_eq!(size_of::<ChunkUniform>(), 16);
-        assert_eq!(size_of::<ProjectedGpu>(), 48);
-        assert_eq!(size_of::<lampshade::KeyValue>(), 8);
-    }
-
-    #[test]
-    fn tile_counts_round_up() {
-        assert_eq!(tiles(256, 144), (16, 9));
-        assert_eq!(tiles(1920, 1080), (120, 68));
-        assert_eq!(tiles(1, 1), (1, 1));
     }
 }

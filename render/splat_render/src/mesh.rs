@@ -8,7 +8,7 @@ use wgpu::util::DeviceExt;
 
 use crate::camera::Camera;
 use crate::context::GpuContext;
-use crate::gpu_types::CameraUniform;
+use crate::gpu_types::{CAMERA_STRIDE, CameraUniform};
 use crate::gpu_util::{self, Binding, Resource};
 
 /// One vertex as the mesh shader reads it (flat shading: normals per face).
@@ -302,62 +302,64 @@ impl MeshPass {
         &self.target.as_ref().expect("mesh target").array_view
     }
 
-    /// Draw `meshes` into layer `layer` for one camera whose uniform sits at `offset` in `cameras`.
+    /// Draw `meshes` for every camera of a batch, camera `i` into layer `i` with the uniform at
+    /// `i * CAMERA_STRIDE` in `uniforms`.
     pub fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
-        cameras: &wgpu::Buffer,
-        offset: u32,
-        cam: &Camera,
+        uniforms: &wgpu::Buffer,
+        cameras: &[Camera],
         meshes: &MeshScene,
-        layer: u32,
     ) {
         let Some(vertices) = &meshes.vertices else {
             return;
         };
-        let t = self.target.as_ref().expect("mesh target");
-        let (layer, depth) = (&t.layer_views[layer as usize], &t.depth_view);
         let group = gpu_util::bind_group(
             &self.device,
             "mesh camera",
             &self.layout,
             &[Resource::BufferHead(
-                cameras,
+                uniforms,
                 size_of::<CameraUniform>() as u64,
             )],
         );
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("mesh"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: layer,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color {
-                        r: 0.0,
-                        g: 0.0,
-                        b: 0.0,
-                        a: -1.0,
+        let t = self.target.as_ref().expect("mesh target");
+        for (i, cam) in cameras.iter().enumerate() {
+            let offset = (i as u64 * CAMERA_STRIDE) as u32;
+            let (layer, depth) = (&t.layer_views[i], &t.depth_view);
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("mesh"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: layer,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: 0.0,
+                            g: 0.0,
+                            b: 0.0,
+                            a: -1.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: depth,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(0.0),
+                        store: wgpu::StoreOp::Store,
                     }),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: depth,
-                depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(0.0),
-                    store: wgpu::StoreOp::Store,
+                    stencil_ops: None,
                 }),
-                stencil_ops: None,
-            }),
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
-        pass.set_viewport(0.0, 0.0, cam.width as f32, cam.height as f32, 0.0, 1.0);
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &group, &[offset]);
-        pass.set_vertex_buffer(0, vertices.slice(..));
-        pass.draw(0..meshes.count, 0..1);
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_viewport(0.0, 0.0, cam.width as f32, cam.height as f32, 0.0, 1.0);
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &group, &[offset]);
+            pass.set_vertex_buffer(0, vertices.slice(..));
+            pass.draw(0..meshes.count, 0..1);
+        }
     }
 }

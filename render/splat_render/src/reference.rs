@@ -26,8 +26,18 @@ pub struct Projected {
 /// Stage 1 for one splat (the references' one projection, [`crate::reference_project`], rounded to f32); None when
 /// culled.
 pub fn project(g: &Gaussians, i: usize, cam: &Camera, s: &RenderSettings) -> Option<Projected> {
-    let c = reference_project::cam_d(cam);
-    reference_project::project(g, i, &c, cam, s).map(|p| Projected {
+    project_with(g, i, &reference_project::cam_d(cam), cam, s)
+}
+
+/// [`project`] with the camera's f64 form made once per render, not once per splat.
+fn project_with(
+    g: &Gaussians,
+    i: usize,
+    c: &reference_project::CamD,
+    cam: &Camera,
+    s: &RenderSettings,
+) -> Option<Projected> {
+    reference_project::project(g, i, c, cam, s).map(|p| Projected {
         index: p.index,
         mean2d: p.mean2d.as_vec2(),
         conic: p.conic.as_vec3(),
@@ -56,7 +66,10 @@ pub fn render_reference_with_mesh(
     s: &RenderSettings,
     mesh: Option<&[Option<MeshSample>]>,
 ) -> Frame {
-    let mut splats: Vec<Projected> = (0..g.len()).filter_map(|i| project(g, i, cam, s)).collect();
+    let c = reference_project::cam_d(cam);
+    let mut splats: Vec<Projected> = (0..g.len())
+        .filter_map(|i| project_with(g, i, &c, cam, s))
+        .collect();
     splats.sort_by(|a, b| a.depth.total_cmp(&b.depth).then(a.index.cmp(&b.index)));
     rasterize(&splats, cam.width, cam.height, s, mesh)
 }

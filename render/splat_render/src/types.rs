@@ -41,23 +41,18 @@ pub fn tiles(width: u32, height: u32) -> (u32, u32) {
     (width.div_ceil(TILE), height.div_ceil(TILE))
 }
 
-/// Tile rectangle `[x0, y0, x1, y1)` covered by the square of half-side `radius` around `mean2d` (pixels), in an
-/// image of `tiles` tiles (`tile_rect` in `common.wgsl`).
-pub fn tile_rect(mean2d: Vec2, radius: f32, tiles: (u32, u32)) -> [u32; 4] {
+/// Tile rectangle `[x0, y0, x1, y1)` covered by the box of half-size `extent` around `mean2d` (pixels), in an
+/// image of `tiles` tiles (`tile_box` in `common.wgsl`).
+pub fn tile_box(mean2d: Vec2, extent: Vec2, tiles: (u32, u32)) -> [u32; 4] {
     let t = TILE as f32;
-    let (nx, ny) = (tiles.0 as f32, tiles.1 as f32);
-    let lo = |v: f32, n: f32| ((v - radius) / t).floor().clamp(0.0, n) as u32;
-    let hi = |v: f32, n: f32| ((v + radius) / t).ceil().clamp(0.0, n) as u32;
-    [
-        lo(mean2d.x, nx),
-        lo(mean2d.y, ny),
-        hi(mean2d.x, nx),
-        hi(mean2d.y, ny),
-    ]
+    let n = Vec2::new(tiles.0 as f32, tiles.1 as f32);
+    let lo = ((mean2d - extent) / t).floor().clamp(Vec2::ZERO, n);
+    let hi = ((mean2d + extent) / t).ceil().clamp(Vec2::ZERO, n);
+    [lo.x as u32, lo.y as u32, hi.x as u32, hi.y as u32]
 }
 
-/// Tiles a projected splat (centre, radius, conic `(a, b, c)`, opacity) is listed in: those its 3σ square touches
-/// ([`tile_rect`]), cut to the bounding box of the ellipse where its alpha can reach [`ALPHA_MIN`]
+/// Tiles a projected splat (centre, radius, conic `(a, b, c)`, opacity) is listed in: those its 3σ square touches,
+/// cut to the bounding box of the ellipse where its alpha can reach [`ALPHA_MIN`]
 /// (`dᵀ conic d ≤ 2 ln(opacity / ALPHA_MIN)`, widened by 1 % + 0.01 px against rounding): the dropped tiles hold no
 /// pixel the splat changes. `splat_tile_rect` in `common.wgsl` is the same formula.
 pub fn splat_tile_rect(
@@ -67,21 +62,17 @@ pub fn splat_tile_rect(
     opacity: f32,
     tiles: (u32, u32),
 ) -> [u32; 4] {
-    let square = tile_rect(mean2d, radius, tiles);
+    let square = tile_box(mean2d, Vec2::splat(radius), tiles);
     let q = 2.0 * (opacity / ALPHA_MIN).max(1.0).ln();
     let det = conic.x * conic.z - conic.y * conic.y;
     let extent = (q * Vec2::new(conic.z, conic.x) / det).map(f32::sqrt) * 1.01 + Vec2::splat(0.01);
-    let t = TILE as f32;
-    let (nx, ny) = (tiles.0 as f32, tiles.1 as f32);
-    let lo = |v: f32, e: f32, n: f32| ((v - e) / t).floor().clamp(0.0, n) as u32;
-    let hi = |v: f32, e: f32, n: f32| ((v + e) / t).ceil().clamp(0.0, n) as u32;
-    let x0 = square[0].max(lo(mean2d.x, extent.x, nx));
-    let y0 = square[1].max(lo(mean2d.y, extent.y, ny));
+    let ellipse = tile_box(mean2d, extent, tiles);
+    let (x0, y0) = (square[0].max(ellipse[0]), square[1].max(ellipse[1]));
     [
         x0,
         y0,
-        square[2].min(hi(mean2d.x, extent.x, nx)).max(x0),
-        square[3].min(hi(mean2d.y, extent.y, ny)).max(y0),
+        square[2].min(ellipse[2]).max(x0),
+        square[3].min(ellipse[3]).max(y0),
     ]
 }
 
@@ -172,4 +163,39 @@ impl Frame {
 pub struct MeshSample {
     pub colour: Vec3,
     pub z: f32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tile_counts_round_up() {
+        assert_eq!(tiles(256, 144), (16, 9));
+        assert_eq!(tiles(1920, 1080), (120, 68));
+        assert_eq!(tiles(1, 1), (1, 1));
+    }
+
+    #[test]
+    fn a_splat_is_listed_only_where_it_can_reach_the_alpha_cut() {
+        let tiles = tiles(160, 160);
+        // Isotropic 2 px sigma, opaque: the 3-sigma square (radius 6) at the tile centre spans one tile.
+        let conic = Vec3::new(0.25, 0.0, 0.25);
+        assert_eq!(
+            splat_tile_rect(Vec2::new(72.0, 72.0), 6.0, conic, 0.99, tiles),
+            [4, 4, 5, 5]
+        );
+        // Elongated along x (sigma 8 px x 1 px), radius 24: the square spans 3 x 3 tiles, the alpha ellipse only
+        // its middle row (and, opaque, reaches past 3 sigma in x, where the square still bounds it).
+        let conic = Vec3::new(1.0 / 64.0, 0.0, 1.0);
+        assert_eq!(
+            splat_tile_rect(Vec2::new(72.0, 72.0), 24.0, conic, 0.99, tiles),
+            [3, 4, 6, 5]
+        );
+        // Faint (alpha never reaches 1/255): only the tile under its centre is left of the 3 x 3.
+        assert_eq!(
+            splat_tile_rect(Vec2::new(72.0, 72.0), 24.0, conic, 0.001, tiles),
+            [4, 4, 5, 5]
+        );
+    }
 }

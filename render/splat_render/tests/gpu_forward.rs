@@ -184,6 +184,54 @@ fn pixels_per_invocation_change_nothing_but_speed() {
 }
 
 #[test]
+fn a_batch_whose_intersections_overflow_a_binding_is_split() {
+    // Large splats seen by four cameras: the batch's intersections exceed a lowered binding limit that each camera
+    // alone (and the batch's per-pair buffers) still fits, so the batch is rendered in parts; frames do not change.
+    let ctx = gpu();
+    let mut g = random_scene(1000, 1, 13);
+    for s in &mut g.log_scales {
+        *s += Vec3::splat(1.5);
+    }
+    let cams: Vec<_> = (0..4)
+        .map(|i| {
+            let a = i as f32 * 1.6;
+            look_at(
+                Vec3::new(3.0 * a.cos(), 3.0 * a.sin(), 0.5),
+                Vec3::ZERO,
+                96,
+                64,
+                80.0,
+            )
+        })
+        .collect();
+    let s = RenderSettings::default();
+    let mut whole = SplatRenderer::new(&ctx);
+    let scene = whole.upload(&g).unwrap();
+    let reference = whole.render(&scene, &cams, &s, None).unwrap();
+    let per_camera: Vec<usize> = cams
+        .iter()
+        .map(|c| {
+            let p = whole.inspect(&scene, std::slice::from_ref(c), &s).unwrap();
+            p.intersections.len()
+        })
+        .collect();
+    let total: usize = per_camera.iter().sum();
+    let largest = *per_camera.iter().max().unwrap();
+    // Key-value slots between the largest camera's and the batch's, in a limit that holds all pairs.
+    let slots = (largest + total) / 2;
+    let limit = (slots * 8) as u64;
+    assert!(largest < slots && slots < total, "{per_camera:?}");
+    assert!(
+        limit >= (g.len() * cams.len() * 48) as u64,
+        "the pairs must fit: {limit}"
+    );
+    let mut split = SplatRenderer::new(&ctx);
+    split.set_binding_limit(limit);
+    let scene = split.upload(&g).unwrap();
+    assert_eq!(split.render(&scene, &cams, &s, None).unwrap(), reference);
+}
+
+#[test]
 fn intersection_buffers_grow_when_a_frame_needs_more() {
     let ctx = gpu();
     let mut r = SplatRenderer::new(&ctx);
@@ -256,10 +304,10 @@ fn chunked_splat_parameters_render_the_same() {
     assert_eq!(scene.num_chunks(), 1);
     let a = whole.render(&scene, &[cam], &s, None).unwrap();
     let mut chunked = SplatRenderer::new(&ctx);
-    // Degree 3 is 192 B of SH per splat: 64 KiB bindings hold 256 splats, so 5000 splats take 20 chunks.
-    chunked.set_chunk_limit(64 << 10);
+    // Degree 3 is 192 B of SH per splat: 192 KiB bindings hold 1024 splats, so 5000 splats take 5 chunks.
+    chunked.set_binding_limit(192 << 10);
     let scene = chunked.upload(&g).unwrap();
-    assert_eq!(scene.num_chunks(), 20);
+    assert_eq!(scene.num_chunks(), 5);
     let b = chunked.render(&scene, &[cam], &s, None).unwrap();
     assert_eq!(a, b);
 }

@@ -160,7 +160,6 @@ impl SplatBackward {
                 limit,
             });
         }
-        let pass = self;
         let work = &output.work;
         let d = &self.ctx.device;
         let none = wgpu::BufferUsages::empty();
@@ -187,7 +186,7 @@ impl SplatBackward {
         let raster_group = gpu_util::bind_group(
             d,
             "rasterize_backward",
-            &pass.raster_layout,
+            &self.raster_layout,
             &[
                 cam_res(),
                 Resource::Buffer(&work.projected),
@@ -203,7 +202,7 @@ impl SplatBackward {
         let reduce_group = gpu_util::bind_group(
             d,
             "reduce_grads",
-            &pass.reduce_layout,
+            &self.reduce_layout,
             &[
                 cam_res(),
                 Resource::Buffer(&work.depth_sorted),
@@ -217,7 +216,7 @@ impl SplatBackward {
         let project_group = gpu_util::bind_group(
             d,
             "project_backward",
-            &pass.project_layout,
+            &self.project_layout,
             &[
                 cam_res(),
                 Resource::Buffer(&work.projected),
@@ -247,21 +246,21 @@ impl SplatBackward {
         encoder.clear_buffer(&grad2d, 0, None);
         {
             let mut p = encoder.begin_compute_pass(&Default::default());
-            p.set_pipeline(&pass.raster);
+            p.set_pipeline(&self.raster);
             p.set_bind_group(0, &raster_group, &offset);
             let (tx, ty) = tiles(cam.width, cam.height);
             p.dispatch_workgroups(tx, ty, 1);
         }
         {
             let mut p = encoder.begin_compute_pass(&Default::default());
-            p.set_pipeline(&pass.reduce);
+            p.set_pipeline(&self.reduce);
             p.set_bind_group(0, &reduce_group, &offset);
             let (gx, gy) = gpu_util::groups_1d(n);
             p.dispatch_workgroups(gx, gy, 1);
         }
         {
             let mut p = encoder.begin_compute_pass(&Default::default());
-            p.set_pipeline(&pass.project);
+            p.set_pipeline(&self.project);
             p.set_bind_group(0, &project_group, &offset);
             for chunk in scene.chunks() {
                 p.set_bind_group(1, &chunk.bind_group, &[]);

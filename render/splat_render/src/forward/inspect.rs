@@ -25,13 +25,20 @@ pub struct BatchPasses {
 }
 
 impl SplatRenderer {
-    /// Render `cameras` as one batch (they must fit one) and read back every pass's output.
+    /// Render `cameras` as one batch and read back every pass's output. Cameras that do not fit one batch are an
+    /// error (the buffers would hold only the last batch's lists).
     pub fn inspect(
         &mut self,
         scene: &GpuScene,
         cameras: &[Camera],
         settings: &RenderSettings,
     ) -> Result<BatchPasses, RenderError> {
+        if self.batch_end(scene, cameras, 0, false) < cameras.len() {
+            return Err(RenderError::Gpu(format!(
+                "inspect: {} cameras do not fit one batch; inspect fewer or smaller cameras",
+                cameras.len()
+            )));
+        }
         let frames = self.render(scene, cameras, settings, None)?;
         let pairs = (scene.len() * cameras.len() as u32) as u64;
         let tiles: u64 = cameras

@@ -71,7 +71,7 @@ pub fn shader_sources_for(rows: u32) -> Vec<(&'static str, String)> {
 /// Byte sizes of one pixel in the two output buffers (rgba f32, expected + median depth f32).
 const RGBA_BYTES: u64 = 16;
 const DEPTH_BYTES: u64 = 8;
-const KEY_VALUE_BYTES: u64 = 8;
+const KEY_VALUE_BYTES: u64 = size_of::<lampshade::KeyValue>() as u64;
 /// Cameras' outputs read back per submission at most (bytes), so huge batches are split.
 const STAGING_BUDGET: u64 = 256 << 20;
 /// Camera entries per batch at most (mesh layers are an array texture; wgpu's default limit is 256 layers).
@@ -163,8 +163,9 @@ pub struct SplatRenderer {
     work: Option<Work>,
     /// Intersections per (camera, splat) pair the last batches needed (the next buffer size guess).
     intersections_per_pair: f32,
-    /// Largest splat-parameter binding in bytes (the adapter's limit unless lowered to test chunking).
-    chunk_limit: u64,
+    /// Largest storage binding in bytes the renderer plans for: the adapter's limit unless lowered
+    /// ([`SplatRenderer::set_binding_limit`]) to test chunking and batch splitting with small scenes.
+    binding_limit: u64,
 }
 
 impl SplatRenderer {
@@ -291,7 +292,7 @@ impl SplatRenderer {
             mesh: MeshPass::new(ctx),
             work: None,
             intersections_per_pair: 1.0,
-            chunk_limit: ctx.max_binding(),
+            binding_limit: ctx.max_binding(),
         }
     }
 
@@ -303,13 +304,20 @@ impl SplatRenderer {
     /// adapter's limit; the per-splat working buffers (48 B each) must fit one binding, which bounds a scene at about
     /// 2.8 M splats on lavapipe's 128 MiB.
     pub fn upload(&self, g: &gaussians::Gaussians) -> Result<GpuScene, RenderError> {
-        GpuScene::upload(&self.ctx, &self.pipelines.chunk_layout, g, self.chunk_limit)
+        GpuScene::upload(
+            &self.ctx,
+            &self.pipelines.chunk_layout,
+            g,
+            self.binding_limit,
+        )
     }
 
-    /// Split splat parameters into chunks of at most `bytes` per binding (below the adapter's limit), e.g. to test
-    /// the chunked path with small scenes.
-    pub fn set_chunk_limit(&mut self, bytes: u64) {
-        self.chunk_limit = bytes.min(self.ctx.max_binding());
+    /// Plan for storage bindings of at most `bytes` (below the adapter's limit): splat parameters uploaded after
+    /// this are chunked to it, and batches of several cameras are cut so that their pairs and intersections fit it
+    /// (a single camera's pairs are never cut). For testing the chunked and split paths with small scenes; frames
+    /// do not change.
+    pub fn set_binding_limit(&mut self, bytes: u64) {
+        self.binding_limit = bytes.min(self.ctx.max_binding());
     }
 
     /// Render every camera; frames come back in camera order.
@@ -405,28 +413,10 @@ impl SplatRenderer {
             }
             cam.validate(index)?;
         }
-        let pair_bytes = scene.len().max(1) as u64 * size_of::<ProjectedGpu>() as u64;
         let mut frames = Vec::with_capacity(cameras.len() * per_camera as usize);
         let mut start = 0;
         while start < cameras.len() {
-            // As many cameras as the staging budget, the per-pixel and per-pair bindings and the layer limit allow
-            // (at least one).
-            let mut end = start;
-            let (mut staging, mut pixels) = (0u64, 0u64);
-            while end < cameras.len() {
-                let px = cameras[end].width as u64 * cameras[end].height as u64 * per_camera;
-                let count = (end - start + 1) as u64;
-                let fits = staging + px * (RGBA_BYTES + DEPTH_BYTES) <= STAGING_BUDGET
-                    && (pixels + px) * RGBA_BYTES <= limit
-                    && count * pair_bytes <= limit
-                    && count * per_camera <= MAX_BATCH_ENTRIES as u64;
-                if end > start && !fits {
-                    break;
-                }
-                staging += px * (RGBA_BYTES + DEPTH_BYTES);
-                pixels += px;
-                end += 1;
-            }
+            let end = self.batch_end(scene, cameras, start, prior);
             frames.extend(self.render_group(
                 scene,
                 &cameras[start..end],
@@ -439,6 +429,31 @@ impl SplatRenderer {
         Ok(frames)
     }
 
+    /// The end of the batch that starts at `cameras[start]`: as many cameras as the staging budget, the per-pixel
+    /// and per-pair bindings and the layer limit allow (at least one).
+    fn batch_end(&self, scene: &GpuScene, cameras: &[Camera], start: usize, prior: bool) -> usize {
+        let per_camera = if prior { 2 } else { 1 };
+        let limit = self.binding_limit;
+        let pair_bytes = scene.len() as u64 * size_of::<ProjectedGpu>() as u64;
+        let mut end = start;
+        let (mut staging, mut pixels) = (0u64, 0u64);
+        while end < cameras.len() {
+            let px = cameras[end].width as u64 * cameras[end].height as u64 * per_camera;
+            let count = (end - start + 1) as u64;
+            let fits = staging + px * (RGBA_BYTES + DEPTH_BYTES) <= STAGING_BUDGET
+                && (pixels + px) * RGBA_BYTES <= limit
+                && count * pair_bytes <= limit
+                && count * per_camera <= MAX_BATCH_ENTRIES as u64;
+            if end > start && !fits {
+                break;
+            }
+            staging += px * (RGBA_BYTES + DEPTH_BYTES);
+            pixels += px;
+            end += 1;
+        }
+        end
+    }
+
     fn render_group(
         &mut self,
         scene: &GpuScene,
@@ -447,7 +462,7 @@ impl SplatRenderer {
         meshes: Option<&MeshScene>,
         prior: bool,
     ) -> Result<Vec<Frame>, RenderError> {
-        let pairs = (scene.len() as u64 * cameras.len() as u64).max(1);
+        let pairs = scene.len() as u64 * cameras.len() as u64;
         loop {
             let (frames, needed) =
                 self.try_render_group(scene, cameras, settings, meshes, prior)?;
@@ -457,7 +472,14 @@ impl SplatRenderer {
                 self.intersections_per_pair = self.intersections_per_pair.max(per_pair * 1.1);
                 return Ok(frames);
             }
-            let limit = self.ctx.max_binding() / KEY_VALUE_BYTES;
+            let limit = self.binding_limit / KEY_VALUE_BYTES;
+            if needed > limit && cameras.len() > 1 {
+                // The batch's intersections do not fit one binding: render it in two halves.
+                let (a, b) = cameras.split_at(cameras.len() / 2);
+                let mut frames = self.render_group(scene, a, settings, meshes, prior)?;
+                frames.extend(self.render_group(scene, b, settings, meshes, prior)?);
+                return Ok(frames);
+            }
             if needed > limit {
                 return Err(RenderError::TooManyIntersections {
                     count: needed,
@@ -481,6 +503,7 @@ impl SplatRenderer {
     ) -> Result<(Vec<Frame>, u64), RenderError> {
         let n = scene.len();
         let count = cameras.len() as u32;
+        // At least one pair: `GpuScene::upload` refuses an empty scene.
         let pairs = n * count;
         let has_mesh = meshes.is_some_and(|m| !m.is_empty());
         // With a prior, a second entry per camera (after the first `count`) rasterises without meshes.
@@ -492,44 +515,23 @@ impl SplatRenderer {
             .iter()
             .flat_map(|c| std::iter::repeat_n(c, passes))
             .collect();
-        let pixel_offsets: Vec<u64> = outputs
-            .iter()
-            .scan(0u64, |acc, c| {
-                let at = *acc;
-                *acc += c.width as u64 * c.height as u64;
-                Some(at)
-            })
-            .collect();
-        let total_pixels: u64 = outputs
-            .iter()
-            .map(|c| c.width as u64 * c.height as u64)
-            .sum();
-        let first_tiles: Vec<u32> = cameras
-            .iter()
-            .scan(0u32, |acc, c| {
-                let at = *acc;
-                let (x, y) = tiles(c.width, c.height);
-                *acc += x * y;
-                Some(at)
-            })
-            .collect();
-        let total_tiles: u32 = cameras
-            .iter()
-            .map(|c| {
-                let (x, y) = tiles(c.width, c.height);
-                x * y
-            })
-            .sum();
+        let (pixel_offsets, total_pixels) =
+            starts(outputs.iter().map(|c| c.width as u64 * c.height as u64));
+        let (first_tiles, total_tiles) = starts(cameras.iter().map(|c| {
+            let (x, y) = tiles(c.width, c.height);
+            (x * y) as u64
+        }));
+        let total_tiles = total_tiles as u32;
         let (grid_x, grid_y) = cameras.iter().fold((1, 1), |(gx, gy), c| {
             let (x, y) = tiles(c.width, c.height);
             (gx.max(x), gy.max(y))
         });
 
-        let limit = (self.ctx.max_binding() / KEY_VALUE_BYTES) as u32;
-        let want = ((pairs.max(1) as f32 * self.intersections_per_pair) as u64)
-            .clamp(1 << 14, limit as u64) as u32;
+        let limit = self.binding_limit / KEY_VALUE_BYTES;
+        let want = ((pairs as f32 * self.intersections_per_pair) as u64)
+            .clamp((1 << 14).min(limit), limit) as u32;
         self.ensure_work(
-            pairs.max(1),
+            pairs,
             want,
             total_pixels as u32,
             total_tiles,
@@ -554,7 +556,7 @@ impl SplatRenderer {
             let (i, pass) = (k % count as usize, k / count as usize);
             let slot = BatchSlot {
                 camera: i as u32,
-                first_tile: first_tiles[i],
+                first_tile: first_tiles[i] as u32,
                 first_pixel: pixel_offsets[i * passes + pass] as u32,
                 cameras: count,
             };
@@ -607,16 +609,8 @@ impl SplatRenderer {
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
         encoder.clear_buffer(&work.totals, 0, None);
         encoder.clear_buffer(&work.ranges, 0, Some(total_tiles as u64 * 8));
-        if n == 0 {
-            // No pair is projected: nothing may stay marked visible from an earlier batch.
-            encoder.clear_buffer(&work.visible, 0, None);
-        }
         if has_mesh && let Some(m) = meshes {
-            for (i, cam) in cameras.iter().enumerate() {
-                let offset = (i as u64 * CAMERA_STRIDE) as u32;
-                self.mesh
-                    .record(&mut encoder, &work.cameras, offset, cam, m, i as u32);
-            }
+            self.mesh.record(&mut encoder, &work.cameras, cameras, m);
         }
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
@@ -628,7 +622,6 @@ impl SplatRenderer {
                 pass.dispatch_workgroups(gx, gy, count);
             }
         }
-        let pairs = pairs.max(1);
         self.compactor
             .record_compact(
                 &mut encoder,
@@ -900,4 +893,17 @@ impl SplatRenderer {
             raster_group: None,
         });
     }
+}
+
+/// Where each of `sizes` starts when they are laid end to end, and their total.
+fn starts(sizes: impl Iterator<Item = u64>) -> (Vec<u64>, u64) {
+    let mut total = 0;
+    let at = sizes
+        .map(|s| {
+            let at = total;
+            total += s;
+            at
+        })
+        .collect();
+    (at, total)
 }

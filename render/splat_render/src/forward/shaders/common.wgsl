@@ -37,10 +37,16 @@ fn linear_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
     return gid.x + gid.y * nwg.x * WORKGROUP;
 }
 
-// Tile rectangle [min, max) covered by a splat with centre `xy` and radius `r`.
-fn tile_rect(xy: vec2<f32>, r: f32, tiles: vec2<u32>) -> vec4<u32> {
-    let lo = vec2<u32>(clamp(floor((xy - vec2<f32>(r)) / f32(TILE)), vec2<f32>(0.0), vec2<f32>(tiles)));
-    let hi = vec2<u32>(clamp(ceil((xy + vec2<f32>(r)) / f32(TILE)), vec2<f32>(0.0), vec2<f32>(tiles)));
+// Indirect dispatch (x, y, z) of a 1-D kernel over `count` items (`gpu_util::groups_1d` on the host).
+fn dispatch_1d(count: u32) -> vec3<u32> {
+    let groups = (count + WORKGROUP - 1u) / WORKGROUP;
+    return vec3<u32>(min(groups, 65535u), (groups + 65534u) / 65535u, 1u);
+}
+
+// Tile rectangle [min, max) covered by the box of half-size `extent` around `xy` (`types::tile_box`).
+fn tile_box(xy: vec2<f32>, extent: vec2<f32>, tiles: vec2<u32>) -> vec4<u32> {
+    let lo = vec2<u32>(clamp(floor((xy - extent) / f32(TILE)), vec2<f32>(0.0), vec2<f32>(tiles)));
+    let hi = vec2<u32>(clamp(ceil((xy + extent) / f32(TILE)), vec2<f32>(0.0), vec2<f32>(tiles)));
     return vec4<u32>(lo, hi);
 }
 
@@ -49,15 +55,14 @@ fn tile_rect(xy: vec2<f32>, r: f32, tiles: vec2<u32>) -> vec4<u32> {
 // rounding), so dropping the other tiles changes no pixel. Mirrors `types::splat_tile_rect`.
 fn splat_tile_rect(p: Projected, tiles: vec2<u32>) -> vec4<u32> {
     let xy = p.xy_depth_opacity.xy;
-    let square = tile_rect(xy, p.conic_radius.w, tiles);
+    let square = tile_box(xy, vec2<f32>(p.conic_radius.w), tiles);
     let conic = p.conic_radius.xyz;
     let q = 2.0 * log(max(p.xy_depth_opacity.w / ALPHA_MIN, 1.0));
     let det = conic.x * conic.z - conic.y * conic.y;
     let extent = sqrt(q * vec2<f32>(conic.z, conic.x) / det) * 1.01 + vec2<f32>(0.01);
-    let lo = vec2<u32>(clamp(floor((xy - extent) / f32(TILE)), vec2<f32>(0.0), vec2<f32>(tiles)));
-    let hi = vec2<u32>(clamp(ceil((xy + extent) / f32(TILE)), vec2<f32>(0.0), vec2<f32>(tiles)));
-    let a = max(square.xy, lo);
-    return vec4<u32>(a, max(min(square.zw, hi), a));
+    let ellipse = tile_box(xy, extent, tiles);
+    let lo = max(square.xy, ellipse.xy);
+    return vec4<u32>(lo, max(min(square.zw, ellipse.zw), lo));
 }
 
 fn tile_count(p: Projected, tiles: vec2<u32>) -> u32 {

@@ -29,10 +29,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if i == n - 1u {
         let total = tile_offsets[i] + tile_counts[i];
         totals[0] = total;
-        let groups = (min(total, capacity) + WORKGROUP - 1u) / WORKGROUP;
-        totals[1] = min(groups, 65535u);
-        totals[2] = (groups + 65534u) / 65535u;
-        totals[3] = 1u;
+        let args = dispatch_1d(min(total, capacity));
+        totals[1] = args.x;
+        totals[2] = args.y;
+        totals[3] = args.z;
     }
     let count = tile_counts[i];
     if count == 0u {

@@ -5,8 +5,8 @@
 
 @compute @workgroup_size(1)
 fn main() {
-    let groups = (visible_count[0] + WORKGROUP - 1u) / WORKGROUP;
-    args[0] = min(groups, 65535u);
-    args[1] = (groups + 65534u) / 65535u;
-    args[2] = 1u;
+    let a = dispatch_1d(visible_count[0]);
+    args[0] = a.x;
+    args[1] = a.y;
+    args[2] = a.z;
 }
