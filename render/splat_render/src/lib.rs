@@ -12,6 +12,8 @@
 //! * [`reference`]: the plain-Rust rasteriser that every GPU kernel is tested against (slow and clear), and
 //!   [`reference_backward`], its f64 forward and backward; both use one projection and the constants of [`types`].
 //! * [`cameras`]: camera files (`CAMERAS.json`, COLMAP models, trajectories).
+//! * [`loss`]: the photometric training loss (L1 + D-SSIM) and its gradient image on the GPU, feeding
+//!   [`SplatBackward`]; [`reference_loss`] is its CPU version (and the evaluation scores).
 
 pub mod backward;
 pub mod bench;
@@ -24,10 +26,12 @@ pub mod forward;
 pub mod gpu_types;
 mod gpu_util;
 pub mod image_io;
+pub mod loss;
 
 pub mod mesh;
 pub mod reference;
 pub mod reference_backward;
+pub mod reference_loss;
 mod reference_project;
 pub mod types;
 
@@ -36,6 +40,7 @@ pub use camera::{Camera, Intrinsics};
 pub use context::GpuContext;
 pub use error::RenderError;
 pub use forward::{GpuScene, RenderOutput, SplatRenderer};
+pub use loss::{ImageGradient, LossValue, PhotometricLoss};
 pub use mesh::{MeshScene, TriangleMesh};
 pub use reference::render_reference;
 pub use types::{Frame, RenderSettings};

@@ -164,7 +164,8 @@ pub fn render_f64(g: &Gaussians, cam: &Camera, s: &RenderSettings, th: &Threshol
         .collect()
 }
 
-/// Gradients of `L` given `dl_dcolour` (row-major RGB per pixel), under `th`.
+/// Gradients of `L` given `dl_dcolour` (row-major RGB per pixel), under `th`: the rasteriser's backward, then the
+/// projection's.
 pub fn backward_f64(
     g: &Gaussians,
     cam: &Camera,
@@ -172,16 +173,46 @@ pub fn backward_f64(
     th: &Thresholds,
     dl_dcolour: &[DVec3],
 ) -> Grads {
+    project_backward_f64(
+        g,
+        cam,
+        s,
+        &rasterize_backward_f64(g, cam, s, th, dl_dcolour),
+    )
+}
+
+/// Per splat (by index in the scene; zero for splats that do not project), the gradient with respect to its
+/// projection: what the GPU's `rasterize_backward` + `reduce_grads` hand `project_backward`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScreenGrads {
+    /// dL/d mean2d, pixels.
+    pub mean2d: Vec<DVec2>,
+    /// dL/d conic (a, b, c) of `a dx² + 2 b dx dy + c dy²`.
+    pub conic: Vec<DVec3>,
+    /// dL/d activated opacity.
+    pub opacity: Vec<f64>,
+    /// dL/d colour (the SH evaluated for this camera).
+    pub colour: Vec<DVec3>,
+}
+
+/// The rasteriser's backward: from `dl_dcolour` to each splat's [`ScreenGrads`].
+pub fn rasterize_backward_f64(
+    g: &Gaussians,
+    cam: &Camera,
+    s: &RenderSettings,
+    th: &Thresholds,
+    dl_dcolour: &[DVec3],
+) -> ScreenGrads {
     let (w, h) = (cam.width as usize, cam.height as usize);
     let splats = sorted_projection(g, cam, s);
     let b = blend(&splats, w, h, th);
     let bg = v(s.background);
-    let n = splats.len();
-    // Per projected splat: dL/d mean2d, conic (a, b, c), colour, opacity.
-    let mut d_mean2d = vec![DVec2::ZERO; n];
-    let mut d_conic = vec![DVec3::ZERO; n];
-    let mut d_colour = vec![DVec3::ZERO; n];
-    let mut d_opacity = vec![0.0f64; n];
+    let mut out = ScreenGrads {
+        mean2d: vec![DVec2::ZERO; g.len()],
+        conic: vec![DVec3::ZERO; g.len()],
+        opacity: vec![0.0; g.len()],
+        colour: vec![DVec3::ZERO; g.len()],
+    };
     for (k, &dl) in dl_dcolour.iter().enumerate().take(w * h) {
         let (px, py) = (k % w, k / w);
         let mut t = b.t_final[k];
@@ -189,34 +220,46 @@ pub fn backward_f64(
         let mut behind = bg * t;
         for &si in b.order[k].iter().rev() {
             let sp = &splats[si];
+            let i = sp.index;
             let (alpha, gauss, d) = alpha_of(sp, px, py, th).expect("blended");
             t /= 1.0 - alpha;
-            d_colour[si] += dl * (alpha * t);
+            out.colour[i] += dl * (alpha * t);
             let d_alpha = dl.dot(sp.colour * t - behind / (1.0 - alpha));
             behind += sp.colour * (alpha * t);
             if sp.opacity * gauss > th.alpha_max {
                 continue; // clamped at alpha_max
             }
-            d_opacity[si] += d_alpha * gauss;
+            out.opacity[i] += d_alpha * gauss;
             let d_power = d_alpha * alpha;
             let q = sp.conic;
-            d_mean2d[si] +=
+            out.mean2d[i] +=
                 d_power * DVec2::new(-(q.x * d.x + q.y * d.y), -(q.y * d.x + q.z * d.y));
-            d_conic[si] += d_power * DVec3::new(-0.5 * d.x * d.x, -d.x * d.y, -0.5 * d.y * d.y);
+            out.conic[i] += d_power * DVec3::new(-0.5 * d.x * d.x, -d.x * d.y, -0.5 * d.y * d.y);
         }
     }
+    out
+}
+
+/// The projection's backward: from each splat's [`ScreenGrads`] to its raw parameters (for the splats that
+/// project; the others get zeros).
+pub fn project_backward_f64(
+    g: &Gaussians,
+    cam: &Camera,
+    s: &RenderSettings,
+    screen: &ScreenGrads,
+) -> Grads {
     let c = cam_d(cam);
-    let coeffs = g.coeffs_per_splat();
-    let mut out = Grads::zeros(g.len(), coeffs);
-    for (si, sp) in splats.iter().enumerate() {
+    let mut out = Grads::zeros(g.len(), g.coeffs_per_splat());
+    for sp in sorted_projection(g, cam, s) {
+        let i = sp.index;
         project_backward(
             g,
-            sp,
+            &sp,
             &c,
-            d_mean2d[si],
-            d_conic[si],
-            d_colour[si],
-            d_opacity[si],
+            screen.mean2d[i],
+            screen.conic[i],
+            screen.colour[i],
+            screen.opacity[i],
             &mut out,
         );
     }

@@ -8,7 +8,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use splat_render::RenderSettings;
 use splat_render::reference_backward::{Thresholds, backward_f64};
-use splat_render::{Camera, SplatBackward, SplatRenderer};
+use splat_render::{Camera, ImageGradient, SplatBackward, SplatRenderer};
 
 fn setup(n: usize, degree: u32, seed: u64) -> (gaussians::Gaussians, Camera, Vec<Vec3>) {
     let mut g = random_scene(n, degree, seed);
@@ -57,7 +57,8 @@ fn gpu_gradients_match_the_reference_backward() {
         };
         let scene = r.upload(&g).unwrap();
         let (_, out) = r.render_for_backward(&scene, &cam, &s).unwrap();
-        let gg = back.backward(&scene, &out, &dl).unwrap();
+        let image = ImageGradient::from_pixels(&r, cam.width, cam.height, &dl).unwrap();
+        let gg = back.backward(&scene, &out, &image).unwrap();
         r.reclaim(out);
         let dl64: Vec<DVec3> = dl.iter().map(|v| v.as_dvec3()).collect();
         let cpu = backward_f64(&g, &cam, &s, &Thresholds::RENDER, &dl64);
@@ -138,17 +139,157 @@ fn gradients_repeat_bit_identically_and_check_their_render() {
     let s = RenderSettings::default();
     let scene = r.upload(&g).unwrap();
     let (_, first) = r.render_for_backward(&scene, &cam, &s).unwrap();
-    let a = back.backward(&scene, &first, &dl).unwrap();
+    let dl_image = ImageGradient::from_pixels(&r, cam.width, cam.height, &dl).unwrap();
+    let a = back.backward(&scene, &first, &dl_image).unwrap();
     // A render in between (other cameras, other buffers) leaves `first` intact.
     r.render(&scene, &[cam, cam], &s, None).unwrap();
-    let again = back.backward(&scene, &first, &dl).unwrap();
+    let again = back.backward(&scene, &first, &dl_image).unwrap();
     r.reclaim(first);
     let (_, second) = r.render_for_backward(&scene, &cam, &s).unwrap();
-    let b = back.backward(&scene, &second, &dl).unwrap();
+    let b = back.backward(&scene, &second, &dl_image).unwrap();
     assert_eq!(a, again);
     assert_eq!(a, b);
     // A gradient image of the wrong size, or another scene, is refused.
-    assert!(back.backward(&scene, &second, &dl[1..]).is_err());
+    assert!(ImageGradient::from_pixels(&r, cam.width, cam.height, &dl[1..]).is_err());
+    let narrow =
+        ImageGradient::from_pixels(&r, cam.width - 1, cam.height, &dl[cam.height as usize..])
+            .unwrap();
+    assert!(back.backward(&scene, &second, &narrow).is_err());
     let other = r.upload(&setup(20, 2, 6).0).unwrap();
-    assert!(back.backward(&other, &second, &dl).is_err());
+    assert!(back.backward(&other, &second, &dl_image).is_err());
+}
+
+#[test]
+fn each_backward_pass_matches_its_reference() {
+    // rasterize_backward + reduce_grads against the reference rasteriser's backward (per splat, screen space);
+    // project_backward against the reference projection backward fed the GPU's own screen gradients, so each
+    // pass is checked on its own inputs.
+    use splat_render::reference_backward::{
+        ScreenGrads, project_backward_f64, rasterize_backward_f64,
+    };
+    let ctx = gpu();
+    let mut r = SplatRenderer::new(&ctx);
+    let back = SplatBackward::new(&r);
+    for (n, degree, seed) in [(300usize, 0u32, 11u64), (500, 2, 12)] {
+        let (g, cam, dl) = setup(n, degree, seed);
+        let s = RenderSettings {
+            background: Vec3::new(0.1, 0.3, 0.2),
+            ..Default::default()
+        };
+        let scene = r.upload(&g).unwrap();
+        let (_, out) = r.render_for_backward(&scene, &cam, &s).unwrap();
+        let image = ImageGradient::from_pixels(&r, cam.width, cam.height, &dl).unwrap();
+        let (gg, screen) = back
+            .backward_with_screen_grads(&scene, &out, &image)
+            .unwrap();
+        r.reclaim(out);
+        let dl64: Vec<DVec3> = dl.iter().map(|v| v.as_dvec3()).collect();
+        let cpu = rasterize_backward_f64(&g, &cam, &s, &Thresholds::RENDER, &dl64);
+        let what = |w: &str| format!("{w} (n {n}, degree {degree})");
+        let gpu_of = |f: &dyn Fn(&[[f32; 4]; 3]) -> Vec<f32>| -> Vec<f64> {
+            screen.iter().flat_map(f).map(|v| v as f64).collect()
+        };
+        close(
+            &what("rasterize_backward: mean2d"),
+            &gpu_of(&|p| vec![p[0][0], p[0][1]]),
+            &cpu.mean2d
+                .iter()
+                .flat_map(|v| v.to_array())
+                .collect::<Vec<_>>(),
+            2e-3,
+        );
+        close(
+            &what("rasterize_backward: conic"),
+            &gpu_of(&|p| vec![p[0][2], p[0][3], p[1][0]]),
+            &cpu.conic
+                .iter()
+                .flat_map(|v| v.to_array())
+                .collect::<Vec<_>>(),
+            2e-3,
+        );
+        close(
+            &what("rasterize_backward: opacity"),
+            &gpu_of(&|p| vec![p[1][1]]),
+            &cpu.opacity,
+            2e-3,
+        );
+        close(
+            &what("rasterize_backward: colour"),
+            &gpu_of(&|p| vec![p[2][0], p[2][1], p[2][2]]),
+            &cpu.colour
+                .iter()
+                .flat_map(|v| v.to_array())
+                .collect::<Vec<_>>(),
+            2e-3,
+        );
+        // project_backward on the GPU's screen gradients.
+        let fed = ScreenGrads {
+            mean2d: screen
+                .iter()
+                .map(|p| glam::DVec2::new(p[0][0] as f64, p[0][1] as f64))
+                .collect(),
+            conic: screen
+                .iter()
+                .map(|p| DVec3::new(p[0][2] as f64, p[0][3] as f64, p[1][0] as f64))
+                .collect(),
+            opacity: screen.iter().map(|p| p[1][1] as f64).collect(),
+            colour: screen
+                .iter()
+                .map(|p| DVec3::new(p[2][0] as f64, p[2][1] as f64, p[2][2] as f64))
+                .collect(),
+        };
+        let proj = project_backward_f64(&g, &cam, &s, &fed);
+        let gpu4 = |v: &[[f32; 4]], range: std::ops::Range<usize>| -> Vec<f64> {
+            v.iter()
+                .flat_map(|x| {
+                    x[range.clone()]
+                        .iter()
+                        .map(|&y| y as f64)
+                        .collect::<Vec<_>>()
+                })
+                .collect()
+        };
+        close(
+            &what("project_backward: means"),
+            &gpu4(&gg.means_opacity, 0..3),
+            &proj
+                .means
+                .iter()
+                .flat_map(|v| v.to_array())
+                .collect::<Vec<_>>(),
+            1e-4,
+        );
+        close(
+            &what("project_backward: opacity"),
+            &gpu4(&gg.means_opacity, 3..4),
+            &proj.opacity_logits,
+            1e-4,
+        );
+        close(
+            &what("project_backward: log_scales"),
+            &gpu4(&gg.log_scales_grad2d, 0..3),
+            &proj
+                .log_scales
+                .iter()
+                .flat_map(|v| v.to_array())
+                .collect::<Vec<_>>(),
+            1e-4,
+        );
+        close(
+            &what("project_backward: rotations"),
+            &gpu4(&gg.rotations, 0..4),
+            &proj
+                .rotations
+                .iter()
+                .flat_map(|q| [q.w, q.x, q.y, q.z])
+                .collect::<Vec<_>>(),
+            1e-4,
+        );
+        close(
+            &what("project_backward: sh"),
+            &gg.sh.iter().map(|&v| v as f64).collect::<Vec<_>>(),
+            &proj.sh.iter().flat_map(|c| *c).collect::<Vec<_>>(),
+            1e-4,
+        );
+    }
 }

@@ -38,6 +38,11 @@ fn every_backward_shader_validates() {
 }
 
 #[test]
+fn every_loss_shader_validates() {
+    validate_all(&splat_render::loss::shader_sources(), 5);
+}
+
+#[test]
 fn the_mesh_shader_validates() {
     validate("mesh", &splat_render::mesh::shader_source());
 }
@@ -69,25 +74,14 @@ fn every_wgsl_file_is_covered() {
         files(concat!(env!("CARGO_MANIFEST_DIR"), "/src/backward/shaders")),
         named(splat_render::backward::shader_sources())
     );
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/src/forward/shaders");
-    let mut files: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| {
-            e.unwrap()
-                .file_name()
-                .to_string_lossy()
-                .trim_end_matches(".wgsl")
-                .to_string()
-        })
-        .filter(|n| n != "common")
-        .collect();
-    files.sort();
-    let mut named: Vec<String> = splat_render::forward::shader_sources()
-        .into_iter()
-        .map(|(n, _)| n.to_string())
-        .collect();
-    named.sort();
-    assert_eq!(files, named);
+    assert_eq!(
+        files(concat!(env!("CARGO_MANIFEST_DIR"), "/src/forward/shaders")),
+        named(splat_render::forward::shader_sources())
+    );
+    assert_eq!(
+        files(concat!(env!("CARGO_MANIFEST_DIR"), "/src/loss/shaders")),
+        named(splat_render::loss::shader_sources())
+    );
 }
 
 /// Size and field offsets of WGSL struct `name` as naga lays it out (uniform/storage layout rules).
@@ -147,6 +141,13 @@ fn rust_mirrors_match_naga_layouts_of_the_wgsl_structs() {
         [offset, count, sh_degree, coeffs]
     );
     assert_mirrors!(project, "KeyValue", lampshade::KeyValue, [key, value]);
+    let loss = splat_render::loss::shader_sources();
+    assert_mirrors!(
+        loss[0].1.as_str(),
+        "LossParams",
+        splat_render::loss::LossParams,
+        [width, height, lambda, pad]
+    );
     // The mesh shader reads the same camera struct.
     assert_mirrors!(
         splat_render::mesh::shader_source().as_str(),

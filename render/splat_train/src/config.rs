@@ -16,6 +16,29 @@ pub enum StrategyKind {
 }
 
 /// A training budget: steps and resolution. Held-out figures on brighton are in the README.
+/// Where the photometric loss and its gradient image are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LossDevice {
+    /// The GPU on a GPU adapter; the CPU on a CPU adapter (lavapipe), where the CPU version is about 8x faster
+    /// (29 vs 235 ms at 320x180: the window passes' gathers from storage are slow there).
+    Auto,
+    /// `splat_render::loss`: the gradient image stays on the GPU.
+    Gpu,
+    /// `splat_render::reference_loss`, the gradient uploaded.
+    Cpu,
+}
+
+impl LossDevice {
+    pub fn on_gpu(self, cpu_adapter: bool) -> bool {
+        match self {
+            LossDevice::Auto => !cpu_adapter,
+            LossDevice::Gpu => true,
+            LossDevice::Cpu => false,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Preset {
@@ -108,6 +131,9 @@ pub struct TrainConfig {
     pub init_fill_grid_px: u32,
     pub init_fill_max_points: usize,
     pub strategy: StrategyKind,
+    /// Where the loss runs: auto (the GPU unless the adapter is a CPU one), gpu or cpu. Same loss either way
+    /// (tested against each other); training with appearance compensation always uses the CPU loss.
+    pub loss_device: LossDevice,
     /// Per-training-view affine colour compensation (`appearance.rs`), left out when rendering novel views.
     pub appearance: crate::appearance::AppearanceConfig,
     pub densify: DefaultStrategyConfig,
@@ -210,6 +236,7 @@ impl Default for TrainConfig {
             init_fill_grid_px: 8,
             init_fill_max_points: 60_000,
             strategy: StrategyKind::Default,
+            loss_device: LossDevice::Auto,
             appearance: Default::default(),
             densify: DefaultStrategyConfig::default(),
             mcmc: McmcConfig::default(),

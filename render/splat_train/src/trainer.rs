@@ -1,4 +1,4 @@
-//! The training loop, top to bottom: pick a view, render it (GPU), the photometric loss (CPU), backward (GPU),
+//! The training loop, top to bottom: pick a view, render it (GPU), the photometric loss (GPU), backward (GPU),
 //! strategy hooks around the Adam step, evaluation, checkpoints. Every random draw comes from a ChaCha stream
 //! seeded by `(seed, step)` or `(seed, epoch)`, so a run resumed from a checkpoint continues exactly as the
 //! uninterrupted run would.
@@ -12,7 +12,9 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use splat_render::{GpuContext, RenderSettings, SplatBackward, SplatRenderer};
+use splat_render::{
+    GpuContext, ImageGradient, PhotometricLoss, RenderSettings, SplatBackward, SplatRenderer,
+};
 
 use crate::appearance::Appearance;
 use crate::checkpoint;
@@ -178,6 +180,8 @@ pub fn train(
     cfg.validate()?;
     let mut renderer = SplatRenderer::new(ctx);
     let backward = SplatBackward::new(&renderer);
+    let mut gpu_loss = PhotometricLoss::new(&renderer);
+    let loss_on_gpu = cfg.loss_device.on_gpu(ctx.is_cpu());
     let mut strategy = strategy(cfg);
     let (mut model, start, mut appearance) = match files.resume {
         Some(c) => {
@@ -241,18 +245,12 @@ pub fn train(
 
         let scene = renderer.upload(&model.at_degree(degree))?;
         let (frame, output) = renderer.render_for_backward(&scene, &view.camera, &settings)?;
-        let (w, h) = (frame.width as usize, frame.height as usize);
         let learn_appearance = cfg.appearance.enabled && step > cfg.appearance.start;
-        // With appearance learning, the loss compares the render as this photo's camera recorded it.
-        let seen = learn_appearance.then(|| appearance.apply(view_index, &frame.rgb));
-        let l = loss::photometric(
-            seen.as_deref().unwrap_or(&frame.rgb),
-            &view.pixels,
-            w,
-            h,
-            cfg.lambda_dssim,
-        );
-        let grad_render = if learn_appearance {
+        let (l, grad_render) = if learn_appearance {
+            // The loss compares the render as this photo's camera recorded it: on the CPU, through the transform.
+            let (w, h) = (frame.width as usize, frame.height as usize);
+            let seen = appearance.apply(view_index, &frame.rgb);
+            let l = loss::photometric(&seen, &view.pixels, w, h, cfg.lambda_dssim);
             let (g, gp) = appearance.backward(view_index, &frame.rgb, &l.grad, cfg.appearance.reg);
             appearance.adam_step(
                 view_index,
@@ -262,9 +260,15 @@ pub fn train(
                 cfg.adam_beta2,
                 cfg.adam_eps,
             );
-            g
+            let g = ImageGradient::from_pixels(&renderer, frame.width, frame.height, &g)?;
+            (l.scores(), g)
+        } else if loss_on_gpu {
+            gpu_loss.compute(&output, &view.pixels, cfg.lambda_dssim)?
         } else {
-            l.grad
+            let (w, h) = (frame.width as usize, frame.height as usize);
+            let l = loss::photometric(&frame.rgb, &view.pixels, w, h, cfg.lambda_dssim);
+            let g = ImageGradient::from_pixels(&renderer, frame.width, frame.height, &l.grad)?;
+            (l.scores(), g)
         };
         let mut grads = backward.backward(&scene, &output, &grad_render)?;
         renderer.reclaim(output);
@@ -330,7 +334,7 @@ pub fn train(
             step,
             steps: cfg.steps,
             loss: l.value,
-            psnr: loss::psnr(&frame.rgb, &view.pixels),
+            psnr: l.psnr(),
             splats: model.len(),
             steps_per_second: (step - start) as f32 / elapsed,
             refine,

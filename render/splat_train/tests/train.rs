@@ -6,7 +6,7 @@ use std::path::Path;
 use splat_render::GpuContext;
 use splat_train::checkpoint;
 use splat_train::trainer::{RunFiles, evaluate, train};
-use splat_train::{TrainConfig, TrainError, synthetic};
+use splat_train::{LossDevice, TrainConfig, TrainError, synthetic};
 
 fn gpu() -> GpuContext {
     GpuContext::new().expect("a wgpu adapter (install mesa-vulkan-drivers for lavapipe)")
@@ -72,6 +72,46 @@ fn training_improves_held_out_psnr_and_densifies() {
         "no densification happened"
     );
     assert!(out.model.len() > 800);
+}
+
+#[test]
+fn training_with_the_gpu_loss_follows_training_with_the_cpu_loss() {
+    // Same loss, computed on the GPU (the gradient image never leaves it) or on the CPU (uploaded): reruns of
+    // each are bit-identical, and the two runs end at the same quality with the same splats.
+    let ctx = gpu();
+    let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 4).unwrap();
+    let run = |device| {
+        let mut cfg = small_config(60);
+        cfg.loss_device = device;
+        train(&ctx, &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap()
+    };
+    let (gpu_run, cpu_run) = (run(LossDevice::Gpu), run(LossDevice::Cpu));
+    assert!(
+        run(LossDevice::Gpu).model == gpu_run.model,
+        "GPU-loss reruns differ"
+    );
+    let (a, b) = (
+        gpu_run.evaluations.last().unwrap().held_out.psnr,
+        cpu_run.evaluations.last().unwrap().held_out.psnr,
+    );
+    println!("held-out PSNR: GPU loss {a:.3} dB, CPU loss {b:.3} dB");
+    assert!((a - b).abs() < 0.05, "GPU loss {a} dB vs CPU loss {b} dB");
+    assert_eq!(gpu_run.model.len(), cpu_run.model.len());
+    // Adam's sign-like steps amplify the last-bit differences of a few splats; on average they stay put.
+    let moved: Vec<f32> = gpu_run
+        .model
+        .splats
+        .means
+        .iter()
+        .zip(&cpu_run.model.splats.means)
+        .map(|(p, q)| (*p - *q).length())
+        .collect();
+    let mean = moved.iter().sum::<f32>() / moved.len() as f32;
+    println!("splat positions: mean difference {mean:e}");
+    assert!(
+        mean < 5e-3,
+        "splat positions differ by {mean} on average (scene about 2 units across)"
+    );
 }
 
 #[test]

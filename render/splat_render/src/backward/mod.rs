@@ -2,6 +2,8 @@
 //! ([`SplatRenderer::render_for_backward`]'s [`RenderOutput`]) to gradients of every raw splat parameter. It
 //! depends on the forward pass, never the other way round.
 //!
+//! `dL/d(colour image)` is an [`ImageGradient`], which stays on the GPU when [`crate::loss`] made it.
+//!
 //! 1. `rasterize_backward`: per tile, each pixel's blended splats back to front; per-intersection gradients of
 //!    mean2d, conic, opacity and colour, summed over the tile's pixels in a fixed order;
 //! 2. `reduce_grads`: each splat's intersections (contiguous slots) summed in order;
@@ -10,14 +12,17 @@
 //! No float atomics anywhere: the same inputs give bit-identical gradients on every run (the project's
 //! determinism rule). `reference_backward.rs` is the f64 oracle.
 
-use glam::Vec3;
-
 use crate::context::GpuContext;
 use crate::error::RenderError;
 use crate::forward::{GpuScene, RenderOutput, SplatRenderer};
 use crate::gpu_types::CameraUniform;
 use crate::gpu_util::{self, Binding, Resource};
+use crate::loss::ImageGradient;
 use crate::types::tiles;
+
+/// One splat's screen-space gradient as `reduce_grads` leaves it: `[(d mean2d.xy, d conic.a, d conic.b),
+/// (d conic.c, d opacity, 0, 0), (d colour, 0)]`.
+pub type ScreenGrad = [[f32; 4]; 3];
 
 /// Gradients of the loss for every splat, in the layout of [`GpuScene`]'s inputs.
 #[derive(Debug, Clone, PartialEq)]
@@ -132,19 +137,42 @@ impl SplatBackward {
 }
 
 impl SplatBackward {
-    /// Gradients of a loss whose derivative with respect to `output`'s colour image is `dl_drgb` (row-major, one
-    /// RGB per pixel); `scene` is the scene `output` rendered.
+    /// Gradients of the loss with respect to every splat parameter of `scene`, from the render `output` holds and
+    /// `dl`, the loss gradient with respect to that render ([`crate::loss::PhotometricLoss`] makes one on the GPU,
+    /// [`ImageGradient::from_pixels`] from the CPU).
     pub fn backward(
         &self,
         scene: &GpuScene,
         output: &RenderOutput,
-        dl_drgb: &[Vec3],
+        dl: &ImageGradient,
     ) -> Result<SplatGrads, RenderError> {
+        Ok(self.run(scene, output, dl, false)?.0)
+    }
+
+    /// [`SplatBackward::backward`], and per splat the [`ScreenGrad`] `reduce_grads` handed `project_backward` (the
+    /// per-pass tests compare them with `reference_backward::rasterize_backward_f64`).
+    pub fn backward_with_screen_grads(
+        &self,
+        scene: &GpuScene,
+        output: &RenderOutput,
+        dl: &ImageGradient,
+    ) -> Result<(SplatGrads, Vec<ScreenGrad>), RenderError> {
+        self.run(scene, output, dl, true)
+    }
+
+    fn run(
+        &self,
+        scene: &GpuScene,
+        output: &RenderOutput,
+        dl: &ImageGradient,
+        screen: bool,
+    ) -> Result<(SplatGrads, Vec<ScreenGrad>), RenderError> {
         let (cam, n) = (output.camera, output.num_splats);
-        if n != scene.len() || dl_drgb.len() != (cam.width * cam.height) as usize {
+        if n != scene.len() || (dl.width, dl.height) != (cam.width, cam.height) {
             return Err(RenderError::Gpu(format!(
-                "backward: the gradient image has {} pixels for a {}x{} render of {} splats (scene has {})",
-                dl_drgb.len(),
+                "backward: a {}x{} gradient image for a {}x{} render of {} splats (scene has {})",
+                dl.width,
+                dl.height,
                 cam.width,
                 cam.height,
                 n,
@@ -170,12 +198,7 @@ impl SplatBackward {
                 limit: limit / 48,
             });
         }
-        let pixels = dl_drgb.len() as u64;
-        let dl: Vec<[f32; 4]> = dl_drgb.iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
-        let dl_buf = gpu_util::storage(d, "dL/drgb", pixels * 16, none);
-        self.ctx
-            .queue
-            .write_buffer(&dl_buf, 0, bytemuck::cast_slice(&dl));
+        let dl_buf = &dl.buffer;
         let grad_isect = gpu_util::storage(d, "intersection grads", capacity * 48, none);
         let grad2d = gpu_util::storage(d, "splat 2-D grads", n as u64 * 48, none);
         let g_means = gpu_util::storage(d, "mean grads", n as u64 * 16, none);
@@ -195,7 +218,7 @@ impl SplatBackward {
                 Resource::Buffer(&work.isect_splat),
                 Resource::Buffer(&work.out_rgba),
                 Resource::Buffer(&work.out_last),
-                Resource::Buffer(&dl_buf),
+                Resource::Buffer(dl_buf),
                 Resource::Buffer(&grad_isect),
             ],
         );
@@ -232,6 +255,7 @@ impl SplatBackward {
             n as u64 * 16,
             n as u64 * 16,
             n as u64 * coeffs * 12,
+            if screen { n as u64 * 48 } else { 0 },
         ];
         let total: u64 = sizes.iter().sum();
         let staging = d.create_buffer(&wgpu::BufferDescriptor {
@@ -269,23 +293,27 @@ impl SplatBackward {
             }
         }
         let mut at = 0;
-        for (buf, size) in [&g_means, &g_scales, &g_quats, &g_sh]
+        for (buf, size) in [&g_means, &g_scales, &g_quats, &g_sh, &grad2d]
             .into_iter()
             .zip(sizes)
         {
-            encoder.copy_buffer_to_buffer(buf, 0, &staging, at, size);
+            if size > 0 {
+                encoder.copy_buffer_to_buffer(buf, 0, &staging, at, size);
+            }
             at += size;
         }
         self.ctx.queue.submit([encoder.finish()]);
         let bytes = gpu_util::read_back(&self.ctx, &staging, total)?;
         let (a, rest) = bytes.split_at(sizes[0] as usize);
         let (b, rest) = rest.split_at(sizes[1] as usize);
-        let (c, e) = rest.split_at(sizes[2] as usize);
-        Ok(SplatGrads {
+        let (c, rest) = rest.split_at(sizes[2] as usize);
+        let (e, f) = rest.split_at(sizes[3] as usize);
+        let grads = SplatGrads {
             means_opacity: bytemuck::pod_collect_to_vec(a),
             log_scales_grad2d: bytemuck::pod_collect_to_vec(b),
             rotations: bytemuck::pod_collect_to_vec(c),
             sh: bytemuck::pod_collect_to_vec(e),
-        })
+        };
+        Ok((grads, bytemuck::pod_collect_to_vec(f)))
     }
 }

@@ -1,14 +1,16 @@
 //! The photometric loss `(1 − λ) L1 + λ (1 − SSIM)` and its gradient with respect to the rendered image
-//! (SSIM: 11×11 Gaussian window, σ = 1.5, C1 = 0.01², C2 = 0.03², zero padding, per channel, mean over pixels).
+//! (SSIM: 11×11 Gaussian window, σ = 1.5, C1 = 0.01², C2 = 0.03², zero padding, per channel, mean over pixels),
+//! plain Rust: the trainer's evaluation scores and the reference the GPU loss ([`crate::loss`]) is tested against.
 
 use glam::Vec3;
 
-const WINDOW: usize = 11;
+pub(crate) const WINDOW: usize = 11;
 const SIGMA: f32 = 1.5;
-const C1: f32 = 0.01 * 0.01;
-const C2: f32 = 0.03 * 0.03;
+pub(crate) const C1: f32 = 0.01 * 0.01;
+pub(crate) const C2: f32 = 0.03 * 0.03;
 
-fn gaussian_window() -> [f32; WINDOW] {
+/// The normalised 1-D window (the GPU loss gets the same numbers, `loss::wgsl_prelude`).
+pub(crate) fn gaussian_window() -> [f32; WINDOW] {
     let mut w = [0.0; WINDOW];
     let c = (WINDOW / 2) as f32;
     for (i, v) in w.iter_mut().enumerate() {
@@ -56,7 +58,8 @@ fn channel(img: &[Vec3], c: usize) -> Vec<f32> {
     img.iter().map(|p| p[c]).collect()
 }
 
-/// Mean SSIM over pixels and channels, and optionally its gradient with respect to `x`.
+/// Mean SSIM over pixels and channels, and optionally its gradient with respect to `x`. The three channels run in
+/// parallel and are combined in channel order (same result on any thread count).
 pub fn ssim(
     x: &[Vec3],
     y: &[Vec3],
@@ -64,55 +67,77 @@ pub fn ssim(
     h: usize,
     want_grad: bool,
 ) -> (f32, Option<Vec<Vec3>>) {
+    use rayon::prelude::*;
+    let n = (w * h) as f32;
+    let channels: Vec<(f64, Option<Vec<f32>>)> = (0..3)
+        .into_par_iter()
+        .map(|c| ssim_channel(&channel(x, c), &channel(y, c), w, h, want_grad))
+        .collect();
+    let total: f64 = channels.iter().map(|(t, _)| t).sum();
+    let grad = want_grad.then(|| {
+        (0..w * h)
+            .map(|p| {
+                Vec3::from_array(std::array::from_fn(|c| {
+                    channels[c].1.as_ref().map_or(0.0, |g| g[p])
+                }))
+            })
+            .collect()
+    });
+    ((total / (3.0 * n as f64)) as f32, grad)
+}
+
+/// One channel's SSIM summed over pixels, and its gradient with respect to `xc`.
+fn ssim_channel(
+    xc: &[f32],
+    yc: &[f32],
+    w: usize,
+    h: usize,
+    want_grad: bool,
+) -> (f64, Option<Vec<f32>>) {
     let n = (w * h) as f32;
     let mut total = 0.0f64;
-    let mut grad = want_grad.then(|| vec![Vec3::ZERO; w * h]);
-    for c in 0..3 {
-        let xc = channel(x, c);
-        let yc = channel(y, c);
-        let mx = blur(&xc, w, h);
-        let my = blur(&yc, w, h);
-        let xx: Vec<f32> = xc.iter().map(|v| v * v).collect();
-        let yy: Vec<f32> = yc.iter().map(|v| v * v).collect();
-        let xy: Vec<f32> = xc.iter().zip(&yc).map(|(a, b)| a * b).collect();
-        let exx = blur(&xx, w, h);
-        let eyy = blur(&yy, w, h);
-        let exy = blur(&xy, w, h);
-        // Per pixel q: s = A B / (C D), A = 2 μx μy + C1, B = 2 σxy + C2, C = μx² + μy² + C1, D = σx² + σy² + C2.
-        let mut d_m1 = vec![0.0f32; w * h];
-        let mut d_m2 = vec![0.0f32; w * h];
-        let mut d_m12 = vec![0.0f32; w * h];
-        for q in 0..w * h {
-            let (ux, uy) = (mx[q], my[q]);
-            let sxx = exx[q] - ux * ux;
-            let syy = eyy[q] - uy * uy;
-            let sxy = exy[q] - ux * uy;
-            let a = 2.0 * ux * uy + C1;
-            let b = 2.0 * sxy + C2;
-            let cc = ux * ux + uy * uy + C1;
-            let d = sxx + syy + C2;
-            let s = a * b / (cc * d);
-            total += s as f64;
-            if want_grad {
-                // Partials in (μx, σx², σxy), then to raw moments (μx, E[x²], E[xy]).
-                let ds_dux = 2.0 * uy * b / (cc * d) - s * 2.0 * ux / cc;
-                let ds_dsxx = -s / d;
-                let ds_dsxy = 2.0 * a / (cc * d);
-                d_m1[q] = (ds_dux - 2.0 * ux * ds_dsxx - uy * ds_dsxy) / n;
-                d_m2[q] = ds_dsxx / n;
-                d_m12[q] = ds_dsxy / n;
-            }
-        }
-        if let Some(g) = grad.as_mut() {
-            let b1 = blur(&d_m1, w, h);
-            let b2 = blur(&d_m2, w, h);
-            let b12 = blur(&d_m12, w, h);
-            for p in 0..w * h {
-                g[p][c] = (b1[p] + 2.0 * xc[p] * b2[p] + yc[p] * b12[p]) / 3.0;
-            }
+    let mx = blur(xc, w, h);
+    let my = blur(yc, w, h);
+    let xx: Vec<f32> = xc.iter().map(|v| v * v).collect();
+    let yy: Vec<f32> = yc.iter().map(|v| v * v).collect();
+    let xy: Vec<f32> = xc.iter().zip(yc).map(|(a, b)| a * b).collect();
+    let exx = blur(&xx, w, h);
+    let eyy = blur(&yy, w, h);
+    let exy = blur(&xy, w, h);
+    // Per pixel q: s = A B / (C D), A = 2 μx μy + C1, B = 2 σxy + C2, C = μx² + μy² + C1, D = σx² + σy² + C2.
+    let mut d_m1 = vec![0.0f32; w * h];
+    let mut d_m2 = vec![0.0f32; w * h];
+    let mut d_m12 = vec![0.0f32; w * h];
+    for q in 0..w * h {
+        let (ux, uy) = (mx[q], my[q]);
+        let sxx = exx[q] - ux * ux;
+        let syy = eyy[q] - uy * uy;
+        let sxy = exy[q] - ux * uy;
+        let a = 2.0 * ux * uy + C1;
+        let b = 2.0 * sxy + C2;
+        let cc = ux * ux + uy * uy + C1;
+        let d = sxx + syy + C2;
+        let s = a * b / (cc * d);
+        total += s as f64;
+        if want_grad {
+            // Partials in (μx, σx², σxy), then to raw moments (μx, E[x²], E[xy]).
+            let ds_dux = 2.0 * uy * b / (cc * d) - s * 2.0 * ux / cc;
+            let ds_dsxx = -s / d;
+            let ds_dsxy = 2.0 * a / (cc * d);
+            d_m1[q] = (ds_dux - 2.0 * ux * ds_dsxx - uy * ds_dsxy) / n;
+            d_m2[q] = ds_dsxx / n;
+            d_m12[q] = ds_dsxy / n;
         }
     }
-    ((total / (3.0 * n as f64)) as f32, grad)
+    let grad = want_grad.then(|| {
+        let b1 = blur(&d_m1, w, h);
+        let b2 = blur(&d_m2, w, h);
+        let b12 = blur(&d_m12, w, h);
+        (0..w * h)
+            .map(|p| (b1[p] + 2.0 * xc[p] * b2[p] + yc[p] * b12[p]) / 3.0)
+            .collect()
+    });
+    (total, grad)
 }
 
 /// Loss value, its L1 and SSIM parts, and `dL/d rendered`.
@@ -120,18 +145,54 @@ pub struct Loss {
     pub value: f32,
     pub l1: f32,
     pub ssim: f32,
+    /// Mean squared error of the render clamped to 0..1.
+    pub mse: f32,
     pub grad: Vec<Vec3>,
+}
+
+impl Loss {
+    pub fn scores(&self) -> LossValue {
+        LossValue {
+            value: self.value,
+            l1: self.l1,
+            ssim: self.ssim,
+            mse: self.mse,
+        }
+    }
+}
+
+/// The loss of one render against its photo (what the CPU and the GPU loss both report).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LossValue {
+    /// `(1 − λ) l1 + λ (1 − ssim)`.
+    pub value: f32,
+    /// Mean absolute error over pixels and channels.
+    pub l1: f32,
+    /// Mean SSIM over pixels and channels.
+    pub ssim: f32,
+    /// Mean squared error of the render clamped to 0..1.
+    pub mse: f32,
+}
+
+impl LossValue {
+    /// Peak signal-to-noise ratio in dB, from `mse` (as [`psnr`]).
+    pub fn psnr(&self) -> f32 {
+        psnr_of_mse(self.mse as f64)
+    }
 }
 
 pub fn photometric(render: &[Vec3], target: &[Vec3], w: usize, h: usize, lambda: f32) -> Loss {
     let n = (w * h * 3) as f32;
     let mut l1 = 0.0f64;
+    let mut sq = 0.0f64;
     let mut grad: Vec<Vec3> = render
         .iter()
         .zip(target)
         .map(|(r, t)| {
             let d = *r - *t;
             l1 += (d.x.abs() + d.y.abs() + d.z.abs()) as f64;
+            let e = r.clamp(Vec3::ZERO, Vec3::ONE) - *t;
+            sq += (e * e).element_sum() as f64;
             Vec3::new(d.x.signum(), d.y.signum(), d.z.signum()) * (1.0 - lambda) / n
         })
         .collect();
@@ -150,6 +211,7 @@ pub fn photometric(render: &[Vec3], target: &[Vec3], w: usize, h: usize, lambda:
         value: (1.0 - lambda) * l1 + lambda * (1.0 - s),
         l1,
         ssim: s,
+        mse: (sq / n as f64) as f32,
         grad,
     }
 }
@@ -165,6 +227,10 @@ pub fn psnr(render: &[Vec3], target: &[Vec3]) -> f32 {
         })
         .sum::<f64>()
         / (3 * render.len()) as f64;
+    psnr_of_mse(mse)
+}
+
+fn psnr_of_mse(mse: f64) -> f32 {
     (10.0 * (1.0 / mse.max(1e-12)).log10()) as f32
 }
 
