@@ -16,7 +16,8 @@ use splat_train::{Preset, StrategyKind, TrainConfig};
 pub struct Args {
     /// A site folder written by `swarmtwin reconstruct` (sparse/0 + images).
     pub site: PathBuf,
-    /// Training budget: demo (600 steps at 320 px), default (3000 at 640 px), quality (30000 at 1600 px)
+    /// Training budget: demo (600 steps at 320 px, MCMC densification from step 100), default (3000 at 640 px),
+    /// quality (30000 at 1600 px)
     /// [default: default, or the --config file's steps and resolution].
     #[arg(long)]
     pub preset: Option<Preset>,
@@ -38,7 +39,7 @@ pub struct Args {
     /// Continue from SITE/train/checkpoint.bin.
     #[arg(long)]
     pub resume: bool,
-    /// default | mcmc [default: default].
+    /// default | mcmc [default: the preset's: mcmc for demo, default for the others].
     #[arg(long)]
     pub strategy: Option<String>,
     /// Hyper-parameters from a TOML file (fields of the `config` table in train.json); flags given explicitly
@@ -271,6 +272,18 @@ mod tests {
         };
         let cfg = config(&a).unwrap();
         assert_eq!((cfg.steps, cfg.max_resolution, cfg.seed), (600, 256, 9));
+        // The demo preset densifies with MCMC from step 100 without regularisers, unless --strategy says otherwise.
+        assert_eq!(
+            (cfg.strategy, cfg.mcmc.refine_start),
+            (StrategyKind::Mcmc, 100)
+        );
+        assert_eq!((cfg.mcmc.opacity_reg, cfg.mcmc.scale_reg), (0.0, 0.0));
+        let a = Args {
+            preset: Some(Preset::Demo),
+            strategy: Some("default".into()),
+            ..Default::default()
+        };
+        assert_eq!(config(&a).unwrap().strategy, StrategyKind::Default);
     }
 
     #[test]

@@ -70,9 +70,19 @@ impl Preset {
         }
     }
 
-    /// Set the preset's steps and resolution; every other field stays.
+    /// Set the preset's steps and resolution, and for `demo` its densification: MCMC refining from step 100
+    /// (gsplat's 500 would leave one refinement in 600 steps) without the opacity and scale regularisers (meant
+    /// to keep long runs compact; in 600 steps they cost 0.9 dB). Every other field stays. Measured on brighton at
+    /// the demo budget (README, Stage 2): 17.19 dB held out with the default strategy, 18.59 dB with MCMC and its
+    /// regularisers, 19.45 dB with this.
     pub fn apply(self, cfg: &mut TrainConfig) {
         (cfg.steps, cfg.max_resolution) = self.budget();
+        if self == Preset::Demo {
+            cfg.strategy = StrategyKind::Mcmc;
+            cfg.mcmc.refine_start = 100;
+            cfg.mcmc.opacity_reg = 0.0;
+            cfg.mcmc.scale_reg = 0.0;
+        }
     }
 }
 
