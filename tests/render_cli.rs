@@ -215,6 +215,8 @@ fn bad_inputs_are_clear_errors() {
 
 #[test]
 fn bench_render_prints_one_json_object_per_measurement() {
+    // A site without splats: the demo site's row is skipped whether or not `make demo` has run here.
+    let no_site = tempfile::tempdir().unwrap();
     let out = run_ok(swarmtwin().args([
         "bench",
         "render",
@@ -227,6 +229,8 @@ fn bench_render_prints_one_json_object_per_measurement() {
         "3",
         "--min-seconds",
         "0",
+        "--site",
+        no_site.path().to_str().unwrap(),
     ]));
     let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
         .unwrap()

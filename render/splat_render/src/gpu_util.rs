@@ -199,3 +199,24 @@ pub fn read_back(
     buffer.unmap();
     Ok(data)
 }
+
+/// Copy the first `bytes` of `buffer` (COPY_SRC) to a staging buffer and read them back.
+pub fn copy_and_read(
+    ctx: &crate::GpuContext,
+    buffer: &wgpu::Buffer,
+    bytes: u64,
+) -> Result<Vec<u8>, RenderError> {
+    let size = bytes.max(16).next_multiple_of(16);
+    let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("read-back"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size.min(buffer.size()));
+    ctx.queue.submit([encoder.finish()]);
+    let mut data = read_back(ctx, &staging, size)?;
+    data.truncate(bytes as usize);
+    Ok(data)
+}

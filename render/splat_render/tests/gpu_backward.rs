@@ -7,7 +7,8 @@ use glam::{DVec3, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use splat_render::RenderSettings;
-use splat_render::reference_backward::{Thresholds, backward_f64};
+use splat_render::backward::SplatGrads;
+use splat_render::reference_backward::{Grads, Thresholds, backward_f64};
 use splat_render::{Camera, ImageGradient, SplatBackward, SplatRenderer};
 
 fn setup(n: usize, degree: u32, seed: u64) -> (gaussians::Gaussians, Camera, Vec<Vec3>) {
@@ -44,6 +45,55 @@ fn close(name: &str, gpu: &[f64], cpu: &[f64], rel: f64) {
     );
 }
 
+/// Columns `range` of each vec4, as f64.
+fn flat4(v: &[[f32; 4]], range: std::ops::Range<usize>) -> Vec<f64> {
+    v.iter()
+        .flat_map(|x| {
+            x[range.clone()]
+                .iter()
+                .map(|&y| y as f64)
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// Every parameter group of the GPU's gradients against a reference's, within `rel` of each group's largest.
+fn close_grads(what: &str, gg: &SplatGrads, cpu: &Grads, rel: f64) {
+    let group = |name: &str| format!("{what}: {name}");
+    let v3 = |v: &[DVec3]| v.iter().flat_map(|x| x.to_array()).collect::<Vec<_>>();
+    close(
+        &group("means"),
+        &flat4(&gg.means_opacity, 0..3),
+        &v3(&cpu.means),
+        rel,
+    );
+    close(
+        &group("opacity"),
+        &flat4(&gg.means_opacity, 3..4),
+        &cpu.opacity_logits,
+        rel,
+    );
+    close(
+        &group("log_scales"),
+        &flat4(&gg.log_scales_grad2d, 0..3),
+        &v3(&cpu.log_scales),
+        rel,
+    );
+    let q: Vec<f64> = cpu
+        .rotations
+        .iter()
+        .flat_map(|q| [q.w, q.x, q.y, q.z])
+        .collect();
+    close(&group("rotations"), &flat4(&gg.rotations, 0..4), &q, rel);
+    let sh: Vec<f64> = gg.sh.iter().map(|&v| v as f64).collect();
+    close(
+        &group("sh"),
+        &sh,
+        &cpu.sh.iter().flat_map(|c| *c).collect::<Vec<_>>(),
+        rel,
+    );
+}
+
 #[test]
 fn gpu_gradients_match_the_reference_backward() {
     let ctx = gpu();
@@ -63,58 +113,7 @@ fn gpu_gradients_match_the_reference_backward() {
         let dl64: Vec<DVec3> = dl.iter().map(|v| v.as_dvec3()).collect();
         let cpu = backward_f64(&g, &cam, &s, &Thresholds::RENDER, &dl64);
         let what = |w: &str| format!("{w} (n {n}, degree {degree})");
-        let flat4 = |v: &[[f32; 4]], range: std::ops::Range<usize>| -> Vec<f64> {
-            v.iter()
-                .flat_map(|x| {
-                    x[range.clone()]
-                        .iter()
-                        .map(|&y| y as f64)
-                        .collect::<Vec<_>>()
-                })
-                .collect()
-        };
-        close(
-            &what("means"),
-            &flat4(&gg.means_opacity, 0..3),
-            &cpu.means
-                .iter()
-                .flat_map(|v| v.to_array())
-                .collect::<Vec<_>>(),
-            2e-3,
-        );
-        close(
-            &what("opacity"),
-            &flat4(&gg.means_opacity, 3..4),
-            &cpu.opacity_logits,
-            2e-3,
-        );
-        close(
-            &what("log_scales"),
-            &flat4(&gg.log_scales_grad2d, 0..3),
-            &cpu.log_scales
-                .iter()
-                .flat_map(|v| v.to_array())
-                .collect::<Vec<_>>(),
-            2e-3,
-        );
-        let cpu_q: Vec<f64> = cpu
-            .rotations
-            .iter()
-            .flat_map(|q| [q.w, q.x, q.y, q.z])
-            .collect();
-        close(
-            &what("rotations"),
-            &flat4(&gg.rotations, 0..4),
-            &cpu_q,
-            2e-3,
-        );
-        let gpu_sh: Vec<f64> = gg.sh.iter().map(|&v| v as f64).collect();
-        close(
-            &what("sh"),
-            &gpu_sh,
-            &cpu.sh.iter().flat_map(|c| *c).collect::<Vec<_>>(),
-            2e-3,
-        );
+        close_grads(&what("backward"), &gg, &cpu, 2e-3);
         // The NDC screen gradient norm densification uses.
         let ndc: Vec<f64> = cpu
             .mean2d
@@ -239,57 +238,6 @@ fn each_backward_pass_matches_its_reference() {
                 .collect(),
         };
         let proj = project_backward_f64(&g, &cam, &s, &fed);
-        let gpu4 = |v: &[[f32; 4]], range: std::ops::Range<usize>| -> Vec<f64> {
-            v.iter()
-                .flat_map(|x| {
-                    x[range.clone()]
-                        .iter()
-                        .map(|&y| y as f64)
-                        .collect::<Vec<_>>()
-                })
-                .collect()
-        };
-        close(
-            &what("project_backward: means"),
-            &gpu4(&gg.means_opacity, 0..3),
-            &proj
-                .means
-                .iter()
-                .flat_map(|v| v.to_array())
-                .collect::<Vec<_>>(),
-            1e-4,
-        );
-        close(
-            &what("project_backward: opacity"),
-            &gpu4(&gg.means_opacity, 3..4),
-            &proj.opacity_logits,
-            1e-4,
-        );
-        close(
-            &what("project_backward: log_scales"),
-            &gpu4(&gg.log_scales_grad2d, 0..3),
-            &proj
-                .log_scales
-                .iter()
-                .flat_map(|v| v.to_array())
-                .collect::<Vec<_>>(),
-            1e-4,
-        );
-        close(
-            &what("project_backward: rotations"),
-            &gpu4(&gg.rotations, 0..4),
-            &proj
-                .rotations
-                .iter()
-                .flat_map(|q| [q.w, q.x, q.y, q.z])
-                .collect::<Vec<_>>(),
-            1e-4,
-        );
-        close(
-            &what("project_backward: sh"),
-            &gg.sh.iter().map(|&v| v as f64).collect::<Vec<_>>(),
-            &proj.sh.iter().flat_map(|c| *c).collect::<Vec<_>>(),
-            1e-4,
-        );
+        close_grads(&what("project_backward"), &gg, &proj, 1e-4);
     }
 }

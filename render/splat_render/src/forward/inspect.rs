@@ -53,18 +53,7 @@ impl SplatRenderer {
             .as_ref()
             .expect("a render fills the working buffers");
         let ctx = &self.ctx;
-        let read = |b: &wgpu::Buffer, bytes: u64| -> Result<Vec<u8>, RenderError> {
-            let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("inspect read-back"),
-                size: bytes.max(16).next_multiple_of(16),
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let mut encoder = ctx.device.create_command_encoder(&Default::default());
-            encoder.copy_buffer_to_buffer(b, 0, &staging, 0, bytes.max(16).next_multiple_of(16));
-            ctx.queue.submit([encoder.finish()]);
-            gpu_util::read_back(ctx, &staging, bytes.max(16))
-        };
+        let read = |b: &wgpu::Buffer, bytes: u64| gpu_util::copy_and_read(ctx, b, bytes);
         let u32s = |b: &wgpu::Buffer, count: u64| -> Result<Vec<u32>, RenderError> {
             let bytes = read(b, count * 4)?;
             Ok(bytemuck::cast_slice::<u8, u32>(&bytes)[..count as usize].to_vec())

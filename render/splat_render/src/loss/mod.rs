@@ -98,16 +98,7 @@ impl ImageGradient {
     /// Read the gradient back (tests, debugging): one `[r, g, b, 0]` per pixel.
     pub fn read(&self, ctx: &crate::GpuContext) -> Result<Vec<[f32; 4]>, RenderError> {
         let bytes = self.width as u64 * self.height as u64 * 16;
-        let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("gradient read-back"),
-            size: bytes.max(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        encoder.copy_buffer_to_buffer(&self.buffer, 0, &staging, 0, bytes.max(16));
-        ctx.queue.submit([encoder.finish()]);
-        let data = gpu_util::read_back(ctx, &staging, bytes)?;
+        let data = gpu_util::copy_and_read(ctx, &self.buffer, bytes)?;
         Ok(bytemuck::pod_collect_to_vec(&data))
     }
 
@@ -281,12 +272,6 @@ impl PhotometricLoss {
             ],
             vec![b(&s.params), b(&s.terms), b(&s.sums)],
         ];
-        let staging = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("loss read-back"),
-            size: 16,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
         let mut encoder = d.create_command_encoder(&Default::default());
         for (k, resources) in groups.iter().enumerate() {
             let group = gpu_util::bind_group(d, PASSES[k], &self.layouts[k], resources);
@@ -299,9 +284,8 @@ impl PhotometricLoss {
                 pass.dispatch_workgroups(width.div_ceil(16), height.div_ceil(16), 1);
             }
         }
-        encoder.copy_buffer_to_buffer(&s.sums, 0, &staging, 0, 16);
         ctx.queue.submit([encoder.finish()]);
-        let bytes = gpu_util::read_back(&ctx, &staging, 16)?;
+        let bytes = gpu_util::copy_and_read(&ctx, &s.sums, 16)?;
         let sums: [f32; 4] = bytemuck::pod_read_unaligned(&bytes);
         let n3 = (pixels * 3) as f32;
         let (l1, mse, ssim) = (sums[0] / n3, sums[1] / n3, sums[2] / n3);
