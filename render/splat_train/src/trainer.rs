@@ -239,6 +239,7 @@ pub fn train(
             * (cfg.lr_position_final / cfg.lr_position).powf(progress_lr);
         let info = StepInfo {
             step,
+            steps: cfg.steps,
             scene_scale: data.scene_scale,
             lr_position,
         };

@@ -131,7 +131,9 @@ impl Strategy for DefaultStrategy {
         if info.step > c.refine_start && info.step.is_multiple_of(c.refine_every) {
             report = self.refine(info, model, rng);
         }
-        if info.step.is_multiple_of(c.reset_every) {
+        // An opacity reset needs steps to recover from: none in the last half interval of the run (the `default`
+        // preset's 3 000 steps ended on the reset at 3 000 and evaluated a transparent scene: 6.8 dB).
+        if info.step.is_multiple_of(c.reset_every) && info.step + c.reset_every / 2 <= info.steps {
             let cap = logit(2.0 * c.prune_opacity);
             for o in &mut model.splats.opacity_logits {
                 *o = o.min(cap);

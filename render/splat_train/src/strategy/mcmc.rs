@@ -194,6 +194,7 @@ mod tests {
     fn info(step: u32) -> StepInfo {
         StepInfo {
             step,
+            steps: 1_000,
             scene_scale: 1.0,
             lr_position: 1e-3,
         }

@@ -17,6 +17,8 @@ use crate::model::Model;
 pub struct StepInfo {
     /// 1-based step.
     pub step: u32,
+    /// The run's last step.
+    pub steps: u32,
     pub scene_scale: f32,
     /// The current position learning rate (scene-scaled).
     pub lr_position: f32,
