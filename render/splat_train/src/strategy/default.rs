@@ -155,3 +155,56 @@ impl Strategy for DefaultStrategy {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gaussians::Gaussians;
+    use glam::Quat;
+    use rand::SeedableRng;
+
+    #[test]
+    fn opacities_reset_only_when_the_run_has_half_an_interval_left_to_recover() {
+        let cfg = DefaultStrategyConfig {
+            refine_start: 1_000,
+            reset_every: 10,
+            ..Default::default()
+        };
+        let after_step_10 = |steps: u32| {
+            let mut g = Gaussians::with_degree(0);
+            g.push(
+                Vec3::ZERO,
+                Vec3::splat(-2.0),
+                Quat::IDENTITY,
+                logit(0.6),
+                &[[0.1; 3]],
+            );
+            let mut m = Model::new(g);
+            let grads = SplatGrads {
+                means_opacity: vec![[0.0; 4]],
+                log_scales_grad2d: vec![[0.0; 4]],
+                rotations: vec![[0.0; 4]],
+                sh: vec![0.0; 3],
+            };
+            let info = StepInfo {
+                step: 10,
+                steps,
+                scene_scale: 1.0,
+                lr_position: 1e-3,
+            };
+            let mut s = DefaultStrategy::new(cfg.clone());
+            let r =
+                s.after_optimizer_step(&info, &mut m, &grads, &mut ChaCha8Rng::seed_from_u64(0));
+            (r.opacity_reset, sigmoid(m.splats.opacity_logits[0]))
+        };
+        let (reset, o) = after_step_10(100);
+        assert!(
+            reset && (o - 2.0 * cfg.prune_opacity).abs() < 1e-6,
+            "{reset} {o}"
+        );
+        // The run ends at step 14 (fewer than 5 steps after the reset): no reset, opacity kept.
+        let (reset, o) = after_step_10(14);
+        assert!(!reset && (o - 0.6).abs() < 1e-6, "{reset} {o}");
+        assert!(after_step_10(15).0);
+    }
+}
