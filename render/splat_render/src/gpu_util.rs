@@ -177,6 +177,16 @@ pub fn groups_1d(n: u32) -> (u32, u32) {
     (x, groups.div_ceil(x))
 }
 
+/// A mappable buffer of at least `bytes` (rounded up to 16) to copy GPU results into.
+pub fn staging(device: &wgpu::Device, label: &str, bytes: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: bytes.max(16).next_multiple_of(16),
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
 /// Map `buffer` (MAP_READ) after the queue has finished, and return its bytes.
 pub fn read_back(
     ctx: &crate::GpuContext,
@@ -207,12 +217,7 @@ pub fn copy_and_read(
     bytes: u64,
 ) -> Result<Vec<u8>, RenderError> {
     let size = bytes.max(16).next_multiple_of(16);
-    let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("read-back"),
-        size,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
+    let staging = staging(&ctx.device, "read-back", size);
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size.min(buffer.size()));
     ctx.queue.submit([encoder.finish()]);

@@ -241,3 +241,32 @@ fn each_backward_pass_matches_its_reference() {
         close_grads(&what("project_backward"), &gg, &proj, 1e-4);
     }
 }
+
+#[test]
+fn chunked_parameters_give_the_same_gradients() {
+    // SH gradients are chunked like the SH parameters, so the backward pass has no splat limit of its own below
+    // the forward's: a scene split into chunks gets exactly the gradients of the same scene in one chunk.
+    let ctx = gpu();
+    let (g, cam, dl) = setup(3000, 3, 9);
+    let s = RenderSettings::default();
+    let mut whole = SplatRenderer::new(&ctx);
+    let back = SplatBackward::new(&whole);
+    let scene = whole.upload(&g).unwrap();
+    assert_eq!(scene.num_chunks(), 1);
+    let (_, out) = whole.render_for_backward(&scene, &cam, &s).unwrap();
+    let dl_image = ImageGradient::from_pixels(&whole, cam.width, cam.height, &dl).unwrap();
+    let a = back.backward(&scene, &out, &dl_image).unwrap();
+
+    let mut chunked = SplatRenderer::new(&ctx);
+    // Degree 3 is 192 B of SH per splat: 192 KiB bindings hold 1024 splats, so 3000 splats take 3 chunks.
+    chunked.set_binding_limit(192 << 10);
+    let back = SplatBackward::new(&chunked);
+    let scene = chunked.upload(&g).unwrap();
+    assert_eq!(scene.num_chunks(), 3);
+    let (_, out) = chunked.render_for_backward(&scene, &cam, &s).unwrap();
+    let dl_image = ImageGradient::from_pixels(&chunked, cam.width, cam.height, &dl).unwrap();
+    let b = back.backward(&scene, &out, &dl_image).unwrap();
+    assert_eq!(a.sh.len(), 3000 * 16 * 3);
+    assert!(a.sh.iter().any(|v| *v != 0.0));
+    assert_eq!(a, b);
+}

@@ -60,6 +60,7 @@ pub struct SplatBackward {
     raster_layout: wgpu::BindGroupLayout,
     reduce_layout: wgpu::BindGroupLayout,
     project_layout: wgpu::BindGroupLayout,
+    sh_grad_layout: wgpu::BindGroupLayout,
 }
 
 impl SplatBackward {
@@ -110,9 +111,9 @@ impl SplatBackward {
                 StorageReadWrite,
                 StorageReadWrite,
                 StorageReadWrite,
-                StorageReadWrite,
             ],
         );
+        let sh_grad_layout = gpu_util::layout(device, "sh grads", cs, &[StorageReadWrite]);
         let sources = shader_sources();
         Self {
             ctx: ctx.clone(),
@@ -127,11 +128,12 @@ impl SplatBackward {
                 device,
                 &sources,
                 "project_backward",
-                &[&project_layout, chunk_layout],
+                &[&project_layout, chunk_layout, &sh_grad_layout],
             ),
             raster_layout,
             reduce_layout,
             project_layout,
+            sh_grad_layout,
         }
     }
 }
@@ -181,13 +183,6 @@ impl SplatBackward {
         }
         let coeffs = (scene.sh_degree() + 1).pow(2) as u64;
         let limit = self.ctx.max_binding();
-        if n as u64 * coeffs * 12 > limit {
-            return Err(RenderError::TooManySplats {
-                count: n as usize,
-                bytes: n as u64 * coeffs * 12,
-                limit,
-            });
-        }
         let work = &output.work;
         let d = &self.ctx.device;
         let none = wgpu::BufferUsages::empty();
@@ -204,7 +199,22 @@ impl SplatBackward {
         let g_means = gpu_util::storage(d, "mean grads", n as u64 * 16, none);
         let g_scales = gpu_util::storage(d, "scale grads", n as u64 * 16, none);
         let g_quats = gpu_util::storage(d, "rotation grads", n as u64 * 16, none);
-        let g_sh = gpu_util::storage(d, "sh grads", n as u64 * coeffs * 12, none);
+        // SH gradients per parameter chunk (the scene's chunks keep every binding under the limit).
+        let g_sh: Vec<(wgpu::Buffer, wgpu::BindGroup, u64)> = scene
+            .chunks()
+            .iter()
+            .map(|c| {
+                let bytes = c.count as u64 * coeffs * 12;
+                let buf = gpu_util::storage(d, "sh grads", bytes, none);
+                let group = gpu_util::bind_group(
+                    d,
+                    "sh grads",
+                    &self.sh_grad_layout,
+                    &[Resource::Buffer(&buf)],
+                );
+                (buf, group, bytes)
+            })
+            .collect();
         let cam_res = || Resource::BufferHead(&work.cameras, size_of::<CameraUniform>() as u64);
         let raster_group = gpu_util::bind_group(
             d,
@@ -247,23 +257,20 @@ impl SplatBackward {
                 Resource::Buffer(&g_means),
                 Resource::Buffer(&g_scales),
                 Resource::Buffer(&g_quats),
-                Resource::Buffer(&g_sh),
             ],
         );
         let sizes = [
             n as u64 * 16,
             n as u64 * 16,
             n as u64 * 16,
-            n as u64 * coeffs * 12,
             if screen { n as u64 * 48 } else { 0 },
         ];
         let total: u64 = sizes.iter().sum();
-        let staging = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("grads read-back"),
-            size: total.next_multiple_of(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let staging = gpu_util::staging(d, "grads read-back", total);
+        let sh_staging: Vec<wgpu::Buffer> = g_sh
+            .iter()
+            .map(|(_, _, bytes)| gpu_util::staging(d, "sh grads read-back", *bytes))
+            .collect();
         let offset = [0u32];
         let mut encoder = d.create_command_encoder(&Default::default());
         encoder.clear_buffer(&grad_isect, 0, None);
@@ -286,14 +293,15 @@ impl SplatBackward {
             let mut p = encoder.begin_compute_pass(&Default::default());
             p.set_pipeline(&self.project);
             p.set_bind_group(0, &project_group, &offset);
-            for chunk in scene.chunks() {
+            for (chunk, (_, sh_group, _)) in scene.chunks().iter().zip(&g_sh) {
                 p.set_bind_group(1, &chunk.bind_group, &[]);
+                p.set_bind_group(2, sh_group, &[]);
                 let (gx, gy) = gpu_util::groups_1d(chunk.count);
                 p.dispatch_workgroups(gx, gy, 1);
             }
         }
         let mut at = 0;
-        for (buf, size) in [&g_means, &g_scales, &g_quats, &g_sh, &grad2d]
+        for (buf, size) in [&g_means, &g_scales, &g_quats, &grad2d]
             .into_iter()
             .zip(sizes)
         {
@@ -302,17 +310,24 @@ impl SplatBackward {
             }
             at += size;
         }
+        for ((buf, _, bytes), st) in g_sh.iter().zip(&sh_staging) {
+            encoder.copy_buffer_to_buffer(buf, 0, st, 0, *bytes);
+        }
         self.ctx.queue.submit([encoder.finish()]);
         let bytes = gpu_util::read_back(&self.ctx, &staging, total)?;
         let (a, rest) = bytes.split_at(sizes[0] as usize);
         let (b, rest) = rest.split_at(sizes[1] as usize);
-        let (c, rest) = rest.split_at(sizes[2] as usize);
-        let (e, f) = rest.split_at(sizes[3] as usize);
+        let (c, f) = rest.split_at(sizes[2] as usize);
+        let mut sh = Vec::with_capacity(n as usize * coeffs as usize * 3);
+        for ((_, _, bytes), st) in g_sh.iter().zip(&sh_staging) {
+            let bytes = gpu_util::read_back(&self.ctx, st, *bytes)?;
+            sh.extend_from_slice(bytemuck::cast_slice::<u8, f32>(&bytes));
+        }
         let grads = SplatGrads {
             means_opacity: bytemuck::pod_collect_to_vec(a),
             log_scales_grad2d: bytemuck::pod_collect_to_vec(b),
             rotations: bytemuck::pod_collect_to_vec(c),
-            sh: bytemuck::pod_collect_to_vec(e),
+            sh,
         };
         Ok((grads, bytemuck::pod_collect_to_vec(f)))
     }

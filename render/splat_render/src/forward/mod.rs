@@ -592,12 +592,7 @@ impl SplatRenderer {
         }
 
         let staging_bytes = total_pixels * (RGBA_BYTES + DEPTH_BYTES) + 16;
-        let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("frames read-back"),
-            size: staging_bytes.next_multiple_of(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let staging = gpu_util::staging(&self.ctx.device, "frames read-back", staging_bytes);
         let depth_base = total_pixels * RGBA_BYTES;
         let totals_base = total_pixels * (RGBA_BYTES + DEPTH_BYTES);
         let tile_bits = (32 - (total_tiles.max(2) - 1).leading_zeros()).max(1);

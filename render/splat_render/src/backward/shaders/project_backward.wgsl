@@ -9,13 +9,15 @@
 @group(0) @binding(3) var<storage, read_write> g_means: array<vec4<f32>>;   // xyz, opacity logit
 @group(0) @binding(4) var<storage, read_write> g_scales: array<vec4<f32>>;  // log-scale xyz, |dL/d mean2d| (NDC)
 @group(0) @binding(5) var<storage, read_write> g_quats: array<vec4<f32>>;   // w, x, y, z
-@group(0) @binding(6) var<storage, read_write> g_sh: array<f32>;
 
 @group(1) @binding(0) var<uniform> chunk: Chunk;
 @group(1) @binding(1) var<storage, read> means: array<vec4<f32>>;
 @group(1) @binding(2) var<storage, read> log_scales: array<vec4<f32>>;
 @group(1) @binding(3) var<storage, read> quats: array<vec4<f32>>;
 @group(1) @binding(4) var<storage, read> sh: array<f32>;
+
+// The chunk's SH gradients (chunked like `sh`, so no binding holds more than one chunk's): [local splat][coeff][rgb].
+@group(2) @binding(0) var<storage, read_write> g_sh: array<f32>;
 
 fn sh_basis(k: u32, d: vec3<f32>) -> f32 {
     let x = d.x;
@@ -95,7 +97,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let id = chunk.offset + local;
     let pr = projected[id];
     let nk = chunk.coeffs;
-    let base = id * nk * 3u;
+    let base = local * nk * 3u;
     g_means[id] = vec4<f32>(0.0);
     g_scales[id] = vec4<f32>(0.0);
     g_quats[id] = vec4<f32>(0.0);
@@ -121,10 +123,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 
     // SH: colour = max(0.5 + sum_k basis_k sh_k, 0); a clamped channel has colour exactly 0 and gets no gradient.
     let dir = normalize(m.xyz - cam.centre.xyz);
-    let sh_base = local * nk * 3u;
     var raw = vec3<f32>(0.5);
     for (var k = 0u; k < nk; k++) {
-        raw += sh_basis(k, dir) * vec3<f32>(sh[sh_base + 3u * k], sh[sh_base + 3u * k + 1u], sh[sh_base + 3u * k + 2u]);
+        raw += sh_basis(k, dir) * vec3<f32>(sh[base + 3u * k], sh[base + 3u * k + 1u], sh[base + 3u * k + 2u]);
     }
     let keep = select(vec3<f32>(0.0), vec3<f32>(1.0), raw >= vec3<f32>(0.0));
     var d_dir = vec3<f32>(0.0);
@@ -135,7 +136,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         g_sh[base + 3u * k] = gk.x;
         g_sh[base + 3u * k + 1u] = gk.y;
         g_sh[base + 3u * k + 2u] = gk.z;
-        let coeff = vec3<f32>(sh[sh_base + 3u * k], sh[sh_base + 3u * k + 1u], sh[sh_base + 3u * k + 2u]);
+        let coeff = vec3<f32>(sh[base + 3u * k], sh[base + 3u * k + 1u], sh[base + 3u * k + 2u]);
         d_dir += sh_basis_grad(k, dir) * dot(dc, coeff);
     }
     // dir = (m - centre) / |m - centre|.
