@@ -98,3 +98,48 @@ mod tests {
         assert_eq!(size_of::<CameraUniform>() as u64, CAMERA_STRIDE);
     }
 }
+
+/// `OptimStep` in `optim/shaders/adam_step.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct OptimStepUniform {
+    pub lr_position: f32,
+    pub lr_opacity: f32,
+    pub lr_scale: f32,
+    pub lr_rotation: f32,
+    pub lr_sh0: f32,
+    pub lr_sh_rest: f32,
+    pub beta1: f32,
+    pub beta2: f32,
+    pub epsilon: f32,
+    pub bias1: f32,
+    pub bias2: f32,
+    pub opacity_reg: f32,
+    pub scale_reg: f32,
+    pub count: f32,
+    pub noise_scale: f32,
+    pub accumulate: u32,
+}
+
+impl OptimStepUniform {
+    pub fn new(s: &crate::optim::OptimStep, splats: u32) -> Self {
+        Self {
+            lr_position: s.lr.position,
+            lr_opacity: s.lr.opacity,
+            lr_scale: s.lr.scale,
+            lr_rotation: s.lr.rotation,
+            lr_sh0: s.lr.sh0,
+            lr_sh_rest: s.lr.sh_rest,
+            beta1: s.adam.beta1,
+            beta2: s.adam.beta2,
+            epsilon: s.adam.epsilon,
+            bias1: s.adam.bias1,
+            bias2: s.adam.bias2,
+            opacity_reg: s.regularisers.opacity,
+            scale_reg: s.regularisers.scale,
+            count: splats.max(1) as f32,
+            noise_scale: s.noise_scale,
+            accumulate: s.accumulate_stats as u32,
+        }
+    }
+}

@@ -14,6 +14,8 @@
 //! * [`cameras`]: camera files (`CAMERAS.json`, COLMAP models, trajectories).
 //! * [`loss`]: the photometric training loss (L1 + D-SSIM) and its gradient image on the GPU, feeding
 //!   [`SplatBackward`]; [`reference_loss`] is its CPU version (and the evaluation scores).
+//! * [`optim`]: the GPU-resident training step (Adam, regularisers, densification statistics, MCMC noise) on a
+//!   [`GpuScene`] in place; [`reference_optim`] holds its formulas on the CPU.
 
 pub mod backward;
 pub mod bench;
@@ -29,9 +31,11 @@ pub mod image_io;
 pub mod loss;
 
 pub mod mesh;
+pub mod optim;
 pub mod reference;
 pub mod reference_backward;
 pub mod reference_loss;
+pub mod reference_optim;
 mod reference_project;
 pub mod types;
 

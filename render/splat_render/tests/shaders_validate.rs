@@ -43,6 +43,11 @@ fn every_loss_shader_validates() {
 }
 
 #[test]
+fn the_optimiser_shader_validates() {
+    validate_all(&splat_render::optim::shader_sources(), 1);
+}
+
+#[test]
 fn the_mesh_shader_validates() {
     validate("mesh", &splat_render::mesh::shader_source());
 }
@@ -81,6 +86,10 @@ fn every_wgsl_file_is_covered() {
     assert_eq!(
         files(concat!(env!("CARGO_MANIFEST_DIR"), "/src/loss/shaders")),
         named(splat_render::loss::shader_sources())
+    );
+    assert_eq!(
+        files(concat!(env!("CARGO_MANIFEST_DIR"), "/src/optim/shaders")),
+        named(splat_render::optim::shader_sources())
     );
 }
 
@@ -147,6 +156,30 @@ fn rust_mirrors_match_naga_layouts_of_the_wgsl_structs() {
         "LossParams",
         splat_render::loss::LossParams,
         [width, height, lambda, pad]
+    );
+    let optim = splat_render::optim::shader_sources();
+    assert_mirrors!(
+        optim[0].1.as_str(),
+        "OptimStep",
+        splat_render::gpu_types::OptimStepUniform,
+        [
+            lr_position,
+            lr_opacity,
+            lr_scale,
+            lr_rotation,
+            lr_sh0,
+            lr_sh_rest,
+            beta1,
+            beta2,
+            epsilon,
+            bias1,
+            bias2,
+            opacity_reg,
+            scale_reg,
+            count,
+            noise_scale,
+            accumulate
+        ]
     );
     // The mesh shader reads the same camera struct.
     assert_mirrors!(

@@ -139,6 +139,11 @@ impl SplatBackward {
 }
 
 impl SplatBackward {
+    /// The layout of one chunk's SH gradients (group 2 of `project_backward`, read by the optimiser step).
+    pub(crate) fn sh_grad_layout(&self) -> &wgpu::BindGroupLayout {
+        &self.sh_grad_layout
+    }
+
     /// Gradients of the loss with respect to every splat parameter of `scene`, from the render `output` holds and
     /// `dl`, the loss gradient with respect to that render ([`crate::loss::PhotometricLoss`] makes one on the GPU,
     /// [`ImageGradient::from_pixels`] from the CPU).
@@ -148,7 +153,7 @@ impl SplatBackward {
         output: &RenderOutput,
         dl: &ImageGradient,
     ) -> Result<SplatGrads, RenderError> {
-        Ok(self.run(scene, output, dl, false)?.0)
+        self.backward_on_gpu(scene, output, dl)?.read(&self.ctx)
     }
 
     /// [`SplatBackward::backward`], and per splat the [`ScreenGrad`] `reduce_grads` handed `project_backward` (the
@@ -159,16 +164,18 @@ impl SplatBackward {
         output: &RenderOutput,
         dl: &ImageGradient,
     ) -> Result<(SplatGrads, Vec<ScreenGrad>), RenderError> {
-        self.run(scene, output, dl, true)
+        let g = self.backward_on_gpu(scene, output, dl)?;
+        let screen = gpu_util::copy_and_read(&self.ctx, &g.screen, g.len as u64 * 48)?;
+        Ok((g.read(&self.ctx)?, bytemuck::pod_collect_to_vec(&screen)))
     }
 
-    fn run(
+    /// The gradients left on the GPU ([`GpuGrads`]), for the GPU-resident training step ([`crate::optim`]).
+    pub fn backward_on_gpu(
         &self,
         scene: &GpuScene,
         output: &RenderOutput,
         dl: &ImageGradient,
-        screen: bool,
-    ) -> Result<(SplatGrads, Vec<ScreenGrad>), RenderError> {
+    ) -> Result<GpuGrads, RenderError> {
         let (cam, n) = (output.camera, output.num_splats);
         if n != scene.len() || (dl.width, dl.height) != (cam.width, cam.height) {
             return Err(RenderError::Gpu(format!(
@@ -181,7 +188,7 @@ impl SplatBackward {
                 scene.len()
             )));
         }
-        let coeffs = (scene.sh_degree() + 1).pow(2) as u64;
+        let coeffs = scene.coeffs() as u64;
         let limit = self.ctx.max_binding();
         let work = &output.work;
         let d = &self.ctx.device;
@@ -259,18 +266,6 @@ impl SplatBackward {
                 Resource::Buffer(&g_quats),
             ],
         );
-        let sizes = [
-            n as u64 * 16,
-            n as u64 * 16,
-            n as u64 * 16,
-            if screen { n as u64 * 48 } else { 0 },
-        ];
-        let total: u64 = sizes.iter().sum();
-        let staging = gpu_util::staging(d, "grads read-back", total);
-        let sh_staging: Vec<wgpu::Buffer> = g_sh
-            .iter()
-            .map(|(_, _, bytes)| gpu_util::staging(d, "sh grads read-back", *bytes))
-            .collect();
         let offset = [0u32];
         let mut encoder = d.create_command_encoder(&Default::default());
         encoder.clear_buffer(&grad_isect, 0, None);
@@ -300,35 +295,72 @@ impl SplatBackward {
                 p.dispatch_workgroups(gx, gy, 1);
             }
         }
-        let mut at = 0;
-        for (buf, size) in [&g_means, &g_scales, &g_quats, &grad2d]
-            .into_iter()
-            .zip(sizes)
+        self.ctx.queue.submit([encoder.finish()]);
+        Ok(GpuGrads {
+            len: n,
+            coeffs: coeffs as u32,
+            means_opacity: g_means,
+            log_scales_grad2d: g_scales,
+            rotations: g_quats,
+            sh: g_sh,
+            screen: grad2d,
+        })
+    }
+}
+
+/// The gradients of one backward pass, still on the GPU: the [`SplatGrads`] groups as storage buffers (SH per
+/// parameter chunk of the scene, with the chunk's bind group for passes that read them).
+pub struct GpuGrads {
+    pub(crate) len: u32,
+    pub(crate) coeffs: u32,
+    pub(crate) means_opacity: wgpu::Buffer,
+    pub(crate) log_scales_grad2d: wgpu::Buffer,
+    pub(crate) rotations: wgpu::Buffer,
+    /// Per chunk: its SH gradients, a bind group of them (`sh grads` layout), and their size in bytes.
+    pub(crate) sh: Vec<(wgpu::Buffer, wgpu::BindGroup, u64)>,
+    /// Per splat the [`ScreenGrad`] (`reduce_grads`' output).
+    pub(crate) screen: wgpu::Buffer,
+}
+
+impl GpuGrads {
+    /// Read them back (one submit, one wait per buffer).
+    pub fn read(&self, ctx: &GpuContext) -> Result<SplatGrads, RenderError> {
+        let n = self.len as u64;
+        let d = &ctx.device;
+        let staging = gpu_util::staging(d, "grads read-back", n * 48);
+        let sh_staging: Vec<wgpu::Buffer> = self
+            .sh
+            .iter()
+            .map(|(_, _, bytes)| gpu_util::staging(d, "sh grads read-back", *bytes))
+            .collect();
+        let mut encoder = d.create_command_encoder(&Default::default());
+        for (k, buf) in [
+            &self.means_opacity,
+            &self.log_scales_grad2d,
+            &self.rotations,
+        ]
+        .into_iter()
+        .enumerate()
         {
-            if size > 0 {
-                encoder.copy_buffer_to_buffer(buf, 0, &staging, at, size);
-            }
-            at += size;
+            encoder.copy_buffer_to_buffer(buf, 0, &staging, k as u64 * n * 16, n * 16);
         }
-        for ((buf, _, bytes), st) in g_sh.iter().zip(&sh_staging) {
+        for ((buf, _, bytes), st) in self.sh.iter().zip(&sh_staging) {
             encoder.copy_buffer_to_buffer(buf, 0, st, 0, *bytes);
         }
-        self.ctx.queue.submit([encoder.finish()]);
-        let bytes = gpu_util::read_back(&self.ctx, &staging, total)?;
-        let (a, rest) = bytes.split_at(sizes[0] as usize);
-        let (b, rest) = rest.split_at(sizes[1] as usize);
-        let (c, f) = rest.split_at(sizes[2] as usize);
-        let mut sh = Vec::with_capacity(n as usize * coeffs as usize * 3);
-        for ((_, _, bytes), st) in g_sh.iter().zip(&sh_staging) {
-            let bytes = gpu_util::read_back(&self.ctx, st, *bytes)?;
+        ctx.queue.submit([encoder.finish()]);
+        let bytes = gpu_util::read_back(ctx, &staging, n * 48)?;
+        let (a, rest) = bytes.split_at(n as usize * 16);
+        let (b, c) = rest.split_at(n as usize * 16);
+        let mut sh = Vec::with_capacity(n as usize * self.coeffs as usize * 3);
+        for ((_, _, bytes), st) in self.sh.iter().zip(&sh_staging) {
+            let bytes = gpu_util::read_back(ctx, st, *bytes)?;
             sh.extend_from_slice(bytemuck::cast_slice::<u8, f32>(&bytes));
         }
-        let grads = SplatGrads {
+        Ok(SplatGrads {
             means_opacity: bytemuck::pod_collect_to_vec(a),
             log_scales_grad2d: bytemuck::pod_collect_to_vec(b),
             rotations: bytemuck::pod_collect_to_vec(c),
             sh,
-        };
-        Ok((grads, bytemuck::pod_collect_to_vec(f)))
+        })
     }
 }

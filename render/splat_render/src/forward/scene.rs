@@ -9,15 +9,27 @@ use crate::gpu_types::{ChunkUniform, ProjectedGpu};
 use crate::gpu_util::{self, Binding, Resource};
 
 pub(crate) struct Chunk {
+    pub offset: u32,
     pub count: u32,
     pub bind_group: wgpu::BindGroup,
+    /// The chunk's uniform ([`ChunkUniform`]) and parameter arrays: `means` (xyz, opacity logit), `log_scales`
+    /// (xyz, 0), `rotations` (w, x, y, z), `sh` (`[splat][coefficient][rgb]` at the stored degree). Storage and
+    /// copy buffers, so that the GPU-resident training step ([`crate::optim`]) updates them in place.
+    pub info: wgpu::Buffer,
+    pub means: wgpu::Buffer,
+    pub log_scales: wgpu::Buffer,
+    pub rotations: wgpu::Buffer,
+    pub sh: wgpu::Buffer,
 }
 
-/// Uploaded splats (made by [`super::SplatRenderer::upload`]).
+/// Uploaded splats (made by [`super::SplatRenderer::upload`]). SH are stored at the uploaded degree and evaluated
+/// at the active degree ([`GpuScene::set_active_degree`]; the stored degree until set), so a training run keeps
+/// every band on the GPU while its degree schedule is below the top.
 pub struct GpuScene {
     chunks: Vec<Chunk>,
     len: u32,
     sh_degree: u32,
+    active_degree: std::cell::Cell<u32>,
 }
 
 pub(super) fn chunk_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
@@ -93,11 +105,13 @@ impl GpuScene {
                     usage,
                 })
             };
-            let storage = wgpu::BufferUsages::STORAGE;
+            let storage = wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST;
             let info_buf = init(
                 "chunk info",
                 bytemuck::bytes_of(&info),
-                wgpu::BufferUsages::UNIFORM,
+                wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             );
             let means_buf = init("means", bytemuck::cast_slice(&means), storage);
             let scales_buf = init("log scales", bytemuck::cast_slice(&scales), storage);
@@ -116,8 +130,14 @@ impl GpuScene {
                 ],
             );
             chunks.push(Chunk {
+                offset: info.offset,
                 count: info.count,
                 bind_group,
+                info: info_buf,
+                means: means_buf,
+                log_scales: scales_buf,
+                rotations: quats_buf,
+                sh: sh_buf,
             });
             offset = end;
         }
@@ -125,7 +145,75 @@ impl GpuScene {
             chunks,
             len: g.len() as u32,
             sh_degree: g.sh_degree,
+            active_degree: std::cell::Cell::new(g.sh_degree),
         })
+    }
+
+    /// Evaluate SH up to `degree` (at most the stored degree) in the renders and gradients that follow; the
+    /// stored coefficients above it are kept, ignored, and get zero gradient.
+    pub fn set_active_degree(&self, ctx: &GpuContext, degree: u32) -> Result<(), RenderError> {
+        if degree > self.sh_degree {
+            return Err(RenderError::Gpu(format!(
+                "active SH degree {degree} above the scene's stored degree {}",
+                self.sh_degree
+            )));
+        }
+        if degree != self.active_degree.get() {
+            for c in &self.chunks {
+                let info = ChunkUniform {
+                    offset: c.offset,
+                    count: c.count,
+                    sh_degree: degree,
+                    coeffs: (self.sh_degree + 1).pow(2),
+                };
+                ctx.queue
+                    .write_buffer(&c.info, 0, bytemuck::bytes_of(&info));
+            }
+            self.active_degree.set(degree);
+        }
+        Ok(())
+    }
+
+    /// The degree renders evaluate.
+    pub fn active_degree(&self) -> u32 {
+        self.active_degree.get()
+    }
+
+    /// SH coefficients stored per splat and colour channel, `(stored degree + 1)²`.
+    pub fn coeffs(&self) -> u32 {
+        (self.sh_degree + 1).pow(2)
+    }
+
+    /// Read the parameters back (after GPU updates): the splats at the stored degree.
+    pub fn download(&self, ctx: &GpuContext) -> Result<Gaussians, RenderError> {
+        let k = self.coeffs() as usize;
+        let mut g = Gaussians::with_degree(self.sh_degree);
+        for c in &self.chunks {
+            let n = c.count as u64;
+            let means: Vec<[f32; 4]> =
+                bytemuck::pod_collect_to_vec(&gpu_util::copy_and_read(ctx, &c.means, n * 16)?);
+            let scales: Vec<[f32; 4]> =
+                bytemuck::pod_collect_to_vec(&gpu_util::copy_and_read(ctx, &c.log_scales, n * 16)?);
+            let quats: Vec<[f32; 4]> =
+                bytemuck::pod_collect_to_vec(&gpu_util::copy_and_read(ctx, &c.rotations, n * 16)?);
+            let sh: Vec<[f32; 3]> = bytemuck::pod_collect_to_vec(&gpu_util::copy_and_read(
+                ctx,
+                &c.sh,
+                n * k as u64 * 12,
+            )?);
+            for i in 0..c.count as usize {
+                let [x, y, z, o] = means[i];
+                let [w, qx, qy, qz] = quats[i];
+                g.push(
+                    glam::Vec3::new(x, y, z),
+                    glam::Vec4::from(scales[i]).truncate(),
+                    glam::Quat::from_xyzw(qx, qy, qz, w),
+                    o,
+                    &sh[i * k..(i + 1) * k],
+                );
+            }
+        }
+        Ok(g)
     }
 
     pub fn len(&self) -> u32 {

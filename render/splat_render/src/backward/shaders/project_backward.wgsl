@@ -96,12 +96,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let id = chunk.offset + local;
     let pr = projected[id];
-    let nk = chunk.coeffs;
-    let base = local * nk * 3u;
+    // SH stored at `chunk.coeffs` per channel, evaluated up to the active degree (the rest get zero gradient).
+    let nk = (chunk.sh_degree + 1u) * (chunk.sh_degree + 1u);
+    let base = local * chunk.coeffs * 3u;
     g_means[id] = vec4<f32>(0.0);
     g_scales[id] = vec4<f32>(0.0);
     g_quats[id] = vec4<f32>(0.0);
-    for (var k = 0u; k < nk * 3u; k++) {
+    for (var k = 0u; k < chunk.coeffs * 3u; k++) {
         g_sh[base + k] = 0.0;
     }
     if pr.conic_radius.w <= 0.0 {

@@ -77,8 +77,8 @@ fn tile_count(p: Projected, tiles: vec2<u32>) -> u32 {
 struct Chunk {
     offset: u32,     // index of the chunk's first splat in the scene
     count: u32,      // splats in this chunk
-    sh_degree: u32,
-    coeffs: u32,     // SH coefficients per colour channel, (degree + 1)^2
+    sh_degree: u32,  // the active degree: renders and gradients evaluate SH up to it
+    coeffs: u32,     // SH coefficients stored per colour channel, (stored degree + 1)^2
 }
 
 // Rotation matrix of a normalised quaternion q = (w, x, y, z).
