@@ -5,6 +5,8 @@ use gaussians::Gaussians;
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use splat_render::backward::SplatGrads;
+use splat_render::optim::AdamMoments;
+use splat_render::reference_optim::{AdamConsts, adam_update, position_noise};
 
 use crate::config::TrainConfig;
 
@@ -25,27 +27,17 @@ impl AdamState {
         }
     }
 
-    /// One Adam step on `params` with gradient `grad` (bias-corrected for step `t`, 1-based).
-    #[allow(clippy::too_many_arguments)]
-    fn step(
-        &mut self,
-        params: &mut [f32],
-        grad: &[f32],
-        lr: f32,
-        b1: f32,
-        b2: f32,
-        eps: f32,
-        t: u32,
-    ) {
-        let bc1 = 1.0 - b1.powi(t as i32);
-        let bc2 = 1.0 - b2.powi(t as i32);
+    /// One Adam step on `params` with gradient `grad` ([`adam_update`] per value).
+    fn step(&mut self, params: &mut [f32], grad: &[f32], lr: f32, c: &AdamConsts) {
         for i in 0..params.len() {
-            let g = grad[i];
-            self.m[i] = b1 * self.m[i] + (1.0 - b1) * g;
-            self.v[i] = b2 * self.v[i] + (1.0 - b2) * g * g;
-            let mh = self.m[i] / bc1;
-            let vh = self.v[i] / bc2;
-            params[i] -= lr * mh / (vh.sqrt() + eps);
+            adam_update(
+                &mut params[i],
+                &mut self.m[i],
+                &mut self.v[i],
+                grad[i],
+                lr,
+                c,
+            );
         }
     }
 
@@ -170,7 +162,7 @@ impl Model {
             grads.means_opacity.len(),
             grads.sh.len()
         );
-        let (b1, b2, eps) = (cfg.adam_beta1, cfg.adam_beta2, cfg.adam_eps);
+        let c = &AdamConsts::new(cfg.adam_beta1, cfg.adam_beta2, cfg.adam_eps, t);
         let g = &mut self.splats;
 
         let mut p: Vec<f32> = g.means.iter().flat_map(|v| v.to_array()).collect();
@@ -179,7 +171,7 @@ impl Model {
             .iter()
             .flat_map(|v| [v[0], v[1], v[2]])
             .collect();
-        self.adam[0].step(&mut p, &d, lr_position, b1, b2, eps, t);
+        self.adam[0].step(&mut p, &d, lr_position, c);
         g.means = p.chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
 
         let mut p: Vec<f32> = g.log_scales.iter().flat_map(|v| v.to_array()).collect();
@@ -188,7 +180,7 @@ impl Model {
             .iter()
             .flat_map(|v| [v[0], v[1], v[2]])
             .collect();
-        self.adam[1].step(&mut p, &d, cfg.lr_scale, b1, b2, eps, t);
+        self.adam[1].step(&mut p, &d, cfg.lr_scale, c);
         g.log_scales = p.chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
 
         let mut p: Vec<f32> = g
@@ -197,21 +189,21 @@ impl Model {
             .flat_map(|q| [q.w, q.x, q.y, q.z])
             .collect();
         let d: Vec<f32> = grads.rotations.iter().flat_map(|q| *q).collect();
-        self.adam[2].step(&mut p, &d, cfg.lr_rotation, b1, b2, eps, t);
+        self.adam[2].step(&mut p, &d, cfg.lr_rotation, c);
         g.rotations = p
             .chunks(4)
             .map(|c| Quat::from_xyzw(c[1], c[2], c[3], c[0]))
             .collect();
 
         let d: Vec<f32> = grads.means_opacity.iter().map(|v| v[3]).collect();
-        self.adam[3].step(&mut g.opacity_logits, &d, cfg.lr_opacity, b1, b2, eps, t);
+        self.adam[3].step(&mut g.opacity_logits, &d, cfg.lr_opacity, c);
 
         // SH: the renderer's gradient covers the active coefficients.
         let mut dc: Vec<f32> = (0..n).flat_map(|i| g.sh[i * k_full]).collect();
         let ddc: Vec<f32> = (0..n)
             .flat_map(|i| [0, 1, 2].map(|c| grads.sh[i * k_active * 3 + c]))
             .collect();
-        self.adam[4].step(&mut dc, &ddc, cfg.lr_sh0, b1, b2, eps, t);
+        self.adam[4].step(&mut dc, &ddc, cfg.lr_sh0, c);
         if k_full > 1 {
             let mut rest: Vec<f32> = (0..n)
                 .flat_map(|i| {
@@ -231,7 +223,7 @@ impl Model {
                     }
                 }
             }
-            self.adam[5].step(&mut rest, &drest, cfg.lr_sh_rest, b1, b2, eps, t);
+            self.adam[5].step(&mut rest, &drest, cfg.lr_sh_rest, c);
             for i in 0..n {
                 for j in 1..k_full {
                     let at = i * 3 * (k_full - 1) + (j - 1) * 3;
@@ -242,6 +234,92 @@ impl Model {
         for i in 0..n {
             g.sh[i * k_full] = [dc[i * 3], dc[i * 3 + 1], dc[i * 3 + 2]];
         }
+    }
+
+    /// Move each splat by [`position_noise`] of its draw `eps[i]` (xyz) at `scale`.
+    pub fn add_position_noise(&mut self, eps: &[[f32; 4]], scale: f32) {
+        let g = &mut self.splats;
+        for (i, e) in eps.iter().enumerate().take(g.len()) {
+            g.means[i] += position_noise(
+                g.log_scales[i],
+                g.rotations[i],
+                g.opacity_logits[i],
+                Vec3::new(e[0], e[1], e[2]),
+                scale,
+            );
+        }
+    }
+
+    /// The Adam moments in the GPU step's layout ([`AdamMoments`]).
+    pub fn moments(&self) -> AdamMoments {
+        let n = self.len();
+        let k = self.splats.coeffs_per_splat();
+        let a = &self.adam;
+        let row = |g: usize, i: usize, from: &[f32], width: usize| -> [f32; 4] {
+            let s = a[g].stride;
+            let mut out = [0.0; 4];
+            out[..width].copy_from_slice(&from[i * s..i * s + width]);
+            out
+        };
+        let splat = (0..n)
+            .map(|i| {
+                let mut mo = [row(0, i, &a[0].m, 3), row(0, i, &a[0].v, 3)];
+                mo[0][3] = a[3].m[i];
+                mo[1][3] = a[3].v[i];
+                [
+                    mo[0],
+                    mo[1],
+                    row(1, i, &a[1].m, 3),
+                    row(1, i, &a[1].v, 3),
+                    row(2, i, &a[2].m, 4),
+                    row(2, i, &a[2].v, 4),
+                ]
+            })
+            .collect();
+        let mut sh = Vec::with_capacity(n * k * 3);
+        for i in 0..n {
+            for j in 0..k * 3 {
+                sh.push(if j < 3 {
+                    [a[4].m[i * 3 + j], a[4].v[i * 3 + j]]
+                } else {
+                    let at = i * 3 * (k - 1) + j - 3;
+                    [a[5].m[at], a[5].v[at]]
+                });
+            }
+        }
+        AdamMoments { splat, sh }
+    }
+
+    /// A model of `splats` with the moments `m` ([`Model::moments`]'s layout).
+    pub fn from_moments(splats: Gaussians, m: &AdamMoments) -> Self {
+        let mut model = Self::new(splats);
+        let n = model.len();
+        let k = model.splats.coeffs_per_splat();
+        let a = &mut model.adam;
+        for (i, r) in m.splat.iter().enumerate().take(n) {
+            a[0].m[i * 3..i * 3 + 3].copy_from_slice(&r[0][..3]);
+            a[0].v[i * 3..i * 3 + 3].copy_from_slice(&r[1][..3]);
+            a[1].m[i * 3..i * 3 + 3].copy_from_slice(&r[2][..3]);
+            a[1].v[i * 3..i * 3 + 3].copy_from_slice(&r[3][..3]);
+            a[3].m[i] = r[0][3];
+            a[3].v[i] = r[1][3];
+            a[2].m[i * 4..i * 4 + 4].copy_from_slice(&r[4]);
+            a[2].v[i * 4..i * 4 + 4].copy_from_slice(&r[5]);
+        }
+        for i in 0..n {
+            for j in 0..k * 3 {
+                let [mm, vv] = m.sh[i * k * 3 + j];
+                if j < 3 {
+                    a[4].m[i * 3 + j] = mm;
+                    a[4].v[i * 3 + j] = vv;
+                } else {
+                    let at = i * 3 * (k - 1) + j - 3;
+                    a[5].m[at] = mm;
+                    a[5].v[at] = vv;
+                }
+            }
+        }
+        model
     }
 
     /// The first non-finite parameter, if any (group name and splat).
@@ -267,5 +345,39 @@ impl Model {
                 None
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moments_in_the_gpu_layout_round_trip() {
+        let mut g = Gaussians::with_degree(2);
+        for i in 0..5 {
+            let f = i as f32;
+            g.push(
+                Vec3::splat(f),
+                Vec3::splat(-f),
+                Quat::IDENTITY,
+                f,
+                &[[f; 3]; 9],
+            );
+        }
+        let mut m = Model::new(g);
+        let mut x = 0.0;
+        for a in &mut m.adam {
+            for v in a.m.iter_mut().chain(a.v.iter_mut()) {
+                x += 1.0;
+                *v = x;
+            }
+        }
+        let gpu = m.moments();
+        assert_eq!((gpu.splat.len(), gpu.sh.len()), (5, 5 * 9 * 3));
+        // Opacity moments ride in the means' fourth lane, the log-scales' fourth lane is unused.
+        assert_eq!(gpu.splat[1][0][3], m.adam[3].m[1]);
+        assert_eq!(gpu.splat[1][2][3], 0.0);
+        assert_eq!(Model::from_moments(m.splats.clone(), &gpu), m);
     }
 }

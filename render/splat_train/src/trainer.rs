@@ -1,5 +1,8 @@
-//! The training loop, top to bottom: pick a view, render it (GPU), the photometric loss (GPU), backward (GPU),
-//! strategy hooks around the Adam step, evaluation, checkpoints. Every random draw comes from a ChaCha stream
+//! The training loop, top to bottom: pick a view, render it (GPU), the photometric loss (GPU or CPU), backward
+//! (GPU), the optimiser step with the strategy's stages (regularisers, Adam, statistics, refine, noise:
+//! `strategy/mod.rs`), evaluation, checkpoints. The optimiser step runs on the CPU ([`Model::adam_step`], the
+//! scene uploaded every step) or GPU-resident ([`splat_render::optim`]: parameters and moments stay in GPU
+//! buffers, the model is read back only for a refine, an evaluation or a checkpoint). Every random draw comes from a ChaCha stream
 //! seeded by `(seed, step)` or `(seed, epoch)`, so a run resumed from a checkpoint continues exactly as the
 //! uninterrupted run would.
 
@@ -12,8 +15,11 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+use splat_render::optim::{LearningRates, OptimState, OptimStep, Optimizer};
+use splat_render::reference_optim::AdamConsts;
 use splat_render::{
-    GpuContext, ImageGradient, PhotometricLoss, RenderSettings, SplatBackward, SplatRenderer,
+    GpuContext, GpuScene, ImageGradient, PhotometricLoss, RenderSettings, SplatBackward,
+    SplatRenderer,
 };
 
 use crate::appearance::Appearance;
@@ -23,7 +29,9 @@ use crate::data::{Dataset, View};
 use crate::error::TrainError;
 use crate::loss;
 use crate::model::Model;
-use crate::strategy::{DefaultStrategy, McmcStrategy, RefineReport, StepInfo, Strategy};
+use crate::strategy::{
+    self, DefaultStrategy, GradStats, McmcStrategy, RefineReport, StepInfo, Strategy,
+};
 
 /// Shown after every step (the CLI draws it as a progress bar).
 #[derive(Debug, Clone, Copy)]
@@ -168,6 +176,77 @@ fn active_degree(cfg: &TrainConfig, step: u32) -> u32 {
     ((step.saturating_sub(1)) / cfg.sh_degree_interval.max(1)).min(cfg.sh_degree)
 }
 
+/// The parameters of a GPU-resident run: the scene (SH at the model's full degree) and its optimiser state.
+/// `synced`: the CPU [`Model`] equals them.
+struct OnGpu {
+    scene: GpuScene,
+    state: OptimState,
+    synced: bool,
+}
+
+impl OnGpu {
+    fn upload(
+        renderer: &SplatRenderer,
+        optimizer: &Optimizer,
+        model: &Model,
+        strategy: &mut dyn Strategy,
+    ) -> Result<Self, TrainError> {
+        let scene = renderer.upload(&model.splats)?;
+        let n = model.len();
+        let stats = strategy
+            .stats_mut()
+            .map_or_else(|| vec![[0.0; 2]; n], |s| s.to_gpu(n));
+        let state = optimizer.state(&scene, &model.moments(), &stats)?;
+        Ok(Self {
+            scene,
+            state,
+            synced: true,
+        })
+    }
+
+    /// Read the parameters, moments and statistics back into `model` and `strategy` (if changed since).
+    fn sync(
+        &mut self,
+        ctx: &GpuContext,
+        model: &mut Model,
+        strategy: &mut dyn Strategy,
+    ) -> Result<(), TrainError> {
+        if !self.synced {
+            let splats = self.scene.download(ctx)?;
+            let (moments, stats) = self.state.download(ctx)?;
+            *model = Model::from_moments(splats, &moments);
+            if let Some(s) = strategy.stats_mut() {
+                *s = GradStats::from_gpu(&stats);
+            }
+            self.synced = true;
+        }
+        Ok(())
+    }
+}
+
+fn optim_step(
+    cfg: &TrainConfig,
+    strategy: &dyn Strategy,
+    info: &StepInfo,
+    accumulate: bool,
+    noise_scale: f32,
+) -> OptimStep {
+    OptimStep {
+        lr: LearningRates {
+            position: info.lr_position,
+            opacity: cfg.lr_opacity,
+            scale: cfg.lr_scale,
+            rotation: cfg.lr_rotation,
+            sh0: cfg.lr_sh0,
+            sh_rest: cfg.lr_sh_rest,
+        },
+        adam: AdamConsts::new(cfg.adam_beta1, cfg.adam_beta2, cfg.adam_eps, info.step),
+        regularisers: strategy.regularisers(),
+        accumulate_stats: accumulate,
+        noise_scale,
+    }
+}
+
 /// Train `init` on `data` for `cfg.steps` steps (from the checkpoint's step when resuming).
 pub fn train(
     ctx: &GpuContext,
@@ -182,6 +261,10 @@ pub fn train(
     let backward = SplatBackward::new(&renderer);
     let mut gpu_loss = PhotometricLoss::new(&renderer);
     let loss_on_gpu = cfg.loss_device.on_gpu(ctx.is_cpu());
+    let optimizer = cfg
+        .optimizer_device
+        .on_gpu()
+        .then(|| Optimizer::new(&renderer, &backward));
     let mut strategy = strategy(cfg);
     let (mut model, start, mut appearance) = match files.resume {
         Some(c) => {
@@ -198,6 +281,10 @@ pub fn train(
             (c.model, c.step, app)
         }
         None => (Model::new(init), 0, Appearance::new(data.train.len())),
+    };
+    let mut on_gpu = match &optimizer {
+        Some(o) => Some(OnGpu::upload(&renderer, o, &model, strategy.as_mut())?),
+        None => None,
     };
     let settings = settings(cfg);
     let n_train = data.train.len();
@@ -244,8 +331,19 @@ pub fn train(
             lr_position,
         };
 
-        let scene = renderer.upload(&model.at_degree(degree))?;
-        let (frame, output) = renderer.render_for_backward(&scene, &view.camera, &settings)?;
+        // The CPU path uploads the model at the active degree; the GPU-resident scene evaluates it.
+        let uploaded = match &on_gpu {
+            Some(p) => {
+                p.scene.set_active_degree(ctx, degree)?;
+                None
+            }
+            None => Some(renderer.upload(&model.at_degree(degree))?),
+        };
+        let scene = uploaded
+            .as_ref()
+            .or(on_gpu.as_ref().map(|p| &p.scene))
+            .expect("a scene on one path");
+        let (frame, output) = renderer.render_for_backward(scene, &view.camera, &settings)?;
         let learn_appearance = cfg.appearance.enabled && step > cfg.appearance.start;
         let (l, grad_render) = if learn_appearance {
             // The loss compares the render as this photo's camera recorded it: on the CPU, through the transform.
@@ -271,29 +369,82 @@ pub fn train(
             let g = ImageGradient::from_pixels(&renderer, frame.width, frame.height, &l.grad)?;
             (l.scores(), g)
         };
-        let mut grads = backward.backward(&scene, &output, &grad_render)?;
-        renderer.reclaim(output);
-        strategy.before_optimizer_step(&info, &model, &mut grads);
-        let checkpoint_name = || last_good.clone();
         if !l.value.is_finite() {
             return Err(TrainError::NotFinite {
                 step,
                 what: "loss".into(),
-                checkpoint: checkpoint_name(),
+                checkpoint: last_good.clone(),
             });
         }
-        model.adam_step(&grads, degree, lr_position, cfg, step);
-        let refine = strategy.after_optimizer_step(&info, &mut model, &grads, &mut rng);
-        if let Some((group, i)) = model.first_non_finite() {
-            return Err(TrainError::NotFinite {
-                step,
-                what: format!("{group} of splat {i}"),
-                checkpoint: checkpoint_name(),
-            });
-        }
+        let not_finite = |(group, i): (&str, usize)| TrainError::NotFinite {
+            step,
+            what: format!("{group} of splat {i}"),
+            checkpoint: last_good.clone(),
+        };
+        let refine = match (&optimizer, on_gpu.as_mut()) {
+            (Some(optimizer), Some(p)) => {
+                // GPU-resident: Adam, statistics and (off refine steps) noise in one pass over the scene.
+                let grads = backward.backward_on_gpu(&p.scene, &output, &grad_render)?;
+                renderer.reclaim(output);
+                let refines = strategy.refines_at(&info);
+                let accumulate = strategy.accumulates(&info) && strategy.stats_mut().is_some();
+                let noise_scale = if refines {
+                    0.0
+                } else {
+                    strategy.noise_scale(&info)
+                };
+                let noise = (noise_scale > 0.0)
+                    .then(|| strategy::noise_draws(p.scene.len() as usize, &mut rng));
+                let op = optim_step(cfg, strategy.as_ref(), &info, accumulate, noise_scale);
+                let bad = optimizer.step(&p.scene, &p.state, &grads, &op, noise.as_deref())?;
+                if let Some((i, group)) = bad {
+                    return Err(not_finite((group, i)));
+                }
+                p.synced = false;
+                if refines {
+                    // A refine changes the splat set: on the CPU, then the result uploaded.
+                    p.sync(ctx, &mut model, strategy.as_mut())?;
+                    let report = strategy.refine(&info, &mut model, &mut rng);
+                    strategy::add_noise(strategy.as_ref(), &info, &mut model, &mut rng);
+                    if let Some(bad) = model.first_non_finite() {
+                        return Err(not_finite(bad));
+                    }
+                    *p = OnGpu::upload(&renderer, optimizer, &model, strategy.as_mut())?;
+                    report
+                } else {
+                    RefineReport::default()
+                }
+            }
+            _ => {
+                let scene = uploaded.as_ref().expect("uploaded on the CPU path");
+                let mut grads = backward.backward(scene, &output, &grad_render)?;
+                renderer.reclaim(output);
+                strategy::regularise(&strategy.regularisers(), &model, &mut grads);
+                model.adam_step(&grads, degree, lr_position, cfg, step);
+                let report = strategy::after_optimizer_step(
+                    strategy.as_mut(),
+                    &info,
+                    &mut model,
+                    &grads,
+                    &mut rng,
+                );
+                if let Some(bad) = model.first_non_finite() {
+                    return Err(not_finite(bad));
+                }
+                report
+            }
+        };
         final_loss = l.value;
 
-        if (cfg.eval_every > 0 && step % cfg.eval_every == 0) || step == cfg.steps {
+        let evaluates = (cfg.eval_every > 0 && step % cfg.eval_every == 0) || step == cfg.steps;
+        let checkpoints =
+            files.checkpoint.is_some() && (step % cfg.checkpoint_every == 0 || step == cfg.steps);
+        if let Some(p) = on_gpu.as_mut()
+            && (evaluates || checkpoints || files.stop_after == Some(step))
+        {
+            p.sync(ctx, &mut model, strategy.as_mut())?;
+        }
+        if evaluates {
             let (held_out, renders) = evaluate(
                 &mut renderer,
                 &model,
@@ -317,7 +468,7 @@ pub fn train(
             eval_renders = renders;
         }
         if let Some(path) = &files.checkpoint
-            && (step % cfg.checkpoint_every == 0 || step == cfg.steps)
+            && checkpoints
         {
             checkpoint::save(
                 path,

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use splat_render::GpuContext;
 use splat_train::checkpoint;
+use splat_train::config::{OptimizerDevice, StrategyKind};
 use splat_train::trainer::{RunFiles, evaluate, train};
 use splat_train::{LossDevice, TrainConfig, TrainError, synthetic};
 
@@ -112,6 +113,58 @@ fn training_with_the_gpu_loss_follows_training_with_the_cpu_loss() {
         mean < 5e-3,
         "splat positions differ by {mean} on average (scene about 2 units across)"
     );
+}
+
+#[test]
+fn the_gpu_resident_step_follows_the_cpu_step() {
+    // The optimiser step on the GPU (parameters and moments stay there, the model read back to refine) or on the
+    // CPU (the model uploaded every step): for both strategies, with refines, MCMC's regularisers and noise, and
+    // an SH degree schedule, the runs end at the same quality with the same splat count; GPU reruns are
+    // bit-identical.
+    let ctx = gpu();
+    let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 4).unwrap();
+    for strategy in [StrategyKind::Default, StrategyKind::Mcmc] {
+        let run = |device| {
+            let mut cfg = small_config(80);
+            cfg.strategy = strategy;
+            cfg.loss_device = LossDevice::Cpu;
+            cfg.optimizer_device = device;
+            cfg.mcmc.refine_start = 20;
+            cfg.mcmc.refine_every = 20;
+            cfg.mcmc.opacity_reg = 0.01;
+            cfg.mcmc.scale_reg = 0.01;
+            train(&ctx, &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap()
+        };
+        let (gpu_run, cpu_run) = (run(OptimizerDevice::Gpu), run(OptimizerDevice::Cpu));
+        assert!(
+            run(OptimizerDevice::Gpu).model == gpu_run.model,
+            "{strategy:?}: GPU-step reruns differ"
+        );
+        let (a, b) = (
+            gpu_run.evaluations.last().unwrap().held_out.psnr,
+            cpu_run.evaluations.last().unwrap().held_out.psnr,
+        );
+        println!("{strategy:?}: held-out PSNR: GPU step {a:.3} dB, CPU step {b:.3} dB");
+        assert!(
+            (a - b).abs() < 0.05,
+            "{strategy:?}: GPU step {a} dB vs CPU step {b} dB"
+        );
+        assert_eq!(gpu_run.model.len(), cpu_run.model.len(), "{strategy:?}");
+        assert!(gpu_run.model.len() > 300, "{strategy:?}: no growth");
+        let moved: Vec<f32> = gpu_run
+            .model
+            .splats
+            .means
+            .iter()
+            .zip(&cpu_run.model.splats.means)
+            .map(|(p, q)| (*p - *q).length())
+            .collect();
+        let mean = moved.iter().sum::<f32>() / moved.len() as f32;
+        println!("{strategy:?}: splat positions: mean difference {mean:e}");
+        assert!(mean < 5e-3, "{strategy:?}: positions differ by {mean}");
+        // The optimiser state came back too (checkpoints of a GPU run hold it).
+        assert!(gpu_run.model.adam[0].v.iter().any(|v| *v > 0.0));
+    }
 }
 
 #[test]

@@ -1,5 +1,7 @@
 //! A splat scene on the GPU: raw parameters in chunks, each chunk's arrays within one storage binding.
 
+use std::sync::atomic::Ordering::Relaxed;
+
 use gaussians::Gaussians;
 use wgpu::util::DeviceExt;
 
@@ -29,7 +31,7 @@ pub struct GpuScene {
     chunks: Vec<Chunk>,
     len: u32,
     sh_degree: u32,
-    active_degree: std::cell::Cell<u32>,
+    active_degree: std::sync::atomic::AtomicU32,
 }
 
 pub(super) fn chunk_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
@@ -145,7 +147,7 @@ impl GpuScene {
             chunks,
             len: g.len() as u32,
             sh_degree: g.sh_degree,
-            active_degree: std::cell::Cell::new(g.sh_degree),
+            active_degree: std::sync::atomic::AtomicU32::new(g.sh_degree),
         })
     }
 
@@ -158,7 +160,7 @@ impl GpuScene {
                 self.sh_degree
             )));
         }
-        if degree != self.active_degree.get() {
+        if degree != self.active_degree() {
             for c in &self.chunks {
                 let info = ChunkUniform {
                     offset: c.offset,
@@ -169,14 +171,14 @@ impl GpuScene {
                 ctx.queue
                     .write_buffer(&c.info, 0, bytemuck::bytes_of(&info));
             }
-            self.active_degree.set(degree);
+            self.active_degree.store(degree, Relaxed);
         }
         Ok(())
     }
 
     /// The degree renders evaluate.
     pub fn active_degree(&self) -> u32 {
-        self.active_degree.get()
+        self.active_degree.load(Relaxed)
     }
 
     /// SH coefficients stored per splat and colour channel, `(stored degree + 1)²`.

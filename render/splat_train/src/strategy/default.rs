@@ -6,35 +6,51 @@
 use glam::{Mat3, Vec3};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use serde::{Deserialize, Serialize};
-use splat_render::backward::SplatGrads;
 
-use super::{RefineReport, StepInfo, Strategy, logit, sigmoid};
+use super::{GradStats, RefineReport, StepInfo, Strategy, logit, sigmoid};
 use crate::config::DefaultStrategyConfig;
 use crate::model::Model;
 
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-struct Stats {
-    grad2d: Vec<f32>,
-    count: Vec<u32>,
-}
-
 pub struct DefaultStrategy {
     cfg: DefaultStrategyConfig,
-    stats: Stats,
+    stats: GradStats,
 }
 
 impl DefaultStrategy {
     pub fn new(cfg: DefaultStrategyConfig) -> Self {
         Self {
             cfg,
-            stats: Stats::default(),
+            stats: GradStats::default(),
         }
     }
 
-    fn refine(&mut self, info: &StepInfo, model: &mut Model, rng: &mut ChaCha8Rng) -> RefineReport {
+    fn is_refine_step(&self, info: &StepInfo) -> bool {
+        let c = &self.cfg;
+        info.step < c.refine_stop
+            && info.step > c.refine_start
+            && info.step.is_multiple_of(c.refine_every)
+    }
+
+    /// An opacity reset needs steps to recover from: none in the last half interval of the run (the `default`
+    /// preset's 3 000 steps ended on the reset at 3 000 and evaluated a transparent scene: 6.8 dB).
+    fn is_reset_step(&self, info: &StepInfo) -> bool {
+        let c = &self.cfg;
+        info.step < c.refine_stop
+            && info.step.is_multiple_of(c.reset_every)
+            && info.step + c.reset_every / 2 <= info.steps
+    }
+
+    fn densify(
+        &mut self,
+        info: &StepInfo,
+        model: &mut Model,
+        rng: &mut ChaCha8Rng,
+    ) -> RefineReport {
         let c = &self.cfg;
         let n = model.len();
+        if self.stats.grad2d.len() != n {
+            self.stats = GradStats::zeros(n);
+        }
         let g = &model.splats;
         let max_scale = |i: usize| g.scale(i).max_element();
         let high = |i: usize| {
@@ -85,10 +101,7 @@ impl DefaultStrategy {
             }
         }
         *model = next;
-        self.stats = Stats {
-            grad2d: vec![0.0; model.len()],
-            count: vec![0; model.len()],
-        };
+        self.stats = GradStats::zeros(model.len());
         RefineReport {
             duplicated: dup.len(),
             split: split.len(),
@@ -103,38 +116,25 @@ impl Strategy for DefaultStrategy {
         "default"
     }
 
-    fn after_optimizer_step(
-        &mut self,
-        info: &StepInfo,
-        model: &mut Model,
-        grads: &SplatGrads,
-        rng: &mut ChaCha8Rng,
-    ) -> RefineReport {
-        let c = self.cfg.clone();
-        let n = model.len();
-        if self.stats.grad2d.len() != n {
-            self.stats = Stats {
-                grad2d: vec![0.0; n],
-                count: vec![0; n],
-            };
-        }
+    fn accumulates(&self, info: &StepInfo) -> bool {
+        info.step < self.cfg.refine_stop
+    }
+
+    fn stats_mut(&mut self) -> Option<&mut GradStats> {
+        Some(&mut self.stats)
+    }
+
+    fn refines_at(&self, info: &StepInfo) -> bool {
+        self.is_refine_step(info) || self.is_reset_step(info)
+    }
+
+    fn refine(&mut self, info: &StepInfo, model: &mut Model, rng: &mut ChaCha8Rng) -> RefineReport {
         let mut report = RefineReport::default();
-        if info.step >= c.refine_stop {
-            return report;
+        if self.is_refine_step(info) {
+            report = self.densify(info, model, rng);
         }
-        for (i, gr) in grads.log_scales_grad2d.iter().enumerate().take(n) {
-            if gr[3] > 0.0 {
-                self.stats.grad2d[i] += gr[3];
-                self.stats.count[i] += 1;
-            }
-        }
-        if info.step > c.refine_start && info.step.is_multiple_of(c.refine_every) {
-            report = self.refine(info, model, rng);
-        }
-        // An opacity reset needs steps to recover from: none in the last half interval of the run (the `default`
-        // preset's 3 000 steps ended on the reset at 3 000 and evaluated a transparent scene: 6.8 dB).
-        if info.step.is_multiple_of(c.reset_every) && info.step + c.reset_every / 2 <= info.steps {
-            let cap = logit(2.0 * c.prune_opacity);
+        if self.is_reset_step(info) {
+            let cap = logit(2.0 * self.cfg.prune_opacity);
             for o in &mut model.splats.opacity_logits {
                 *o = o.min(cap);
             }
@@ -162,6 +162,7 @@ mod tests {
     use gaussians::Gaussians;
     use glam::Quat;
     use rand::SeedableRng;
+    use splat_render::backward::SplatGrads;
 
     #[test]
     fn opacities_reset_only_when_the_run_has_half_an_interval_left_to_recover() {
@@ -193,8 +194,13 @@ mod tests {
                 lr_position: 1e-3,
             };
             let mut s = DefaultStrategy::new(cfg.clone());
-            let r =
-                s.after_optimizer_step(&info, &mut m, &grads, &mut ChaCha8Rng::seed_from_u64(0));
+            let r = crate::strategy::after_optimizer_step(
+                &mut s,
+                &info,
+                &mut m,
+                &grads,
+                &mut ChaCha8Rng::seed_from_u64(0),
+            );
             (r.opacity_reset, sigmoid(m.splats.opacity_logits[0]))
         };
         let (reset, o) = after_step_10(100);

@@ -5,11 +5,9 @@
 //! step, positions get noise shaped by each covariance, scaled by the position LR × `noise_lr`, concentrated on
 //! low-opacity splats; opacity and scale regularisers add to the gradients.
 
-use glam::{Mat3, Vec3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
-use splat_render::backward::SplatGrads;
+use splat_render::reference_optim::Regularisers;
 
 use super::{RefineReport, StepInfo, Strategy, logit, sigmoid};
 use crate::config::McmcConfig;
@@ -49,31 +47,33 @@ impl Strategy for McmcStrategy {
         "mcmc"
     }
 
-    fn before_optimizer_step(&mut self, _info: &StepInfo, model: &Model, grads: &mut SplatGrads) {
-        let n = model.len().max(1) as f32;
-        let g = &model.splats;
-        for i in 0..model.len() {
-            let o = sigmoid(g.opacity_logits[i]);
-            grads.means_opacity[i][3] += self.cfg.opacity_reg * o * (1.0 - o) / n;
-            let s = g.scale(i);
-            for a in 0..3 {
-                grads.log_scales_grad2d[i][a] += self.cfg.scale_reg * s[a] / (3.0 * n);
-            }
+    fn regularisers(&self) -> Regularisers {
+        Regularisers {
+            opacity: self.cfg.opacity_reg,
+            scale: self.cfg.scale_reg,
         }
     }
 
-    fn after_optimizer_step(
+    fn refines_at(&self, info: &StepInfo) -> bool {
+        let c = &self.cfg;
+        info.step > c.refine_start
+            && info.step < c.refine_stop
+            && info.step.is_multiple_of(c.refine_every)
+    }
+
+    /// Position noise: Σ ε · lr · noise_lr · gate(opacity), concentrated on transparent splats.
+    fn noise_scale(&self, info: &StepInfo) -> f32 {
+        info.lr_position * self.cfg.noise_lr
+    }
+
+    fn refine(
         &mut self,
-        info: &StepInfo,
+        _info: &StepInfo,
         model: &mut Model,
-        _grads: &SplatGrads,
         rng: &mut ChaCha8Rng,
     ) -> RefineReport {
         let c = self.cfg.clone();
         let mut report = RefineReport::default();
-        if info.step > c.refine_start
-            && info.step < c.refine_stop
-            && info.step.is_multiple_of(c.refine_every)
         {
             let n = model.len();
             let opac: Vec<f32> = model
@@ -122,25 +122,6 @@ impl Strategy for McmcStrategy {
                 *model = next;
             }
         }
-        // Position noise: Σ ε · lr · noise_lr · σ(100 (1 − o − 0.995))... concentrated on transparent splats.
-        let scale = info.lr_position * c.noise_lr;
-        let g = &mut model.splats;
-        for i in 0..g.len() {
-            let o = sigmoid(g.opacity_logits[i]);
-            let gate = 1.0 / (1.0 + (-100.0 * ((1.0 - o) - 0.995)).exp());
-            if gate < 1e-6 {
-                continue;
-            }
-            let r = Mat3::from_quat(g.rotation(i));
-            let s = g.scale(i);
-            let cov = r * Mat3::from_diagonal(s * s) * r.transpose();
-            let eps = Vec3::new(
-                StandardNormal.sample(rng),
-                StandardNormal.sample(rng),
-                StandardNormal.sample(rng),
-            );
-            g.means[i] += cov * eps * (gate * scale);
-        }
         report
     }
 
@@ -155,8 +136,9 @@ impl Strategy for McmcStrategy {
 
 #[cfg(test)]
 mod tests {
-    use glam::Quat;
+    use glam::{Quat, Vec3};
     use rand::SeedableRng;
+    use splat_render::backward::SplatGrads;
 
     use super::*;
     use gaussians::Gaussians;
@@ -214,7 +196,8 @@ mod tests {
         let mut m = model(10, &[2, 5, 7]);
         let mut s = McmcStrategy::new(cfg());
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let r = s.after_optimizer_step(&info(10), &mut m, &grads(10), &mut rng);
+        let r =
+            crate::strategy::after_optimizer_step(&mut s, &info(10), &mut m, &grads(10), &mut rng);
         assert_eq!((r.relocated, r.added), (3, 5), "{r:?}");
         assert_eq!(m.len(), 15);
         // No splat is left below the threshold, and every copy sits on a formerly live splat.
@@ -251,17 +234,18 @@ mod tests {
         });
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         assert_eq!(
-            s.after_optimizer_step(&info(10), &mut m, &grads(10), &mut rng)
+            crate::strategy::after_optimizer_step(&mut s, &info(10), &mut m, &grads(10), &mut rng)
                 .added,
             2
         );
         assert_eq!(
-            s.after_optimizer_step(&info(20), &mut m, &grads(12), &mut rng)
+            crate::strategy::after_optimizer_step(&mut s, &info(20), &mut m, &grads(12), &mut rng)
                 .added,
             0
         );
         let mut s = McmcStrategy::new(cfg());
-        let r = s.after_optimizer_step(&info(15), &mut m, &grads(12), &mut rng);
+        let r =
+            crate::strategy::after_optimizer_step(&mut s, &info(15), &mut m, &grads(12), &mut rng);
         assert_eq!(
             (r.added, r.relocated, m.len()),
             (0, 0, 12),
@@ -280,7 +264,13 @@ mod tests {
             let mut rng = ChaCha8Rng::seed_from_u64(11);
             for step in [10, 11, 20] {
                 let n = m.len();
-                s.after_optimizer_step(&info(step), &mut m, &grads(n), &mut rng);
+                crate::strategy::after_optimizer_step(
+                    &mut s,
+                    &info(step),
+                    &mut m,
+                    &grads(n),
+                    &mut rng,
+                );
             }
             m.splats.means
         };
@@ -298,7 +288,7 @@ mod tests {
             ..cfg()
         });
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        s.after_optimizer_step(&info(1), &mut m, &grads(2), &mut rng);
+        crate::strategy::after_optimizer_step(&mut s, &info(1), &mut m, &grads(2), &mut rng);
         assert_eq!(
             m.splats.means[0], before[0],
             "an opaque splat does not move"
@@ -313,7 +303,7 @@ mod tests {
     fn regularisers_push_opacity_and_scale_down() {
         let m = model(4, &[]);
         let mut g = grads(4);
-        McmcStrategy::new(cfg()).before_optimizer_step(&info(1), &m, &mut g);
+        crate::strategy::regularise(&McmcStrategy::new(cfg()).regularisers(), &m, &mut g);
         for i in 0..4 {
             assert!(g.means_opacity[i][3] > 0.0);
             assert!(g.log_scales_grad2d[i][..3].iter().all(|v| *v > 0.0));
