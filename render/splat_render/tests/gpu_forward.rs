@@ -311,3 +311,18 @@ fn chunked_splat_parameters_render_the_same() {
     let b = chunked.render(&scene, &[cam], &s, None).unwrap();
     assert_eq!(a, b);
 }
+
+#[test]
+fn a_render_for_backward_left_on_the_gpu_holds_the_same_frame() {
+    let ctx = gpu();
+    let g = random_scene(400, 1, 23);
+    let cam = look_at(Vec3::new(1.0, -4.0, 1.0), Vec3::ZERO, 40, 30, 60.0);
+    let s = RenderSettings::default();
+    let mut r = SplatRenderer::new(&ctx);
+    let scene = r.upload(&g).unwrap();
+    let (frame, out) = r.render_for_backward(&scene, &cam, &s).unwrap();
+    r.reclaim(out);
+    let out = r.render_for_backward_on_gpu(&scene, &cam, &s).unwrap();
+    assert_eq!(out.frame(&ctx).unwrap(), frame);
+    assert!(frame.alpha.iter().any(|a| *a > 0.1));
+}

@@ -343,10 +343,10 @@ pub fn train(
             .as_ref()
             .or(on_gpu.as_ref().map(|p| &p.scene))
             .expect("a scene on one path");
-        let (frame, output) = renderer.render_for_backward(scene, &view.camera, &settings)?;
         let learn_appearance = cfg.appearance.enabled && step > cfg.appearance.start;
-        let (l, grad_render) = if learn_appearance {
+        let (l, grad_render, output) = if learn_appearance {
             // The loss compares the render as this photo's camera recorded it: on the CPU, through the transform.
+            let (frame, output) = renderer.render_for_backward(scene, &view.camera, &settings)?;
             let (w, h) = (frame.width as usize, frame.height as usize);
             let seen = appearance.apply(view_index, &frame.rgb);
             let l = loss::photometric(&seen, &view.pixels, w, h, cfg.lambda_dssim);
@@ -360,14 +360,18 @@ pub fn train(
                 cfg.adam_eps,
             );
             let g = ImageGradient::from_pixels(&renderer, frame.width, frame.height, &g)?;
-            (l.scores(), g)
+            (l.scores(), g, output)
         } else if loss_on_gpu {
-            gpu_loss.compute(&output, &view.pixels, cfg.lambda_dssim)?
+            // The render never leaves the GPU.
+            let output = renderer.render_for_backward_on_gpu(scene, &view.camera, &settings)?;
+            let (l, g) = gpu_loss.compute(&output, &view.pixels, cfg.lambda_dssim)?;
+            (l, g, output)
         } else {
+            let (frame, output) = renderer.render_for_backward(scene, &view.camera, &settings)?;
             let (w, h) = (frame.width as usize, frame.height as usize);
             let l = loss::photometric(&frame.rgb, &view.pixels, w, h, cfg.lambda_dssim);
             let g = ImageGradient::from_pixels(&renderer, frame.width, frame.height, &l.grad)?;
-            (l.scores(), g)
+            (l.scores(), g, output)
         };
         if !l.value.is_finite() {
             return Err(TrainError::NotFinite {

@@ -133,8 +133,8 @@ pub(crate) struct Work {
 
 /// What a single-camera render hands its backward pass (Brush's `render_aux`): the working buffers it filled
 /// (projection, depth and tile sorts, per-pixel last splat) and the camera and scene size they belong to. Only
-/// [`SplatRenderer::render_for_backward`] makes one, so differentiating anything else is a type error; give it back
-/// with [`SplatRenderer::reclaim`] to reuse its buffers.
+/// [`SplatRenderer::render_for_backward`] (or `render_for_backward_on_gpu`) makes one, so differentiating anything
+/// else is a type error; give it back with [`SplatRenderer::reclaim`] to reuse its buffers.
 pub struct RenderOutput {
     pub(crate) work: Work,
     pub(crate) camera: Camera,
@@ -148,6 +148,30 @@ impl RenderOutput {
 
     pub fn num_splats(&self) -> u32 {
         self.num_splats
+    }
+
+    /// The rendered frame, read back (pixels start at 0: a single-camera render).
+    pub fn frame(&self, ctx: &GpuContext) -> Result<Frame, RenderError> {
+        let (w, h) = (self.camera.width, self.camera.height);
+        let px = w as u64 * h as u64;
+        let rgba: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&gpu_util::copy_and_read(
+            ctx,
+            &self.work.out_rgba,
+            px * RGBA_BYTES,
+        )?);
+        let depth: Vec<[f32; 2]> = bytemuck::pod_collect_to_vec(&gpu_util::copy_and_read(
+            ctx,
+            &self.work.out_depth,
+            px * DEPTH_BYTES,
+        )?);
+        Ok(Frame {
+            width: w,
+            height: h,
+            rgb: rgba.iter().map(|p| Vec3::new(p[0], p[1], p[2])).collect(),
+            alpha: rgba.iter().map(|p| p[3]).collect(),
+            depth: depth.iter().map(|d| d[0]).collect(),
+            depth_median: depth.iter().map(|d| d[1]).collect(),
+        })
     }
 }
 
@@ -328,7 +352,7 @@ impl SplatRenderer {
         settings: &RenderSettings,
         meshes: Option<&MeshScene>,
     ) -> Result<Vec<Frame>, RenderError> {
-        self.render_batches(scene, cameras, settings, meshes, false)
+        self.render_batches(scene, cameras, settings, meshes, false, true)
     }
 
     /// Render one camera without meshes and keep what the backward pass needs (see [`RenderOutput`]).
@@ -338,19 +362,46 @@ impl SplatRenderer {
         camera: &Camera,
         settings: &RenderSettings,
     ) -> Result<(Frame, RenderOutput), RenderError> {
-        let mut frames =
-            self.render_batches(scene, std::slice::from_ref(camera), settings, None, false)?;
+        let (mut frames, output) = self.single_for_backward(scene, camera, settings, true)?;
+        Ok((frames.pop().expect("one frame per camera"), output))
+    }
+
+    /// [`SplatRenderer::render_for_backward`] without reading the frame back (a GPU loss reads the render where it
+    /// is; [`RenderOutput::frame`] reads it when wanted).
+    pub fn render_for_backward_on_gpu(
+        &mut self,
+        scene: &GpuScene,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<RenderOutput, RenderError> {
+        Ok(self.single_for_backward(scene, camera, settings, false)?.1)
+    }
+
+    fn single_for_backward(
+        &mut self,
+        scene: &GpuScene,
+        camera: &Camera,
+        settings: &RenderSettings,
+        read: bool,
+    ) -> Result<(Vec<Frame>, RenderOutput), RenderError> {
+        let frames = self.render_batches(
+            scene,
+            std::slice::from_ref(camera),
+            settings,
+            None,
+            false,
+            read,
+        )?;
         let work = self
             .work
             .take()
             .expect("a render fills the working buffers");
-        let frame = frames.pop().expect("one frame per camera");
         let output = RenderOutput {
             work,
             camera: *camera,
             num_splats: scene.len(),
         };
-        Ok((frame, output))
+        Ok((frames, output))
     }
 
     /// Take back the buffers of a [`RenderOutput`] whose backward pass is done (the next render reuses them).
@@ -374,7 +425,7 @@ impl SplatRenderer {
             let frames = self.render(scene, cameras, settings, None)?;
             return Ok(frames.into_iter().map(|f| (f.clone(), f)).collect());
         }
-        let frames = self.render_batches(scene, cameras, settings, Some(meshes), true)?;
+        let frames = self.render_batches(scene, cameras, settings, Some(meshes), true, true)?;
         let mut it = frames.into_iter();
         let mut out = Vec::with_capacity(cameras.len());
         while let (Some(a), Some(b)) = (it.next(), it.next()) {
@@ -392,6 +443,7 @@ impl SplatRenderer {
         settings: &RenderSettings,
         meshes: Option<&MeshScene>,
         prior: bool,
+        read: bool,
     ) -> Result<Vec<Frame>, RenderError> {
         let per_camera = if prior { 2 } else { 1 };
         let limit = self.ctx.max_binding();
@@ -423,6 +475,7 @@ impl SplatRenderer {
                 settings,
                 meshes,
                 prior,
+                read,
             )?);
             start = end;
         }
@@ -461,11 +514,12 @@ impl SplatRenderer {
         settings: &RenderSettings,
         meshes: Option<&MeshScene>,
         prior: bool,
+        read: bool,
     ) -> Result<Vec<Frame>, RenderError> {
         let pairs = scene.len() as u64 * cameras.len() as u64;
         loop {
             let (frames, needed) =
-                self.try_render_group(scene, cameras, settings, meshes, prior)?;
+                self.try_render_group(scene, cameras, settings, meshes, prior, read)?;
             let capacity = self.work.as_ref().map_or(0, |w| w.capacity);
             if needed <= capacity as u64 {
                 let per_pair = needed as f32 / pairs as f32;
@@ -476,8 +530,8 @@ impl SplatRenderer {
             if needed > limit && cameras.len() > 1 {
                 // The batch's intersections do not fit one binding: render it in two halves.
                 let (a, b) = cameras.split_at(cameras.len() / 2);
-                let mut frames = self.render_group(scene, a, settings, meshes, prior)?;
-                frames.extend(self.render_group(scene, b, settings, meshes, prior)?);
+                let mut frames = self.render_group(scene, a, settings, meshes, prior, read)?;
+                frames.extend(self.render_group(scene, b, settings, meshes, prior, read)?);
                 return Ok(frames);
             }
             if needed > limit {
@@ -500,6 +554,7 @@ impl SplatRenderer {
         settings: &RenderSettings,
         meshes: Option<&MeshScene>,
         prior: bool,
+        read: bool,
     ) -> Result<(Vec<Frame>, u64), RenderError> {
         let n = scene.len();
         let count = cameras.len() as u32;
@@ -591,10 +646,16 @@ impl SplatRenderer {
             ));
         }
 
-        let staging_bytes = total_pixels * (RGBA_BYTES + DEPTH_BYTES) + 16;
+        // Frames (when `read`) and the intersection total come back in one staging buffer.
+        let pixel_bytes = if read {
+            total_pixels * (RGBA_BYTES + DEPTH_BYTES)
+        } else {
+            0
+        };
+        let staging_bytes = pixel_bytes + 16;
         let staging = gpu_util::staging(&self.ctx.device, "frames read-back", staging_bytes);
         let depth_base = total_pixels * RGBA_BYTES;
-        let totals_base = total_pixels * (RGBA_BYTES + DEPTH_BYTES);
+        let totals_base = pixel_bytes;
         let tile_bits = (32 - (total_tiles.max(2) - 1).leading_zeros()).max(1);
         let gpu_err = |what: &str| {
             let what = what.to_string();
@@ -682,14 +743,22 @@ impl SplatRenderer {
             pass.set_bind_group(0, g, &[]);
             pass.dispatch_workgroups(grid_x, grid_y, entries as u32);
         }
-        encoder.copy_buffer_to_buffer(&work.out_rgba, 0, &staging, 0, total_pixels * RGBA_BYTES);
-        encoder.copy_buffer_to_buffer(
-            &work.out_depth,
-            0,
-            &staging,
-            depth_base,
-            total_pixels * DEPTH_BYTES,
-        );
+        if read {
+            encoder.copy_buffer_to_buffer(
+                &work.out_rgba,
+                0,
+                &staging,
+                0,
+                total_pixels * RGBA_BYTES,
+            );
+            encoder.copy_buffer_to_buffer(
+                &work.out_depth,
+                0,
+                &staging,
+                depth_base,
+                total_pixels * DEPTH_BYTES,
+            );
+        }
         self.ctx.queue.submit([encoder.finish()]);
         let bytes = gpu_util::read_back(&self.ctx, &staging, staging_bytes)?;
 
@@ -698,6 +767,9 @@ impl SplatRenderer {
                 .try_into()
                 .expect("4 bytes"),
         ) as u64;
+        if !read {
+            return Ok((Vec::new(), needed));
+        }
         let rgba: &[[f32; 4]] = bytemuck::cast_slice(&bytes[..depth_base as usize]);
         let depth: &[[f32; 2]] =
             bytemuck::cast_slice(&bytes[depth_base as usize..totals_base as usize]);
