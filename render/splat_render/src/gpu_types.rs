@@ -119,10 +119,15 @@ pub struct OptimStepUniform {
     pub count: f32,
     pub noise_scale: f32,
     pub accumulate: u32,
+    pub sh_active: u32,
+    pub pad0: u32,
+    pub pad1: u32,
+    pub pad2: u32,
 }
 
 impl OptimStepUniform {
-    pub fn new(s: &crate::optim::OptimStep, splats: u32) -> Self {
+    /// `active_degree`: the scene's ([`crate::GpuScene::active_degree`]).
+    pub fn new(s: &crate::optim::OptimStep, splats: u32, active_degree: u32) -> Self {
         Self {
             lr_position: s.lr.position,
             lr_opacity: s.lr.opacity,
@@ -140,6 +145,10 @@ impl OptimStepUniform {
             count: splats.max(1) as f32,
             noise_scale: s.noise_scale,
             accumulate: s.accumulate_stats as u32,
+            sh_active: 3 * (active_degree + 1).pow(2),
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
         }
     }
 }

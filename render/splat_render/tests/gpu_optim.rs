@@ -300,6 +300,14 @@ fn a_non_finite_result_is_named_and_misfits_are_refused() {
         .step(&scene, &state, &gpu_grads, &f.step, Some(&f.noise))
         .unwrap();
     assert_eq!(bad, Some((1234, "log_scales")));
+    // An SH value (from the per-value kernel) of an earlier splat comes first.
+    f.moments.sh[77 * 48 + 5] = [0.0, -1.0];
+    let (scene, gpu_grads, _) = scene_and_grads(&mut r, &back, &f.g);
+    let state = opt.state(&scene, &f.moments, &f.stats).unwrap();
+    let bad = opt
+        .step(&scene, &state, &gpu_grads, &f.step, Some(&f.noise))
+        .unwrap();
+    assert_eq!(bad, Some((77, "sh")));
     // Noise without draws, or state of another size, is refused.
     f.step.noise_scale = 1.0;
     assert!(opt.step(&scene, &state, &gpu_grads, &f.step, None).is_err());

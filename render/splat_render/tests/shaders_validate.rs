@@ -44,7 +44,7 @@ fn every_loss_shader_validates() {
 
 #[test]
 fn the_optimiser_shader_validates() {
-    validate_all(&splat_render::optim::shader_sources(), 1);
+    validate_all(&splat_render::optim::shader_sources(), 2);
 }
 
 #[test]
@@ -178,7 +178,11 @@ fn rust_mirrors_match_naga_layouts_of_the_wgsl_structs() {
             scale_reg,
             count,
             noise_scale,
-            accumulate
+            accumulate,
+            sh_active,
+            pad0,
+            pad1,
+            pad2
         ]
     );
     // The mesh shader reads the same camera struct.

@@ -42,8 +42,9 @@ impl LossDevice {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum OptimizerDevice {
-    /// The GPU, on every adapter: on lavapipe both are equally fast (the demo run at 3.18 vs 3.23 steps/s), on a
-    /// GPU the resident step saves the per-step upload and gradient read-back.
+    /// The GPU on a GPU adapter, the CPU on a CPU adapter: on lavapipe every storage access of a kernel is a
+    /// per-lane gather, and the resident step's Adam takes 97 ms per step against 27 ms on the CPU plus a 5 ms
+    /// upload (33.7k splats at SH degree 3, `examples/step_cost`; equal at degree 0).
     Auto,
     /// `splat_render::optim`: parameters and moments stay in GPU buffers.
     Gpu,
@@ -52,8 +53,12 @@ pub enum OptimizerDevice {
 }
 
 impl OptimizerDevice {
-    pub fn on_gpu(self) -> bool {
-        self != OptimizerDevice::Cpu
+    pub fn on_gpu(self, cpu_adapter: bool) -> bool {
+        match self {
+            OptimizerDevice::Auto => !cpu_adapter,
+            OptimizerDevice::Gpu => true,
+            OptimizerDevice::Cpu => false,
+        }
     }
 }
 

@@ -263,7 +263,7 @@ pub fn train(
     let loss_on_gpu = cfg.loss_device.on_gpu(ctx.is_cpu());
     let optimizer = cfg
         .optimizer_device
-        .on_gpu()
+        .on_gpu(ctx.is_cpu())
         .then(|| Optimizer::new(&renderer, &backward));
     let mut strategy = strategy(cfg);
     let (mut model, start, mut appearance) = match files.resume {

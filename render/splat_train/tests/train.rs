@@ -27,6 +27,16 @@ fn small_config(steps: u32) -> TrainConfig {
     cfg
 }
 
+/// Mean distance between the splat positions of two runs with the same splat count.
+fn mean_distance(a: &splat_train::TrainResult, b: &splat_train::TrainResult) -> f32 {
+    let (p, q) = (&a.model.splats.means, &b.model.splats.means);
+    p.iter()
+        .zip(q)
+        .map(|(x, y)| (*x - *y).length())
+        .sum::<f32>()
+        / p.len() as f32
+}
+
 fn none() -> RunFiles {
     RunFiles {
         checkpoint: None,
@@ -99,15 +109,7 @@ fn training_with_the_gpu_loss_follows_training_with_the_cpu_loss() {
     assert!((a - b).abs() < 0.05, "GPU loss {a} dB vs CPU loss {b} dB");
     assert_eq!(gpu_run.model.len(), cpu_run.model.len());
     // Adam's sign-like steps amplify the last-bit differences of a few splats; on average they stay put.
-    let moved: Vec<f32> = gpu_run
-        .model
-        .splats
-        .means
-        .iter()
-        .zip(&cpu_run.model.splats.means)
-        .map(|(p, q)| (*p - *q).length())
-        .collect();
-    let mean = moved.iter().sum::<f32>() / moved.len() as f32;
+    let mean = mean_distance(&gpu_run, &cpu_run);
     println!("splat positions: mean difference {mean:e}");
     assert!(
         mean < 5e-3,
@@ -151,15 +153,7 @@ fn the_gpu_resident_step_follows_the_cpu_step() {
         );
         assert_eq!(gpu_run.model.len(), cpu_run.model.len(), "{strategy:?}");
         assert!(gpu_run.model.len() > 300, "{strategy:?}: no growth");
-        let moved: Vec<f32> = gpu_run
-            .model
-            .splats
-            .means
-            .iter()
-            .zip(&cpu_run.model.splats.means)
-            .map(|(p, q)| (*p - *q).length())
-            .collect();
-        let mean = moved.iter().sum::<f32>() / moved.len() as f32;
+        let mean = mean_distance(&gpu_run, &cpu_run);
         println!("{strategy:?}: splat positions: mean difference {mean:e}");
         assert!(mean < 5e-3, "{strategy:?}: positions differ by {mean}");
         // The optimiser state came back too (checkpoints of a GPU run hold it).
@@ -169,9 +163,17 @@ fn the_gpu_resident_step_follows_the_cpu_step() {
 
 #[test]
 fn a_killed_run_resumed_from_its_checkpoint_equals_the_uninterrupted_run() {
+    // Both optimiser paths: the GPU-resident one reads its moments and statistics back for the checkpoint.
+    for device in [OptimizerDevice::Cpu, OptimizerDevice::Gpu] {
+        resume_equals_uninterrupted(device);
+    }
+}
+
+fn resume_equals_uninterrupted(device: OptimizerDevice) {
     let ctx = gpu();
     let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 2).unwrap();
     let mut cfg = small_config(70);
+    cfg.optimizer_device = device;
     // With per-view appearance learning on: its transforms and moments must come back from the checkpoint too.
     cfg.appearance = splat_train::appearance::AppearanceConfig {
         enabled: true,
@@ -200,7 +202,7 @@ fn a_killed_run_resumed_from_its_checkpoint_equals_the_uninterrupted_run() {
     assert_eq!(resumed.steps_run, 30);
     assert!(
         resumed.model == whole.model,
-        "resumed and uninterrupted runs differ"
+        "{device:?}: resumed and uninterrupted runs differ"
     );
     assert_eq!(
         resumed.evaluations.last().unwrap().held_out.psnr,
@@ -210,9 +212,16 @@ fn a_killed_run_resumed_from_its_checkpoint_equals_the_uninterrupted_run() {
 
 #[test]
 fn a_non_finite_value_stops_training_and_keeps_the_last_checkpoint() {
+    for device in [OptimizerDevice::Cpu, OptimizerDevice::Gpu] {
+        non_finite_stops(device);
+    }
+}
+
+fn non_finite_stops(device: OptimizerDevice) {
     let ctx = gpu();
     let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 200, 0, 3).unwrap();
     let mut cfg = small_config(60);
+    cfg.optimizer_device = device;
     cfg.checkpoint_every = 5;
     // Absurd scale steps overflow exp() within a few steps of the first refine.
     cfg.lr_scale = 1e6;
@@ -229,7 +238,7 @@ fn a_non_finite_value_stops_training_and_keeps_the_last_checkpoint() {
         Ok(_) => panic!("training with absurd learning rates finished"),
     };
     let msg = err.to_string();
-    println!("{msg}");
+    println!("{device:?}: {msg}");
     let TrainError::NotFinite { step, .. } = err else {
         panic!("expected a NotFinite error, got {msg}");
     };

@@ -16,7 +16,10 @@ use crate::gpu_util::{self, Binding, Resource};
 use crate::reference_optim::{AdamConsts, Regularisers};
 
 pub fn shader_sources() -> Vec<(&'static str, String)> {
-    gpu_util::with_common(&[("adam_step", include_str!("shaders/adam_step.wgsl"))])
+    const COMMON: &str = include_str!("shaders/common.wgsl");
+    let step = format!("{COMMON}\n{}", include_str!("shaders/adam_step.wgsl"));
+    let sh = format!("{COMMON}\n{}", include_str!("shaders/adam_sh.wgsl"));
+    gpu_util::with_common(&[("adam_step", &step), ("adam_sh", &sh)])
 }
 
 /// Learning rates of the parameter groups for one step.
@@ -63,7 +66,9 @@ impl AdamMoments {
 /// The optimiser pipeline, made once per renderer and backward pass (their layouts).
 pub struct Optimizer {
     ctx: GpuContext,
+    /// One thread per splat (`adam_step.wgsl`) and one per SH value (`adam_sh.wgsl`).
     pipeline: wgpu::ComputePipeline,
+    sh_pipeline: wgpu::ComputePipeline,
     step_layout: wgpu::BindGroupLayout,
     chunk_layout: wgpu::BindGroupLayout,
 }
@@ -122,15 +127,14 @@ impl Optimizer {
                 StorageReadWrite,
             ],
         );
-        let pipeline = gpu_util::named_pipeline(
-            d,
-            &shader_sources(),
-            "adam_step",
-            &[&step_layout, &chunk_layout, backward.sh_grad_layout()],
-        );
+        let sources = shader_sources();
+        let layouts = [&step_layout, &chunk_layout, backward.sh_grad_layout()];
+        let pipeline = gpu_util::named_pipeline(d, &sources, "adam_step", &layouts);
+        let sh_pipeline = gpu_util::named_pipeline(d, &sources, "adam_sh", &layouts);
         Self {
             ctx,
             pipeline,
+            sh_pipeline,
             step_layout,
             chunk_layout,
         }
@@ -238,7 +242,7 @@ impl Optimizer {
                 }
             }
         }
-        let u = OptimStepUniform::new(step, n);
+        let u = OptimStepUniform::new(step, n, scene.active_degree());
         q.write_buffer(&state.uniform, 0, bytemuck::bytes_of(&u));
         q.write_buffer(&state.bad, 0, &u32::MAX.to_le_bytes());
         let group = gpu_util::bind_group(
@@ -258,14 +262,18 @@ impl Optimizer {
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
         {
             let mut p = encoder.begin_compute_pass(&Default::default());
-            p.set_pipeline(&self.pipeline);
             p.set_bind_group(0, &group, &[]);
             for ((chunk, cs), (_, sh_group, _)) in
                 scene.chunks().iter().zip(&state.chunks).zip(&grads.sh)
             {
                 p.set_bind_group(1, &cs.group, &[]);
                 p.set_bind_group(2, sh_group, &[]);
+                p.set_pipeline(&self.pipeline);
                 let (gx, gy) = gpu_util::groups_1d(chunk.count);
+                p.dispatch_workgroups(gx, gy, 1);
+                p.set_pipeline(&self.sh_pipeline);
+                // `adam_sh.wgsl` takes the active values, PER_THREAD = 32 per invocation.
+                let (gx, gy) = gpu_util::groups_1d((chunk.count * u.sh_active).div_ceil(32));
                 p.dispatch_workgroups(gx, gy, 1);
             }
         }

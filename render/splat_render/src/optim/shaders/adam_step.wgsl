@@ -1,54 +1,12 @@
 // The GPU-resident optimiser step for one parameter chunk, one thread per splat, in the CPU path's order
-// (`reference_optim.rs` holds the same expressions):
+// (`reference_optim.rs` holds the same expressions; the SH are `adam_sh.wgsl`'s, one thread per value):
 // 1. the regularisers' gradients added to the loss gradients (from the parameters before the step);
-// 2. Adam on every group: (mean xyz, opacity logit), log-scale xyz, quaternion, SH (coefficient 0 at lr_sh0,
-//    the rest at lr_sh_rest; coefficients above the active degree have zero gradient and zero moments);
+// 2. Adam on (mean xyz, opacity logit), log-scale xyz and the quaternion;
 // 3. densification statistics: |dL/d mean2d| summed and counted where it is positive;
 // 4. MCMC position noise from the updated parameters and this step's draw `noise[id]`;
 // 5. the first non-finite splat (index * 8 + group) into `bad` (atomicMin: order-independent).
-
-struct OptimStep {
-    lr_position: f32,
-    lr_opacity: f32,
-    lr_scale: f32,
-    lr_rotation: f32,
-    lr_sh0: f32,
-    lr_sh_rest: f32,
-    beta1: f32,
-    beta2: f32,
-    epsilon: f32,
-    bias1: f32,
-    bias2: f32,
-    opacity_reg: f32,
-    scale_reg: f32,
-    count: f32,        // splats in the scene (the regularisers' mean)
-    noise_scale: f32,  // 0: no noise
-    accumulate: u32,   // 1: add to the densification statistics
-}
-
-@group(0) @binding(0) var<uniform> step: OptimStep;
-@group(0) @binding(1) var<storage, read> g_means: array<vec4<f32>>;   // xyz, opacity logit
-@group(0) @binding(2) var<storage, read> g_scales: array<vec4<f32>>;  // log-scale xyz, |dL/d mean2d|
-@group(0) @binding(3) var<storage, read> g_quats: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> stats: array<vec2<f32>>; // sum |dL/d mean2d|, count
-@group(0) @binding(5) var<storage, read> noise: array<vec4<f32>>;     // standard normal draws (xyz)
-@group(0) @binding(6) var<storage, read_write> bad: atomic<u32>;
-
-@group(1) @binding(0) var<uniform> chunk: Chunk;
-@group(1) @binding(1) var<storage, read_write> means: array<vec4<f32>>;
-@group(1) @binding(2) var<storage, read_write> log_scales: array<vec4<f32>>;
-@group(1) @binding(3) var<storage, read_write> quats: array<vec4<f32>>;
-@group(1) @binding(4) var<storage, read_write> sh: array<f32>;
-// Per splat of the chunk: m, v of (mean, opacity), of the log-scale, of the quaternion.
-@group(1) @binding(5) var<storage, read_write> moments: array<vec4<f32>>;
-// Per SH value of the chunk: (m, v).
-@group(1) @binding(6) var<storage, read_write> sh_moments: array<vec2<f32>>;
-
-@group(2) @binding(0) var<storage, read_write> g_sh: array<f32>;
-
-fn sigmoid(x: f32) -> f32 {
-    return 1.0 / (1.0 + exp(-x));
-}
+//
+// The step's struct and bindings (shared with `adam_sh.wgsl`) are in this folder's `common.wgsl`.
 
 // Adam on four values at once; `m`, `v` updated in place through the returned struct.
 struct Adam4 {
@@ -108,21 +66,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     log_scales[local] = b.p;
     quats[local] = c.p;
 
-    let values = chunk.coeffs * 3u;
-    let sb = local * values;
-    var sh_ok = true;
-    for (var j = 0u; j < values; j++) {
-        let lr = select(step.lr_sh_rest, step.lr_sh0, j < 3u);
-        let mv = sh_moments[sb + j];
-        let g = g_sh[sb + j];
-        let m2 = step.beta1 * mv.x + (1.0 - step.beta1) * g;
-        let v2 = step.beta2 * mv.y + (1.0 - step.beta2) * g * g;
-        let p = sh[sb + j] - lr * (m2 / step.bias1) / (sqrt(v2 / step.bias2) + step.epsilon);
-        sh_moments[sb + j] = vec2<f32>(m2, v2);
-        sh[sb + j] = p;
-        sh_ok = sh_ok && abs(p) <= 3.4028235e38;
-    }
-
     // 3. Densification statistics (the loss gradient's, not the regularisers').
     if step.accumulate != 0u && gs.w > 0.0 {
         stats[id] += vec2<f32>(gs.w, 1.0);
@@ -142,7 +85,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     means[local] = new_mean;
 
-    // 5. The first non-finite parameter: group 0 means, 1 log-scales, 2 rotations, 3 opacity, 4 SH.
+    // 5. The first non-finite parameter: group 0 means, 1 log-scales, 2 rotations, 3 opacity (4 SH: adam_sh.wgsl).
     var group = 8u;
     if !finite(vec4<f32>(new_mean.xyz, 0.0)) {
         group = 0u;
@@ -152,8 +95,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         group = 2u;
     } else if !finite(vec4<f32>(new_mean.w)) {
         group = 3u;
-    } else if !sh_ok {
-        group = 4u;
     }
     if group < 8u {
         atomicMin(&bad, id * 8u + group);
