@@ -124,31 +124,3 @@ pub struct OptimStepUniform {
     pub pad1: u32,
     pub pad2: u32,
 }
-
-impl OptimStepUniform {
-    /// `active_degree`: the scene's ([`crate::GpuScene::active_degree`]).
-    pub fn new(s: &crate::optim::OptimStep, splats: u32, active_degree: u32) -> Self {
-        Self {
-            lr_position: s.lr.position,
-            lr_opacity: s.lr.opacity,
-            lr_scale: s.lr.scale,
-            lr_rotation: s.lr.rotation,
-            lr_sh0: s.lr.sh0,
-            lr_sh_rest: s.lr.sh_rest,
-            beta1: s.adam.beta1,
-            beta2: s.adam.beta2,
-            epsilon: s.adam.epsilon,
-            bias1: s.adam.bias1,
-            bias2: s.adam.bias2,
-            opacity_reg: s.regularisers.opacity,
-            scale_reg: s.regularisers.scale,
-            count: splats.max(1) as f32,
-            noise_scale: s.noise_scale,
-            accumulate: s.accumulate_stats as u32,
-            sh_active: 3 * (active_degree + 1).pow(2),
-            pad0: 0,
-            pad1: 0,
-            pad2: 0,
-        }
-    }
-}

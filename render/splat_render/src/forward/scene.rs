@@ -16,7 +16,7 @@ pub(crate) struct Chunk {
     pub bind_group: wgpu::BindGroup,
     /// The chunk's uniform ([`ChunkUniform`]) and parameter arrays: `means` (xyz, opacity logit), `log_scales`
     /// (xyz, 0), `rotations` (w, x, y, z), `sh` (`[splat][coefficient][rgb]` at the stored degree). Storage and
-    /// copy buffers, so that the GPU-resident training step ([`crate::optim`]) updates them in place.
+    /// copy buffers, so that the GPU-resident training step (the `optim` module) updates them in place.
     pub info: wgpu::Buffer,
     pub means: wgpu::Buffer,
     pub log_scales: wgpu::Buffer,

@@ -242,7 +242,7 @@ impl Optimizer {
                 }
             }
         }
-        let u = OptimStepUniform::new(step, n, scene.active_degree());
+        let u = step_uniform(step, n, scene.active_degree());
         q.write_buffer(&state.uniform, 0, bytemuck::bytes_of(&u));
         q.write_buffer(&state.bad, 0, &u32::MAX.to_le_bytes());
         let group = gpu_util::bind_group(
@@ -284,6 +284,33 @@ impl Optimizer {
             let group = ["means", "log_scales", "rotations", "opacities", "sh"];
             ((bad / 8) as usize, group[(bad % 8) as usize % 5])
         }))
+    }
+}
+
+/// The uniform of one step (its layout lives in `gpu_types`, which does not depend on this module);
+/// `active_degree`: the scene's ([`GpuScene::active_degree`]).
+fn step_uniform(s: &OptimStep, splats: u32, active_degree: u32) -> OptimStepUniform {
+    OptimStepUniform {
+        lr_position: s.lr.position,
+        lr_opacity: s.lr.opacity,
+        lr_scale: s.lr.scale,
+        lr_rotation: s.lr.rotation,
+        lr_sh0: s.lr.sh0,
+        lr_sh_rest: s.lr.sh_rest,
+        beta1: s.adam.beta1,
+        beta2: s.adam.beta2,
+        epsilon: s.adam.epsilon,
+        bias1: s.adam.bias1,
+        bias2: s.adam.bias2,
+        opacity_reg: s.regularisers.opacity,
+        scale_reg: s.regularisers.scale,
+        count: splats.max(1) as f32,
+        noise_scale: s.noise_scale,
+        accumulate: s.accumulate_stats as u32,
+        sh_active: 3 * (active_degree + 1).pow(2),
+        pad0: 0,
+        pad1: 0,
+        pad2: 0,
     }
 }
 
