@@ -1,21 +1,10 @@
 //! `swarmtwin`: drone photos -> reconstructed site -> UAV swarm validation. One subcommand per stage, plus `run`
-//! for the whole job. Thin: parse, call a library (or the Python stage), report.
+//! for the whole job. Thin: parse the flags and call the `swarmtwin` library (`src/lib.rs`), which the Python
+//! package calls too.
 
-mod bench;
-mod fit_channel;
-mod mesh;
-mod ppo;
-mod python;
-mod reconstruct;
-mod render;
-mod report;
-mod run;
-mod serve;
-mod simulate;
-mod train;
-mod validate;
-
-use std::path::PathBuf;
+use swarmtwin::{
+    bench, fit_channel, mesh, ppo, reconstruct, render, run, serve, simulate, train, validate,
+};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -64,6 +53,8 @@ enum Command {
 }
 
 fn main() {
+    // Before any thread exists: Mesa's drivers complain without a runtime folder.
+    swarmtwin::ensure_runtime_dir();
     let cli = Cli::parse();
     // The commands that run the policy network size the thread pool first (before any thread exists).
     let uses_policy = match &cli.command {
@@ -113,16 +104,4 @@ fn init_logging(verbose: u8) {
         .with_writer(std::io::stderr)
         .with_target(false)
         .init();
-}
-
-/// The repository root this binary was built from (to find `.venv/` and shipped data from any directory).
-pub fn repo_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// Write `bytes` to `path` through a temporary file and a rename, so readers never see half a file.
-pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path)
 }

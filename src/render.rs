@@ -223,6 +223,75 @@ fn load_cameras(a: &Args, source_path: &Path) -> Result<Vec<NamedCamera>> {
     Ok(cams)
 }
 
+/// Splats (and a mesh, if any) uploaded once, rendering camera batches on the GPU adapter: what `swarmtwin
+/// render` and the Python package's `Site.render` draw with.
+pub struct Scene {
+    ctx: GpuContext,
+    renderer: SplatRenderer,
+    scene: splat_render::GpuScene,
+    meshes: Option<MeshScene>,
+    pub splats: usize,
+    pub sh_degree: u32,
+}
+
+impl Scene {
+    /// Read `splats` (a 3DGS PLY) and `mesh` (.ply / .obj) and upload them.
+    pub fn open(splats: &Path, mesh: Option<&Path>) -> Result<Self> {
+        let g = gaussians::read_ply(splats)
+            .with_context(|| format!("reading splats {}", splats.display()))?;
+        let ctx = GpuContext::new()?;
+        let renderer = SplatRenderer::new(&ctx);
+        let scene = renderer.upload(&g)?;
+        let meshes = match mesh {
+            Some(p) => Some(MeshScene::new(&ctx, &[load_mesh(p)?])),
+            None => None,
+        };
+        Ok(Self {
+            ctx,
+            renderer,
+            scene,
+            meshes,
+            splats: g.len(),
+            sh_degree: g.sh_degree,
+        })
+    }
+
+    /// The scene of a site folder: its splats (validated through `site.toml` when `swarmtwin mesh` has run),
+    /// with its collision mesh drawn when `show_collision_mesh`.
+    pub fn of_site(dir: &Path, show_collision_mesh: bool) -> Result<Self> {
+        let a = Args {
+            splats: None,
+            site: Some(dir.to_path_buf()),
+            show_collision_mesh,
+            cameras: Some(PathBuf::new()),
+            ..Args::fly_through(PathBuf::new(), PathBuf::new(), PathBuf::new(), 1, 1)
+        };
+        let inp = inputs(&a)?;
+        Self::open(&inp.splats, inp.mesh.as_deref())
+    }
+
+    pub fn adapter_description(&self) -> String {
+        self.ctx.adapter_description()
+    }
+
+    /// Render `cameras` in batches of `batch`; frames in camera order.
+    pub fn render(
+        &mut self,
+        cameras: &[splat_render::Camera],
+        settings: &RenderSettings,
+        batch: usize,
+    ) -> Result<Vec<splat_render::Frame>> {
+        let mut out = Vec::with_capacity(cameras.len());
+        for group in cameras.chunks(batch.max(1)) {
+            out.extend(
+                self.renderer
+                    .render(&self.scene, group, settings, self.meshes.as_ref())?,
+            );
+        }
+        Ok(out)
+    }
+}
+
 fn load_mesh(path: &Path) -> Result<TriangleMesh> {
     let mesh = site::SiteMesh::load(path)?;
     let (positions, triangles) = mesh.triangles();
@@ -231,6 +300,15 @@ fn load_mesh(path: &Path) -> Result<TriangleMesh> {
         triangles,
         colour: Vec3::new(0.75, 0.75, 0.8),
     })
+}
+
+/// The render settings of `a`'s flags (near plane, background).
+pub fn settings(a: &Args) -> RenderSettings {
+    RenderSettings {
+        near: a.near,
+        background: Vec3::new(a.background[0], a.background[1], a.background[2]),
+        ..Default::default()
+    }
 }
 
 pub fn run(a: Args) -> Result<serde_json::Value> {
@@ -245,27 +323,15 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         bail!("--batch must be at least 1");
     }
     let inp = inputs(&a)?;
-    let splats = gaussians::read_ply(&inp.splats)
-        .with_context(|| format!("reading splats {}", inp.splats.display()))?;
     let cams = load_cameras(&a, &inp.cameras)?;
-    let ctx = GpuContext::new()?;
+    let mut scene = Scene::open(&inp.splats, inp.mesh.as_deref())?;
     eprintln!(
         "rendering {} cameras of {} splats on {}",
         cams.len(),
-        splats.len(),
-        ctx.adapter_description()
+        scene.splats,
+        scene.adapter_description()
     );
-    let mut renderer = SplatRenderer::new(&ctx);
-    let scene = renderer.upload(&splats)?;
-    let meshes = match &inp.mesh {
-        Some(p) => Some(MeshScene::new(&ctx, &[load_mesh(p)?])),
-        None => None,
-    };
-    let settings = RenderSettings {
-        near: a.near,
-        background: Vec3::new(a.background[0], a.background[1], a.background[2]),
-        ..Default::default()
-    };
+    let settings = settings(&a);
     let rgb_dir = a.output.join("rgb");
     let depth_dir = a.output.join("depth");
     std::fs::create_dir_all(&rgb_dir).with_context(|| format!("creating {}", rgb_dir.display()))?;
@@ -281,7 +347,7 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
     for group in cams.chunks(a.batch) {
         let cameras: Vec<_> = group.iter().map(|c| c.camera).collect();
         let t = Instant::now();
-        let frames = renderer.render(&scene, &cameras, &settings, meshes.as_ref())?;
+        let frames = scene.render(&cameras, &settings, a.batch)?;
         render_seconds += t.elapsed().as_secs_f64();
         for (nc, f) in group.iter().zip(&frames) {
             let png = rgb_dir.join(format!("{}.png", nc.name));
@@ -307,9 +373,9 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         width: cams[0].camera.width,
         height: cams[0].camera.height,
         frames_per_second: cams.len() as f64 / render_seconds.max(1e-9),
-        adapter: ctx.adapter_description(),
-        splats: splats.len(),
-        sh_degree: splats.sh_degree,
+        adapter: scene.adapter_description(),
+        splats: scene.splats,
+        sh_degree: scene.sh_degree,
         cameras: inp.cameras.display().to_string(),
         sizes,
         rgb_dir: rgb_dir.display().to_string(),

@@ -47,6 +47,10 @@ pub struct Args {
     /// Perception ticks per simulated second (overrides `perception.rate_hz`).
     #[arg(long)]
     pub perception_hz: Option<f64>,
+    /// Config overrides merged over the scenario's (`swarm::with_overrides`: `{section: {field: value}}` or
+    /// dotted keys); the Python package's `config=`.
+    #[arg(skip)]
+    pub overrides: toml::Table,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -77,8 +81,16 @@ impl Args {
             channel: None,
             camera_size: None,
             perception_hz: None,
+            overrides: toml::Table::new(),
         }
     }
+}
+
+/// A finished run: the scenario it flew (resolved config), its result and the site's picture for the plots.
+pub struct Simulated {
+    pub scenario: Box<dyn swarm::Scenario>,
+    pub result: swarm::RunResult,
+    pub backdrop: Option<swarm::plots::Backdrop>,
 }
 
 /// The splats camera perception renders: the site's trained splats, else its initial ones.
@@ -210,8 +222,12 @@ pub fn site_for_sim(site: Option<&PathBuf>) -> Result<SiteForSim> {
     })
 }
 
-pub fn run(a: Args) -> Result<serde_json::Value> {
+/// Fly the run `a` describes (scenario, overrides, flags, site, sensor, policy) with a progress bar; `stop()` and
+/// [`crate::interrupt::requested`] are asked after every step and end the run early with an error. With camera perception the
+/// sensor's outputs are written to `a.output`.
+pub fn simulate(a: &Args, mut stop: impl FnMut() -> bool) -> Result<Simulated> {
     let mut scenario = swarm::load(&a.scenario, a.seed)?;
+    scenario = swarm::with_overrides(scenario, a.overrides.clone())?;
     let site = site_for_sim(a.site.as_ref())?;
     let obstacles = site.obstacles.clone();
     {
@@ -291,11 +307,19 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         .expect("valid"),
     );
     bar.set_message(scenario.name().to_string());
-    let mut result =
-        swarm::run_scenario_with_sensor(scenario.as_ref(), obstacles, policy, sensor, |_, k, _| {
-            bar.set_position(k as u64)
+    let result =
+        swarm::run_scenario_until(scenario.as_ref(), obstacles, policy, sensor, |_, k, _| {
+            bar.set_position(k as u64);
+            if stop() || crate::interrupt::requested() {
+                std::ops::ControlFlow::Break(())
+            } else {
+                std::ops::ControlFlow::Continue(())
+            }
         });
     bar.finish();
+    let Some(mut result) = result else {
+        anyhow::bail!("interrupted: the run of {} was stopped", scenario.name());
+    };
     if let Some(cam) = result.world.camera.as_mut() {
         if let Some(e) = &cam.error {
             anyhow::bail!(
@@ -309,10 +333,20 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
             .map_err(|e| anyhow::anyhow!("writing the perception outputs: {e}"))?;
         result.extra.insert("detection".into(), detection);
     }
-    swarm::output::write_run(&a.output, scenario.as_ref(), &result)?;
-    let summary = swarm::output::summary_json(scenario.as_ref(), &result);
+    Ok(Simulated {
+        scenario,
+        result,
+        backdrop: site.backdrop,
+    })
+}
+
+/// Write a finished run to `a.output` (metrics.json, timeline, trajectories, resolved config; plots unless
+/// `a.no_plots`); returns its summary (`metrics.json`).
+pub fn write(a: &Args, s: &Simulated) -> Result<serde_json::Value> {
+    swarm::output::write_run(&a.output, s.scenario.as_ref(), &s.result)?;
+    let summary = swarm::output::summary_json(s.scenario.as_ref(), &s.result);
     if !a.no_plots {
-        let plots = swarm::plots::write_plots(&a.output, &result, site.backdrop.as_ref())
+        let plots = swarm::plots::write_plots(&a.output, &s.result, s.backdrop.as_ref())
             .with_context(|| {
                 format!(
                     "metrics were written to {}, but the plots failed",
@@ -323,6 +357,13 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
             tracing::info!("plot {}", p.display());
         }
     }
+    Ok(summary)
+}
+
+pub fn run(a: Args) -> Result<serde_json::Value> {
+    let s = simulate(&a, || false)?;
+    let summary = write(&a, &s)?;
+    let scenario = &s.scenario;
     let g = |k: &str| summary.get(k).cloned().unwrap_or_default();
     println!(
         "{}: fission at {} s, fusion at {} s, sizes {} + {}, min parent distance {:.2}, collisions {} (site {}), lowest {:.1} above ground, final polarization {:.3}",

@@ -68,7 +68,14 @@ fn file_error(path: &Path, detail: impl Into<String>) -> RenderError {
 /// Read a `CAMERAS.json` file (format in the module docs).
 pub fn read_cameras_json(path: &Path) -> Result<Vec<NamedCamera>, RenderError> {
     let text = std::fs::read_to_string(path).map_err(|e| file_error(path, e.to_string()))?;
-    let file: CamerasFile = serde_json::from_str(&text)
+    parse_cameras_json(&text, path)
+}
+
+/// Cameras from `CAMERAS.json` text (format in the module docs); errors name `origin` (a file, or what the text
+/// came from, e.g. `<cameras argument>`).
+pub fn parse_cameras_json(text: &str, origin: &Path) -> Result<Vec<NamedCamera>, RenderError> {
+    let path = origin;
+    let file: CamerasFile = serde_json::from_str(text)
         .map_err(|e| file_error(path, format!("{e} (format: see `swarmtwin render --help`)")))?;
     if file.cameras.is_empty() {
         return Err(file_error(

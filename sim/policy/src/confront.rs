@@ -48,6 +48,35 @@ impl Confrontation {
         self.world.as_ref()
     }
 
+    /// What the episode came to so far, for `info` at its end: the agent's fission and fusion times, its
+    /// centroid's path since fission, the closest any disturbance came to the parent, collisions.
+    pub fn episode_metrics(&self) -> Vec<(&'static str, f64)> {
+        let Some(w) = self.world.as_ref() else {
+            return Vec::new();
+        };
+        let s = w.subswarms.iter().find(|s| s.id == self.agent);
+        let nan = f64::NAN;
+        vec![
+            ("t", w.t),
+            ("fission_time_s", s.map_or(nan, |s| s.t_fission)),
+            (
+                "disengage_time_s",
+                s.and_then(|s| s.t_disengage).unwrap_or(nan),
+            ),
+            ("fusion_time_s", s.and_then(|s| s.t_fusion).unwrap_or(nan)),
+            ("path_since_fission", s.map_or(nan, |s| s.centroid_path)),
+            (
+                "min_parent_distance",
+                w.disturbances
+                    .iter()
+                    .map(|d| d.min_parent_distance)
+                    .fold(f64::INFINITY, f64::min),
+            ),
+            ("collisions", w.uav_collisions as f64),
+            ("site_collisions", w.site_collisions as f64),
+        ]
+    }
+
     fn max_steps(&self) -> u64 {
         let t = &self.scenario.config().time;
         (t.duration / t.dt_swarm).round() as u64

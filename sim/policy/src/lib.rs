@@ -5,7 +5,7 @@
 //! policy as a [`swarm::ConfrontPolicy`], and the policy-versus-heuristic evaluation.
 //!
 //! Dependencies point one way: `env` <- `pendulum`, `confront`; `nets` <- `adam` <- `ppo` -> `checkpoint`;
-//! `policy` reads checkpoints; `eval` runs scenarios with a policy.
+//! `policy` reads checkpoints; `eval` runs scenarios with a policy; `vec_env` batches `confront` environments.
 
 pub mod adam;
 pub mod bench;
@@ -21,6 +21,7 @@ pub mod pendulum;
 pub mod plots;
 pub mod policy;
 pub mod ppo;
+pub mod vec_env;
 
 pub use confront::Confrontation;
 pub use env::{Env, Step};
@@ -28,3 +29,4 @@ pub use error::PolicyError;
 pub use pendulum::Pendulum;
 pub use policy::Policy;
 pub use ppo::{PpoConfig, Trainer};
+pub use vec_env::VecConfrontation;

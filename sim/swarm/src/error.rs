@@ -15,6 +15,8 @@ pub enum SimError {
         "unknown scenario {name:?}: built-in scenarios are {known}; or pass a .toml scenario file"
     )]
     UnknownScenario { name: String, known: String },
+    #[error("config overrides: {message}")]
+    Overrides { message: String },
     #[error("cannot write {path}: {source}")]
     Write {
         path: PathBuf,

@@ -5,6 +5,7 @@
 //! Frame: scene ENU (x east, y north, z up); lengths in the paper's units × `units.length_scale`.
 //! Owns: simulation state and its outputs. Does not touch: rendering, reconstruction, the AirSim wire format.
 
+pub mod agents;
 pub mod autopilot;
 pub mod bench;
 pub mod channel;
@@ -33,7 +34,7 @@ pub use config::SimConfig;
 pub use error::SimError;
 pub use guidance::{LureHeuristic, SubswarmGuidance};
 pub use policy_hook::ConfrontPolicy;
-pub use run::{RunResult, run_scenario, run_scenario_with_sensor};
+pub use run::{RunResult, run_scenario, run_scenario_until, run_scenario_with_sensor};
 pub use scenario::{OBS_DIM, RewardTerms, Scenario};
-pub use scenarios::{BUILTIN, builtin, load};
+pub use scenarios::{BUILTIN, builtin, load, with_overrides};
 pub use world::World;

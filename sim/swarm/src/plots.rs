@@ -308,3 +308,68 @@ pub fn write_plots(
     out.push(path);
     Ok(out)
 }
+
+/// The world now, seen from above, as an RGB image (`width x height x 3`, row-major, top row north): a square
+/// around the parent's centroid wide enough for every UAV and disturbance (at least 2 `r_safe`), each UAV a disc in
+/// its group's colour, each disturbance a black-ringed red disc, the parent's `r_safe` as a grey circle. The
+/// environments' `render_mode="rgb_array"`.
+pub fn top_view_rgb(w: &crate::World, width: u32, height: u32) -> Vec<u8> {
+    let mut buf = vec![255u8; (width * height * 3) as usize];
+    let stats = w.group_stats();
+    let c = stats[0].centroid;
+    let mut half = 2.0 * w.cfg.metrics.r_safe.max(1e-3);
+    for p in w
+        .uavs
+        .iter()
+        .map(|u| u.s.position())
+        .chain(w.disturbances.iter().map(|d| d.position()))
+    {
+        half = half
+            .max((p[0] - c[0]).abs() * 1.15)
+            .max((p[1] - c[1]).abs() * 1.15);
+    }
+    let scale = (width.min(height) as f64 / 2.0) / half;
+    let px = |p: [f64; 3]| -> (i32, i32) {
+        (
+            (width as f64 / 2.0 + (p[0] - c[0]) * scale) as i32,
+            (height as f64 / 2.0 - (p[1] - c[1]) * scale) as i32,
+        )
+    };
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
+        let r = (width.min(height) / 100).max(2) as i32;
+        let safe = (w.cfg.metrics.r_safe * scale) as i32;
+        let _ = root.draw(&Circle::new(
+            px(c),
+            safe,
+            RGBColor(160, 160, 160).stroke_width(1),
+        ));
+        for u in &w.uavs {
+            let _ = root.draw(&Circle::new(
+                px(u.s.position()),
+                r,
+                group_colour(u.group).filled(),
+            ));
+        }
+        for d in &w.disturbances {
+            let _ = root.draw(&Circle::new(px(d.position()), r + 1, BLACK.filled()));
+            let _ = root.draw(&Circle::new(px(d.position()), r, RED.filled()));
+        }
+        let _ = root.present();
+    }
+    buf
+}
+
+#[cfg(test)]
+mod top_view_tests {
+    #[test]
+    fn the_top_view_shows_the_swarm_in_its_colours() {
+        let s = crate::builtin("fission_fusion", None).unwrap();
+        let w = s.make_world(std::sync::Arc::new(site::GroundPlane::default()));
+        let img = super::top_view_rgb(&w, 160, 120);
+        assert_eq!(img.len(), 160 * 120 * 3);
+        // The parent's blue and the disturbances' red are both drawn on the white ground.
+        let has = |c: [u8; 3]| img.chunks_exact(3).any(|p| p == c);
+        assert!(has([31, 119, 180]) && has([255, 0, 0]) && has([255, 255, 255]));
+    }
+}

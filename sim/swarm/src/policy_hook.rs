@@ -36,3 +36,11 @@ pub fn set_action(world: &mut World, agent: usize, a: V3) {
     let a = a.map(|x| x.clamp(-1.0, 1.0) * v_max);
     world.policy_actions.push((agent, a));
 }
+
+/// Queue action `a` (in `[-1, 1]³`, clipped) for UAV `uav` in the next step: `a · v_max` is added to the velocity
+/// its controller asks for. The one place where a per-UAV action enters the world (the multi-agent environment).
+pub fn set_uav_action(world: &mut World, uav: usize, a: V3) {
+    let v_max = world.cfg.autopilot.v_max;
+    let a = a.map(|x| x.clamp(-1.0, 1.0) * v_max);
+    world.uav_actions.push((uav, a));
+}

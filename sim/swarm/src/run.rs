@@ -1,5 +1,6 @@
 //! Running a scenario to the end: the per-step timeline, trajectories and the summary.
 
+use std::ops::ControlFlow;
 use std::sync::Arc;
 
 use site::Obstacles;
@@ -100,6 +101,21 @@ pub fn run_scenario_with_sensor(
     sensor: Option<Box<dyn Sensor>>,
     mut on_step: impl FnMut(&World, usize, usize),
 ) -> RunResult {
+    run_scenario_until(scenario, obstacles, policy, sensor, |w, k, n| {
+        on_step(w, k, n);
+        ControlFlow::Continue(())
+    })
+    .expect("never stopped")
+}
+
+/// [`run_scenario_with_sensor`] that stops when `on_step` breaks (an interrupt): `None` then.
+pub fn run_scenario_until(
+    scenario: &dyn Scenario,
+    obstacles: Arc<dyn Obstacles>,
+    policy: Option<&dyn ConfrontPolicy>,
+    sensor: Option<Box<dyn Sensor>>,
+    mut on_step: impl FnMut(&World, usize, usize) -> ControlFlow<()>,
+) -> Option<RunResult> {
     let mut world = scenario.make_world(obstacles);
     if let Some(s) = sensor {
         world.attach_sensor(s);
@@ -120,16 +136,18 @@ pub fn run_scenario_with_sensor(
         if (k + 1) % every == 0 {
             record(&world, &mut trajectories);
         }
-        on_step(&world, k + 1, n);
+        if on_step(&world, k + 1, n).is_break() {
+            return None;
+        }
     }
     let summary = Summary::from_run(&world, &timeline);
     let mut extra = scenario.extra_summary(&world);
     extra.insert("perception".into(), perception_summary(&world));
-    RunResult {
+    Some(RunResult {
         world,
         timeline,
         trajectories,
         summary,
         extra,
-    }
+    })
 }

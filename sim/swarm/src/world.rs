@@ -19,6 +19,7 @@ use crate::fission::{Event, Phase, Subswarm};
 use crate::grid::dist2;
 use crate::guidance::{GuidanceView, SubswarmGuidance};
 use crate::perception::{CameraPerception, Sensor};
+use crate::step::communicate::UavLinks;
 use crate::threats::{Threat, ThreatSource};
 
 pub struct Uav {
@@ -61,6 +62,11 @@ pub struct World {
     /// Extra navigation per sub-swarm id (a [`crate::ConfrontPolicy`]'s action, §7: added to the sub-swarm's
     /// `u_nav`), set before a step and cleared by it.
     pub policy_actions: Vec<(usize, V3)>,
+    /// Extra velocity per UAV id (scene units), added to that UAV's controller output in the next step and cleared
+    /// by it: the per-agent action of the multi-agent environment ([`crate::agents`]). None: the controller alone.
+    pub uav_actions: Vec<(usize, V3)>,
+    /// What each UAV (by id) heard at the last step (empty before the first step).
+    pub links: Vec<UavLinks>,
     pub(crate) autopilot: Autopilot,
     pub(crate) dmodel: DisturbanceModel,
     pub(crate) contacts: BTreeSet<(usize, usize)>,
@@ -158,6 +164,8 @@ impl World {
             obstacles,
             guidance,
             policy_actions: Vec::new(),
+            uav_actions: Vec::new(),
+            links: Vec::new(),
             autopilot,
             dmodel,
             contacts: BTreeSet::new(),

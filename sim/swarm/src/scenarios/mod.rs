@@ -72,13 +72,71 @@ pub fn load(name_or_path: &str, seed: Option<u64>) -> Result<Box<dyn Scenario>, 
     Ok(scenario)
 }
 
+/// `scenario` with `overrides` (`{section: {field: value}}`, or dotted keys `"section.field"`) merged over its
+/// config, as a scenario file's tables are: an unknown field or a value out of range is an error naming it.
+pub fn with_overrides(
+    scenario: Box<dyn Scenario>,
+    overrides: toml::Table,
+) -> Result<Box<dyn Scenario>, SimError> {
+    if overrides.is_empty() {
+        return Ok(scenario);
+    }
+    let err = |message: String| SimError::Overrides { message };
+    let mut nested = toml::Table::new();
+    for (k, v) in overrides {
+        let mut parts: Vec<&str> = k.split('.').collect();
+        let last = parts.pop().expect("split yields one part");
+        let mut table = toml::Table::new();
+        table.insert(last.to_string(), v);
+        for p in parts.into_iter().rev() {
+            let mut outer = toml::Table::new();
+            outer.insert(p.to_string(), toml::Value::Table(table));
+            table = outer;
+        }
+        merge(&mut nested, table);
+    }
+    let mut merged = toml::Table::try_from(scenario.config()).map_err(|e| err(e.to_string()))?;
+    merge(&mut merged, nested);
+    let cfg: SimConfig = merged
+        .try_into()
+        .map_err(|e: toml::de::Error| err(e.to_string()))?;
+    cfg.validate().map_err(|e| err(e.to_string()))?;
+    Ok(scenario.with_config(cfg))
+}
+
 fn merge(base: &mut toml::Table, over: toml::Table) {
     for (k, v) in over {
         match (base.get_mut(&k), v) {
             (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            // `duration = 30` for a real-valued field: the integer is meant as that number.
+            (Some(toml::Value::Float(_)), toml::Value::Integer(i)) => {
+                base.insert(k, toml::Value::Float(i as f64));
+            }
             (_, v) => {
                 base.insert(k, v);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overrides_merge_nested_and_dotted_and_name_unknown_fields() {
+        let s = builtin("fission_fusion", None).unwrap();
+        let mut o = toml::Table::new();
+        o.insert("world.n_uavs".into(), toml::Value::Integer(12));
+        let mut t = toml::Table::new();
+        t.insert("duration".into(), toml::Value::Float(30.0));
+        o.insert("time".into(), toml::Value::Table(t));
+        let s = with_overrides(s, o).unwrap();
+        assert_eq!(s.config().world.n_uavs, 12);
+        assert_eq!(s.config().time.duration, 30.0);
+        let mut bad = toml::Table::new();
+        bad.insert("world.n_uav".into(), toml::Value::Integer(3));
+        let e = with_overrides(s, bad).err().unwrap().to_string();
+        assert!(e.contains("n_uav"), "{e}");
     }
 }

@@ -20,7 +20,8 @@ pub struct Control {
     pub u: V3,
 }
 
-/// Per UAV (by id), its controller output (draws the controller noise from each UAV's stream).
+/// Per UAV (by id), its controller output (draws the controller noise from each UAV's stream); `residuals`
+/// (UAV id, velocity) are added to those UAVs' desired velocities (an outside policy's per-UAV action).
 pub fn control(
     cfg: &SimConfig,
     t: f64,
@@ -28,6 +29,7 @@ pub fn control(
     sensed: &Sensed,
     plan: &Plan,
     links: &[UavLinks],
+    residuals: &[(usize, V3)],
 ) -> Vec<Control> {
     let sc = &cfg.swarm;
     uavs.par_iter_mut()
@@ -71,7 +73,11 @@ pub fn control(
                     extra,
                     t,
                 };
-                let (velocity, u_ctl) = desired_velocity(sc, cfg.autopilot.v_max, &x, &mut u.rng);
+                let (mut velocity, u_ctl) =
+                    desired_velocity(sc, cfg.autopilot.v_max, &x, &mut u.rng);
+                for (_, r) in residuals.iter().filter(|(i, _)| *i == u.id) {
+                    velocity = add(velocity, *r);
+                }
                 Control { velocity, u: u_ctl }
             },
         )
@@ -115,14 +121,36 @@ mod tests {
         let s = sense(&mut w);
         let pl = plan(&mut w, &s);
         let l = communicate(&w.cfg, w.obstacles.as_ref(), &mut w.uavs, &s, &pl);
-        let c = control(&w.cfg, 0.0, &mut w.uavs, &s, &pl, &l);
+        let c = control(&w.cfg, 0.0, &mut w.uavs, &s, &pl, &l, &[]);
         assert!(c[0].velocity[0] < 0.0, "flees -x: {:?}", c[0].velocity);
         // The same threat missing from the picture (camera perception has not seen it): no reaction.
         w.threats[0].alive = false;
         let s = sense(&mut w);
         let pl = plan(&mut w, &s);
-        let c = control(&w.cfg, 0.0, &mut w.uavs, &s, &pl, &l);
+        let c = control(&w.cfg, 0.0, &mut w.uavs, &s, &pl, &l, &[]);
         assert!(c[0].velocity[0].abs() < 1e-9, "{:?}", c[0].velocity);
+    }
+
+    #[test]
+    fn a_residual_adds_to_its_uav_only() {
+        let mut w = world(2, 0);
+        w.cfg.swarm.noise = 0.0;
+        let s = sense(&mut w);
+        let pl = plan(&mut w, &s);
+        let l = communicate(&w.cfg, w.obstacles.as_ref(), &mut w.uavs, &s, &pl);
+        let base = control(&w.cfg, 0.0, &mut w.uavs, &s, &pl, &l, &[]);
+        let pushed = control(
+            &w.cfg,
+            0.0,
+            &mut w.uavs,
+            &s,
+            &pl,
+            &l,
+            &[(1, [0.0, 0.3, 0.0])],
+        );
+        assert_eq!(pushed[0], base[0]);
+        assert!((pushed[1].velocity[1] - base[1].velocity[1] - 0.3).abs() < 1e-12);
+        assert_eq!(pushed[1].u, base[1].u);
     }
 
     #[test]

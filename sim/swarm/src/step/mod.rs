@@ -7,7 +7,8 @@
 //!    group's navigation. It runs before links are searched because links are searched within the groups it forms.
 //! 3. [`communicate`]: per UAV, the neighbours it hears over working links (the channel model decides), the jamming
 //!    it suffers and its downlink SINR.
-//! 4. [`control`]: per UAV, the controller's desired velocity from what it heard and the threats it knows.
+//! 4. [`control`]: per UAV, the controller's desired velocity from what it heard and the threats it knows, plus
+//!    the UAV's own action when an outside policy drives it (`World::uav_actions`).
 //! 5. [`act`]: the autopilot integrates the commands; the disturbances home.
 //! 6. [`account`]: time, energy, contacts and collisions, closest approaches, sub-swarm paths.
 
@@ -56,11 +57,21 @@ impl World {
             &plan,
         );
         lap(2);
-        let controls = control::control(&self.cfg, self.t, &mut self.uavs, &sensed, &plan, &links);
+        let residuals = std::mem::take(&mut self.uav_actions);
+        let controls = control::control(
+            &self.cfg,
+            self.t,
+            &mut self.uavs,
+            &sensed,
+            &plan,
+            &links,
+            &residuals,
+        );
         lap(3);
         act::act(self, &plan, &controls);
         lap(4);
         account::account(self, &sensed, &controls);
+        self.links = links;
         lap(5);
     }
 }

@@ -1,0 +1,135 @@
+"""The whole swarm as a PettingZoo ``ParallelEnv``: every UAV an agent.
+
+``from swarmtwin import swarm_v0; env = swarm_v0.parallel_env(scenario="fission_fusion")``
+
+- Agents ``uav_0`` .. ``uav_{N-1}`` (``N`` = the scenario's ``world.n_uavs``); a UAV keeps its name through fission
+  and fusion (``infos[agent]["group"]``: 0 in the parent swarm, g in sub-swarm g).
+- Action: 3 float32 in [-1, 1], times ``v_max``, added to the velocity the fission–fusion controller asks of that
+  UAV. An agent missing from the actions dict (or given zeros) flies the controller alone, so a caller can drive
+  one UAV, one sub-swarm or all of them.
+- Observation (``UAV_OBS_DIM`` = 49 float32; lengths over ``R_c``, speeds over ``v_max``): its velocity, its
+  position relative to its group's centroid, its group's centroid relative to the parent's, whether it is in a
+  sub-swarm, its height above the site's ground, the fraction of the swarm it heard over the channel at the last
+  step, the 4 nearest neighbours it heard (relative position and velocity), the 2 nearest threats of the swarm's
+  picture (relative position and velocity), its downlink linear SINR.
+- Reward: in a sub-swarm, the sub-swarm's §7 reward (shared by its members); in the parent,
+  ``w_sinr·sinr − w_energy·energy − w_risk·Σ risk`` of its own link and control and the parent's risk.
+- No agent terminates; all are truncated when the scenario's duration runs out, and ``agents`` is then empty.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from . import _native
+from ._jobs import config_json
+from .envs import as_actions
+
+
+def parallel_env(**kwargs: Any) -> "SwarmParallelEnv":
+    """The swarm environment (PettingZoo's versioned-module convention); ``kwargs`` go to
+    :class:`SwarmParallelEnv`."""
+    return SwarmParallelEnv(**kwargs)
+
+
+class SwarmParallelEnv(ParallelEnv):
+    """Every UAV of ``scenario`` as an agent (module docs).
+
+    Args:
+        scenario: a built-in scenario or a scenario ``.toml``.
+        site: a site folder (its collision mesh and heightfield).
+        config: config overrides.
+        render_mode: ``"rgb_array"``: the swarm from above.
+    """
+
+    metadata = {"name": "swarm_v0", "render_modes": ["rgb_array"], "is_parallelizable": True, "render_fps": 1}
+
+    def __init__(
+        self,
+        scenario: str = "fission_fusion",
+        site: str | os.PathLike | None = None,
+        config: dict | None = None,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (256, 256),
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r}: use one of {self.metadata['render_modes']} or None")
+        self._swarm = _native.Swarm(
+            os.fspath(scenario), config_json(config), None if site is None else os.fspath(site)
+        )
+        self.render_mode = render_mode
+        self.render_size = render_size
+        n = self._swarm.n_agents
+        self.possible_agents = [f"uav_{i}" for i in range(n)]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.agents: list[str] = []
+        self._np_random: np.random.Generator | None = None
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Box:
+        return spaces.Box(-np.inf, np.inf, shape=(_native.UAV_OBS_DIM,), dtype=np.float32)
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+
+    def _infos(self) -> dict[str, dict]:
+        g = self._swarm.groups()
+        t = self._swarm.time()
+        return {a: {"group": int(g[i]), "t": t} for a, i in ((a, self._index[a]) for a in self.agents)}
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            if not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise ValueError(f"seed must be a non-negative integer, not {seed!r}")
+            self._np_random = np.random.default_rng(int(seed))
+            rust_seed = int(seed)
+        else:
+            if self._np_random is None:
+                self._np_random = np.random.default_rng()
+            rust_seed = int(self._np_random.integers(0, 2**63 - 1))
+        obs = self._swarm.reset(rust_seed)
+        self.agents = list(self.possible_agents)
+        return {a: obs[i] for i, a in enumerate(self.agents)}, self._infos()
+
+    def step(self, actions: dict[str, Any]):
+        if not self.agents:
+            raise RuntimeError("step() with no live agents: call reset() first (the episode ended or never began)")
+        ids: list[int] = []
+        rows: list[np.ndarray] = []
+        for agent, action in actions.items():
+            i = self._index.get(agent)
+            if i is None:
+                raise ValueError(f"unknown agent {agent!r}: agents are uav_0 .. uav_{len(self.possible_agents) - 1}")
+            ids.append(i)
+            rows.append(as_actions(action, (3,), f"action of {agent}"))
+        acts = np.stack(rows) if rows else np.zeros((0, 3), dtype=np.float32)
+        obs, rewards, truncated = self._swarm.step(ids, acts)
+        live = self.agents
+        observations = {a: obs[self._index[a]] for a in live}
+        rew = {a: float(rewards[self._index[a]]) for a in live}
+        terminations = {a: False for a in live}
+        truncations = {a: bool(truncated) for a in live}
+        infos = self._infos()
+        if truncated:
+            self.agents = []
+        return observations, rew, terminations, truncations, infos
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        w, h = self.render_size
+        return self._swarm.top_view(w, h)
+
+    def state(self) -> np.ndarray:
+        """Every UAV's observation, stacked (``N x UAV_OBS_DIM``): the centralised critic's input."""
+        return self._swarm.observations()
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,873 @@
+//! `swarmtwin._native`: the Python package's extension module. Thin: every class and function here calls the
+//! library functions the CLI calls (`swarmtwin::simulate`, `swarmtwin::validate`, `swarmtwin::render::Scene`,
+//! `policy::Confrontation` / `policy::VecConfrontation`, `swarm::agents::SwarmAgents`, `site::Site`) and only
+//! converts arguments and results (numpy in and out, JSON text for configs and reports). The Gymnasium and
+//! PettingZoo wrappers are Python (`python/swarmtwin/`).
+//!
+//! Errors: bad input raises `ValueError` with the library's message (the CLI's text); calling out of order raises
+//! `RuntimeError` saying what to call; a panic becomes `RuntimeError` with its message. Long jobs (`simulate`,
+//! `validate`) run with the GIL released and return promptly on Ctrl-C (`KeyboardInterrupt`).
+
+use std::panic::AssertUnwindSafe;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use clap::Parser;
+use numpy::ndarray::{Array1, Array2};
+use numpy::{
+    PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use site::Obstacles;
+
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// An anyhow error with its causes, as the CLI prints them (one line, causes after `: `).
+fn job_error(e: anyhow::Error) -> PyErr {
+    PyValueError::new_err(format!("{e:#}"))
+}
+
+fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
+    p.downcast_ref::<String>()
+        .cloned()
+        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "a panic without a message".into())
+}
+
+/// Run `f`, turning a panic into `RuntimeError` with its message.
+fn guard<T>(f: impl FnOnce() -> T) -> PyResult<T> {
+    std::panic::catch_unwind(AssertUnwindSafe(f))
+        .map_err(|p| PyRuntimeError::new_err(format!("swarmtwin: {}", panic_message(p))))
+}
+
+/// Run a long job with the GIL released on a worker thread while this (the caller's) thread checks for signals
+/// every 50 ms; on Ctrl-C the library's interrupt flag stops the job between steps and the signal's exception
+/// (`KeyboardInterrupt`) is raised.
+fn interruptible<T: Send>(
+    py: Python<'_>,
+    job: impl FnOnce() -> anyhow::Result<T> + Send,
+) -> PyResult<T> {
+    swarmtwin::interrupt::clear();
+    py.detach(|| {
+        std::thread::scope(|s| {
+            let h = s.spawn(job);
+            let mut signal: Option<PyErr> = None;
+            while !h.is_finished() {
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                if signal.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    signal = Some(e);
+                    swarmtwin::interrupt::request();
+                }
+            }
+            let r = h.join();
+            swarmtwin::interrupt::clear();
+            if let Some(e) = signal {
+                return Err(e);
+            }
+            match r {
+                Ok(Ok(v)) => Ok(v),
+                Ok(Err(e)) => Err(job_error(e)),
+                Err(p) => Err(PyRuntimeError::new_err(format!(
+                    "swarmtwin: {}",
+                    panic_message(p)
+                ))),
+            }
+        })
+    })
+}
+
+/// Config overrides from JSON text (`{section: {field: value}}` or dotted keys).
+fn overrides(config: Option<&str>) -> PyResult<toml::Table> {
+    let Some(text) = config else {
+        return Ok(toml::Table::new());
+    };
+    let v: serde_json::Value = serde_json::from_str(text).map_err(value_error)?;
+    toml::Table::try_from(v).map_err(|e| {
+        value_error(format!(
+            "config: {e} (give a dict of config sections or dotted keys with numbers, strings, booleans, lists)"
+        ))
+    })
+}
+
+fn scenario(name: &str, config: Option<&str>) -> PyResult<Box<dyn swarm::Scenario>> {
+    let s = swarm::load(name, None).map_err(value_error)?;
+    swarm::with_overrides(s, overrides(config)?).map_err(value_error)
+}
+
+/// The obstacles of a site folder as `swarmtwin simulate --site` takes them (the ground plane without one).
+fn obstacles(site: Option<PathBuf>) -> PyResult<Arc<dyn Obstacles>> {
+    Ok(swarmtwin::simulate::site_for_sim(site.as_ref())
+        .map_err(job_error)?
+        .obstacles)
+}
+
+fn confronting_scenario(name: &str, config: Option<&str>) -> PyResult<Box<dyn swarm::Scenario>> {
+    let s = scenario(name, config)?;
+    let c = s.config();
+    if !c.fission.enabled || c.disturbance.count == 0 {
+        return Err(value_error(format!(
+            "scenario {name} has no confrontation (fission.enabled = {}, disturbance.count = {}); enable fission \
+             and add disturbances",
+            c.fission.enabled, c.disturbance.count
+        )));
+    }
+    Ok(s)
+}
+
+/// Check an action batch: `rows x 3`, finite.
+fn check_actions(a: &[f32], rows: usize, what: &str) -> PyResult<()> {
+    if a.len() != rows * 3 {
+        return Err(value_error(format!(
+            "{what}: expected {rows} x 3 values, got {}",
+            a.len()
+        )));
+    }
+    if let Some(k) = a.iter().position(|x| !x.is_finite()) {
+        return Err(value_error(format!(
+            "{what}: value {} at index {k} is not finite; actions must be finite numbers in [-1, 1]",
+            a[k]
+        )));
+    }
+    Ok(())
+}
+
+fn obs_array<'py>(py: Python<'py>, obs: Vec<f32>) -> Bound<'py, PyArray1<f32>> {
+    PyArray1::from_vec(py, obs)
+}
+
+/// The confrontation phase as one environment (`train-policy`'s): one sub-swarm, from its fission until it
+/// fuses again. `reset(seed)` flies the approach with the heuristic; `step(action)` adds `action · v_max` to
+/// the sub-swarm's navigation.
+#[pyclass(module = "swarmtwin._native")]
+struct Confrontation {
+    env: policy::Confrontation,
+    started: bool,
+    done: bool,
+}
+
+#[pymethods]
+impl Confrontation {
+    #[new]
+    #[pyo3(signature = (scenario, config=None, site=None))]
+    fn new(scenario: &str, config: Option<&str>, site: Option<PathBuf>) -> PyResult<Self> {
+        let s = confronting_scenario(scenario, config)?;
+        Ok(Self {
+            env: policy::Confrontation::with_obstacles(s, obstacles(site)?),
+            started: false,
+            done: false,
+        })
+    }
+
+    /// Start an episode from the Rust seed `seed`; returns the observation (float32, `OBS_DIM`).
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        use policy::Env;
+        let env = &mut self.env;
+        let obs = py.detach(|| guard(|| env.reset(seed)))?;
+        self.started = true;
+        self.done = false;
+        Ok(obs_array(py, obs))
+    }
+
+    /// One step: `(observation, reward, terminated, truncated, [(term, value), ...])`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<f32>>,
+        f64,
+        bool,
+        bool,
+        Vec<(&'static str, f64)>,
+    )> {
+        use policy::Env;
+        if !self.started {
+            return Err(PyRuntimeError::new_err(
+                "step() before reset(): call reset() first",
+            ));
+        }
+        if self.done {
+            return Err(PyRuntimeError::new_err(
+                "step() after the episode ended (terminated or truncated): call reset() to start the next one",
+            ));
+        }
+        let a = action.as_slice().map_err(value_error)?.to_vec();
+        check_actions(&a, 1, "action")?;
+        let env = &mut self.env;
+        let s = py.detach(|| guard(|| env.step(&a)))?;
+        self.done = s.terminated || s.truncated;
+        Ok((
+            obs_array(py, s.obs),
+            s.reward,
+            s.terminated,
+            s.truncated,
+            s.terms,
+        ))
+    }
+
+    /// The episode's metrics so far: fission, disengage and fusion times (s), the path since fission, the
+    /// closest approach of any disturbance to the parent, collisions.
+    fn episode_metrics(&self) -> Vec<(&'static str, f64)> {
+        self.env.episode_metrics()
+    }
+
+    /// The agent's sub-swarm id.
+    #[getter]
+    fn agent(&self) -> usize {
+        self.env.agent
+    }
+
+    /// The world from above as RGB (`height x width x 3`, uint8).
+    fn top_view<'py>(
+        &self,
+        py: Python<'py>,
+        width: u32,
+        height: u32,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let w = self.env.world().ok_or_else(|| {
+            PyRuntimeError::new_err("render() before reset(): call reset() first")
+        })?;
+        top_view(py, w, width, height)
+    }
+
+    /// Position (scene ENU) and heading (rad, from +x toward +y) of every UAV of the agent's sub-swarm.
+    fn agent_poses(&self) -> PyResult<Vec<([f64; 3], f64)>> {
+        let w = self
+            .env
+            .world()
+            .ok_or_else(|| PyRuntimeError::new_err("call reset() first"))?;
+        Ok(w.uavs
+            .iter()
+            .filter(|u| u.group == self.env.agent)
+            .map(|u| (u.s.position(), u.s.psi))
+            .collect())
+    }
+}
+
+fn top_view<'py>(
+    py: Python<'py>,
+    w: &swarm::World,
+    width: u32,
+    height: u32,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    if width < 16 || height < 16 {
+        return Err(value_error(format!(
+            "top view size {width}x{height}: give at least 16x16"
+        )));
+    }
+    let rgb = swarm::plots::top_view_rgb(w, width, height);
+    PyArray1::from_vec(py, rgb).reshape([height as usize, width as usize, 3])
+}
+
+/// `num_envs` confrontation environments stepped as one batch in Rust threads (`policy::VecConfrontation`),
+/// Gymnasium's next-step autoreset.
+#[pyclass(module = "swarmtwin._native")]
+struct VecConfrontation {
+    inner: policy::VecConfrontation,
+}
+
+#[pymethods]
+impl VecConfrontation {
+    #[new]
+    #[pyo3(signature = (scenario, num_envs, config=None, site=None))]
+    fn new(
+        scenario: &str,
+        num_envs: usize,
+        config: Option<&str>,
+        site: Option<PathBuf>,
+    ) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(value_error("num_envs must be at least 1"));
+        }
+        let s = confronting_scenario(scenario, config)?;
+        let obstacles = obstacles(site)?;
+        let envs = (0..num_envs)
+            .map(|_| {
+                policy::Confrontation::with_obstacles(
+                    s.with_config(s.config().clone()),
+                    obstacles.clone(),
+                )
+            })
+            .collect();
+        Ok(Self {
+            inner: policy::VecConfrontation::new(envs),
+        })
+    }
+
+    /// Episode 0 of every environment from `seed`: observations `num_envs x OBS_DIM` (float32).
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let n = self.inner.len();
+        let arr = PyArray2::<f32>::zeros(py, [n, swarm::OBS_DIM], false);
+        {
+            let mut rw = arr.readwrite();
+            let obs = rw.as_slice_mut().map_err(value_error)?;
+            let inner = &mut self.inner;
+            py.detach(|| guard(|| inner.reset(seed, obs)))?;
+        }
+        Ok(arr)
+    }
+
+    /// One batch step: `(observations, rewards, terminated, truncated, reward_terms)`, arrays of `num_envs` rows.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray2<f64>>,
+    )> {
+        if !self.inner.started() {
+            return Err(PyRuntimeError::new_err(
+                "step() before reset(): call reset() first",
+            ));
+        }
+        let n = self.inner.len();
+        if actions.shape() != [n, 3] {
+            return Err(value_error(format!(
+                "actions: expected shape ({n}, 3), got {:?}",
+                actions.shape()
+            )));
+        }
+        let a = actions.as_slice().map_err(value_error)?;
+        check_actions(a, n, "actions")?;
+        let obs = PyArray2::<f32>::zeros(py, [n, swarm::OBS_DIM], false);
+        let rew = PyArray1::<f64>::zeros(py, [n], false);
+        let term = PyArray1::<bool>::zeros(py, [n], false);
+        let trunc = PyArray1::<bool>::zeros(py, [n], false);
+        let terms = PyArray2::<f64>::zeros(py, [n, policy::vec_env::TERMS], false);
+        {
+            let (mut o, mut r, mut te, mut tr, mut tm) = (
+                obs.readwrite(),
+                rew.readwrite(),
+                term.readwrite(),
+                trunc.readwrite(),
+                terms.readwrite(),
+            );
+            let batch = policy::vec_env::Batch {
+                obs: o.as_slice_mut().map_err(value_error)?,
+                reward: r.as_slice_mut().map_err(value_error)?,
+                terminated: te.as_slice_mut().map_err(value_error)?,
+                truncated: tr.as_slice_mut().map_err(value_error)?,
+                terms: tm.as_slice_mut().map_err(value_error)?,
+            };
+            let inner = &mut self.inner;
+            py.detach(|| guard(|| inner.step(a, batch)))?;
+        }
+        Ok((obs, rew, term, trunc, terms))
+    }
+
+    /// Metrics of environment `index`'s current (or just finished) episode.
+    fn episode_metrics(&self, index: usize) -> PyResult<Vec<(&'static str, f64)>> {
+        self.inner
+            .envs()
+            .get(index)
+            .map(|e| e.episode_metrics())
+            .ok_or_else(|| value_error(format!("no environment {index}")))
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.len()
+    }
+}
+
+/// The whole swarm as agents (`swarm::agents::SwarmAgents`): every UAV's observation, reward and a velocity
+/// residual as its action.
+#[pyclass(module = "swarmtwin._native")]
+struct Swarm {
+    inner: swarm::agents::SwarmAgents,
+    started: bool,
+    done: bool,
+}
+
+#[pymethods]
+impl Swarm {
+    #[new]
+    #[pyo3(signature = (scenario, config=None, site=None))]
+    fn new(scenario: &str, config: Option<&str>, site: Option<PathBuf>) -> PyResult<Self> {
+        Ok(Self {
+            inner: swarm::agents::SwarmAgents::new(
+                self::scenario(scenario, config)?,
+                obstacles(site)?,
+            ),
+            started: false,
+            done: false,
+        })
+    }
+
+    #[getter]
+    fn n_agents(&self) -> usize {
+        self.inner.n_agents()
+    }
+
+    #[getter]
+    fn max_steps(&self) -> u64 {
+        self.inner.max_steps()
+    }
+
+    /// A new episode from `seed`: observations `n_agents x UAV_OBS_DIM` (float32).
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let inner = &mut self.inner;
+        py.detach(|| guard(|| inner.reset(seed)))?;
+        self.started = true;
+        self.done = false;
+        self.observations(py)
+    }
+
+    /// One swarm step: `ids` (UAV ids) with their `actions` (`len(ids) x 3`, in [-1, 1]); returns
+    /// `(observations, rewards, truncated)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        ids: Vec<usize>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f64>>, bool)> {
+        if !self.started {
+            return Err(PyRuntimeError::new_err(
+                "step() before reset(): call reset() first",
+            ));
+        }
+        if self.done {
+            return Err(PyRuntimeError::new_err(
+                "step() after the episode was truncated: call reset() to start the next one",
+            ));
+        }
+        let n = self.inner.n_agents();
+        if let Some(bad) = ids.iter().find(|&&i| i >= n) {
+            return Err(value_error(format!(
+                "no agent uav_{bad}: agents are uav_0 .. uav_{}",
+                n - 1
+            )));
+        }
+        let a = actions.as_slice().map_err(value_error)?;
+        check_actions(a, ids.len(), "actions")?;
+        let acts: Vec<(usize, [f64; 3])> = ids
+            .iter()
+            .zip(a.chunks_exact(3))
+            .map(|(&i, c)| (i, [c[0] as f64, c[1] as f64, c[2] as f64]))
+            .collect();
+        let inner = &mut self.inner;
+        let (truncated, rewards) = py.detach(|| {
+            guard(|| {
+                let t = inner.step(&acts);
+                (t, inner.rewards())
+            })
+        })?;
+        self.done = truncated;
+        Ok((
+            self.observations(py)?,
+            PyArray1::from_vec(py, rewards),
+            truncated,
+        ))
+    }
+
+    /// Every agent's observation now (`n_agents x UAV_OBS_DIM`, float32).
+    fn observations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        if !self.started {
+            return Err(PyRuntimeError::new_err("call reset() first"));
+        }
+        let n = self.inner.n_agents();
+        let mut o = vec![0.0f64; n * swarm::agents::UAV_OBS_DIM];
+        self.inner.observe_into(&mut o);
+        let o: Vec<f32> = o.into_iter().map(|x| x as f32).collect();
+        let arr =
+            Array2::from_shape_vec((n, swarm::agents::UAV_OBS_DIM), o).map_err(value_error)?;
+        Ok(PyArray2::from_owned_array(py, arr))
+    }
+
+    /// Every UAV's group now (0: the parent swarm; g > 0: sub-swarm g).
+    fn groups<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let w = self
+            .inner
+            .world()
+            .ok_or_else(|| PyRuntimeError::new_err("call reset() first"))?;
+        Ok(PyArray1::from_owned_array(
+            py,
+            Array1::from_iter(w.uavs.iter().map(|u| u.group as i64)),
+        ))
+    }
+
+    /// Simulated time (s).
+    fn time(&self) -> f64 {
+        self.inner.world().map_or(0.0, |w| w.t)
+    }
+
+    /// Every UAV's position (scene ENU) and heading (rad).
+    fn poses(&self) -> PyResult<Vec<([f64; 3], f64)>> {
+        let w = self
+            .inner
+            .world()
+            .ok_or_else(|| PyRuntimeError::new_err("call reset() first"))?;
+        Ok(w.uavs.iter().map(|u| (u.s.position(), u.s.psi)).collect())
+    }
+
+    fn top_view<'py>(
+        &self,
+        py: Python<'py>,
+        width: u32,
+        height: u32,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let w = self.inner.world().ok_or_else(|| {
+            PyRuntimeError::new_err("render() before reset(): call reset() first")
+        })?;
+        top_view(py, w, width, height)
+    }
+}
+
+/// A reconstructed site (`SITE_DIR/site.toml`, from `swarmtwin mesh`): queries on its collision mesh and
+/// heightfield, and renders of its splats.
+#[pyclass(module = "swarmtwin._native")]
+struct Site {
+    dir: PathBuf,
+    geometry: Arc<dyn Obstacles>,
+    scene: Option<swarmtwin::render::Scene>,
+    show_collision_mesh: bool,
+}
+
+fn points<'py>(a: &PyReadonlyArray2<'py, f64>, cols: usize, what: &str) -> PyResult<Vec<f64>> {
+    if a.shape().len() != 2 || a.shape()[1] != cols {
+        return Err(value_error(format!(
+            "{what}: expected shape (N, {cols}), got {:?}",
+            a.shape()
+        )));
+    }
+    let v = a.as_slice().map_err(value_error)?.to_vec();
+    if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+        return Err(value_error(format!(
+            "{what}: value at flat index {k} is not finite"
+        )));
+    }
+    Ok(v)
+}
+
+fn v3(c: &[f64]) -> glam::Vec3 {
+    glam::Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32)
+}
+
+#[pymethods]
+impl Site {
+    #[new]
+    #[pyo3(signature = (path, show_collision_mesh=false))]
+    fn new(path: PathBuf, show_collision_mesh: bool) -> PyResult<Self> {
+        let s = site::Site::open(&path).map_err(value_error)?;
+        Ok(Self {
+            geometry: s.geometry(),
+            dir: path,
+            scene: None,
+            show_collision_mesh,
+        })
+    }
+
+    #[getter]
+    fn path(&self) -> PathBuf {
+        self.dir.clone()
+    }
+
+    /// Distance along each unit direction to the first hit, up to `max_distance` (inf where nothing is hit).
+    fn ray_cast<'py>(
+        &self,
+        py: Python<'py>,
+        origins: PyReadonlyArray2<'py, f64>,
+        directions: PyReadonlyArray2<'py, f64>,
+        max_distance: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let o = points(&origins, 3, "origins")?;
+        let d = points(&directions, 3, "directions")?;
+        if o.len() != d.len() {
+            return Err(value_error(
+                "origins and directions must have the same number of rows",
+            ));
+        }
+        if !(max_distance > 0.0) {
+            return Err(value_error("max_distance must be positive"));
+        }
+        let g = &self.geometry;
+        let out: Vec<f64> = py.detach(|| {
+            o.chunks_exact(3)
+                .zip(d.chunks_exact(3))
+                .map(|(o, d)| {
+                    let dir = v3(d).normalize_or_zero();
+                    g.ray_cast(v3(o), dir, max_distance as f32)
+                        .map_or(f64::INFINITY, |t| t as f64)
+                })
+                .collect()
+        });
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// Height of the top surface (terrain, roofs, canopy) under each `(x, y)`.
+    fn ground_z<'py>(
+        &self,
+        py: Python<'py>,
+        xy: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let p = points(&xy, 2, "xy")?;
+        let out: Vec<f64> = p
+            .chunks_exact(2)
+            .map(|c| self.geometry.ground_z(c[0] as f32, c[1] as f32) as f64)
+            .collect();
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// Height of each point above `ground_z`.
+    fn height_above_ground<'py>(
+        &self,
+        py: Python<'py>,
+        points_: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let p = points(&points_, 3, "points")?;
+        let out: Vec<f64> = p
+            .chunks_exact(3)
+            .map(|c| self.geometry.height_above_ground(v3(c)) as f64)
+            .collect();
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// Whether nothing blocks the straight line between each `a` and `b`.
+    fn line_of_sight<'py>(
+        &self,
+        py: Python<'py>,
+        a: PyReadonlyArray2<'py, f64>,
+        b: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let a = points(&a, 3, "a")?;
+        let b = points(&b, 3, "b")?;
+        if a.len() != b.len() {
+            return Err(value_error("a and b must have the same number of rows"));
+        }
+        let g = &self.geometry;
+        let out: Vec<bool> = py.detach(|| {
+            a.chunks_exact(3)
+                .zip(b.chunks_exact(3))
+                .map(|(a, b)| g.line_of_sight(v3(a), v3(b)))
+                .collect()
+        });
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// Render cameras given as `CAMERAS.json` text on the wgpu renderer: `(rgb uint8 [N,H,W,3], depth float32
+    /// [N,H,W])`, depth the expected camera-z (0 where nothing was hit), every camera the same size.
+    #[pyo3(signature = (cameras_json, background=(0.0, 0.0, 0.0), near=0.01, batch=20))]
+    #[allow(clippy::type_complexity)]
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        cameras_json: &str,
+        background: (f32, f32, f32),
+        near: f32,
+        batch: usize,
+    ) -> PyResult<(Bound<'py, PyArray4<u8>>, Bound<'py, PyArray3<f32>>)> {
+        let cams = splat_render::cameras::parse_cameras_json(
+            cameras_json,
+            std::path::Path::new("<cameras argument>"),
+        )
+        .map_err(value_error)?;
+        let (w, h) = (cams[0].camera.width, cams[0].camera.height);
+        if let Some(c) = cams
+            .iter()
+            .find(|c| (c.camera.width, c.camera.height) != (w, h))
+        {
+            return Err(value_error(format!(
+                "camera {} is {}x{} but the first is {w}x{h}: render cameras of one size per call",
+                c.name, c.camera.width, c.camera.height
+            )));
+        }
+        let settings = splat_render::RenderSettings {
+            near,
+            background: glam::Vec3::new(background.0, background.1, background.2),
+            ..Default::default()
+        };
+        let (dir, show) = (self.dir.clone(), self.show_collision_mesh);
+        let scene = &mut self.scene;
+        let cameras: Vec<splat_render::Camera> = cams.iter().map(|c| c.camera).collect();
+        let frames = py
+            .detach(|| -> anyhow::Result<Vec<splat_render::Frame>> {
+                if scene.is_none() {
+                    *scene = Some(swarmtwin::render::Scene::of_site(&dir, show)?);
+                }
+                scene
+                    .as_mut()
+                    .expect("opened above")
+                    .render(&cameras, &settings, batch)
+            })
+            .map_err(job_error)?;
+        let n = frames.len();
+        let mut rgb = Vec::with_capacity(n * (w * h * 3) as usize);
+        let mut depth = Vec::with_capacity(n * (w * h) as usize);
+        for f in &frames {
+            rgb.extend(f.rgb8());
+            depth.extend_from_slice(&f.depth);
+        }
+        let (n, h, w) = (n, h as usize, w as usize);
+        Ok((
+            PyArray1::from_vec(py, rgb).reshape([n, h, w, 3])?,
+            PyArray1::from_vec(py, depth).reshape([n, h, w])?,
+        ))
+    }
+}
+
+/// The trajectories of a run as columns: `(t, kind, id, group, position [M,3], velocity [M,3])`.
+type Columns<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Vec<&'static str>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
+fn columns<'py>(py: Python<'py>, rows: &[swarm::run::TrajectoryRow]) -> PyResult<Columns<'py>> {
+    let m = rows.len();
+    let p: Vec<f64> = rows.iter().flat_map(|r| r.p).collect();
+    let v: Vec<f64> = rows.iter().flat_map(|r| r.v).collect();
+    Ok((
+        PyArray1::from_vec(py, rows.iter().map(|r| r.t).collect()),
+        rows.iter().map(|r| r.kind).collect(),
+        PyArray1::from_vec(py, rows.iter().map(|r| r.id as i64).collect()),
+        PyArray1::from_vec(py, rows.iter().map(|r| r.group as i64).collect()),
+        PyArray2::from_owned_array(py, Array2::from_shape_vec((m, 3), p).map_err(value_error)?),
+        PyArray2::from_owned_array(py, Array2::from_shape_vec((m, 3), v).map_err(value_error)?),
+    ))
+}
+
+/// `swarmtwin simulate`: fly `scenario` and return `(metrics.json text, trajectory columns)`; with `output`,
+/// write the run folder as the CLI does.
+#[pyfunction]
+#[pyo3(signature = (scenario, seed=None, config=None, site=None, perception=None, conditions=None,
+    channel=None, camera_size=None, perception_hz=None, policy=None, output=None, plots=false,
+    record_frames=false))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    scenario: String,
+    seed: Option<u64>,
+    config: Option<&str>,
+    site: Option<PathBuf>,
+    perception: Option<&str>,
+    conditions: Option<String>,
+    channel: Option<&str>,
+    camera_size: Option<String>,
+    perception_hz: Option<f64>,
+    policy: Option<PathBuf>,
+    output: Option<PathBuf>,
+    plots: bool,
+    record_frames: bool,
+) -> PyResult<(String, Columns<'py>)> {
+    use clap::ValueEnum;
+    use swarmtwin::simulate::{Args, ChannelArg, PerceptionMode};
+    let perception = perception
+        .map(|p| {
+            PerceptionMode::from_str(p, true).map_err(|_| {
+                value_error(format!(
+                    "perception {p:?}: use \"ground-truth\" or \"camera\""
+                ))
+            })
+        })
+        .transpose()?;
+    let channel = channel
+        .map(|c| {
+            ChannelArg::from_str(c, true)
+                .map_err(|_| value_error(format!("channel {c:?}: use \"paper\" or \"realistic\"")))
+        })
+        .transpose()?;
+    // Camera perception writes its detections beside the run: a temporary folder when no output is asked for.
+    let scratch = match &output {
+        Some(_) => None,
+        None => Some(tempfile::tempdir().map_err(value_error)?),
+    };
+    let out_dir = output
+        .clone()
+        .unwrap_or_else(|| scratch.as_ref().expect("made above").path().to_path_buf());
+    let args = Args {
+        seed,
+        perception,
+        conditions,
+        channel,
+        camera_size,
+        perception_hz,
+        policy,
+        record_frames,
+        no_plots: !plots,
+        overrides: overrides(config)?,
+        ..Args::defaults(&scenario, site, out_dir)
+    };
+    let (metrics, rows) = interruptible(py, move || {
+        let s = swarmtwin::simulate::simulate(&args, || false)?;
+        let metrics = if output.is_some() {
+            swarmtwin::simulate::write(&args, &s)?
+        } else {
+            swarm::output::summary_json(s.scenario.as_ref(), &s.result)
+        };
+        Ok((metrics, s.result.trajectories))
+    })?;
+    Ok((
+        serde_json::to_string(&metrics).map_err(value_error)?,
+        columns(py, &rows)?,
+    ))
+}
+
+#[derive(Parser)]
+#[command(name = "swarmtwin.validate", no_binary_name = true)]
+struct ValidateCli {
+    #[command(flatten)]
+    args: swarmtwin::validate::Args,
+}
+
+/// `swarmtwin validate` with the CLI's arguments (`["IMAGES", "-o", "OUT", ...]`); returns `report.json` text.
+#[pyfunction]
+#[pyo3(signature = (argv, verbose=0))]
+fn validate(py: Python<'_>, argv: Vec<String>, verbose: u8) -> PyResult<String> {
+    let cli = ValidateCli::try_parse_from(argv).map_err(|e| value_error(e.render()))?;
+    let report = interruptible(py, move || swarmtwin::validate::run(cli.args, verbose))?;
+    serde_json::to_string(&report).map_err(value_error)
+}
+
+/// The seed of episode `episode` of environment `env` in a run seeded `seed` (`train-policy`'s).
+#[pyfunction]
+fn episode_seed(seed: u64, env: usize, episode: u64) -> u64 {
+    policy::env::episode_seed(seed, env, episode)
+}
+
+/// The built-in scenarios.
+#[pyfunction]
+fn builtin_scenarios() -> Vec<&'static str> {
+    swarm::BUILTIN.to_vec()
+}
+
+/// The resolved config of a scenario (with overrides) as JSON text.
+#[pyfunction]
+#[pyo3(signature = (scenario, config=None))]
+fn scenario_config(scenario: &str, config: Option<&str>) -> PyResult<String> {
+    let s = self::scenario(scenario, config)?;
+    serde_json::to_string(s.config()).map_err(value_error)
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Confrontation>()?;
+    m.add_class::<VecConfrontation>()?;
+    m.add_class::<Swarm>()?;
+    m.add_class::<Site>()?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(validate, m)?)?;
+    m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario_config, m)?)?;
+    m.add("OBS_DIM", swarm::OBS_DIM)?;
+    m.add("UAV_OBS_DIM", swarm::agents::UAV_OBS_DIM)?;
+    m.add("REWARD_TERMS", ["sinr", "energy", "comm", "risk", "cost"])?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
