@@ -13,9 +13,9 @@ export XDG_RUNTIME_DIR ?= /tmp/swarmtwin-runtime-$(shell id -u)
 AIRSIM_VENV := .venv-airsim
 COSYS_VENV := .venv-cosys
 
-.PHONY: setup apt venv build demo validate test lint test-rust test-python test-airsim clients clean runtime-dir
+.PHONY: setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim clients clean runtime-dir
 
-setup: apt venv build
+setup: apt venv build package
 
 # Mesa's lavapipe Vulkan driver (wgpu on the CPU when there is no GPU) and a font for plots; installed when missing.
 apt:
@@ -32,11 +32,21 @@ venv: $(VENV)/.installed
 $(VENV)/.installed: recon/pyproject.toml sim/site_mesh/pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e "recon[test]" -e "sim/site_mesh[test]"
+	$(PY) -m pip install -q -e "recon[test]" -e "sim/site_mesh[test]" maturin==1.16.0
 	touch $@
 
 build:
 	cargo build --release --locked
+
+# The Python package `swarmtwin` (sim/python: the pyo3 extension, abi3 for CPython >= 3.11, and its Gymnasium /
+# PettingZoo wrappers), built in release and installed editable into .venv with its pinned dependencies. Cargo
+# rebuilds only what changed; the extension shares `make build`'s compiled dependencies.
+package: venv
+	cd sim/python && VIRTUAL_ENV=$(abspath $(VENV)) ../../$(VENV)/bin/maturin develop --release --locked --extras test -q
+
+# A wheel for another environment: `pip install target/wheels/swarmtwin-*.whl`.
+wheel: venv
+	cd sim/python && ../../$(VENV)/bin/maturin build --release --locked
 
 # The stock AirSim Python clients the server is tested with, each in its own venv (both need numpy < 2).
 # airsim 1.8.1 ships only an sdist whose setup.py imports numpy and msgpackrpc: install those first, then build it
@@ -85,12 +95,16 @@ test-python:
 	cd recon && ../$(PY) -m pytest -q
 	cd sim/site_mesh && ../../$(PY) -m pytest -q
 
+# The Python package against the CLI it wraps.
+test-package: build package runtime-dir
+	cd sim/python && SWARMTWIN_BIN=$(abspath $(BIN)) ../../$(PY) -m pytest -q
+
 # `swarmtwin serve` driven by both stock clients.
 test-airsim: build clients runtime-dir
 	SWARMTWIN_BIN=$(abspath $(BIN)) $(AIRSIM_VENV)/bin/python -m pytest -q sim/airsim/tests/python
 	SWARMTWIN_BIN=$(abspath $(BIN)) $(COSYS_VENV)/bin/python -m pytest -q sim/airsim/tests/python
 
-test: setup lint test-rust test-python test-airsim
+test: setup lint test-rust test-python test-package test-airsim
 
 clean:
 	rm -rf target $(VENV) $(AIRSIM_VENV) $(COSYS_VENV) out

@@ -4,7 +4,7 @@ use anyhow::{Context, Result, bail};
 
 #[derive(clap::Args, Clone)]
 pub struct Args {
-    /// Which stage: sim | render | train | mesh | rpc | ppo | perception.
+    /// Which stage: sim | render | train | mesh | rpc | ppo | perception | python.
     pub stage: String,
     /// Print one JSON object per measurement (otherwise a table).
     #[arg(long)]
@@ -73,9 +73,10 @@ pub fn run(a: Args) -> Result<()> {
         "rpc" => bench_rpc(&a),
         "ppo" => bench_ppo(&a),
         "perception" => bench_perception(&a),
+        "python" => bench_python(&a),
         other => {
             bail!(
-                "unknown bench stage {other:?}; available: sim, render, train, mesh, rpc, ppo, perception"
+                "unknown bench stage {other:?}; available: sim, render, train, mesh, rpc, ppo, perception, python"
             )
         }
     }
@@ -171,6 +172,146 @@ fn bench_ppo(a: &Args) -> Result<()> {
     }
     if !a.no_pendulum {
         print(&policy::bench::pendulum())?;
+    }
+    Ok(())
+}
+
+/// Random actions in [-1, 1], the same stream for the Rust and the Python rows.
+fn random_actions(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<f32> {
+    use rand::Rng;
+    (0..n).map(|_| rng.random_range(-1.0f32..=1.0)).collect()
+}
+
+/// Steps per second of the library's vector env (`envs` confrontation envs, random actions) and of the swarm's
+/// agents (every UAV given a random action), timed for `min_seconds` each after a warm-up.
+fn rust_env_speeds(scenario: &str, envs: usize, min_seconds: f64) -> Result<(f64, f64)> {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut v = policy::VecConfrontation::new(
+        (0..envs)
+            .map(|_| -> Result<_> { Ok(policy::Confrontation::new(swarm::load(scenario, None)?)) })
+            .collect::<Result<Vec<_>>>()?,
+    );
+    let od = swarm::OBS_DIM;
+    let mut obs = vec![0.0; envs * od];
+    v.reset(0, &mut obs);
+    let (mut r, mut te, mut tr, mut terms) = (
+        vec![0.0; envs],
+        vec![false; envs],
+        vec![false; envs],
+        vec![0.0; envs * policy::vec_env::TERMS],
+    );
+    let mut step = |v: &mut policy::VecConfrontation, a: &[f32]| {
+        v.step(
+            a,
+            policy::vec_env::Batch {
+                obs: &mut obs,
+                reward: &mut r,
+                terminated: &mut te,
+                truncated: &mut tr,
+                terms: &mut terms,
+            },
+        )
+    };
+    for _ in 0..20 {
+        step(&mut v, &random_actions(&mut rng, envs * 3));
+    }
+    let t = std::time::Instant::now();
+    let mut k = 0usize;
+    while t.elapsed().as_secs_f64() < min_seconds {
+        step(&mut v, &random_actions(&mut rng, envs * 3));
+        k += 1;
+    }
+    let vec_sps = (k * envs) as f64 / t.elapsed().as_secs_f64();
+    let mut agents = swarm::agents::SwarmAgents::new(
+        swarm::load(scenario, None)?,
+        std::sync::Arc::new(site::GroundPlane::default()),
+    );
+    let n = agents.n_agents();
+    let mut o = vec![0.0; n * swarm::agents::UAV_OBS_DIM];
+    agents.reset(0);
+    let t = std::time::Instant::now();
+    let mut k = 0usize;
+    while t.elapsed().as_secs_f64() < min_seconds {
+        let a = random_actions(&mut rng, n * 3);
+        let acts: Vec<(usize, [f64; 3])> = a
+            .chunks_exact(3)
+            .enumerate()
+            .map(|(i, c)| (i, [c[0] as f64, c[1] as f64, c[2] as f64]))
+            .collect();
+        if agents.step(&acts) {
+            agents.reset(k as u64);
+        }
+        agents.observe_into(&mut o);
+        let _ = agents.rewards();
+        k += 1;
+    }
+    Ok((vec_sps, k as f64 / t.elapsed().as_secs_f64()))
+}
+
+/// The Python package against the library it wraps: the vector env (`--envs`, random actions) and the PettingZoo
+/// swarm env (20 agents, random actions) stepped from Python vs the same Rust calls alone.
+fn bench_python(a: &Args) -> Result<()> {
+    let python = crate::python::interpreter()?;
+    crate::python::check(&python, "swarmtwin, gymnasium, pettingzoo")?;
+    let scenario = a.scenarios.first().map_or("fission_fusion", |s| s.as_str());
+    for &envs in &a.envs {
+        let (rust_vec, rust_swarm) = rust_env_speeds(scenario, envs, a.min_seconds)?;
+        let code = format!(
+            r#"
+import json, time, numpy as np, gymnasium, swarmtwin
+from swarmtwin import swarm_v0
+v = gymnasium.make_vec("swarmtwin/Confrontation-v0", num_envs={envs}, scenario="{scenario}")
+v.reset(seed=0); rng = np.random.default_rng(0)
+for _ in range(20): v.step(rng.uniform(-1, 1, ({envs}, 3)).astype(np.float32))
+t = time.perf_counter(); k = 0
+while time.perf_counter() - t < {secs}:
+    v.step(rng.uniform(-1, 1, ({envs}, 3)).astype(np.float32)); k += 1
+vec = k * {envs} / (time.perf_counter() - t)
+p = swarm_v0.parallel_env(scenario="{scenario}"); p.reset(seed=0)
+t = time.perf_counter(); k = 0
+while time.perf_counter() - t < {secs}:
+    if not p.agents: p.reset(seed=k)
+    p.step({{ag: rng.uniform(-1, 1, 3).astype(np.float32) for ag in p.agents}}); k += 1
+print(json.dumps(dict(vec=vec, swarm=k / (time.perf_counter() - t), agents=len(p.possible_agents))))
+"#,
+            secs = a.min_seconds,
+        );
+        let out = std::process::Command::new(&python)
+            .args(["-c", &code])
+            .output()
+            .with_context(|| format!("running {}", python.display()))?;
+        if !out.status.success() {
+            bail!(
+                "the Python benchmark failed: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        let py: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+        let f = |k: &str| py[k].as_f64().unwrap_or(f64::NAN);
+        let rows = [
+            serde_json::json!({
+                "env": "swarmtwin/Confrontation-v0 (make_vec)",
+                "envs": envs,
+                "python_env_steps_per_second": f("vec"),
+                "rust_env_steps_per_second": rust_vec,
+                "python_overhead": rust_vec / f("vec") - 1.0,
+            }),
+            serde_json::json!({
+                "env": "swarm_v0.parallel_env",
+                "agents": py["agents"],
+                "python_steps_per_second": f("swarm"),
+                "rust_steps_per_second": rust_swarm,
+                "python_overhead": rust_swarm / f("swarm") - 1.0,
+            }),
+        ];
+        for r in rows {
+            if a.json {
+                println!("{r}");
+            } else {
+                println!("{r:#}");
+            }
+        }
     }
     Ok(())
 }

@@ -296,6 +296,9 @@ fn synthetic_site_comes_back_as_its_surfaces() {
     );
     assert_eq!(std::fs::read_dir(r.join("rgb")).unwrap().count(), 24);
 
+    // The Python package's `Site` answers as the library does, and renders what `swarmtwin render` renders.
+    python_site_matches_the_library(&site_dir, d.path());
+
     // A manifest that no longer agrees with the site is refused, naming the file and the fix.
     let manifest = site_dir.join("site.toml");
     let text = std::fs::read_to_string(&manifest).unwrap();
@@ -328,6 +331,114 @@ fn synthetic_site_comes_back_as_its_surfaces() {
     std::fs::write(&manifest, "format = 1\nunits = 3\n").unwrap();
     let e = site::Site::open(&site_dir).err().unwrap().to_string();
     assert!(e.contains("site.toml"), "{e}");
+}
+
+/// `swarmtwin.Site` (the Python package, installed by `make setup`) on `site_dir`: its ray casts, ground heights,
+/// heights above ground and lines of sight equal the library's; its renders equal `swarmtwin render --site`'s
+/// PNGs for the same CAMERAS.json, pixel for pixel (RGB) and step for step (16-bit depth).
+fn python_site_matches_the_library(site_dir: &Path, tmp: &Path) {
+    use site::Obstacles;
+    let g = site::Site::open(site_dir).unwrap().geometry();
+    let origins: Vec<[f64; 3]> = (0..40)
+        .map(|k| {
+            let k = k as f64;
+            [-12.0 + 0.6 * k, -5.0 + 0.37 * k, 1.0 + 0.3 * k]
+        })
+        .collect();
+    let dirs: Vec<[f64; 3]> = (0..40)
+        .map(|k| {
+            let a = k as f64 * 0.7;
+            [a.cos() * 0.6, a.sin() * 0.6, -0.5]
+        })
+        .collect();
+    let cams = tmp.join("cams.json");
+    std::fs::write(
+        &cams,
+        r#"{"cameras": [
+          {"name": "a", "width": 96, "height": 64, "fov_deg": 80, "position": [-10, -12, 14], "look_at": [5, 4, 0]},
+          {"name": "b", "width": 96, "height": 64, "fov_deg": 60, "position": [16, 4, 6], "look_at": [5, 4, 2]}]}"#,
+    )
+    .unwrap();
+    let out = tmp.join("py");
+    std::fs::create_dir_all(&out).unwrap();
+    let code = format!(
+        r#"
+import json, numpy as np, swarmtwin
+s = swarmtwin.Site({site:?})
+o = np.array({o:?}); d = np.array({d:?})
+b = o + 3.0 * d
+res = dict(ray=[None if not np.isfinite(x) else float(x) for x in s.ray_cast(o, d, 50.0)],
+           ground=s.ground_z(o[:, :2]).tolist(), hag=s.height_above_ground(o).tolist(),
+           los=s.line_of_sight(o, b).tolist())
+rgb, depth = s.render({cams:?})
+open({rgb:?}, "wb").write(rgb.tobytes()); open({depth:?}, "wb").write(depth.astype("<f4").tobytes())
+res["shape"] = list(rgb.shape)
+print(json.dumps(res))
+"#,
+        site = site_dir.display().to_string(),
+        o = origins,
+        d = dirs,
+        cams = cams.display().to_string(),
+        rgb = out.join("rgb.bin").display().to_string(),
+        depth = out.join("depth.bin").display().to_string(),
+    );
+    let res: serde_json::Value = serde_json::from_str(&common::py(&code)).unwrap();
+    let v3 = |p: &[f64; 3]| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32);
+    // The library answers in f32; JSON carries them as f64 (compared back in f32: serde_json's default float
+    // parser may be one f64 ulp off).
+    let f = |v: &serde_json::Value| v.as_f64().map(|x| x as f32);
+    for (k, (o, d)) in origins.iter().zip(&dirs).enumerate() {
+        let hit = g.ray_cast(v3(o), v3(d).normalize(), 50.0);
+        assert_eq!(f(&res["ray"][k]), hit, "ray {k}");
+        assert_eq!(
+            f(&res["ground"][k]),
+            Some(g.ground_z(o[0] as f32, o[1] as f32))
+        );
+        assert_eq!(f(&res["hag"][k]), Some(g.height_above_ground(v3(o))));
+        let b = [o[0] + 3.0 * d[0], o[1] + 3.0 * d[1], o[2] + 3.0 * d[2]];
+        assert_eq!(
+            res["los"][k].as_bool().unwrap(),
+            g.line_of_sight(v3(o), v3(&b)),
+            "line of sight {k}"
+        );
+    }
+    assert!(res["ray"].as_array().unwrap().iter().any(|x| x.is_f64()));
+    assert_eq!(res["shape"], serde_json::json!([2, 64, 96, 3]));
+    let cli = tmp.join("cli_render");
+    run_ok(
+        swarmtwin()
+            .args(["render", "--site"])
+            .arg(site_dir)
+            .arg("--cameras")
+            .arg(&cams)
+            .arg("-o")
+            .arg(&cli),
+    );
+    let rgb = std::fs::read(out.join("rgb.bin")).unwrap();
+    let depth: Vec<f32> = std::fs::read(out.join("depth.bin"))
+        .unwrap()
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    let n = 96 * 64;
+    for (k, name) in ["a", "b"].iter().enumerate() {
+        let png = image::open(cli.join(format!("rgb/{name}.png")))
+            .unwrap()
+            .to_rgb8();
+        assert!(
+            png.as_raw()[..] == rgb[k * n * 3..(k + 1) * n * 3],
+            "camera {name}: the package's RGB differs from swarmtwin render's"
+        );
+        let dpng = image::open(cli.join(format!("depth/{name}.png")))
+            .unwrap()
+            .to_luma16();
+        let ours = splat_render::image_io::depth_to_u16(&depth[k * n..(k + 1) * n], 0.01);
+        assert!(
+            dpng.as_raw()[..] == ours[..],
+            "camera {name}: the package's depth differs from swarmtwin render's"
+        );
+        assert!(ours.iter().any(|&d| d > 0), "camera {name} sees the site");
+    }
 }
 
 #[test]

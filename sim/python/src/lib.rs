@@ -590,7 +590,7 @@ impl Site {
                 "origins and directions must have the same number of rows",
             ));
         }
-        if !(max_distance > 0.0) {
+        if max_distance.is_nan() || max_distance <= 0.0 {
             return Err(value_error("max_distance must be positive"));
         }
         let g = &self.geometry;
