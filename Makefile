@@ -11,9 +11,11 @@ APT_PACKAGES := mesa-vulkan-drivers libvulkan1 vulkan-tools fonts-dejavu-core li
 export XDG_RUNTIME_DIR ?= /tmp/swarmtwin-runtime-$(shell id -u)
 
 AIRSIM_VENV := .venv-airsim
+SB3_VENV := .venv-sb3
+PEER_OUT ?= out/sb3_peer
 COSYS_VENV := .venv-cosys
 
-.PHONY: setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim clients clean runtime-dir
+.PHONY: sb3-peer setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim clients clean runtime-dir
 
 setup: apt venv build package
 
@@ -79,6 +81,21 @@ VALIDATE_CAMERA ?= --camera-size 128x72 --perception-hz 0.25
 validate: setup runtime-dir
 	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA)
 
+# The peer learner (not part of `make test`: CPU torch is large): Stable-Baselines3 PPO with its defaults on
+# swarmtwin/Confrontation-v0 through the package's wheel, beside `train-policy` at its defaults, both evaluated on
+# the same 100 held-out episodes -> $(PEER_OUT)/sb3_peer.json.
+$(SB3_VENV)/.installed:
+	test -x $(SB3_VENV)/bin/python || $(PYTHON) -m venv $(SB3_VENV)
+	$(SB3_VENV)/bin/pip install -q --upgrade pip
+	$(SB3_VENV)/bin/pip install -q torch==2.15.0 stable-baselines3==2.9.2
+	touch $@
+
+sb3-peer: build wheel $(SB3_VENV)/.installed runtime-dir
+	$(SB3_VENV)/bin/pip install -q --force-reinstall target/wheels/swarmtwin-0.1.0-cp311-abi3-*.whl
+	rm -rf $(PEER_OUT)/ours   # both learners train in the same hour: ours again too
+	$(BIN) train-policy fission_fusion -o $(PEER_OUT)/ours
+	$(SB3_VENV)/bin/python sim/python/benchmarks/sb3_peer.py -o $(PEER_OUT) --ours $(PEER_OUT)/ours
+
 lint:
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets --locked -- -D warnings
@@ -107,4 +124,4 @@ test-airsim: build clients runtime-dir
 test: setup lint test-rust test-python test-package test-airsim
 
 clean:
-	rm -rf target $(VENV) $(AIRSIM_VENV) $(COSYS_VENV) out
+	rm -rf target $(VENV) $(AIRSIM_VENV) $(COSYS_VENV) $(SB3_VENV) out

@@ -250,13 +250,13 @@ fn rust_env_speeds(scenario: &str, envs: usize, min_seconds: f64) -> Result<(f64
 }
 
 /// The Python package against the library it wraps: the vector env (`--envs`, random actions) and the PettingZoo
-/// swarm env (20 agents, random actions) stepped from Python vs the same Rust calls alone.
+/// swarm env (20 agents, random actions) stepped from Python vs the same Rust calls alone, `--min-seconds` each,
+/// in 3 interleaved rounds (medians).
 fn bench_python(a: &Args) -> Result<()> {
     let python = crate::python::interpreter()?;
     crate::python::check(&python, "swarmtwin, gymnasium, pettingzoo")?;
     let scenario = a.scenarios.first().map_or("fission_fusion", |s| s.as_str());
     for &envs in &a.envs {
-        let (rust_vec, rust_swarm) = rust_env_speeds(scenario, envs, a.min_seconds)?;
         let code = format!(
             r#"
 import json, time, numpy as np, gymnasium, swarmtwin
@@ -272,37 +272,63 @@ p = swarm_v0.parallel_env(scenario="{scenario}"); p.reset(seed=0)
 t = time.perf_counter(); k = 0
 while time.perf_counter() - t < {secs}:
     if not p.agents: p.reset(seed=k)
-    p.step({{ag: rng.uniform(-1, 1, 3).astype(np.float32) for ag in p.agents}}); k += 1
+    a = rng.uniform(-1, 1, (len(p.agents), 3)).astype(np.float32)
+    p.step(dict(zip(p.agents, a))); k += 1
 print(json.dumps(dict(vec=vec, swarm=k / (time.perf_counter() - t), agents=len(p.possible_agents))))
 "#,
             secs = a.min_seconds,
         );
-        let out = std::process::Command::new(&python)
-            .args(["-c", &code])
-            .output()
-            .with_context(|| format!("running {}", python.display()))?;
-        if !out.status.success() {
-            bail!(
-                "the Python benchmark failed: {}",
-                String::from_utf8_lossy(&out.stderr)
-            );
+        let run_python = || -> Result<serde_json::Value> {
+            let out = std::process::Command::new(&python)
+                .args(["-c", &code])
+                .output()
+                .with_context(|| format!("running {}", python.display()))?;
+            if !out.status.success() {
+                bail!(
+                    "the Python benchmark failed: {}",
+                    String::from_utf8_lossy(&out.stderr)
+                );
+            }
+            Ok(serde_json::from_slice(&out.stdout)?)
+        };
+        // Rounds of Rust then Python, interleaved (this machine's speed drifts over minutes): medians of 3.
+        let (mut rv, mut rs, mut pv, mut ps) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut agents = serde_json::Value::Null;
+        for _ in 0..3 {
+            let (v, s) = rust_env_speeds(scenario, envs, a.min_seconds)?;
+            rv.push(v);
+            rs.push(s);
+            let py = run_python()?;
+            pv.push(py["vec"].as_f64().unwrap_or(f64::NAN));
+            ps.push(py["swarm"].as_f64().unwrap_or(f64::NAN));
+            agents = py["agents"].clone();
         }
-        let py: serde_json::Value = serde_json::from_slice(&out.stdout)?;
-        let f = |k: &str| py[k].as_f64().unwrap_or(f64::NAN);
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (rust_vec, rust_swarm, py_vec, py_swarm) = (
+            median(&mut rv),
+            median(&mut rs),
+            median(&mut pv),
+            median(&mut ps),
+        );
         let rows = [
             serde_json::json!({
                 "env": "swarmtwin/Confrontation-v0 (make_vec)",
                 "envs": envs,
-                "python_env_steps_per_second": f("vec"),
+                "python_env_steps_per_second": py_vec,
                 "rust_env_steps_per_second": rust_vec,
-                "python_overhead": rust_vec / f("vec") - 1.0,
+                "python_overhead": rust_vec / py_vec - 1.0,
+                "runs": 3,
             }),
             serde_json::json!({
                 "env": "swarm_v0.parallel_env",
-                "agents": py["agents"],
-                "python_steps_per_second": f("swarm"),
+                "agents": agents,
+                "python_steps_per_second": py_swarm,
                 "rust_steps_per_second": rust_swarm,
-                "python_overhead": rust_swarm / f("swarm") - 1.0,
+                "python_overhead": rust_swarm / py_swarm - 1.0,
+                "runs": 3,
             }),
         ];
         for r in rows {

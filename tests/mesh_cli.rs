@@ -373,6 +373,12 @@ res = dict(ray=[None if not np.isfinite(x) else float(x) for x in s.ray_cast(o, 
 rgb, depth = s.render({cams:?})
 open({rgb:?}, "wb").write(rgb.tobytes()); open({depth:?}, "wb").write(depth.astype("<f4").tobytes())
 res["shape"] = list(rgb.shape)
+from swarmtwin.envs import ConfrontationEnv
+e = ConfrontationEnv(site={site:?}, render_mode="rgb_array", render_size=(64, 48))
+e.reset(seed=0)
+top = e._env.top_view(64, 48)
+cam = e.render()
+res["camera_frame"] = [list(cam.shape), bool((cam != top).any()), int(cam.max())]
 print(json.dumps(res))
 "#,
         site = site_dir.display().to_string(),
@@ -404,6 +410,10 @@ print(json.dumps(res))
     }
     assert!(res["ray"].as_array().unwrap().iter().any(|x| x.is_f64()));
     assert_eq!(res["shape"], serde_json::json!([2, 64, 96, 3]));
+    // The environment in this site renders its sub-swarm's camera (the splats seen), not the top view.
+    assert_eq!(res["camera_frame"][0], serde_json::json!([48, 64, 3]));
+    assert_eq!(res["camera_frame"][1], true, "{}", res["camera_frame"]);
+    assert!(res["camera_frame"][2].as_u64().unwrap() > 0);
     let cli = tmp.join("cli_render");
     run_ok(
         swarmtwin()

@@ -126,7 +126,10 @@ fn cameras_json_trajectories_and_meshes() {
     )
     .unwrap();
     let out = d.path().join("json");
-    run_ok(&mut render(&root.join("splats.ply"), &cams, &out));
+    // Run as a user would outside `make`, with no runtime folder: Mesa must not complain about it.
+    let o = run_ok(render(&root.join("splats.ply"), &cams, &out).env_remove("XDG_RUNTIME_DIR"));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!stderr.contains("XDG_RUNTIME_DIR"), "{stderr}");
     let r = report(&out);
     assert_eq!(r["frames"], 2);
     assert_eq!(r["sizes"], serde_json::json!([[48, 32], [96, 64]]));

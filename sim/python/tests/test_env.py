@@ -143,3 +143,19 @@ def test_a_site_without_site_toml_gives_the_cli_message(tmp_path):
         ConfrontationEnv(site=tmp_path / "missing")
     with pytest.raises(ValueError, match="swarmtwin mesh"):
         swarmtwin.Site(tmp_path)
+
+
+def test_import_gives_mesa_a_runtime_folder():
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "XDG_RUNTIME_DIR"}
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, "-c", "import os, swarmtwin; d = os.environ['XDG_RUNTIME_DIR']; "
+         "print(os.path.isdir(d), oct(os.stat(d).st_mode & 0o777))"],
+        capture_output=True, text=True, env=env,
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["True", "0o700"]

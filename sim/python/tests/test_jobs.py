@@ -75,3 +75,20 @@ def test_ctrl_c_returns_promptly():
     assert p.returncode == 3, err
     assert time.time() - sent < 5, "control came back within seconds"
     assert "interrupted" in out
+
+
+def test_a_trained_policy_acts_from_python_as_the_cli_flies_it(tmp_path, swarmtwin_bin):
+    d = tmp_path / "pol"
+    subprocess.run([swarmtwin_bin, "train-policy", "fission_fusion", "-o", d, "--steps", "4096", "--envs", "2"],
+                   check=True, capture_output=True)
+    pol = swarmtwin.Policy(d)
+    assert pol.scenario == "fission_fusion"
+    obs = np.zeros(swarmtwin.OBS_DIM, np.float32)
+    a = pol.act(obs)
+    assert a.shape == (3,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
+    batch, _ = pol.predict(np.stack([obs, obs + 0.5]))
+    assert batch.shape == (2, 3) and np.array_equal(batch[0], a)
+    with pytest.raises(ValueError, match="expected 20 values"):
+        pol.act(np.zeros(5, np.float32))
+    with pytest.raises(ValueError, match="policy.json"):
+        swarmtwin.Policy(tmp_path)

@@ -38,6 +38,7 @@ _runtime_dir()
 from . import _native  # noqa: E402
 from ._jobs import simulate, validate  # noqa: E402
 from ._site import Site  # noqa: E402
+from ._policy import Policy  # noqa: E402
 from ._native import OBS_DIM, REWARD_TERMS, UAV_OBS_DIM  # noqa: E402
 
 __version__ = _native.__version__
@@ -48,6 +49,7 @@ __all__ = [
     "OBS_DIM",
     "REWARD_TERMS",
     "UAV_OBS_DIM",
+    "Policy",
     "Site",
     "scenario_config",
     "simulate",

@@ -3,6 +3,7 @@ from typing import Any
 
 from . import envs as envs
 from . import swarm_v0 as swarm_v0
+from ._policy import Policy as Policy
 from ._site import Site as Site
 
 BUILTIN_SCENARIOS: tuple[str, ...]

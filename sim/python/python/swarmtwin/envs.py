@@ -51,6 +51,12 @@ def as_actions(action: Any, shape: tuple[int, ...], what: str = "action") -> np.
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
+def check_render_mode(mode: str | None, metadata: dict) -> None:
+    """``ValueError`` unless ``mode`` is None or one of ``metadata["render_modes"]``."""
+    if mode is not None and mode not in metadata["render_modes"]:
+        raise ValueError(f"render_mode {mode!r}: use one of {metadata['render_modes']} or None")
+
+
 def _seed_base(seed: int | None, np_random: np.random.Generator) -> int:
     if seed is None:
         return int(np_random.integers(0, 2**63 - 1))
@@ -80,8 +86,7 @@ class ConfrontationEnv(gymnasium.Env):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (256, 256),
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r}: use one of {self.metadata['render_modes']} or None")
+        check_render_mode(render_mode, self.metadata)
         site_path = None if site is None else os.fspath(site)
         self._env = _native.Confrontation(os.fspath(scenario), config_json(config), site_path)
         self.scenario = os.fspath(scenario)

@@ -29,7 +29,7 @@ from pettingzoo import ParallelEnv
 
 from . import _native
 from ._jobs import config_json
-from .envs import as_actions
+from .envs import as_actions, check_render_mode
 
 
 def parallel_env(**kwargs: Any) -> "SwarmParallelEnv":
@@ -58,8 +58,7 @@ class SwarmParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (256, 256),
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r}: use one of {self.metadata['render_modes']} or None")
+        check_render_mode(render_mode, self.metadata)
         self._swarm = _native.Swarm(
             os.fspath(scenario), config_json(config), None if site is None else os.fspath(site)
         )
@@ -80,9 +79,9 @@ class SwarmParallelEnv(ParallelEnv):
         return spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
 
     def _infos(self) -> dict[str, dict]:
-        g = self._swarm.groups()
+        g = self._swarm.groups().tolist()
         t = self._swarm.time()
-        return {a: {"group": int(g[i]), "t": t} for a, i in ((a, self._index[a]) for a in self.agents)}
+        return {a: {"group": g[i], "t": t} for i, a in enumerate(self.possible_agents)}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
@@ -101,21 +100,31 @@ class SwarmParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() with no live agents: call reset() first (the episode ended or never began)")
-        ids: list[int] = []
-        rows: list[np.ndarray] = []
-        for agent, action in actions.items():
-            i = self._index.get(agent)
-            if i is None:
-                raise ValueError(f"unknown agent {agent!r}: agents are uav_0 .. uav_{len(self.possible_agents) - 1}")
-            ids.append(i)
-            rows.append(as_actions(action, (3,), f"action of {agent}"))
-        acts = np.stack(rows) if rows else np.zeros((0, 3), dtype=np.float32)
+        index = self._index
+        try:
+            ids = [index[a] for a in actions]
+        except KeyError as e:
+            raise ValueError(
+                f"unknown agent {e.args[0]!r}: agents are uav_0 .. uav_{len(self.possible_agents) - 1}"
+            ) from None
+        if ids:
+            try:
+                acts = np.asarray(list(actions.values()))
+            except ValueError:
+                acts = None
+            if acts is None or acts.shape != (len(ids), 3):
+                for agent, action in actions.items():
+                    as_actions(action, (3,), f"action of {agent}")  # names the agent whose action is wrong
+            acts = as_actions(acts, (len(ids), 3), "actions")
+        else:
+            acts = np.zeros((0, 3), dtype=np.float32)
         obs, rewards, truncated = self._swarm.step(ids, acts)
-        live = self.agents
-        observations = {a: obs[self._index[a]] for a in live}
-        rew = {a: float(rewards[self._index[a]]) for a in live}
-        terminations = {a: False for a in live}
-        truncations = {a: bool(truncated) for a in live}
+        live = self.agents  # every UAV lives until the end: agent i is row i
+        r = rewards.tolist()
+        observations = dict(zip(live, obs))
+        rew = dict(zip(live, r))
+        terminations = dict.fromkeys(live, False)
+        truncations = dict.fromkeys(live, bool(truncated))
         infos = self._infos()
         if truncated:
             self.agents = []
