@@ -30,8 +30,9 @@ apt:
 
 venv: $(VENV)/.installed
 
-# Both Python stages in one environment: recon/ (stage 1, pycolmap) and sim/site_mesh/ (stage 4, open3d, trimesh).
-$(VENV)/.installed: recon/pyproject.toml sim/site_mesh/pyproject.toml
+# Both Python stages in one environment: recon/ (stage 1, pycolmap) and sim/site_mesh/ (stage 4, open3d, trimesh),
+# and maturin for the package (`make package`).
+$(VENV)/.installed: recon/pyproject.toml sim/site_mesh/pyproject.toml sim/python/pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e "recon[test]" -e "sim/site_mesh[test]" maturin==1.16.0
