@@ -376,9 +376,12 @@ res["shape"] = list(rgb.shape)
 from swarmtwin.envs import ConfrontationEnv
 e = ConfrontationEnv(site={site:?}, render_mode="rgb_array", render_size=(64, 48))
 e.reset(seed=0)
-top = e._env.top_view(64, 48)
 cam = e.render()
-res["camera_frame"] = [list(cam.shape), bool((cam != top).any()), int(cam.max())]
+(x, y, z), psi = e._env.agent_poses()[0]
+p = np.deg2rad(20.0)
+look = [x + np.cos(psi) * np.cos(p), y + np.sin(psi) * np.cos(p), z - np.sin(p)]
+ref, _ = s.render([dict(width=64, height=48, fov_deg=90.0, position=[x, y, z], look_at=look)])
+res["camera_frame"] = [list(cam.shape), bool(np.array_equal(cam, ref[0]))]
 print(json.dumps(res))
 "#,
         site = site_dir.display().to_string(),
@@ -410,10 +413,10 @@ print(json.dumps(res))
     }
     assert!(res["ray"].as_array().unwrap().iter().any(|x| x.is_f64()));
     assert_eq!(res["shape"], serde_json::json!([2, 64, 96, 3]));
-    // The environment in this site renders its sub-swarm's camera (the splats seen), not the top view.
+    // The environment in this site renders its sub-swarm's first UAV's camera (20 degrees below its heading),
+    // not the top view.
     assert_eq!(res["camera_frame"][0], serde_json::json!([48, 64, 3]));
     assert_eq!(res["camera_frame"][1], true, "{}", res["camera_frame"]);
-    assert!(res["camera_frame"][2].as_u64().unwrap() > 0);
     let cli = tmp.join("cli_render");
     run_ok(
         swarmtwin()
