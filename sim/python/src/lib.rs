@@ -552,6 +552,21 @@ fn points<'py>(a: &PyReadonlyArray2<'py, f64>, cols: usize, what: &str) -> PyRes
     Ok(v)
 }
 
+/// `f` of every row of an `(N, cols)` array, as an `(N,)` array.
+fn per_row<'py, T: numpy::Element>(
+    py: Python<'py>,
+    a: &PyReadonlyArray2<'py, f64>,
+    cols: usize,
+    what: &str,
+    f: impl Fn(&[f64]) -> T,
+) -> PyResult<Bound<'py, PyArray1<T>>> {
+    let p = points(a, cols, what)?;
+    Ok(PyArray1::from_vec(
+        py,
+        p.chunks_exact(cols).map(f).collect(),
+    ))
+}
+
 fn v3(c: &[f64]) -> glam::Vec3 {
     glam::Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32)
 }
@@ -613,12 +628,9 @@ impl Site {
         py: Python<'py>,
         xy: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let p = points(&xy, 2, "xy")?;
-        let out: Vec<f64> = p
-            .chunks_exact(2)
-            .map(|c| self.geometry.ground_z(c[0] as f32, c[1] as f32) as f64)
-            .collect();
-        Ok(PyArray1::from_vec(py, out))
+        per_row(py, &xy, 2, "xy", |c| {
+            self.geometry.ground_z(c[0] as f32, c[1] as f32) as f64
+        })
     }
 
     /// Height of each point above `ground_z`.
@@ -627,12 +639,9 @@ impl Site {
         py: Python<'py>,
         points_: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let p = points(&points_, 3, "points")?;
-        let out: Vec<f64> = p
-            .chunks_exact(3)
-            .map(|c| self.geometry.height_above_ground(v3(c)) as f64)
-            .collect();
-        Ok(PyArray1::from_vec(py, out))
+        per_row(py, &points_, 3, "points", |c| {
+            self.geometry.height_above_ground(v3(c)) as f64
+        })
     }
 
     /// Whether nothing blocks the straight line between each `a` and `b`.
