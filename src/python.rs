@@ -114,6 +114,14 @@ pub fn run_stage(mut cmd: Command, log_path: &Path, echo: bool, what: &str) -> R
     };
     let mut error: Option<Value> = None;
     for line in BufReader::new(child.stdout.take().expect("piped")).lines() {
+        if crate::interrupt::requested() {
+            let _ = child.kill();
+            let _ = child.wait();
+            bail!(
+                "interrupted: the {what} stage was stopped (its log: {})",
+                log_path.display()
+            );
+        }
         let line = line.with_context(|| format!("reading the {what} stage's output"))?;
         let Ok(ev) = serde_json::from_str::<Value>(&line) else {
             writeln!(log, "{line}").ok();

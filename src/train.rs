@@ -117,6 +117,7 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         &SiteRun {
             resume: a.resume,
             save_eval_renders: a.save_eval_renders,
+            stop: Some(crate::interrupt::requested),
         },
         &mut |r| {
             if !estimated && r.step >= ESTIMATE_AFTER_STEPS && r.steps_per_second > 0.0 {

@@ -49,6 +49,7 @@ pub fn synthetic_run(
             checkpoint: None,
             resume: None,
             stop_after: None,
+            stop: None,
         },
         &mut |_| {},
     )?;

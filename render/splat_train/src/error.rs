@@ -4,6 +4,10 @@ use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
+    #[error(
+        "training interrupted after step {step}; the last checkpoint is {checkpoint} (resume with --resume)"
+    )]
+    Interrupted { step: u32, checkpoint: String },
     #[error("config field `{field}`: {why}")]
     Config { field: &'static str, why: String },
     #[error(

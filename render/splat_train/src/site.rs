@@ -22,6 +22,8 @@ pub struct SiteRun {
     pub resume: bool,
     /// Write held-out renders next to their photos.
     pub save_eval_renders: bool,
+    /// Asked after every step; `true` interrupts training ([`crate::trainer::RunFiles::stop`]).
+    pub stop: Option<fn() -> bool>,
 }
 
 fn write_side_by_side(path: &Path, view: &View, render: &[Vec3]) -> Result<(), TrainError> {
@@ -139,6 +141,7 @@ pub fn train_site(
             checkpoint: Some(ckpt.clone()),
             resume,
             stop_after: None,
+            stop: run.stop,
         },
         progress,
     )?;

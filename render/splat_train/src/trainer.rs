@@ -104,6 +104,9 @@ pub struct RunFiles {
     pub resume: Option<checkpoint::Checkpoint>,
     /// Stop after this step as if the process were killed there (tests of resuming).
     pub stop_after: Option<u32>,
+    /// Asked after every step: `true` ends training with [`TrainError::Interrupted`] (Ctrl-C from the Python
+    /// package); the last checkpoint stays for `--resume`.
+    pub stop: Option<fn() -> bool>,
 }
 
 fn strategy(cfg: &TrainConfig) -> Box<dyn Strategy> {
@@ -497,6 +500,12 @@ pub fn train(
         });
         if files.stop_after == Some(step) {
             break;
+        }
+        if files.stop.is_some_and(|stop| stop()) {
+            return Err(TrainError::Interrupted {
+                step,
+                checkpoint: last_good,
+            });
         }
     }
     Ok(TrainResult {

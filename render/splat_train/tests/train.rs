@@ -42,6 +42,7 @@ fn none() -> RunFiles {
         checkpoint: None,
         resume: None,
         stop_after: None,
+        stop: None,
     }
 }
 
@@ -169,6 +170,32 @@ fn a_killed_run_resumed_from_its_checkpoint_equals_the_uninterrupted_run() {
     }
 }
 
+#[test]
+fn a_stop_request_ends_training_naming_the_checkpoint() {
+    let ctx = gpu();
+    let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 2).unwrap();
+    let cfg = small_config(70);
+    fn stop() -> bool {
+        true
+    }
+    let files = RunFiles {
+        checkpoint: None,
+        resume: None,
+        stop_after: None,
+        stop: Some(stop),
+    };
+    let mut steps = 0;
+    let e = train(&ctx, &cfg, &data, init, files, &mut |_| steps += 1)
+        .err()
+        .expect("interrupted");
+    assert_eq!(steps, 1, "it stops after the first step");
+    assert!(
+        matches!(e, splat_train::TrainError::Interrupted { step: 1, .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("--resume"), "{e}");
+}
+
 fn resume_equals_uninterrupted(device: OptimizerDevice) {
     let ctx = gpu();
     let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 2).unwrap();
@@ -189,6 +216,7 @@ fn resume_equals_uninterrupted(device: OptimizerDevice) {
         checkpoint: Some(ckpt.clone()),
         resume: None,
         stop_after: Some(55),
+        stop: None,
     };
     train(&ctx, &cfg, &data, init.clone(), files, &mut |_| {}).unwrap();
     let c = checkpoint::load(&ckpt).unwrap();
@@ -197,6 +225,7 @@ fn resume_equals_uninterrupted(device: OptimizerDevice) {
         checkpoint: Some(ckpt.clone()),
         resume: Some(c),
         stop_after: None,
+        stop: None,
     };
     let resumed = train(&ctx, &cfg, &data, init, files, &mut |_| {}).unwrap();
     assert_eq!(resumed.steps_run, 30);
@@ -232,6 +261,7 @@ fn non_finite_stops(device: OptimizerDevice) {
         checkpoint: Some(ckpt.clone()),
         resume: None,
         stop_after: None,
+        stop: None,
     };
     let err = match train(&ctx, &cfg, &data, init, files, &mut |_| {}) {
         Err(e) => e,
