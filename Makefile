@@ -38,8 +38,11 @@ $(VENV)/.installed: recon/pyproject.toml sim/site_mesh/pyproject.toml sim/python
 	$(PY) -m pip install -q -e "recon[test]" -e "sim/site_mesh[test]" maturin==1.16.0
 	touch $@
 
+# The CLI and the package's extension in one invocation, so both are built with one set of dependency features:
+# `maturin` (make package) and `cargo test --workspace` then reuse every compiled dependency (built apart, the
+# extension's numpy/pyo3 would turn on default features of num-complex and friends and recompile nalgebra, candle).
 build:
-	cargo build --release --locked
+	cargo build --release --locked -p swarmtwin -p swarmtwin-python
 
 # The Python package `swarmtwin` (sim/python: the pyo3 extension, abi3 for CPython >= 3.11, and its Gymnasium /
 # PettingZoo wrappers), built in release and installed editable into .venv with its pinned dependencies. Cargo
