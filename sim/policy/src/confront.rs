@@ -65,13 +65,7 @@ impl Confrontation {
             ),
             ("fusion_time_s", s.and_then(|s| s.t_fusion).unwrap_or(nan)),
             ("path_since_fission", s.map_or(nan, |s| s.centroid_path)),
-            (
-                "min_parent_distance",
-                w.disturbances
-                    .iter()
-                    .map(|d| d.min_parent_distance)
-                    .fold(f64::INFINITY, f64::min),
-            ),
+            ("min_parent_distance", w.min_parent_distance()),
             ("collisions", w.uav_collisions as f64),
             ("site_collisions", w.site_collisions as f64),
         ]

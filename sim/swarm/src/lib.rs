@@ -16,6 +16,7 @@ mod error;
 pub mod fission;
 pub mod grid;
 pub mod guidance;
+pub mod links;
 pub mod metrics;
 pub mod output;
 pub mod perception;

@@ -341,11 +341,7 @@ impl Summary {
                 .iter()
                 .map(|m| m.min_height_above_ground)
                 .fold(f64::INFINITY, f64::min),
-            min_parent_distance_m: w
-                .disturbances
-                .iter()
-                .map(|d| d.min_parent_distance)
-                .fold(f64::INFINITY, f64::min),
+            min_parent_distance_m: w.min_parent_distance(),
             parent_size,
             path_length_m: last.map_or(0.0, |m| m.path_length),
             polarization_before_fission,

@@ -18,8 +18,8 @@ use crate::disturbance::{Disturbance, DisturbanceModel};
 use crate::fission::{Event, Phase, Subswarm};
 use crate::grid::dist2;
 use crate::guidance::{GuidanceView, SubswarmGuidance};
+use crate::links::UavLinks;
 use crate::perception::{CameraPerception, Sensor};
-use crate::step::communicate::UavLinks;
 use crate::threats::{Threat, ThreatSource};
 
 pub struct Uav {
@@ -254,6 +254,14 @@ impl World {
             .filter(|u| u.group == 0)
             .fold((0.0, 0usize), |(s, n), u| (s + u.sinr, n + 1));
         if n == 0 { 0.0 } else { sum / n as f64 }
+    }
+
+    /// The closest any disturbance has come to the parent's centroid so far (infinite without disturbances).
+    pub fn min_parent_distance(&self) -> f64 {
+        self.disturbances
+            .iter()
+            .map(|d| d.min_parent_distance)
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// UAV–UAV pairs in contact now, as a fraction of all pairs.

@@ -169,12 +169,10 @@ impl Scenario for SeaReconnaissance {
             "time_to_coverage_s".into(),
             g.1.map_or(serde_json::Value::Null, Into::into),
         );
-        let enemy = w
-            .disturbances
-            .iter()
-            .map(|d| d.min_parent_distance)
-            .fold(f64::INFINITY, f64::min);
-        m.insert("enemy_closest_approach_m".into(), enemy.into());
+        m.insert(
+            "enemy_closest_approach_m".into(),
+            w.min_parent_distance().into(),
+        );
         m
     }
 }

@@ -8,24 +8,14 @@ use rand::Rng;
 use rayon::prelude::*;
 use site::Obstacles;
 
-use crate::channel::{Channel, Jamming};
+use crate::channel::Channel;
 use crate::config::{Neighbourhood, Receiver, SimConfig};
 use crate::controller::{norm, sub};
 use crate::grid::Grid;
+use crate::links::UavLinks;
 use crate::step::plan::Plan;
 use crate::step::sense::Sensed;
 use crate::world::Uav;
-
-/// What one UAV heard this step.
-#[derive(Debug, Clone, Default)]
-pub struct UavLinks {
-    /// UAV ids of the neighbours it hears, nearest first.
-    pub heard: Vec<u32>,
-    /// Its nearest group member, heard or not.
-    pub nearest: Option<u32>,
-    /// The jamming it suffers.
-    pub jamming: Jamming,
-}
 
 /// Per UAV (by id) what it hears; sets each UAV's `heard` count and downlink `sinr`.
 pub fn communicate(

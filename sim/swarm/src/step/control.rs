@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 use crate::config::SimConfig;
 use crate::controller::{Inputs, V3, add, desired_velocity, norm, scale, sub, unit};
-use crate::step::communicate::UavLinks;
+use crate::links::UavLinks;
 use crate::step::plan::Plan;
 use crate::step::sense::Sensed;
 use crate::world::Uav;
