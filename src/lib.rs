@@ -47,21 +47,28 @@ pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()>
     std::fs::rename(&tmp, path)
 }
 
-/// Give Mesa's drivers a private runtime folder (`/tmp/swarmtwin-runtime-<uid>`, mode 0700) when
-/// `XDG_RUNTIME_DIR` is unset or not a folder, as the Makefile does: without one every GPU stage prints
-/// "error: XDG_RUNTIME_DIR is invalid or not set in the environment." before working normally. Call first thing
-/// in `main`, before any thread exists (it sets an environment variable).
-#[allow(unsafe_code)]
-pub fn ensure_runtime_dir() {
+/// The private runtime folder Mesa's drivers should get (`/tmp/swarmtwin-runtime-<uid>`, created with mode 0700)
+/// when `XDG_RUNTIME_DIR` is unset or not a folder; None when the one set is fine (or the folder cannot be made).
+/// Without one every GPU stage prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." before
+/// working normally. The CLI sets it with [`ensure_runtime_dir`]; the Python package sets it in `os.environ`.
+pub fn private_runtime_dir() -> Option<PathBuf> {
     use std::os::unix::fs::{MetadataExt, PermissionsExt};
     let ok = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir());
     if ok {
-        return;
+        return None;
     }
     let uid = std::fs::metadata("/proc/self").map_or(0, |m| m.uid());
     let dir = std::env::temp_dir().join(format!("swarmtwin-runtime-{uid}"));
-    if std::fs::create_dir_all(&dir).is_ok() {
-        let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+    std::fs::create_dir_all(&dir).ok()?;
+    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).ok()?;
+    Some(dir)
+}
+
+/// Set `XDG_RUNTIME_DIR` to [`private_runtime_dir`] when needed, as the Makefile does. Call first thing in
+/// `main`, before any thread exists (it sets an environment variable).
+#[allow(unsafe_code)]
+pub fn ensure_runtime_dir() {
+    if let Some(dir) = private_runtime_dir() {
         // SAFETY: called by `main` before it starts any thread (see above).
         unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
     }

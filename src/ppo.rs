@@ -64,16 +64,7 @@ fn make_envs(scenario: &str, n: usize) -> Result<Vec<Box<dyn Env>>> {
             .map(|_| Box::new(Pendulum::default()) as Box<dyn Env>)
             .collect());
     }
-    let s = swarm::load(scenario, None)?;
-    let c = s.config();
-    if !c.fission.enabled || c.disturbance.count == 0 {
-        bail!(
-            "scenario {scenario} has no confrontation to learn (fission.enabled = {}, disturbance.count = {}); \
-             enable fission and add disturbances",
-            c.fission.enabled,
-            c.disturbance.count
-        );
-    }
+    Confrontation::check_scenario(swarm::load(scenario, None)?.as_ref())?;
     (0..n)
         .map(|_| -> Result<Box<dyn Env>> {
             Ok(Box::new(Confrontation::new(swarm::load(scenario, None)?)))

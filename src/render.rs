@@ -154,6 +154,23 @@ fn inputs(a: &Args) -> Result<Inputs> {
             mesh: a.mesh.clone(),
         });
     };
+    let f = site_files(dir, a.show_collision_mesh)?;
+    Ok(Inputs {
+        splats: a.splats.clone().unwrap_or(f.splats),
+        cameras: a.cameras.clone().unwrap_or(f.model),
+        mesh: f.collision.or_else(|| a.mesh.clone()),
+    })
+}
+
+/// What a site folder renders: its splats, its sparse model (the default cameras) and, when asked for, its
+/// collision mesh (validated through `site.toml` when `swarmtwin mesh` has run).
+struct SiteFiles {
+    splats: PathBuf,
+    model: PathBuf,
+    collision: Option<PathBuf>,
+}
+
+fn site_files(dir: &Path, show_collision_mesh: bool) -> Result<SiteFiles> {
     let (splats, model, collision) = if site::Site::exists(dir) {
         let s = site::Site::open(dir)?;
         (
@@ -173,19 +190,19 @@ fn inputs(a: &Args) -> Result<Inputs> {
         }
         (splats, dir.join("sparse/0"), None)
     };
-    let mesh = match (a.show_collision_mesh, collision) {
+    let collision = match (show_collision_mesh, collision) {
         (true, Some(c)) => Some(c),
         (true, None) => bail!(
             "site {} has no collision mesh yet: run `swarmtwin mesh {}`",
             dir.display(),
             dir.display()
         ),
-        (false, _) => a.mesh.clone(),
+        (false, _) => None,
     };
-    Ok(Inputs {
-        splats: a.splats.clone().unwrap_or(splats),
-        cameras: a.cameras.clone().unwrap_or(model),
-        mesh,
+    Ok(SiteFiles {
+        splats,
+        model,
+        collision,
     })
 }
 
@@ -259,15 +276,8 @@ impl Scene {
     /// The scene of a site folder: its splats (validated through `site.toml` when `swarmtwin mesh` has run),
     /// with its collision mesh drawn when `show_collision_mesh`.
     pub fn of_site(dir: &Path, show_collision_mesh: bool) -> Result<Self> {
-        let a = Args {
-            splats: None,
-            site: Some(dir.to_path_buf()),
-            show_collision_mesh,
-            cameras: Some(PathBuf::new()),
-            ..Args::fly_through(PathBuf::new(), PathBuf::new(), PathBuf::new(), 1, 1)
-        };
-        let inp = inputs(&a)?;
-        Self::open(&inp.splats, inp.mesh.as_deref())
+        let f = site_files(dir, show_collision_mesh)?;
+        Self::open(&f.splats, f.collision.as_deref())
     }
 
     pub fn adapter_description(&self) -> String {

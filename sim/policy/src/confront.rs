@@ -29,6 +29,19 @@ pub struct Confrontation {
 }
 
 impl Confrontation {
+    /// Refuse a scenario without fission or disturbances: it has no confrontation phase to learn or step.
+    pub fn check_scenario(scenario: &dyn Scenario) -> Result<(), crate::PolicyError> {
+        let c = scenario.config();
+        if !c.fission.enabled || c.disturbance.count == 0 {
+            return Err(crate::PolicyError::NoConfrontation {
+                scenario: scenario.name().to_string(),
+                fission_enabled: c.fission.enabled,
+                disturbances: c.disturbance.count,
+            });
+        }
+        Ok(())
+    }
+
     /// Over the open world (the ground plane), where policies are trained.
     pub fn new(scenario: Box<dyn Scenario>) -> Self {
         Self::with_obstacles(scenario, Arc::new(GroundPlane::default()))

@@ -26,6 +26,15 @@ pub enum PolicyError {
         used_obs: usize,
         used_act: usize,
     },
+    #[error(
+        "scenario {scenario} has no confrontation to learn (fission.enabled = {fission_enabled}, \
+         disturbance.count = {disturbances}); enable fission and add disturbances"
+    )]
+    NoConfrontation {
+        scenario: String,
+        fission_enabled: bool,
+        disturbances: usize,
+    },
     #[error(transparent)]
     Sim(#[from] swarm::SimError),
     #[error("the figure {path} could not be drawn: {message}")]

@@ -1,6 +1,6 @@
 """Your own policy for one sub-swarm in the PettingZoo swarm environment: every UAV of the first sub-swarm that
 splits off flies 0.3 v_max further from the parent than the fission-fusion controller asks; every other UAV
-flies the controller alone (no action). Prints the closest a disturbance came to the parent.
+flies the controller alone (no action). Prints which sub-swarm it drove and when the episode ended.
 
     .venv/bin/python sim/python/examples/subswarm_policy.py
 """
@@ -24,4 +24,5 @@ while env.agents:
             if n > 1e-6:
                 actions[agent] = (0.3 * away / n).astype(np.float32)
     obs, rewards, terminations, truncations, infos = env.step(actions)
-print(f"drove sub-swarm {mine}; the episode ran to t = {env._swarm.time():.0f} s")
+t_end = next(iter(infos.values()))["t"]
+print(f"drove sub-swarm {mine}; the episode ran to t = {t_end:.0f} s")

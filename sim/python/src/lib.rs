@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use clap::Parser;
-use numpy::ndarray::{Array1, Array2};
+use numpy::ndarray::Array2;
 use numpy::{
     PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyUntypedArrayMethods,
@@ -38,10 +38,14 @@ fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
         .unwrap_or_else(|| "a panic without a message".into())
 }
 
+/// A panic's payload as `RuntimeError` with its message.
+fn panic_error(p: Box<dyn std::any::Any + Send>) -> PyErr {
+    PyRuntimeError::new_err(format!("swarmtwin: {}", panic_message(p)))
+}
+
 /// Run `f`, turning a panic into `RuntimeError` with its message.
 fn guard<T>(f: impl FnOnce() -> T) -> PyResult<T> {
-    std::panic::catch_unwind(AssertUnwindSafe(f))
-        .map_err(|p| PyRuntimeError::new_err(format!("swarmtwin: {}", panic_message(p))))
+    std::panic::catch_unwind(AssertUnwindSafe(f)).map_err(panic_error)
 }
 
 /// Run a long job with the GIL released on a worker thread while this (the caller's) thread checks for signals
@@ -73,10 +77,7 @@ fn interruptible<T: Send>(
             match r {
                 Ok(Ok(v)) => Ok(v),
                 Ok(Err(e)) => Err(job_error(e)),
-                Err(p) => Err(PyRuntimeError::new_err(format!(
-                    "swarmtwin: {}",
-                    panic_message(p)
-                ))),
+                Err(p) => Err(panic_error(p)),
             }
         })
     })
@@ -109,14 +110,7 @@ fn obstacles(site: Option<PathBuf>) -> PyResult<Arc<dyn Obstacles>> {
 
 fn confronting_scenario(name: &str, config: Option<&str>) -> PyResult<Box<dyn swarm::Scenario>> {
     let s = scenario(name, config)?;
-    let c = s.config();
-    if !c.fission.enabled || c.disturbance.count == 0 {
-        return Err(value_error(format!(
-            "scenario {name} has no confrontation (fission.enabled = {}, disturbance.count = {}); enable fission \
-             and add disturbances",
-            c.fission.enabled, c.disturbance.count
-        )));
-    }
+    policy::Confrontation::check_scenario(s.as_ref()).map_err(value_error)?;
     Ok(s)
 }
 
@@ -135,10 +129,6 @@ fn check_actions(a: &[f32], rows: usize, what: &str) -> PyResult<()> {
         )));
     }
     Ok(())
-}
-
-fn obs_array<'py>(py: Python<'py>, obs: Vec<f32>) -> Bound<'py, PyArray1<f32>> {
-    PyArray1::from_vec(py, obs)
 }
 
 /// The confrontation phase as one environment (`train-policy`'s): one sub-swarm, from its fission until it
@@ -171,7 +161,7 @@ impl Confrontation {
         let obs = py.detach(|| guard(|| env.reset(seed)))?;
         self.started = true;
         self.done = false;
-        Ok(obs_array(py, obs))
+        Ok(PyArray1::from_vec(py, obs))
     }
 
     /// One step: `(observation, reward, terminated, truncated, [(term, value), ...])`.
@@ -204,7 +194,7 @@ impl Confrontation {
         let s = py.detach(|| guard(|| env.step(&a)))?;
         self.done = s.terminated || s.truncated;
         Ok((
-            obs_array(py, s.obs),
+            PyArray1::from_vec(py, s.obs),
             s.reward,
             s.terminated,
             s.truncated,
@@ -231,10 +221,7 @@ impl Confrontation {
         width: u32,
         height: u32,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let w = self.env.world().ok_or_else(|| {
-            PyRuntimeError::new_err("render() before reset(): call reset() first")
-        })?;
-        top_view(py, w, width, height)
+        top_view(py, self.env.world(), width, height)
     }
 
     /// Position (scene ENU) and heading (rad, from +x toward +y) of every UAV of the agent's sub-swarm.
@@ -253,10 +240,12 @@ impl Confrontation {
 
 fn top_view<'py>(
     py: Python<'py>,
-    w: &swarm::World,
+    w: Option<&swarm::World>,
     width: u32,
     height: u32,
 ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let w =
+        w.ok_or_else(|| PyRuntimeError::new_err("render() before reset(): call reset() first"))?;
     if width < 16 || height < 16 {
         return Err(value_error(format!(
             "top view size {width}x{height}: give at least 16x16"
@@ -411,11 +400,6 @@ impl Swarm {
         self.inner.n_agents()
     }
 
-    #[getter]
-    fn max_steps(&self) -> u64 {
-        self.inner.max_steps()
-    }
-
     /// A new episode from `seed`: observations `n_agents x UAV_OBS_DIM` (float32).
     fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let inner = &mut self.inner;
@@ -426,14 +410,21 @@ impl Swarm {
     }
 
     /// One swarm step: `ids` (UAV ids) with their `actions` (`len(ids) x 3`, in [-1, 1]); returns
-    /// `(observations, rewards, truncated)`.
+    /// `(observations, rewards, groups, time, truncated)`: the step's results and every UAV's group after it
+    /// (what the environment's infos carry), in one call.
     #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         ids: Vec<usize>,
         actions: PyReadonlyArray2<'py, f32>,
-    ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f64>>, bool)> {
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Vec<usize>,
+        f64,
+        bool,
+    )> {
         if !self.started {
             return Err(PyRuntimeError::new_err(
                 "step() before reset(): call reset() first",
@@ -466,9 +457,12 @@ impl Swarm {
             })
         })?;
         self.done = truncated;
+        let (groups, t) = self.groups_and_time()?;
         Ok((
             self.observations(py)?,
             PyArray1::from_vec(py, rewards),
+            groups,
+            t,
             truncated,
         ))
     }
@@ -487,30 +481,13 @@ impl Swarm {
         Ok(PyArray2::from_owned_array(py, arr))
     }
 
-    /// Every UAV's group now (0: the parent swarm; g > 0: sub-swarm g).
-    fn groups<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    /// Every UAV's group now (0: the parent swarm; g > 0: sub-swarm g) and the simulated time (s).
+    fn groups_and_time(&self) -> PyResult<(Vec<usize>, f64)> {
         let w = self
             .inner
             .world()
             .ok_or_else(|| PyRuntimeError::new_err("call reset() first"))?;
-        Ok(PyArray1::from_owned_array(
-            py,
-            Array1::from_iter(w.uavs.iter().map(|u| u.group as i64)),
-        ))
-    }
-
-    /// Simulated time (s).
-    fn time(&self) -> f64 {
-        self.inner.world().map_or(0.0, |w| w.t)
-    }
-
-    /// Every UAV's position (scene ENU) and heading (rad).
-    fn poses(&self) -> PyResult<Vec<([f64; 3], f64)>> {
-        let w = self
-            .inner
-            .world()
-            .ok_or_else(|| PyRuntimeError::new_err("call reset() first"))?;
-        Ok(w.uavs.iter().map(|u| (u.s.position(), u.s.psi)).collect())
+        Ok((w.uavs.iter().map(|u| u.group).collect(), w.t))
     }
 
     fn top_view<'py>(
@@ -519,10 +496,7 @@ impl Swarm {
         width: u32,
         height: u32,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let w = self.inner.world().ok_or_else(|| {
-            PyRuntimeError::new_err("render() before reset(): call reset() first")
-        })?;
-        top_view(py, w, width, height)
+        top_view(py, self.inner.world(), width, height)
     }
 }
 
@@ -893,6 +867,13 @@ fn episode_seed(seed: u64, env: usize, episode: u64) -> u64 {
     policy::env::episode_seed(seed, env, episode)
 }
 
+/// The private runtime folder Mesa needs when `XDG_RUNTIME_DIR` is unset or invalid (the CLI's), else None; the
+/// package puts it into `os.environ` on import, before any GPU context exists.
+#[pyfunction]
+fn private_runtime_dir() -> Option<PathBuf> {
+    swarmtwin::private_runtime_dir()
+}
+
 /// The built-in scenarios.
 #[pyfunction]
 fn builtin_scenarios() -> Vec<&'static str> {
@@ -918,6 +899,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;
+    m.add_function(wrap_pyfunction!(private_runtime_dir, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_config, m)?)?;
     m.add("OBS_DIM", swarm::OBS_DIM)?;
     m.add("UAV_OBS_DIM", swarm::agents::UAV_OBS_DIM)?;

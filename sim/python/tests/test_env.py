@@ -63,15 +63,19 @@ def test_reset_without_seed_moves_on_to_the_next_episode():
 
 
 def test_zero_action_is_the_heuristic():
-    # The PPO's zero action is the heuristic: the episode with zero actions equals the world flown by the
-    # heuristic, whose fission and fusion the metrics name.
+    # The zero action is the heuristic alone: the episode flies the same world as `simulate` with the episode's
+    # Rust seed, so its fission, fusion and closest approach are that run's.
     env = ConfrontationEnv()
-    env.reset(seed=4)
+    _, info0 = env.reset(seed=4)
     while True:
         _, _, te, tr, info = env.step(np.zeros(3, np.float32))
         if te or tr:
             break
-    assert te and info["metrics"]["fusion_time_s"] > info["metrics"]["fission_time_s"]
+    assert te
+    run = swarmtwin.simulate("fission_fusion", seed=info0["rust_seed"])
+    m = info["metrics"]
+    assert (m["fission_time_s"], m["fusion_time_s"]) == (run["fission_time_s"], run["fusion_time_s"])
+    assert m["fusion_time_s"] > m["fission_time_s"]
 
 
 def test_render_top_view():
@@ -100,10 +104,15 @@ def test_bad_actions_raise_value_error(action, match):
         env.step(action)
 
 
-def test_float64_actions_are_accepted():
-    env = ConfrontationEnv()
-    env.reset(seed=0)
-    env.step(np.array([0.1, -0.2, 0.0]))
+def test_float64_and_list_actions_act_as_their_float32_values():
+    a, b, c = ConfrontationEnv(), ConfrontationEnv(), ConfrontationEnv()
+    for e in (a, b, c):
+        e.reset(seed=0)
+    oa = a.step(np.array([0.1, -0.2, 0.0], np.float32))[0]
+    ob = b.step(np.array([0.1, -0.2, 0.0]))[0]
+    oc = c.step([0.1, -0.2, 0])[0]
+    np.testing.assert_array_equal(oa, ob)
+    np.testing.assert_array_equal(oa, oc)
 
 
 def test_step_before_reset_and_after_the_end_say_what_to_call():

@@ -31,16 +31,21 @@ def test_next_step_autoreset_and_each_env_equals_a_single_env():
     rng = np.random.default_rng(1)
     rows = {e: [obs[e].copy()] for e in range(n)}
     ended = {e: None for e in range(n)}
+    end_metrics = {}
     acts = []
     for k in range(120):
         a = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
         acts.append(a)
-        o, r, te, tr, _ = v.step(a)
+        o, r, te, tr, info = v.step(a)
         for e in range(n):
             if ended[e] is None:
                 rows[e].append(o[e].copy())
                 if te[e] or tr[e]:
                     ended[e] = k
+                    assert info["_metrics"][e]
+                    end_metrics[e] = {m: x[e] for m, x in info["metrics"].items()}
+                else:
+                    assert "_metrics" not in info or not info["_metrics"][e]
             elif ended[e] == k - 1:
                 # The step after the end: a reset (reward 0, not done) into episode 1.
                 assert r[e] == 0.0 and not te[e] and not tr[e]
@@ -54,8 +59,10 @@ def test_next_step_autoreset_and_each_env_equals_a_single_env():
     o0, _ = single.reset(seed=9)
     np.testing.assert_array_equal(o0, rows[0][0])
     for k in range(ended[0] + 1):
-        o, *_ = single.step(acts[k][0])
+        o, _, _, _, single_info = single.step(acts[k][0])
         np.testing.assert_array_equal(o, rows[0][k + 1])
+    # The vector env's metrics at the end are the single env's.
+    np.testing.assert_equal(end_metrics[0], single_info["metrics"])
 
 
 def test_same_seed_same_arrays_for_any_thread_count():

@@ -15,27 +15,13 @@ from __future__ import annotations
 
 import os as _os
 
+from . import _native
 
-def _runtime_dir() -> None:
-    # Mesa's drivers print "XDG_RUNTIME_DIR is invalid or not set" without a runtime folder: give them a private
-    # one, as the CLI and the Makefile do (before the extension, and so wgpu, is loaded).
-    d = _os.environ.get("XDG_RUNTIME_DIR")
-    if d and _os.path.isdir(d):
-        return
-    import tempfile
+# Mesa's drivers print "XDG_RUNTIME_DIR is invalid or not set" without a runtime folder: the CLI's private one,
+# set before any GPU context exists.
+if (_d := _native.private_runtime_dir()) is not None:
+    _os.environ["XDG_RUNTIME_DIR"] = _os.fspath(_d)
 
-    path = _os.path.join(tempfile.gettempdir(), f"swarmtwin-runtime-{_os.getuid()}")
-    try:
-        _os.makedirs(path, mode=0o700, exist_ok=True)
-        _os.chmod(path, 0o700)
-    except OSError:
-        return
-    _os.environ["XDG_RUNTIME_DIR"] = path
-
-
-_runtime_dir()
-
-from . import _native  # noqa: E402
 from ._jobs import simulate, validate  # noqa: E402
 from ._site import Site  # noqa: E402
 from ._policy import Policy  # noqa: E402

@@ -57,7 +57,9 @@ def check_render_mode(mode: str | None, metadata: dict) -> None:
         raise ValueError(f"render_mode {mode!r}: use one of {metadata['render_modes']} or None")
 
 
-def _seed_base(seed: int | None, np_random: np.random.Generator) -> int:
+def seed_base(seed: int | None, np_random: np.random.Generator | None) -> int:
+    """The Rust seed an episode chain starts from: ``seed`` itself (checked: a non-negative integer), or without
+    one a draw from ``np_random``."""
     if seed is None:
         return int(np_random.integers(0, 2**63 - 1))
     if not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -102,7 +104,7 @@ class ConfrontationEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if seed is not None or self._base is None:
-            self._base, self._episode = _seed_base(seed, self.np_random), 0
+            self._base, self._episode = seed_base(seed, self.np_random), 0
         else:
             self._episode += 1
         rust_seed = _native.episode_seed(self._base, 0, self._episode)
@@ -148,7 +150,9 @@ class ConfrontationVectorEnv(VectorEnv):
     """``num_envs`` confrontation environments stepped together in Rust threads, the GIL released, arrays
     written by Rust (``gymnasium.make_vec("swarmtwin/Confrontation-v0", num_envs=N)``). Autoreset: Gymnasium
     1.x's default, ``AutoresetMode.NEXT_STEP`` (the step after an episode ended returns the next episode's first
-    observation, reward 0, and ignores that environment's action). Same seed, same arrays, for any thread count
+    observation, reward 0, and ignores that environment's action). ``infos["reward_terms"]`` every step;
+    ``infos["metrics"]`` (with the mask ``infos["_metrics"]``) on the step an episode ends, as the single env's
+    ``info["metrics"]``. Same seed, same arrays, for any thread count
     (``RAYON_NUM_THREADS``). ``reset(seed=s)`` takes one integer: environment ``e`` then flies
     ``episode_seed(s, e, k)`` for its episode ``k``.
     """
@@ -183,11 +187,19 @@ class ConfrontationVectorEnv(VectorEnv):
             self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(seed)
         elif self._np_random is None:
             self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random()
-        base = _seed_base(seed, self._np_random)
+        base = seed_base(seed, self._np_random)
         return self._vec.reset(base), {}
 
     def step(self, actions):
         a = as_actions(actions, (self.num_envs, 3), "actions")
         obs, rew, term, trunc, terms = self._vec.step(a)
         infos: dict[str, Any] = {"reward_terms": {n: terms[:, k] for k, n in enumerate(REWARD_TERMS)}}
+        done = term | trunc
+        if done.any():
+            # Gymnasium's vector info convention: arrays over the envs, and the mask of those that have a value.
+            metrics: dict[str, np.ndarray] = {}
+            for e in np.flatnonzero(done):
+                for k, v in self._vec.episode_metrics(int(e)):
+                    metrics.setdefault(k, np.full(self.num_envs, np.nan))[e] = v
+            infos["metrics"], infos["_metrics"] = metrics, done.copy()
         return obs, rew, term, trunc, infos

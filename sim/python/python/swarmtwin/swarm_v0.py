@@ -29,7 +29,7 @@ from pettingzoo import ParallelEnv
 
 from . import _native
 from ._jobs import config_json
-from .envs import as_actions, check_render_mode
+from .envs import as_actions, check_render_mode, seed_base
 
 
 def parallel_env(**kwargs: Any) -> "SwarmParallelEnv":
@@ -78,24 +78,21 @@ class SwarmParallelEnv(ParallelEnv):
     def action_space(self, agent: str) -> spaces.Box:
         return spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
 
-    def _infos(self) -> dict[str, dict]:
-        g = self._swarm.groups().tolist()
-        t = self._swarm.time()
-        return {a: {"group": g[i], "t": t} for i, a in enumerate(self.possible_agents)}
+    def _infos(self, groups: list[int], t: float) -> dict[str, dict]:
+        return {a: {"group": g, "t": t} for a, g in zip(self.possible_agents, groups)}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
+        # A seed is the episode's Rust seed; without one the next is drawn from the generator it seeded.
         if seed is not None:
-            if not isinstance(seed, (int, np.integer)) or seed < 0:
-                raise ValueError(f"seed must be a non-negative integer, not {seed!r}")
-            self._np_random = np.random.default_rng(int(seed))
-            rust_seed = int(seed)
+            rust_seed = seed_base(seed, None)
+            self._np_random = np.random.default_rng(rust_seed)
         else:
             if self._np_random is None:
                 self._np_random = np.random.default_rng()
-            rust_seed = int(self._np_random.integers(0, 2**63 - 1))
+            rust_seed = seed_base(None, self._np_random)
         obs = self._swarm.reset(rust_seed)
         self.agents = list(self.possible_agents)
-        return {a: obs[i] for i, a in enumerate(self.agents)}, self._infos()
+        return dict(zip(self.agents, obs)), self._infos(*self._swarm.groups_and_time())
 
     def step(self, actions: dict[str, Any]):
         if not self.agents:
@@ -118,14 +115,14 @@ class SwarmParallelEnv(ParallelEnv):
             acts = as_actions(acts, (len(ids), 3), "actions")
         else:
             acts = np.zeros((0, 3), dtype=np.float32)
-        obs, rewards, truncated = self._swarm.step(ids, acts)
+        obs, rewards, groups, t, truncated = self._swarm.step(ids, acts)
         live = self.agents  # every UAV lives until the end: agent i is row i
         r = rewards.tolist()
         observations = dict(zip(live, obs))
         rew = dict(zip(live, r))
         terminations = dict.fromkeys(live, False)
         truncations = dict.fromkeys(live, bool(truncated))
-        infos = self._infos()
+        infos = self._infos(groups, t)
         if truncated:
             self.agents = []
         return observations, rew, terminations, truncations, infos
