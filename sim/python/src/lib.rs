@@ -131,14 +131,43 @@ fn check_actions(a: &[f32], rows: usize, what: &str) -> PyResult<()> {
     Ok(())
 }
 
+/// Where an environment is in its episode: `step()` is allowed between `reset()` and the episode's end.
+#[derive(Default)]
+struct Episode {
+    started: bool,
+    done: bool,
+}
+
+impl Episode {
+    fn check_step(&self) -> PyResult<()> {
+        if !self.started {
+            return Err(PyRuntimeError::new_err(
+                "step() before reset(): call reset() first",
+            ));
+        }
+        if self.done {
+            return Err(PyRuntimeError::new_err(
+                "step() after the episode ended (terminated or truncated): call reset() to start the next one",
+            ));
+        }
+        Ok(())
+    }
+
+    fn reset(&mut self) {
+        *self = Self {
+            started: true,
+            done: false,
+        };
+    }
+}
+
 /// The confrontation phase as one environment (`train-policy`'s): one sub-swarm, from its fission until it
 /// fuses again. `reset(seed)` flies the approach with the heuristic; `step(action)` adds `action · v_max` to
 /// the sub-swarm's navigation.
 #[pyclass(module = "swarmtwin._native")]
 struct Confrontation {
     env: policy::Confrontation,
-    started: bool,
-    done: bool,
+    episode: Episode,
 }
 
 #[pymethods]
@@ -149,8 +178,7 @@ impl Confrontation {
         let s = confronting_scenario(scenario, config)?;
         Ok(Self {
             env: policy::Confrontation::with_obstacles(s, obstacles(site)?),
-            started: false,
-            done: false,
+            episode: Episode::default(),
         })
     }
 
@@ -159,8 +187,7 @@ impl Confrontation {
         use policy::Env;
         let env = &mut self.env;
         let obs = py.detach(|| guard(|| env.reset(seed)))?;
-        self.started = true;
-        self.done = false;
+        self.episode.reset();
         Ok(PyArray1::from_vec(py, obs))
     }
 
@@ -178,21 +205,12 @@ impl Confrontation {
         Vec<(&'static str, f64)>,
     )> {
         use policy::Env;
-        if !self.started {
-            return Err(PyRuntimeError::new_err(
-                "step() before reset(): call reset() first",
-            ));
-        }
-        if self.done {
-            return Err(PyRuntimeError::new_err(
-                "step() after the episode ended (terminated or truncated): call reset() to start the next one",
-            ));
-        }
+        self.episode.check_step()?;
         let a = action.as_slice().map_err(value_error)?.to_vec();
         check_actions(&a, 1, "action")?;
         let env = &mut self.env;
         let s = py.detach(|| guard(|| env.step(&a)))?;
-        self.done = s.terminated || s.truncated;
+        self.episode.done = s.terminated || s.truncated;
         Ok((
             PyArray1::from_vec(py, s.obs),
             s.reward,
@@ -376,8 +394,7 @@ impl VecConfrontation {
 #[pyclass(module = "swarmtwin._native")]
 struct Swarm {
     inner: swarm::agents::SwarmAgents,
-    started: bool,
-    done: bool,
+    episode: Episode,
 }
 
 #[pymethods]
@@ -390,8 +407,7 @@ impl Swarm {
                 self::scenario(scenario, config)?,
                 obstacles(site)?,
             ),
-            started: false,
-            done: false,
+            episode: Episode::default(),
         })
     }
 
@@ -404,8 +420,7 @@ impl Swarm {
     fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let inner = &mut self.inner;
         py.detach(|| guard(|| inner.reset(seed)))?;
-        self.started = true;
-        self.done = false;
+        self.episode.reset();
         self.observations(py)
     }
 
@@ -425,16 +440,7 @@ impl Swarm {
         f64,
         bool,
     )> {
-        if !self.started {
-            return Err(PyRuntimeError::new_err(
-                "step() before reset(): call reset() first",
-            ));
-        }
-        if self.done {
-            return Err(PyRuntimeError::new_err(
-                "step() after the episode was truncated: call reset() to start the next one",
-            ));
-        }
+        self.episode.check_step()?;
         let n = self.inner.n_agents();
         if let Some(bad) = ids.iter().find(|&&i| i >= n) {
             return Err(value_error(format!(
@@ -456,7 +462,7 @@ impl Swarm {
                 (t, inner.rewards())
             })
         })?;
-        self.done = truncated;
+        self.episode.done = truncated;
         let (groups, t) = self.groups_and_time()?;
         Ok((
             self.observations(py)?,
@@ -469,7 +475,7 @@ impl Swarm {
 
     /// Every agent's observation now (`n_agents x UAV_OBS_DIM`, float32).
     fn observations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        if !self.started {
+        if !self.episode.started {
             return Err(PyRuntimeError::new_err("call reset() first"));
         }
         let n = self.inner.n_agents();
