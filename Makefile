@@ -48,7 +48,7 @@ build:
 # PettingZoo wrappers), built in release and installed editable into .venv with its pinned dependencies. Cargo
 # rebuilds only what changed; the extension shares `make build`'s compiled dependencies.
 package: venv
-	cd sim/python && VIRTUAL_ENV=$(abspath $(VENV)) ../../$(VENV)/bin/maturin develop --release --locked --extras test -q
+	cd sim/python && VIRTUAL_ENV=$(abspath $(VENV)) ../../$(VENV)/bin/maturin develop --release --locked --extras test,sweep -q
 
 # A wheel for another environment: `pip install target/wheels/swarmtwin-*.whl`.
 wheel: venv

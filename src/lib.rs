@@ -13,6 +13,7 @@ pub mod report;
 pub mod run;
 pub mod serve;
 pub mod simulate;
+pub mod sweep;
 pub mod train;
 pub mod validate;
 
@@ -41,6 +42,14 @@ pub fn repo_root() -> PathBuf {
 }
 
 /// Write `bytes` to `path` through a temporary file and a rename, so readers never see half a file.
+/// Read and parse a JSON file, naming it in the error.
+pub fn read_json(path: &std::path::Path) -> anyhow::Result<serde_json::Value> {
+    use anyhow::Context as _;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+}
+
 pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, bytes)?;

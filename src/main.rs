@@ -3,7 +3,8 @@
 //! package calls too.
 
 use swarmtwin::{
-    bench, fit_channel, mesh, ppo, reconstruct, render, run, serve, simulate, train, validate,
+    bench, fit_channel, mesh, ppo, reconstruct, render, run, serve, simulate, sweep, train,
+    validate,
 };
 
 use anyhow::Result;
@@ -40,6 +41,9 @@ enum Command {
     /// The main job: build the site, then validate the swarm in it with ground-truth and camera perception (and the
     /// realistic channel) -> OUT/report.json and a self-contained OUT/report.html.
     Validate(validate::Args),
+    /// Sweeps on Ray: a grid (or random sample) over scenario and config values times seeds -> OUT/results.parquet,
+    /// OUT/summary.{csv,png}; an interrupted sweep resumes.
+    Sweep(sweep::Args),
     /// An AirSim-compatible RPC server: stock AirSim Python scripts fly the simulator's vehicles.
     Serve(serve::Args),
     /// Train the PPO confrontation policy (or the pendulum check) -> POLICY_DIR/policy.safetensors, training.csv.
@@ -74,7 +78,16 @@ fn main() {
         Command::Mesh(a) => mesh::run(a, cli.verbose).map(|_| ()),
         Command::Simulate(a) => simulate::run(a).map(|_| ()),
         Command::Run(a) => run::run(a, cli.verbose),
-        Command::Validate(a) => validate::run(a, cli.verbose).map(|_| ()),
+        Command::Validate(a) => match validate::run(a, cli.verbose) {
+            // A failed acceptance check: exit status 1 (bad input stays 2).
+            Ok(v) if !v.passed => std::process::exit(1),
+            r => r.map(|_| ()),
+        },
+        Command::Sweep(a) => match sweep::run(a) {
+            Ok(0) => Ok(()),
+            Ok(code) => std::process::exit(code),
+            Err(e) => Err(e),
+        },
         Command::Serve(a) => serve::run(a),
         Command::TrainPolicy(a) => ppo::train(a).map(|_| ()),
         Command::EvalPolicy(a) => ppo::eval(a).map(|_| ()),

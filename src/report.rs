@@ -61,16 +61,90 @@ fn table(head: &[&str], rows: &[Vec<String>]) -> String {
     s
 }
 
-fn comparison(a: &Value, b: &Value, names: [&str; 2]) -> String {
-    let keys: Vec<String> = a
-        .as_object()
-        .map(|m| m.keys().cloned().collect())
-        .unwrap_or_default();
-    let rows: Vec<Vec<String>> = keys
-        .iter()
-        .map(|k| vec![esc(k), cell(&a[k]), cell(&b[k])])
+/// Every run side by side (`report["comparison"]`); a cell that differs from ground truth beyond the
+/// tolerance is highlighted, with its 95 % interval over seeds when there are several.
+fn comparison(c: &Value) -> String {
+    let runs: Vec<String> = c["runs"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|r| r.as_str().map(String::from))
         .collect();
-    table(&["metric", names[0], names[1]], &rows)
+    let mut s = String::from("<table><tr><th>metric</th>");
+    for r in &runs {
+        let _ = write!(s, "<th>{}</th>", esc(&r.replace('_', " ")));
+    }
+    s.push_str("</tr>\n");
+    for row in c["metrics"].as_array().into_iter().flatten() {
+        let _ = write!(s, "<tr><td>{}</td>", cell(&row["metric"]));
+        for r in &runs {
+            let x = &row["runs"][r];
+            let ci = match x["ci95"].as_array() {
+                Some(v) if v.len() == 2 => {
+                    format!("<br><small>[{}, {}]</small>", cell(&v[0]), cell(&v[1]))
+                }
+                _ => String::new(),
+            };
+            let unset = x["unset"].as_u64().unwrap_or(0);
+            let unset = if unset > 0 && x["value"].is_null() {
+                format!("<small> unset in {unset}</small>")
+            } else {
+                String::new()
+            };
+            let class = if x["differs"].as_bool() == Some(true) {
+                " class=\"differs\""
+            } else {
+                ""
+            };
+            let _ = write!(s, "<td{class}>{}{ci}{unset}</td>", cell(&x["value"]));
+        }
+        s.push_str("</tr>\n");
+    }
+    s.push_str("</table>\n");
+    s
+}
+
+/// The verdict: PASS/FAIL in large, then one row per run and check.
+fn verdict_section(v: &Value) -> String {
+    let passed = v["passed"].as_bool() == Some(true);
+    let mut s = format!(
+        "<h2 class=\"{}\">Verdict: {}</h2>\n<p>{} of {} checks failed (each check on each run, over its seeds).</p>\n",
+        if passed { "pass" } else { "fail" },
+        if passed { "PASS" } else { "FAIL" },
+        cell(&v["failed"]),
+        cell(&v["checks"]),
+    );
+    let rows: Vec<Vec<String>> = v["results"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|r| {
+            let ok = r["passed"].as_bool() == Some(true);
+            let values: Vec<String> = r["outcomes"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .take(6)
+                .map(|o| cell(&o["value"]))
+                .collect();
+            vec![
+                format!(
+                    "<span class=\"{}\">{}</span>",
+                    if ok { "pass" } else { "fail" },
+                    if ok { "PASS" } else { "FAIL" }
+                ),
+                cell(&r["run"]),
+                cell(&r["check"]),
+                format!("{}/{}", cell(&r["passed_seeds"]), cell(&r["seeds"])),
+                values.join(" "),
+            ]
+        })
+        .collect();
+    s.push_str(&table(
+        &["", "run", "check", "seeds passed", "values"],
+        &rows,
+    ));
+    s
 }
 
 fn detection_rows(d: &Value) -> Vec<Vec<String>> {
@@ -95,21 +169,44 @@ fn detection_rows(d: &Value) -> Vec<Vec<String>> {
     rows
 }
 
-pub fn html(report: &Value, site: &Path, runs: &Path, camera_run: &str) -> Result<String> {
+/// The page: the verdict first, then every run compared, detection, pictures (from the first seed of the ground
+/// truth run `gt_run` and the first camera run `camera_run`), seconds per stage.
+pub fn html(report: &Value, site: &Path, gt_run: &Path, camera_run: &Path) -> Result<String> {
     let mut s = String::from(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>swarmtwin validation report</title>\n\
          <style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}\
          table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}\
          th{background:#eee}td:first-child{text-align:left}img{max-width:100%;border:1px solid #ccc}\
+         .pass{color:#1a7f37}.fail{color:#c0261d;font-weight:bold}td.differs{background:#ffe3b3;font-weight:bold}\
          figure{margin:1em 0}figcaption{font-size:90%;color:#555}</style></head><body>\n",
     );
+    let seeds = report["seeds"].as_array().map_or(1, Vec::len);
     let _ = writeln!(
         s,
-        "<h1>Swarm validation in the reconstructed site</h1>\n<p>Photos <code>{}</code>, scenario <b>{}</b>, seed {}.</p>",
+        "<h1>Swarm validation in the reconstructed site</h1>\n<p>Photos <code>{}</code>, scenario <b>{}</b>, {}.</p>",
         cell(&report["images"]),
         cell(&report["scenario"]),
-        cell(&report["seed"])
+        if seeds > 1 {
+            format!("{seeds} seeds from {}", cell(&report["seed"]))
+        } else {
+            format!("seed {}", cell(&report["seed"]))
+        }
     );
+    s.push_str(&verdict_section(&report["verdict"]));
+    let c = &report["comparison"];
+    let _ = writeln!(
+        s,
+        "<h2>Every run compared</h2>\n<p>The same scenario and seeds; ground-truth perception, camera perception in each condition, and the realistic channel. {} Highlighted: more than {} % away from ground truth (or set in one and unset in the other). SINR in dB: the mean of every parent link's dB value and the 5th percentile, comparable across channel models.</p>",
+        if seeds > 1 {
+            "Each cell is the mean over seeds with its 95 % interval."
+        } else {
+            ""
+        },
+        c["tolerance"]
+            .as_f64()
+            .map_or("-".into(), |t| format!("{:.0}", 100.0 * t))
+    );
+    s.push_str(&comparison(c));
     let d = &report["detection"];
     let _ = writeln!(
         s,
@@ -154,35 +251,21 @@ pub fn html(report: &Value, site: &Path, runs: &Path, camera_run: &str) -> Resul
             &rows,
         ));
     }
-    let p = &report["perception_comparison"];
-    s.push_str("<h2>Ground truth vs camera perception</h2>\n<p>The same scenario and seed; the difference is what sensor-in-the-loop validation shows.</p>\n");
-    s.push_str(&comparison(
-        &p["ground_truth"],
-        &p["camera"],
-        ["ground truth", "camera"],
-    ));
-    let c = &report["channel_comparison"];
-    s.push_str("<h2>Paper vs realistic channel</h2>\n<p>Ground-truth perception; the realistic channel decides every link (path loss, shadowing, fading, line of sight from the site mesh).</p>\n");
-    s.push_str(&comparison(
-        &c["paper"],
-        &c["realistic"],
-        ["paper", "realistic"],
-    ));
     s.push_str("<h2>Pictures</h2>\n");
     s.push_str(&figure(
-        &runs.join(camera_run).join("camera_mosaic.png"),
+        &camera_run.join("camera_mosaic.png"),
         "All UAV cameras at the tick with the most foe sightings (red: foe, green: friend known over the links)",
     ));
     s.push_str(&figure(
-        &runs.join("ground_truth/trajectories_top.png"),
+        &gt_run.join("trajectories_top.png"),
         "Trajectories over the site, ground-truth perception",
     ));
     s.push_str(&figure(
-        &runs.join(camera_run).join("trajectories_top.png"),
+        &camera_run.join("trajectories_top.png"),
         "Trajectories over the site, camera perception",
     ));
     s.push_str(&figure(
-        &runs.join(camera_run).join("timeseries.png"),
+        &camera_run.join("timeseries.png"),
         "Swarm metrics over time, camera perception",
     ));
     s.push_str(&figure(
@@ -197,6 +280,14 @@ pub fn html(report: &Value, site: &Path, runs: &Path, camera_run: &str) -> Resul
         .map(|(k, v)| vec![esc(k), cell(v)])
         .collect();
     s.push_str(&table(&["stage", "seconds"], &rows));
+    if let Some(r) = report["reused"].as_array().filter(|r| !r.is_empty()) {
+        let names: Vec<String> = r.iter().map(cell).collect();
+        let _ = writeln!(
+            s,
+            "<p>Reused from an earlier call with the same configuration: {}.</p>",
+            names.join(", ")
+        );
+    }
     s.push_str("</body></html>\n");
     Ok(s)
 }
@@ -218,11 +309,21 @@ mod tests {
             "detection": {"conditions": "clear", "precision": 0.9, "recall": 0.5, "range_error_m": 1.2,
                           "by_distance": [{"band": "0-10 m", "precision": 1.0, "recall": null, "visible": 0, "sightings": 2}],
                           "by_condition": {"clear": {"precision": 0.9}}},
-            "perception_comparison": {"ground_truth": {"fission_time_s": 34.0}, "camera": {"fission_time_s": 36.0}},
-            "channel_comparison": {"paper": {"collisions": 0}, "realistic": {"collisions": 1}},
+            "verdict": {"passed": false, "failed": 1, "checks": 2, "results": [
+                {"run": "ground_truth", "check": "collisions == 0", "passed": true, "passed_seeds": 1, "seeds": 1, "outcomes": [{"value": 0.0}]},
+                {"run": "camera_fog", "check": "fusion_time_s <= 120", "passed": false, "passed_seeds": 0, "seeds": 1, "outcomes": [{"value": 137.0}]}]},
+            "comparison": {"runs": ["ground_truth", "camera_fog"], "tolerance": 0.1, "metrics": [
+                {"metric": "fission_time_s", "runs": {"ground_truth": {"value": 34.0, "differs": false}, "camera_fog": {"value": 36.0, "differs": false}}},
+                {"metric": "fusion_time_s", "runs": {"ground_truth": {"value": 91.0, "differs": false}, "camera_fog": {"value": 137.0, "differs": true}}}]},
             "seconds": {"train": 12.5},
         });
-        let page = html(&report, dir.path(), &runs, "camera_clear").expect("html");
+        let page = html(
+            &report,
+            dir.path(),
+            &runs.join("ground_truth"),
+            &runs.join("camera_clear"),
+        )
+        .expect("html");
         assert!(
             !page.contains("http://") && !page.contains("https://"),
             "no external address"
@@ -238,5 +339,13 @@ mod tests {
             assert_eq!((img.width(), img.height()), (4, 3));
         }
         assert!(page.contains("<td>34.000</td>") && page.contains("<td>36.000</td>"));
+        // The verdict comes before everything else, and the fog run's late fusion is highlighted.
+        let v = page.find("Verdict: FAIL").expect("verdict");
+        assert!(v < page.find("Every run compared").expect("comparison"));
+        assert!(v < page.find("Detection from").expect("detection"));
+        assert!(
+            page.contains("<td class=\"differs\">137.000</td>"),
+            "{page}"
+        );
     }
 }

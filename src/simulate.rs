@@ -17,6 +17,10 @@ pub struct Args {
     pub site: Option<PathBuf>,
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Fly N seeds (from --seed, default the scenario's) into RUN_DIR/seed_<s>/ and write RUN_DIR/summary.json:
+    /// each metric's mean, spread and 95 % interval over the seeds.
+    #[arg(long)]
+    pub seeds: Option<u64>,
     /// Run folder to write.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -72,6 +76,7 @@ impl Args {
             scenario: scenario.to_string(),
             site,
             seed: None,
+            seeds: None,
             output,
             no_plots: false,
             policy: None,
@@ -222,58 +227,140 @@ pub fn site_for_sim(site: Option<&PathBuf>) -> Result<SiteForSim> {
     })
 }
 
+/// `--camera-size WxH`: both positive and even (the renderer's frames and the video encoders downstream take
+/// even sizes).
+pub fn parse_camera_size(size: &str) -> Result<(u32, u32)> {
+    let (w, h): (u32, u32) = size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.trim().parse().ok()?, h.trim().parse().ok()?)))
+        .with_context(|| format!("--camera-size {size:?}: write WIDTHxHEIGHT, e.g. 256x144"))?;
+    if w == 0 || h == 0 || w % 2 == 1 || h % 2 == 1 {
+        anyhow::bail!(
+            "--camera-size {size}: width and height must be positive and even, e.g. 256x144 or 128x72"
+        );
+    }
+    Ok((w, h))
+}
+
+/// `--perception-hz`: a positive, finite rate.
+pub fn check_perception_hz(hz: Option<f64>) -> Result<()> {
+    match hz {
+        Some(hz) if !(hz.is_finite() && hz > 0.0) => anyhow::bail!(
+            "--perception-hz {hz}: the camera rate must be a positive number of ticks per simulated second, e.g. 2"
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// The scenario a run flies: the scenario (built-in or file) at `a.seed`, `a.overrides` and the flags merged
+/// over its config, validated. Nothing is flown; validate and sweeps key finished runs on this.
+pub fn resolve(a: &Args) -> Result<Box<dyn swarm::Scenario>> {
+    check_perception_hz(a.perception_hz)?;
+    let mut scenario = swarm::load(&a.scenario, a.seed)?;
+    scenario = swarm::with_overrides(scenario, a.overrides.clone())?;
+    let mut cfg = scenario.config().clone();
+    match a.perception {
+        Some(PerceptionMode::Camera) => cfg.perception.mode = swarm::threats::ThreatSource::Camera,
+        Some(PerceptionMode::GroundTruth) => {
+            cfg.perception.mode = swarm::threats::ThreatSource::GroundTruth
+        }
+        None => {}
+    }
+    if let Some(name) = &a.conditions {
+        cfg.perception.conditions = swarm::perception::Conditions::preset(name).with_context(|| {
+            format!(
+                "unknown --conditions {name}: use one of {}, or set [perception.conditions] in a scenario file",
+                swarm::perception::Conditions::PRESETS.join(", ")
+            )
+        })?;
+    }
+    if let Some(size) = &a.camera_size {
+        let (w, h) = parse_camera_size(size)?;
+        cfg.perception.camera.width = w;
+        cfg.perception.camera.height = h;
+    }
+    if let Some(hz) = a.perception_hz {
+        cfg.perception.rate_hz = hz;
+    }
+    match a.channel {
+        Some(ChannelArg::Paper) => cfg.channel.mode = swarm::config::ChannelMode::Paper,
+        Some(ChannelArg::Realistic) => cfg.channel.mode = swarm::config::ChannelMode::Realistic,
+        None => {}
+    }
+    // In a site with a collision mesh the realistic channel takes line of sight from the mesh.
+    if a.site.as_ref().is_some_and(|d| Site::exists(d)) {
+        cfg.channel.realistic.los = radio::LosMode::Raycast;
+    }
+    cfg.validate()?;
+    Ok(scenario.with_config(cfg))
+}
+
+/// Size and modification time of each file directly in `dir` (sorted by name), as text: what says a site or a
+/// policy folder changed without reading its (large) files.
+fn folder_fingerprint(dir: &std::path::Path) -> String {
+    let mut rows: Vec<String> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let m = e.metadata().ok()?;
+            if !m.is_file() {
+                return None;
+            }
+            let t = m
+                .modified()
+                .ok()
+                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+                .map_or(0, |d| d.as_nanos());
+            Some(format!(
+                "{} {} {t}",
+                e.file_name().to_string_lossy(),
+                m.len()
+            ))
+        })
+        .collect();
+    rows.sort();
+    rows.join("\n")
+}
+
+/// The key of a finished run: SHA-256 of everything that decides its outcome (the resolved config with its seed,
+/// perception, camera size and rate, conditions, channel; the scenario's name; the site folder and its files; the
+/// policy folder and its files; whether frames are recorded). A run folder whose `run_key.txt` holds the same key
+/// is reused.
+pub fn run_key(a: &Args, scenario: &dyn swarm::Scenario) -> Result<String> {
+    use sha2::Digest as _;
+    let mut h = sha2::Sha256::new();
+    h.update(scenario.name().as_bytes());
+    h.update(toml::to_string(scenario.config())?.as_bytes());
+    if let Some(site) = &a.site {
+        h.update(format!("site {}\n", site.display()).as_bytes());
+        h.update(folder_fingerprint(site).as_bytes());
+        h.update(folder_fingerprint(&site.join("mesh")).as_bytes());
+    }
+    if let Some(policy) = &a.policy {
+        h.update(format!("policy {}\n", policy.display()).as_bytes());
+        h.update(folder_fingerprint(policy).as_bytes());
+    }
+    h.update(format!("record {}", a.record_frames).as_bytes());
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// The file in a run folder that holds its [`run_key`].
+pub const RUN_KEY_FILE: &str = "run_key.txt";
+
+/// Whether `dir` holds a finished run with `key` (its `metrics.json` and the same key).
+pub fn is_finished(dir: &std::path::Path, key: &str) -> bool {
+    dir.join("metrics.json").is_file()
+        && std::fs::read_to_string(dir.join(RUN_KEY_FILE)).is_ok_and(|k| k.trim() == key)
+}
+
 /// Fly the run `a` describes (scenario, overrides, flags, site, sensor, policy) with a progress bar; `stop()` and
 /// [`crate::interrupt::requested`] are asked after every step and end the run early with an error. With camera perception the
 /// sensor's outputs are written to `a.output`.
 pub fn simulate(a: &Args, mut stop: impl FnMut() -> bool) -> Result<Simulated> {
-    let mut scenario = swarm::load(&a.scenario, a.seed)?;
-    scenario = swarm::with_overrides(scenario, a.overrides.clone())?;
+    let scenario = resolve(a)?;
     let site = site_for_sim(a.site.as_ref())?;
     let obstacles = site.obstacles.clone();
-    {
-        let mut cfg = scenario.config().clone();
-        match a.perception {
-            Some(PerceptionMode::Camera) => {
-                cfg.perception.mode = swarm::threats::ThreatSource::Camera
-            }
-            Some(PerceptionMode::GroundTruth) => {
-                cfg.perception.mode = swarm::threats::ThreatSource::GroundTruth
-            }
-            None => {}
-        }
-        if let Some(name) = &a.conditions {
-            cfg.perception.conditions = swarm::perception::Conditions::preset(name).with_context(|| {
-                format!(
-                    "unknown --conditions {name}: use one of {}, or set [perception.conditions] in a scenario file",
-                    swarm::perception::Conditions::PRESETS.join(", ")
-                )
-            })?;
-        }
-        if let Some(size) = &a.camera_size {
-            let (w, h) = size
-                .split_once('x')
-                .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
-                .with_context(|| {
-                    format!("--camera-size {size:?}: write WIDTHxHEIGHT, e.g. 256x144")
-                })?;
-            cfg.perception.camera.width = w;
-            cfg.perception.camera.height = h;
-        }
-        if let Some(hz) = a.perception_hz {
-            cfg.perception.rate_hz = hz;
-        }
-        match a.channel {
-            Some(ChannelArg::Paper) => cfg.channel.mode = swarm::config::ChannelMode::Paper,
-            Some(ChannelArg::Realistic) => cfg.channel.mode = swarm::config::ChannelMode::Realistic,
-            None => {}
-        }
-        // In a site with a collision mesh the realistic channel takes line of sight from the mesh.
-        if a.site.as_ref().is_some_and(|d| Site::exists(d)) {
-            cfg.channel.realistic.los = radio::LosMode::Raycast;
-        }
-        cfg.validate()?;
-        scenario = scenario.with_config(cfg);
-    }
     let cfg = scenario.config().clone();
     let camera = cfg.perception.mode == swarm::threats::ThreatSource::Camera;
     if camera && 1.0 / cfg.time.dt_swarm < cfg.perception.rate_hz {
@@ -343,7 +430,10 @@ pub fn simulate(a: &Args, mut stop: impl FnMut() -> bool) -> Result<Simulated> {
 /// Write a finished run to `a.output` (metrics.json, timeline, trajectories, resolved config; plots unless
 /// `a.no_plots`); returns its summary (`metrics.json`).
 pub fn write(a: &Args, s: &Simulated) -> Result<serde_json::Value> {
+    let _ = std::fs::remove_file(a.output.join(RUN_KEY_FILE));
     swarm::output::write_run(&a.output, s.scenario.as_ref(), &s.result)?;
+    // The key last: a folder with metrics but no key (a crash in between) is flown again.
+    let key = run_key(a, s.scenario.as_ref())?;
     let summary = swarm::output::summary_json(s.scenario.as_ref(), &s.result);
     if !a.no_plots {
         let plots = swarm::plots::write_plots(&a.output, &s.result, s.backdrop.as_ref())
@@ -357,10 +447,91 @@ pub fn write(a: &Args, s: &Simulated) -> Result<serde_json::Value> {
             tracing::info!("plot {}", p.display());
         }
     }
+    crate::write_atomic(&a.output.join(RUN_KEY_FILE), format!("{key}\n").as_bytes())?;
+    Ok(summary)
+}
+
+/// `--seeds N`: the seeds to fly, from `--seed` (or the scenario's own) on; an error for N = 0.
+pub fn seed_list(first: Option<u64>, scenario: &str, n: u64) -> Result<Vec<u64>> {
+    if n == 0 {
+        anyhow::bail!("--seeds 0: fly at least one seed (--seeds 1 or more)");
+    }
+    let first = match first {
+        Some(s) => s,
+        None => swarm::load(scenario, None)?.config().seed,
+    };
+    Ok((first..first + n).collect())
+}
+
+/// Each metric's spread over `runs` (their `metrics.json`), the names the scenario's runs write.
+pub fn spreads_json(
+    scenario: &dyn swarm::Scenario,
+    runs: &[serde_json::Value],
+) -> serde_json::Value {
+    let mut names = swarm::output::metric_names(scenario);
+    if runs.iter().any(|m| m.get("detection").is_some()) {
+        names.extend(
+            perception::DETECTION_METRICS
+                .iter()
+                .map(|k| format!("detection.{k}")),
+        );
+    }
+    serde_json::to_value(verdict::metric_spreads(runs, &names)).expect("serialisable")
+}
+
+/// `simulate --seeds N`: every seed into its own folder (a finished one with the same key is reused), then
+/// `summary.json` over them.
+fn run_seeds(a: Args, n: u64) -> Result<serde_json::Value> {
+    let seeds = seed_list(a.seed, &a.scenario, n)?;
+    let mut runs = Vec::new();
+    for &seed in &seeds {
+        let one = Args {
+            seed: Some(seed),
+            seeds: None,
+            output: a.output.join(format!("seed_{seed}")),
+            ..a.clone()
+        };
+        let key = run_key(&one, resolve(&one)?.as_ref())?;
+        if is_finished(&one.output, &key) {
+            println!("simulate: reusing {}", one.output.display());
+            runs.push(crate::read_json(&one.output.join("metrics.json"))?);
+        } else {
+            runs.push(run(one)?);
+        }
+    }
+    let scenario = resolve(&a)?;
+    let summary = serde_json::json!({
+        "scenario": scenario.name(),
+        "seeds": seeds,
+        "metrics": spreads_json(scenario.as_ref(), &runs),
+    });
+    let path = a.output.join("summary.json");
+    crate::write_atomic(
+        &path,
+        format!("{}\n", serde_json::to_string_pretty(&summary)?).as_bytes(),
+    )?;
+    println!(
+        "\n{:<28} {:>10} {:>10} {:>22} {:>6}",
+        "metric", "mean", "std", "95 % interval", "unset"
+    );
+    for (k, v) in summary["metrics"].as_object().into_iter().flatten() {
+        let f = |x: &serde_json::Value| x.as_f64().map_or("-".to_string(), |x| format!("{x:.3}"));
+        println!(
+            "{k:<28} {:>10} {:>10} {:>22} {:>6}",
+            f(&v["mean"]),
+            f(&v["std"]),
+            format!("[{}, {}]", f(&v["ci95"][0]), f(&v["ci95"][1])),
+            v["unset"]
+        );
+    }
+    println!("summary: {}", path.display());
     Ok(summary)
 }
 
 pub fn run(a: Args) -> Result<serde_json::Value> {
+    if let Some(n) = a.seeds {
+        return run_seeds(a, n);
+    }
     let s = simulate(&a, || false)?;
     let summary = write(&a, &s)?;
     let scenario = &s.scenario;

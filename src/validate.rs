@@ -1,8 +1,11 @@
 //! `swarmtwin validate IMAGES_DIR -o OUT_DIR`: the main job. Build the site (reconstruct -> train -> mesh), then fly
-//! the same scenario and seed with ground-truth perception, with camera perception in each requested condition,
-//! and with the realistic channel; write `OUT_DIR/report.json` (detection quality, the perception and channel
-//! comparisons, seconds per stage) and `OUT_DIR/report.html` (one self-contained page). Finished stages and runs are
-//! reused on a rerun (a run counts as finished once its `metrics.json` exists: it is written last, atomically).
+//! the same scenario with ground-truth perception, with camera perception in each requested condition, and with
+//! the realistic channel, each over `--seeds N` seeds; evaluate the scenario's acceptance checks (`[expect]`) on
+//! every run and seed; write `OUT_DIR/report.json` (the verdict, every run's metrics side by side, their spreads
+//! over seeds, detection quality, seconds per stage), `OUT_DIR/report.html` (one self-contained page, the verdict
+//! first) and, with `--junit FILE`, the verdict as JUnit XML. A failed check is exit status 1 (from the CLI).
+//! Finished runs are reused on a rerun only when their key (the resolved configuration, site and policy:
+//! [`crate::simulate::run_key`]) is the same; the report lists the reused ones.
 
 use std::path::{Path, PathBuf};
 
@@ -18,7 +21,7 @@ pub struct Args {
     /// Output folder: the site in OUT/site, the runs in OUT/runs, the report in OUT/report.{json,html}.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// A built-in scenario or a .toml scenario file.
+    /// A built-in scenario or a .toml scenario file (its `[expect]` table holds acceptance checks).
     #[arg(long, default_value = "fission_fusion")]
     pub scenario: String,
     /// Weather and light for the camera runs, comma-separated (each is one camera run): clear, fog, dusk.
@@ -28,15 +31,35 @@ pub struct Args {
     #[arg(long)]
     pub record_frames: bool,
     /// Camera frame size WxH for the camera runs instead of the scenario's (256x144 by default; smaller is faster
-    /// on a CPU adapter).
+    /// on a CPU adapter). Positive and even.
     #[arg(long)]
     pub camera_size: Option<String>,
     /// Perception ticks per simulated second for the camera runs instead of the scenario's.
     #[arg(long)]
     pub perception_hz: Option<f64>,
-    /// Fly the runs again even when their outputs exist.
+    /// Fly every run for N seeds (from --seed on): the report gives each metric's mean, spread and 95 % interval
+    /// and each check's pass rate (a check passes when at least its `rate` of the seeds pass, 95 % by default).
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
+    /// Acceptance checks from a TOML file (an `[expect]` table, or `metric = "op value"` lines) over the
+    /// scenario's own.
+    #[arg(long)]
+    pub expect: Option<PathBuf>,
+    /// Write the verdict as JUnit XML (one test case per run and check) to this file.
+    #[arg(long)]
+    pub junit: Option<PathBuf>,
+    /// Relative difference from the ground-truth run beyond which the comparison highlights a metric.
+    #[arg(long, default_value_t = 0.1)]
+    pub tolerance: f64,
+    /// Fly the runs again even when finished runs with the same configuration exist.
     #[arg(long)]
     pub rerun: bool,
+}
+
+/// A finished validation: its report (`report.json`) and whether every check passed.
+pub struct Validated {
+    pub report: Value,
+    pub passed: bool,
 }
 
 /// One simulation of the validation: its name, folder and what differs from the ground-truth run.
@@ -48,33 +71,83 @@ struct RunSpec {
     record: bool,
 }
 
-fn read_json(path: &Path) -> Result<Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
-}
-
-/// The summary metrics compared across runs.
-const COMPARED: [&str; 8] = [
+/// The summary metrics compared across runs (SINR in dB: the linear mean is dominated by the nearest links and
+/// is not comparable between the channel models).
+const COMPARED: [&str; 13] = [
     "fission_time_s",
     "fusion_time_s",
+    "n_subswarms",
     "counterpoint_accuracy",
     "min_parent_distance_m",
     "collisions",
     "site_collisions",
-    "mean_parent_sinr",
-    "subswarm_sizes",
+    "final_polarization",
+    "energy",
+    "path_length_m",
+    "mean_parent_sinr_db",
+    "p5_parent_sinr_db",
+    "detection.recall",
 ];
 
-fn compared(metrics: &Value) -> Value {
-    let mut m = serde_json::Map::new();
-    for k in COMPARED {
-        m.insert(k.into(), metrics.get(k).cloned().unwrap_or(Value::Null));
+/// Whether `x` differs from the ground truth's `gt` beyond `tol` (relative, with an absolute floor of `tol` for
+/// values near 0); set vs unset differs.
+fn differs(x: Option<f64>, gt: Option<f64>, tol: f64) -> bool {
+    match (x, gt) {
+        (Some(x), Some(g)) => (x - g).abs() > tol * g.abs().max(1.0),
+        (None, None) => false,
+        _ => true,
     }
-    Value::Object(m)
 }
 
-pub fn run(a: Args, verbose: u8) -> Result<Value> {
+/// Every run side by side: per metric, each run's mean over its seeds (the value itself for one seed), its 95 %
+/// interval, and whether it differs from ground truth beyond `tol`.
+fn comparison(groups: &[verdict::RunGroup], tol: f64) -> Value {
+    let mean = |g: &verdict::RunGroup, k: &str| -> Option<f64> {
+        let v: Vec<f64> = g
+            .seeds
+            .iter()
+            .filter_map(|(_, m)| verdict::check::metric_value(m, k))
+            .collect();
+        (v.len() == g.seeds.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let runs: Vec<Value> = groups.iter().map(|g| json!(g.name)).collect();
+    let rows: Vec<Value> = COMPARED
+        .iter()
+        .map(|k| {
+            let gt = groups.first().and_then(|g| mean(g, k));
+            let cells: serde_json::Map<String, Value> = groups
+                .iter()
+                .map(|g| {
+                    let x = mean(g, k);
+                    let spread = swarm::stats::Spread::of(
+                        g.seeds
+                            .iter()
+                            .filter_map(|(_, m)| verdict::check::metric_value(m, k))
+                            .collect(),
+                    );
+                    (
+                        g.name.clone(),
+                        json!({
+                            "value": x,
+                            "ci95": if g.seeds.len() > 1 && spread.n > 0 { json!(spread.ci95) } else { Value::Null },
+                            "unset": g.seeds.len() - spread.n,
+                            "differs": differs(x, gt, tol),
+                        }),
+                    )
+                })
+                .collect();
+            json!({"metric": k, "runs": cells})
+        })
+        .collect();
+    json!({"runs": runs, "tolerance": tol, "metrics": rows})
+}
+
+/// Everything `validate` refuses before any work (exit 2): unknown conditions, impossible camera sizes and
+/// rates, no seeds, a negative tolerance, acceptance checks naming no metric.
+fn check_args(a: &Args) -> Result<verdict::Checks> {
+    if a.conditions.is_empty() {
+        bail!("--conditions is empty: name at least one of clear, fog, dusk");
+    }
     for c in &a.conditions {
         if swarm::perception::Conditions::preset(c).is_none() {
             bail!(
@@ -83,9 +156,51 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
             );
         }
     }
-    if a.conditions.is_empty() {
-        bail!("--conditions is empty: name at least one of clear, fog, dusk");
+    if let Some(size) = &a.camera_size {
+        crate::simulate::parse_camera_size(size)?;
     }
+    crate::simulate::check_perception_hz(a.perception_hz)?;
+    if a.seeds == 0 {
+        bail!("--seeds 0: fly at least one seed (--seeds 1 or more)");
+    }
+    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
+        bail!(
+            "--tolerance {}: give a relative difference >= 0, e.g. 0.1",
+            a.tolerance
+        );
+    }
+    let mut table = swarm::expectations(&a.scenario)?;
+    if let Some(path) = &a.expect {
+        swarm::merge_expectations(&mut table, verdict::Checks::read_table(path)?);
+    }
+    let scenario = swarm::load(&a.scenario, None)?;
+    let mut known = swarm::output::metric_names(scenario.as_ref());
+    known.extend(
+        perception::DETECTION_METRICS
+            .iter()
+            .map(|k| format!("detection.{k}")),
+    );
+    let where_ = a
+        .expect
+        .as_ref()
+        .map_or(a.scenario.clone(), |p| p.display().to_string());
+    verdict::Checks::parse(&table, &known)
+        .with_context(|| format!("the acceptance checks of {where_}"))
+}
+
+/// The folder of one seed of a run: `runs/<name>` with one seed, `runs/<name>/seed_<s>` with several.
+fn seed_dir(runs: &Path, name: &str, seed: u64, several: bool) -> PathBuf {
+    if several {
+        runs.join(name).join(format!("seed_{seed}"))
+    } else {
+        runs.join(name)
+    }
+}
+
+pub fn run(a: Args, verbose: u8) -> Result<Validated> {
+    let checks = check_args(&a)?;
+    let seeds = crate::simulate::seed_list(Some(a.site.seed), &a.scenario, a.seeds)?;
+    let several = seeds.len() > 1;
     let t_all = std::time::Instant::now();
     let site = a.output.join("site");
     let mut seconds: Vec<(String, f64)> = crate::run::build_site(&site, &a.site, verbose)?
@@ -116,33 +231,54 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         record: false,
     });
     let runs = a.output.join("runs");
-    let mut metrics: Vec<(String, Value)> = Vec::new();
+    let mut groups: Vec<verdict::RunGroup> = Vec::new();
+    let mut reused: Vec<String> = Vec::new();
+    let mut flown: Vec<String> = Vec::new();
     for s in &specs {
-        let dir = runs.join(&s.name);
-        if a.rerun || !dir.join("metrics.json").is_file() {
-            println!("validate: simulating {} ...", s.name);
-            let t = std::time::Instant::now();
-            crate::simulate::run(crate::simulate::Args {
-                seed: Some(a.site.seed),
+        let t = std::time::Instant::now();
+        let mut group = verdict::RunGroup {
+            name: s.name.clone(),
+            seeds: Vec::new(),
+        };
+        for (k, &seed) in seeds.iter().enumerate() {
+            let dir = seed_dir(&runs, &s.name, seed, several);
+            let sim = crate::simulate::Args {
+                seed: Some(seed),
                 perception: Some(s.perception),
                 conditions: s.conditions.clone(),
                 channel: s.channel,
-                record_frames: s.record,
+                record_frames: s.record && k == 0,
                 camera_size: a.camera_size.clone(),
                 perception_hz: a.perception_hz,
                 ..crate::simulate::Args::defaults(&a.scenario, Some(site.clone()), dir.clone())
-            })
-            .with_context(|| format!("the {} run", s.name))?;
-            seconds.push((format!("simulate_{}", s.name), t.elapsed().as_secs_f64()));
-        } else {
-            println!("validate: reusing {}", dir.display());
+            };
+            let key = crate::simulate::run_key(&sim, crate::simulate::resolve(&sim)?.as_ref())?;
+            let label = if several {
+                format!("{} seed {seed}", s.name)
+            } else {
+                s.name.clone()
+            };
+            if !a.rerun && crate::simulate::is_finished(&dir, &key) {
+                println!("validate: reusing {label} ({})", dir.display());
+                reused.push(label);
+            } else {
+                println!("validate: simulating {label} ...");
+                crate::simulate::run(sim).with_context(|| format!("the {label} run"))?;
+                flown.push(label);
+            }
+            group
+                .seeds
+                .push((seed, crate::read_json(&dir.join("metrics.json"))?));
         }
-        metrics.push((s.name.clone(), read_json(&dir.join("metrics.json"))?));
+        seconds.push((format!("simulate_{}", s.name), t.elapsed().as_secs_f64()));
+        groups.push(group);
     }
+    let verdict = verdict::Verdict::evaluate(&checks, &groups);
     let get = |name: &str| {
-        metrics
+        groups
             .iter()
-            .find(|(n, _)| n == name)
+            .find(|g| g.name == name)
+            .and_then(|g| g.seeds.first())
             .map(|(_, m)| m.clone())
             .unwrap_or(Value::Null)
     };
@@ -161,11 +297,26 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         .unwrap_or(Value::Null);
     let seconds_obj: serde_json::Map<String, Value> =
         seconds.iter().map(|(k, v)| (k.clone(), json!(v))).collect();
+    let scenario = swarm::load(&a.scenario, None)?;
+    let spreads: serde_json::Map<String, Value> = groups
+        .iter()
+        .map(|g| {
+            let ms: Vec<Value> = g.seeds.iter().map(|(_, m)| m.clone()).collect();
+            (
+                g.name.clone(),
+                crate::simulate::spreads_json(scenario.as_ref(), &ms),
+            )
+        })
+        .collect();
     let report = json!({
+        "verdict": verdict,
         "images": a.site.images,
         "site": site,
         "scenario": a.scenario,
         "seed": a.site.seed,
+        "seeds": seeds,
+        "comparison": comparison(&groups, a.tolerance),
+        "monte_carlo": spreads,
         "detection": {
             "conditions": a.conditions[0],
             "precision": main.get("precision"),
@@ -174,40 +325,45 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
             "by_distance": main.get("by_distance"),
             "by_condition": by_condition,
         },
-        "perception_comparison": {
-            "ground_truth": compared(&get("ground_truth")),
-            "camera": compared(&get(&first_camera)),
-            "camera_conditions": a.conditions[0],
-        },
-        "channel_comparison": {
-            "paper": compared(&get("ground_truth")),
-            "realistic": compared(&get("ground_truth_realistic_channel")),
-        },
         "runs": specs.iter().map(|s| (s.name.clone(), json!(runs.join(&s.name)))).collect::<serde_json::Map<_, _>>(),
+        "reused": reused,
+        "flown": flown,
         "seconds": seconds_obj,
         "seconds_total": t_all.elapsed().as_secs_f64(),
     });
     let json_path = a.output.join("report.json");
-    swarm::output::write_atomic(
+    crate::write_atomic(
         &json_path,
         format!("{}\n", serde_json::to_string_pretty(&report)?).as_bytes(),
     )?;
+    let pictures = seed_dir(&runs, &first_camera, seeds[0], several);
+    let gt_pictures = seed_dir(&runs, "ground_truth", seeds[0], several);
     let html_path = a.output.join("report.html");
-    let html = crate::report::html(&report, &site, &runs, &first_camera)?;
-    swarm::output::write_atomic(&html_path, html.as_bytes())?;
+    let html = crate::report::html(&report, &site, &gt_pictures, &pictures)?;
+    crate::write_atomic(&html_path, html.as_bytes())?;
+    if let Some(path) = &a.junit {
+        let xml = verdict::junit::junit_xml(&verdict, "swarmtwin.validate");
+        crate::write_atomic(path, xml.as_bytes())
+            .with_context(|| format!("writing the JUnit file {}", path.display()))?;
+    }
     let f = |v: &Value| v.as_f64().map_or("-".to_string(), |x| format!("{x:.2}"));
     println!(
-        "\nvalidate: detection ({}) precision {} recall {} range error {} m; fission at {} s (ground truth) vs {} s (camera)",
+        "\nvalidate: detection ({}) precision {} recall {} range error {} m",
         a.conditions[0],
         f(&report["detection"]["precision"]),
         f(&report["detection"]["recall"]),
         f(&report["detection"]["range_error_m"]),
-        f(&report["perception_comparison"]["ground_truth"]["fission_time_s"]),
-        f(&report["perception_comparison"]["camera"]["fission_time_s"]),
     );
+    println!("\n{}", verdict.table());
     println!("  report  {}", html_path.display());
     println!("  json    {}", json_path.display());
+    if let Some(p) = &a.junit {
+        println!("  junit   {}", p.display());
+    }
     println!("  site    {}", site.display());
     println!("  runs    {}", runs.display());
-    Ok(report)
+    Ok(Validated {
+        passed: verdict.passed,
+        report,
+    })
 }

@@ -17,4 +17,4 @@ pub mod score;
 pub mod sensor;
 pub mod synthetic;
 
-pub use sensor::{CameraSensor, SensorOptions};
+pub use sensor::{CameraSensor, DETECTION_METRICS, SensorOptions};

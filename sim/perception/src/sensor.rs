@@ -239,6 +239,18 @@ fn draw_box(img: &mut image::RgbImage, cx: i64, cy: i64, r: i64, c: [u8; 3]) {
     }
 }
 
+/// The numeric keys of camera perception's `detection` summary (`metrics.json` → `detection`), which acceptance
+/// checks name as `detection.<key>`.
+pub const DETECTION_METRICS: [&str; 7] = [
+    "precision",
+    "recall",
+    "range_error_m",
+    "friend_rejections",
+    "ticks",
+    "frames_rendered",
+    "frames_per_second",
+];
+
 impl Sensor for CameraSensor {
     fn observe(&mut self, input: &SensorInput) -> Result<Vec<Detection>, String> {
         let t0 = std::time::Instant::now();
@@ -297,6 +309,7 @@ impl Sensor for CameraSensor {
             mosaic_file = "camera_mosaic.png".into();
         }
         let total = self.scorer.total();
+        // Keep in step with DETECTION_METRICS.
         Ok(serde_json::json!({
             "conditions": self.cfg.conditions.name,
             "splats": self.scene.len(),

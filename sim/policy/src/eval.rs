@@ -81,37 +81,7 @@ pub fn run_seeds(
         .collect()
 }
 
-/// Mean, median, min, max and every value of one figure.
-#[derive(Debug, Clone, Serialize)]
-pub struct Spread {
-    pub mean: f64,
-    pub median: f64,
-    pub min: f64,
-    pub max: f64,
-    pub values: Vec<f64>,
-}
-
-impl Spread {
-    pub fn of(values: Vec<f64>) -> Self {
-        let mut s = values.clone();
-        s.sort_by(f64::total_cmp);
-        let n = s.len().max(1);
-        let median = if s.is_empty() {
-            f64::NAN
-        } else if n % 2 == 1 {
-            s[n / 2]
-        } else {
-            (s[n / 2 - 1] + s[n / 2]) / 2.0
-        };
-        Self {
-            mean: values.iter().sum::<f64>() / n as f64,
-            median,
-            min: s.first().copied().unwrap_or(f64::NAN),
-            max: s.last().copied().unwrap_or(f64::NAN),
-            values,
-        }
-    }
-}
+pub use swarm::stats::Spread;
 
 /// The figures of one policy over all seeds, as `eval.json` holds them.
 #[derive(Debug, Clone, Serialize)]
@@ -191,12 +161,6 @@ pub fn table(ppo: &PolicyFigures, heuristic: &PolicyFigures) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn spread_median_and_extremes() {
-        let s = Spread::of(vec![3.0, 1.0, 2.0, 10.0]);
-        assert_eq!((s.min, s.max, s.median, s.mean), (1.0, 10.0, 2.5, 4.0));
-    }
 
     #[test]
     fn heuristic_runs_are_deterministic() {

@@ -780,7 +780,7 @@ fn columns<'py>(py: Python<'py>, rows: &[swarm::run::TrajectoryRow]) -> PyResult
 #[pyfunction]
 #[pyo3(signature = (scenario, seed=None, config=None, site=None, perception=None, conditions=None,
     channel=None, camera_size=None, perception_hz=None, policy=None, output=None, plots=false,
-    record_frames=false))]
+    record_frames=false, trajectories=true))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -797,6 +797,7 @@ fn simulate<'py>(
     output: Option<PathBuf>,
     plots: bool,
     record_frames: bool,
+    trajectories: bool,
 ) -> PyResult<(String, Columns<'py>)> {
     use clap::ValueEnum;
     use swarmtwin::simulate::{Args, ChannelArg, PerceptionMode};
@@ -843,7 +844,15 @@ fn simulate<'py>(
         } else {
             swarm::output::summary_json(s.scenario.as_ref(), &s.result)
         };
-        Ok((metrics, s.result.trajectories))
+        // Sweeps ask for the metrics alone.
+        Ok((
+            metrics,
+            if trajectories {
+                s.result.trajectories
+            } else {
+                Vec::new()
+            },
+        ))
     })?;
     Ok((
         serde_json::to_string(&metrics).map_err(value_error)?,
@@ -863,7 +872,7 @@ struct ValidateCli {
 #[pyo3(signature = (argv, verbose=0))]
 fn validate(py: Python<'_>, argv: Vec<String>, verbose: u8) -> PyResult<String> {
     let cli = ValidateCli::try_parse_from(argv).map_err(|e| value_error(e.render()))?;
-    let report = interruptible(py, move || swarmtwin::validate::run(cli.args, verbose))?;
+    let report = interruptible(py, move || swarmtwin::validate::run(cli.args, verbose))?.report;
     serde_json::to_string(&report).map_err(value_error)
 }
 
@@ -894,6 +903,71 @@ fn scenario_config(scenario: &str, config: Option<&str>) -> PyResult<String> {
     serde_json::to_string(s.config()).map_err(value_error)
 }
 
+/// The config fields of a scenario as dotted paths (`fission.n_sub`, ...), sorted: what sweeps may vary.
+#[pyfunction]
+fn config_fields(scenario: &str) -> PyResult<Vec<String>> {
+    fn walk(prefix: &str, t: &toml::Table, out: &mut Vec<String>) {
+        for (k, v) in t {
+            let path = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                toml::Value::Table(inner) => walk(&path, inner, out),
+                _ => out.push(path),
+            }
+        }
+    }
+    let s = self::scenario(scenario, None)?;
+    let t = toml::Table::try_from(s.config()).map_err(value_error)?;
+    let mut out = Vec::new();
+    walk("", &t, &mut out);
+    out.sort();
+    Ok(out)
+}
+
+/// The numeric metrics a run of `scenario` writes (`metrics.json`), sorted.
+#[pyfunction]
+fn metric_names(scenario: &str) -> PyResult<Vec<String>> {
+    Ok(swarm::output::metric_names(
+        self::scenario(scenario, None)?.as_ref(),
+    ))
+}
+
+/// The acceptance checks of `scenario` (its `[expect]` over the built-in's) with `expect` (a JSON table) over
+/// them, evaluated over `runs` (JSON list of `[seed, metrics]`): the verdict as JSON text (`verdict` crate).
+#[pyfunction]
+#[pyo3(signature = (scenario, runs, expect=None, name="runs"))]
+fn evaluate_checks(
+    scenario: &str,
+    runs: &str,
+    expect: Option<&str>,
+    name: &str,
+) -> PyResult<String> {
+    let mut table = swarm::expectations(scenario).map_err(value_error)?;
+    if let Some(e) = expect {
+        swarm::merge_expectations(&mut table, overrides(Some(e))?);
+    }
+    let known = swarm::output::metric_names(self::scenario(scenario, None)?.as_ref());
+    let checks = verdict::Checks::parse(&table, &known).map_err(value_error)?;
+    let seeds: Vec<(u64, serde_json::Value)> = serde_json::from_str(runs).map_err(value_error)?;
+    let v = verdict::Verdict::evaluate(
+        &checks,
+        &[verdict::RunGroup {
+            name: name.to_string(),
+            seeds,
+        }],
+    );
+    serde_json::to_string(&v).map_err(value_error)
+}
+
+/// A metric's spread over runs (`swarm::stats::Spread`: n, mean, std, ci95, median, min, max, values) as JSON.
+#[pyfunction]
+fn spread(values: Vec<f64>) -> PyResult<String> {
+    serde_json::to_string(&swarm::stats::Spread::of(values)).map_err(value_error)
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Confrontation>()?;
@@ -907,6 +981,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(private_runtime_dir, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_config, m)?)?;
+    m.add_function(wrap_pyfunction!(config_fields, m)?)?;
+    m.add_function(wrap_pyfunction!(metric_names, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_checks, m)?)?;
+    m.add_function(wrap_pyfunction!(spread, m)?)?;
     m.add("OBS_DIM", swarm::OBS_DIM)?;
     m.add("UAV_OBS_DIM", swarm::agents::UAV_OBS_DIM)?;
     m.add("REWARD_TERMS", ["sinr", "energy", "comm", "risk", "cost"])?;

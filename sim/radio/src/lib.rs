@@ -16,7 +16,7 @@ mod realistic;
 mod tr36777;
 
 pub use fading::{rician_amplitude, rician_k_from_power_samples};
-pub use noise::{dbm_to_mw, mw_to_dbm, thermal_noise_dbm};
+pub use noise::{dbm_to_mw, mw_to_dbm, ratio_to_db, thermal_noise_dbm};
 pub use paper::PaperSinr;
 pub use pathloss::{LogDistance, al_hourani_p_los, free_space_db};
 pub use realistic::{LosMode, PathLossModel, RealisticChannel};

@@ -10,7 +10,12 @@ pub fn dbm_to_mw(dbm: f64) -> f64 {
 }
 
 pub fn mw_to_dbm(mw: f64) -> f64 {
-    10.0 * mw.log10()
+    ratio_to_db(mw)
+}
+
+/// A power ratio (an SINR, a gain) in dB: `10 log10(x)`.
+pub fn ratio_to_db(x: f64) -> f64 {
+    10.0 * x.log10()
 }
 
 #[cfg(test)]

@@ -403,6 +403,11 @@ pub struct FissionConfig {
     pub group_radius: f64,
     /// Sub-swarm size per threat group.
     pub n_sub: usize,
+    /// How many sub-swarms may confront at once. 0 (the paper's rule): one per threat group (single linkage
+    /// within `group_radius`). A number k: the detected disturbances are split into at most k groups (closest
+    /// centroids merged first, ignoring `group_radius`), each with its own sub-swarm; with k already
+    /// confronting, a new detection joins the nearest of them. The sub-swarm-size sweep varies it.
+    pub subswarms: usize,
     /// Bounds of the size when a policy chooses it.
     pub n_min: usize,
     pub n_max: usize,
@@ -441,6 +446,7 @@ impl Default for FissionConfig {
             enabled: true,
             group_radius: 5.0,
             n_sub: 5,
+            subswarms: 0,
             n_min: 2,
             n_max: 8,
             mode: ConfrontMode::Lure,

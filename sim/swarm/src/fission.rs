@@ -46,6 +46,38 @@ pub fn single_linkage(points: &[V3], radius: f64) -> Vec<Vec<usize>> {
     crate::grid::connected_components(points, radius)
 }
 
+/// Agglomerative clustering of `points` into `k` groups (at least one point each; fewer points, fewer
+/// groups): from singletons, the two groups with the closest centroids merge until `k` remain (ties by the lower
+/// indices). Groups are returned as sorted index lists in order of their first index.
+pub fn agglomerate(points: &[V3], k: usize) -> Vec<Vec<usize>> {
+    let mut groups: Vec<Vec<usize>> = (0..points.len()).map(|i| vec![i]).collect();
+    let centroid = |g: &[usize]| -> V3 {
+        let mut c = [0.0; 3];
+        for &i in g {
+            for a in 0..3 {
+                c[a] += points[i][a] / g.len() as f64;
+            }
+        }
+        c
+    };
+    while groups.len() > k.max(1) {
+        let mut best = (f64::INFINITY, 0, 1);
+        for a in 0..groups.len() {
+            for b in a + 1..groups.len() {
+                let d = norm(sub(centroid(&groups[a]), centroid(&groups[b])));
+                if d < best.0 {
+                    best = (d, a, b);
+                }
+            }
+        }
+        let merged = groups.remove(best.2);
+        groups[best.1].extend(merged);
+        groups[best.1].sort_unstable();
+    }
+    groups.sort();
+    groups
+}
+
 /// The `n` candidates closest to `point` (ties by index).
 pub fn closest(candidates: &[(usize, V3)], point: V3, n: usize) -> Vec<usize> {
     let mut v: Vec<(f64, usize)> = candidates
@@ -94,6 +126,21 @@ mod tests {
             (9, [9.0, 0.0, 0.0]),
         ];
         assert_eq!(closest(&cands, [0.0; 3], 3), vec![5, 3, 7]);
+    }
+
+    #[test]
+    fn agglomerate_merges_the_closest_centroids() {
+        let pts = [
+            [0.0, 0.0, 0.0],
+            [10.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [30.0, 0.0, 0.0],
+        ];
+        assert_eq!(agglomerate(&pts, 2), vec![vec![0, 1, 2], vec![3]]);
+        assert_eq!(agglomerate(&pts, 3), vec![vec![0, 2], vec![1], vec![3]]);
+        assert_eq!(agglomerate(&pts, 9).len(), 4);
+        assert_eq!(agglomerate(&pts, 1), vec![vec![0, 1, 2, 3]]);
+        assert!(agglomerate(&[], 2).is_empty());
     }
 
     #[test]

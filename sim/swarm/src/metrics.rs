@@ -101,6 +101,13 @@ pub struct StepMetrics {
     pub counterpoint_accuracy: f64,
     pub min_disturbance_parent_distance: f64,
     pub mean_parent_sinr: f64,
+    /// Mean over the parent's UAVs of their downlink SINR in dB (NaN when no parent link was measured).
+    pub mean_parent_sinr_db: f64,
+    /// The risk to the parent: Σ over disturbances of `risk(distance to the parent centroid, reward.y_max)`.
+    pub parent_risk: f64,
+    /// Each parent UAV's downlink SINR in dB at this step (links not yet measured left out); not in the CSV.
+    #[serde(skip)]
+    pub parent_sinr_db: Vec<f64>,
     pub energy: f64,
     pub path_length: f64,
     pub collisions: u64,
@@ -121,11 +128,11 @@ pub struct StepMetrics {
 }
 
 impl StepMetrics {
-    pub const HEADER: &'static str = "t,parent_size,subswarm_uavs,active_subswarms,polarization_all,polarization_parent,polarization_sub,angular_momentum,differentiation,counterpoint_accuracy,min_disturbance_parent_distance,mean_parent_sinr,energy,path_length,collisions,contact_ratio,site_collisions,hits,disconnected,clusters,min_cluster,max_cluster,velocity_correlation,mean_speed,mean_heard,min_separation,min_height_above_ground";
+    pub const HEADER: &'static str = "t,parent_size,subswarm_uavs,active_subswarms,polarization_all,polarization_parent,polarization_sub,angular_momentum,differentiation,counterpoint_accuracy,min_disturbance_parent_distance,mean_parent_sinr,mean_parent_sinr_db,parent_risk,energy,path_length,collisions,contact_ratio,site_collisions,hits,disconnected,clusters,min_cluster,max_cluster,velocity_correlation,mean_speed,mean_heard,min_separation,min_height_above_ground";
 
     pub fn csv_row(&self) -> String {
         format!(
-            "{:.3},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.6},{},{},{},{},{},{},{:.6},{:.6},{:.3},{:.6},{:.3}",
+            "{:.3},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.3},{:.6},{:.6},{:.6},{},{:.6},{},{},{},{},{},{},{:.6},{:.6},{:.3},{:.6},{:.3}",
             self.t,
             self.parent_size,
             self.subswarm_uavs,
@@ -138,6 +145,8 @@ impl StepMetrics {
             self.counterpoint_accuracy,
             self.min_disturbance_parent_distance,
             self.mean_parent_sinr,
+            self.mean_parent_sinr_db,
+            self.parent_risk,
             self.energy,
             self.path_length,
             self.collisions,
@@ -169,6 +178,7 @@ impl StepMetrics {
                 .collect()
         };
         let n = w.uavs.len() as f64;
+        let parent_sinr_db = w.parent_sinr_db();
         let subs_active: Vec<usize> = w.active_subswarms().map(|s| s.id).collect();
         let pol_sub = if subs_active.is_empty() {
             f64::NAN
@@ -242,6 +252,18 @@ impl StepMetrics {
                 .map(|d| norm(sub(d.position(), stats[0].centroid)))
                 .fold(f64::INFINITY, f64::min),
             mean_parent_sinr: w.mean_parent_sinr(),
+            mean_parent_sinr_db: mean(&parent_sinr_db),
+            parent_sinr_db,
+            parent_risk: w
+                .disturbances
+                .iter()
+                .map(|d| {
+                    crate::scenario::risk(
+                        norm(sub(d.position(), stats[0].centroid)),
+                        cfg.reward.y_max,
+                    )
+                })
+                .sum(),
             energy: w.uavs.iter().map(|u| u.energy).sum(),
             path_length: w.uavs.iter().map(|u| u.path).sum::<f64>() / n.max(1.0),
             collisions: w.uav_collisions + w.site_collisions,
@@ -270,6 +292,15 @@ impl StepMetrics {
     }
 }
 
+/// The mean of `xs` (NaN when empty).
+fn mean(xs: &[f64]) -> f64 {
+    if xs.is_empty() {
+        f64::NAN
+    } else {
+        xs.iter().sum::<f64>() / xs.len() as f64
+    }
+}
+
 /// The run summary (`metrics.json`; serde_json writes struct fields in declaration order, sorted here by name).
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -281,7 +312,16 @@ pub struct Summary {
     pub final_polarization: f64,
     pub fission_time_s: Option<f64>,
     pub fusion_time_s: Option<f64>,
+    /// Linear SINR averaged over steps and parent UAVs: dominated by the nearest links, so not comparable
+    /// between channel models; see the dB figures.
     pub mean_parent_sinr: f64,
+    /// Mean of every parent downlink's SINR in dB over the run (each UAV at each step one sample).
+    pub mean_parent_sinr_db: f64,
+    /// The 5th percentile of the same samples (dB): the weak links.
+    pub p5_parent_sinr_db: f64,
+    /// The risk to the parent averaged over the run's steps (Σ over disturbances of `max(0, 1 − y/y_max)`, `y`
+    /// the distance to the parent centroid): the confrontation policy's risk term.
+    pub parent_risk: f64,
     /// Lowest height of any UAV above the ground (the site's top surface) over the run.
     pub min_height_above_ground_m: f64,
     pub min_parent_distance_m: f64,
@@ -291,6 +331,8 @@ pub struct Summary {
     pub protected_radius_m: f64,
     pub site_collisions: u64,
     pub subswarm_sizes: Vec<usize>,
+    /// How many sub-swarms split off over the run.
+    pub n_subswarms: usize,
     pub uav_collisions: u64,
 }
 
@@ -316,6 +358,10 @@ impl Summary {
             )
         });
         let last = timeline.last();
+        let sinr_db: Vec<f64> = timeline
+            .iter()
+            .flat_map(|m| m.parent_sinr_db.iter().copied())
+            .collect();
         let polarization_before_fission = fission.and_then(|tf| {
             timeline
                 .iter()
@@ -337,6 +383,10 @@ impl Summary {
             } else {
                 timeline.iter().map(|m| m.mean_parent_sinr).sum::<f64>() / timeline.len() as f64
             },
+            mean_parent_sinr_db: mean(&sinr_db),
+            p5_parent_sinr_db: crate::stats::percentile(&sinr_db, 5.0),
+            parent_risk: timeline.iter().map(|m| m.parent_risk).sum::<f64>()
+                / timeline.len().max(1) as f64,
             min_height_above_ground_m: timeline
                 .iter()
                 .map(|m| m.min_height_above_ground)
@@ -348,6 +398,7 @@ impl Summary {
             protected_radius_m: w.cfg.metrics.r_safe,
             site_collisions: w.site_collisions,
             subswarm_sizes: w.subswarms.iter().map(|s| s.members.len()).collect(),
+            n_subswarms: w.subswarms.len(),
             uav_collisions: w.uav_collisions,
         }
     }

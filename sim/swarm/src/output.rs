@@ -39,6 +39,24 @@ pub fn summary_json(scenario: &dyn Scenario, r: &RunResult) -> serde_json::Value
     serde_json::to_value(sorted).expect("serialisable")
 }
 
+/// The names of the numeric metrics a run of `scenario` writes to `metrics.json` (sorted): what acceptance
+/// checks and sweeps may name. Known before flying: the summary of the scenario's initial world.
+pub fn metric_names(scenario: &dyn Scenario) -> Vec<String> {
+    let world = scenario.make_world(std::sync::Arc::new(site::GroundPlane::default()));
+    let mut v =
+        serde_json::to_value(crate::metrics::Summary::from_run(&world, &[])).expect("serialisable");
+    let obj = v.as_object_mut().expect("struct");
+    obj.extend(scenario.extra_summary(&world));
+    let mut names: Vec<String> = obj
+        .iter()
+        // Unset options (fission/fusion times) are numbers in a finished run.
+        .filter(|(_, x)| x.is_number() || x.is_null() || x.is_boolean())
+        .map(|(k, _)| k.clone())
+        .collect();
+    names.sort();
+    names
+}
+
 pub fn write_run(dir: &Path, scenario: &dyn Scenario, r: &RunResult) -> Result<(), SimError> {
     std::fs::create_dir_all(dir).map_err(|source| SimError::Write {
         path: dir.to_path_buf(),

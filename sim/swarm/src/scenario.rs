@@ -43,6 +43,12 @@ pub trait Scenario: Send + Sync {
     fn reward(&self, world: &World, agent: usize) -> RewardTerms {
         default_reward(world, agent)
     }
+    /// The acceptance checks a run of this scenario should pass (`metric`, `"op value"`), from the paper: what
+    /// `validate` evaluates when no scenario file or `--expect` file overrides them (the `verdict` crate parses
+    /// them).
+    fn expectations(&self) -> Vec<(&'static str, &'static str)> {
+        Vec::new()
+    }
     /// Scenario-specific summary values added to `metrics.json`.
     fn extra_summary(&self, _world: &World) -> serde_json::Map<String, serde_json::Value> {
         Default::default()

@@ -256,6 +256,16 @@ impl World {
         if n == 0 { 0.0 } else { sum / n as f64 }
     }
 
+    /// Each parent UAV's downlink SINR at the last step in dB (10·log10 of the linear value); UAVs whose link has
+    /// not been measured yet (SINR 0 before the first communicate stage) are left out.
+    pub fn parent_sinr_db(&self) -> Vec<f64> {
+        self.uavs
+            .iter()
+            .filter(|u| u.group == 0 && u.sinr > 0.0)
+            .map(|u| radio::ratio_to_db(u.sinr))
+            .collect()
+    }
+
     /// The closest any disturbance has come to the parent's centroid so far (infinite without disturbances).
     pub fn min_parent_distance(&self) -> f64 {
         self.disturbances

@@ -52,6 +52,21 @@ impl Scenario for FissionFusion {
         "fission_fusion"
     }
 
+    /// The paper's outcome: no collision, the parent never reached (no disturbance within r_safe of its
+    /// centroid), one fission and a fusion within 120 s (the paper fuses near 60 s), the swarm re-formed and
+    /// aligned at the end, every disturbance countered.
+    fn expectations(&self) -> Vec<(&'static str, &'static str)> {
+        vec![
+            ("collisions", "== 0"),
+            ("site_collisions", "== 0"),
+            ("min_parent_distance_m", ">= protected_radius_m"),
+            ("fission_time_s", ">= 0"),
+            ("fusion_time_s", "<= 120"),
+            ("final_polarization", ">= 0.9"),
+            ("counterpoint_accuracy", ">= 0.9"),
+        ]
+    }
+
     fn config(&self) -> &SimConfig {
         &self.cfg
     }

@@ -37,6 +37,9 @@ pub const BUILTIN: [&str; 2] = ["fission_fusion", "sea_reconnaissance"];
 struct ScenarioFile {
     /// The built-in scenario this file starts from.
     base: String,
+    /// Acceptance checks over the run's metrics (the `verdict` crate reads them; see [`expectations`]).
+    #[serde(default)]
+    expect: toml::Table,
     #[serde(flatten)]
     overrides: toml::Table,
 }
@@ -70,6 +73,44 @@ pub fn load(name_or_path: &str, seed: Option<u64>) -> Result<Box<dyn Scenario>, 
         scenario = scenario.with_config(cfg);
     }
     Ok(scenario)
+}
+
+/// The acceptance checks of a built-in scenario or a scenario file: the built-in's defaults
+/// ([`Scenario::expectations`]) with the file's `[expect]` table over them (a check set to `"off"` is dropped).
+/// Values are left as written (a string `"op value"` or a table `{ check = "op value", rate = 0.95 }`).
+pub fn expectations(name_or_path: &str) -> Result<toml::Table, SimError> {
+    let path = Path::new(name_or_path);
+    let (base, file_expect) = if path.extension().is_some_and(|e| e == "toml") || path.is_file() {
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::ScenarioFile {
+            path: path.to_path_buf(),
+            message: format!("cannot read it: {e}"),
+        })?;
+        let file: ScenarioFile = toml::from_str(&text).map_err(|e| SimError::ScenarioFile {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        (builtin(&file.base, None)?, file.expect)
+    } else {
+        (builtin(name_or_path, None)?, toml::Table::new())
+    };
+    let mut out: toml::Table = base
+        .expectations()
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), toml::Value::String(v.to_string())))
+        .collect();
+    merge_expectations(&mut out, file_expect);
+    Ok(out)
+}
+
+/// `over`'s checks replace `base`'s of the same metric; `"off"` removes one.
+pub fn merge_expectations(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        if v.as_str().is_some_and(|s| s.trim() == "off") {
+            base.remove(&k);
+        } else {
+            base.insert(k, v);
+        }
+    }
 }
 
 /// `scenario` with `overrides` (`{section: {field: value}}`, or dotted keys `"section.field"`) merged over its

@@ -99,6 +99,20 @@ impl Scenario for SeaReconnaissance {
         "sea_reconnaissance"
     }
 
+    /// The paper's outcome: the parent reconnoitres the whole target area unreached while the two sub-swarms
+    /// lure the enemies off, then both rejoin and the swarm flies on aligned; no collision.
+    fn expectations(&self) -> Vec<(&'static str, &'static str)> {
+        vec![
+            ("collisions", "== 0"),
+            ("site_collisions", "== 0"),
+            ("min_parent_distance_m", ">= protected_radius_m"),
+            ("coverage_fraction", ">= 0.9"),
+            ("fission_time_s", ">= 0"),
+            ("fusion_time_s", ">= 0"),
+            ("final_polarization", ">= 0.9"),
+        ]
+    }
+
     fn config(&self) -> &SimConfig {
         &self.cfg
     }

@@ -3,7 +3,7 @@
 //! the groups; the rules themselves (grouping, member choice, disengagement) are `crate::fission`'s.
 
 use crate::controller::{V3, norm, sub};
-use crate::fission::{Event, Phase, Subswarm, closest, may_disengage, single_linkage};
+use crate::fission::{Event, Phase, Subswarm, agglomerate, closest, may_disengage, single_linkage};
 use crate::grid::dist2;
 use crate::guidance::centroid;
 use crate::threats::ThreatSource;
@@ -177,6 +177,41 @@ impl World {
             .map(|g| g.into_iter().map(|i| free[i]).collect::<Vec<usize>>())
             .filter(|g| g.iter().any(|&o| detected(o, self)))
             .collect();
+        if fc.subswarms > 0 {
+            // A fixed number of sub-swarms: the threats split into the free slots, or join the nearest
+            // confronting sub-swarm when none is free.
+            let threats: Vec<usize> = groups.concat();
+            let confronting: Vec<usize> = (0..self.subswarms.len())
+                .filter(|&k| self.subswarms[k].phase == Phase::Confront)
+                .collect();
+            let slots = fc.subswarms.saturating_sub(confronting.len());
+            if slots == 0 {
+                for o in threats {
+                    let p = self.threats[o].position;
+                    let nearest = confronting.iter().copied().min_by(|&a, &b| {
+                        let d = |k: usize| {
+                            let s = &self.subswarms[k];
+                            s.disturbances
+                                .iter()
+                                .map(|&q| dist2(&self.threats[q].position, &p))
+                                .fold(f64::INFINITY, f64::min)
+                        };
+                        d(a).total_cmp(&d(b))
+                    });
+                    if let Some(k) = nearest {
+                        self.subswarms[k].disturbances.push(o);
+                        self.threats[o].group = Some(self.subswarms[k].id);
+                        self.threats[o].ever_assigned = true;
+                    }
+                }
+                return;
+            }
+            let pts: Vec<V3> = threats.iter().map(|&o| self.threats[o].position).collect();
+            groups = agglomerate(&pts, slots)
+                .into_iter()
+                .map(|g| g.into_iter().map(|i| threats[i]).collect())
+                .collect();
+        }
         let gc = |g: &Vec<usize>, w: &World| {
             centroid(&g.iter().map(|&o| w.threats[o].position).collect::<Vec<_>>())
                 .unwrap_or(c_parent)
