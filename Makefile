@@ -74,16 +74,20 @@ $(COSYS_VENV)/.installed:
 
 # The whole job, then the main one: `run` (site, splats, mesh, fly-through, a swarm run), then `validate` on the same
 # site (ground-truth vs camera perception, clear and fog, the realistic channel) -> $(DEMO_OUT)/report.html.
+# validate exits 1 when an acceptance check fails: the demo shows that verdict (report.html opens with it) and
+# still succeeds; bad input (exit 2) fails it.
 demo: setup runtime-dir
 	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT)
-	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA)
+	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
+	  --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
 
 # The main job with sensor-in-the-loop: the demo's site (reused when `make demo` built it), then the swarm with
 # ground-truth perception, camera perception (clear and fog) and the realistic channel -> $(DEMO_OUT)/report.html.
 # Camera frames are small and ticks sparse so that a CPU adapter finishes (see README).
 VALIDATE_CAMERA ?= --camera-size 128x72 --perception-hz 0.25
 validate: setup runtime-dir
-	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA)
+	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
+	  --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
 
 # The peer learner (not part of `make test`: CPU torch is large): Stable-Baselines3 PPO with its defaults on
 # swarmtwin/Confrontation-v0 through the package's wheel, beside `train-policy` at its defaults, both evaluated on

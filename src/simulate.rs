@@ -297,11 +297,12 @@ pub fn resolve(a: &Args) -> Result<Box<dyn swarm::Scenario>> {
 
 /// Size and modification time of each file directly in `dir` (sorted by name), as text: what says a site or a
 /// policy folder changed without reading its (large) files.
-fn folder_fingerprint(dir: &std::path::Path) -> String {
+fn folder_fingerprint(dir: &std::path::Path, only: Option<&[&str]>) -> String {
     let mut rows: Vec<String> = std::fs::read_dir(dir)
         .into_iter()
         .flatten()
         .flatten()
+        .filter(|e| only.is_none_or(|names| names.iter().any(|n| e.file_name() == *n)))
         .filter_map(|e| {
             let m = e.metadata().ok()?;
             if !m.is_file() {
@@ -334,12 +335,22 @@ pub fn run_key(a: &Args, scenario: &dyn swarm::Scenario) -> Result<String> {
     h.update(toml::to_string(scenario.config())?.as_bytes());
     if let Some(site) = &a.site {
         h.update(format!("site {}\n", site.display()).as_bytes());
-        h.update(folder_fingerprint(site).as_bytes());
-        h.update(folder_fingerprint(&site.join("mesh")).as_bytes());
+        // What a run reads of the site: its manifest, splats and mesh folder (the reconstruction stage's logs
+        // and reports are rewritten by every `validate` call and change nothing).
+        let read = [
+            "site.toml",
+            "splats.ply",
+            "splats_init.ply",
+            "collision.ply",
+            "collision.obj",
+            "heightfield.bin",
+        ];
+        h.update(folder_fingerprint(site, Some(&read)).as_bytes());
+        h.update(folder_fingerprint(&site.join("mesh"), Some(&["orthophoto.png"])).as_bytes());
     }
     if let Some(policy) = &a.policy {
         h.update(format!("policy {}\n", policy.display()).as_bytes());
-        h.update(folder_fingerprint(policy).as_bytes());
+        h.update(folder_fingerprint(policy, None).as_bytes());
     }
     h.update(format!("record {}", a.record_frames).as_bytes());
     Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
