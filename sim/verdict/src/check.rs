@@ -277,7 +277,7 @@ mod tests {
                                    "protected_radius_m": 3.0, "detection": {"recall": 0.9}});
         assert_eq!(c.0[0].evaluate(&m), (true, Some(0.0), Some(0.0)));
         // An unset fusion time (the swarm never fused) fails.
-        assert_eq!(c.0[1].evaluate(&m).0, false);
+        assert!(!c.0[1].evaluate(&m).0);
         assert_eq!(c.0[2].evaluate(&m), (false, Some(2.5), Some(3.0)));
         assert_eq!(metric_value(&m, "detection.recall"), Some(0.9));
     }
