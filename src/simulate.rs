@@ -295,29 +295,23 @@ pub fn resolve(a: &Args) -> Result<Box<dyn swarm::Scenario>> {
     Ok(scenario.with_config(cfg))
 }
 
-/// Size and modification time of each file directly in `dir` (sorted by name), as text: what says a site or a
-/// policy folder changed without reading its (large) files.
+/// SHA-256 of the contents of each file directly in `dir` (those named in `only`, when given), sorted by name,
+/// as text: what says a site or a policy folder changed (rewritten with the same bytes is the same).
 fn folder_fingerprint(dir: &std::path::Path, only: Option<&[&str]>) -> String {
+    use sha2::Digest as _;
     let mut rows: Vec<String> = std::fs::read_dir(dir)
         .into_iter()
         .flatten()
         .flatten()
         .filter(|e| only.is_none_or(|names| names.iter().any(|n| e.file_name() == *n)))
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
         .filter_map(|e| {
-            let m = e.metadata().ok()?;
-            if !m.is_file() {
-                return None;
-            }
-            let t = m
-                .modified()
-                .ok()
-                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-                .map_or(0, |d| d.as_nanos());
-            Some(format!(
-                "{} {} {t}",
-                e.file_name().to_string_lossy(),
-                m.len()
-            ))
+            let bytes = std::fs::read(e.path()).ok()?;
+            let h: String = sha2::Sha256::digest(&bytes)
+                .iter()
+                .map(|b| format!("{b:02x}"))
+                .collect();
+            Some(format!("{} {h}", e.file_name().to_string_lossy()))
         })
         .collect();
     rows.sort();
