@@ -4,7 +4,7 @@ use anyhow::{Context, Result, bail};
 
 #[derive(clap::Args, Clone)]
 pub struct Args {
-    /// Which stage: sim | render | train | mesh | rpc | ppo | perception | python.
+    /// Which stage: sim | render | train | mesh | rpc | ppo | perception | python | sweep.
     pub stage: String,
     /// Print one JSON object per measurement (otherwise a table).
     #[arg(long)]
@@ -59,6 +59,12 @@ pub struct Args {
     /// Simulated seconds of the 20-UAV fission-fusion run with camera perception at 2 Hz (perception).
     #[arg(long, default_value_t = 10.0)]
     pub perception_seconds: f64,
+    /// Runs per measurement (sweep; the figure is 10000).
+    #[arg(long, default_value_t = 2000)]
+    pub sweep_runs: usize,
+    /// Ray worker counts of the local cluster to time (sweep).
+    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
+    pub workers: Vec<usize>,
     /// Seconds to time each measurement for, at least (render, rpc).
     #[arg(long, default_value_t = 2.0)]
     pub min_seconds: f64,
@@ -74,9 +80,10 @@ pub fn run(a: Args) -> Result<()> {
         "ppo" => bench_ppo(&a),
         "perception" => bench_perception(&a),
         "python" => bench_python(&a),
+        "sweep" => bench_sweep(&a),
         other => {
             bail!(
-                "unknown bench stage {other:?}; available: sim, render, train, mesh, rpc, ppo, perception, python"
+                "unknown bench stage {other:?}; available: sim, render, train, mesh, rpc, ppo, perception, python, sweep"
             )
         }
     }
@@ -252,6 +259,43 @@ fn rust_env_speeds(scenario: &str, envs: usize, min_seconds: f64) -> Result<(f64
 /// The Python package against the library it wraps: the vector env (`--envs`, random actions) and the PettingZoo
 /// swarm env (20 agents, random actions) stepped from Python vs the same Rust calls alone, `--min-seconds` each,
 /// in 3 interleaved rounds (medians).
+/// Sweeps on Ray (`swarmtwin.sweep.bench`): `--sweep-runs` fission_fusion runs in a loop of library calls, then on
+/// Ray's local cluster with each of `--workers`; one JSON line each (runs/s, overhead per run against the loop).
+fn bench_sweep(a: &Args) -> Result<()> {
+    if a.sweep_runs == 0 || a.workers.contains(&0) {
+        bail!("bench sweep: --sweep-runs and every --workers value must be >= 1");
+    }
+    let python = crate::python::interpreter()?;
+    crate::python::check(&python, "swarmtwin, ray, pyarrow")?;
+    let workers: Vec<String> = a.workers.iter().map(|w| w.to_string()).collect();
+    let code = format!(
+        "import json, swarmtwin.sweep as s\nfor r in s.bench({}, [{}]): print(json.dumps(r), flush=True)",
+        a.sweep_runs,
+        workers.join(", ")
+    );
+    let out = std::process::Command::new(&python)
+        .args(["-c", &code])
+        // The loop on one core, as each Ray worker runs.
+        .env("RAYON_NUM_THREADS", "1")
+        .stderr(std::process::Stdio::inherit())
+        .output()
+        .with_context(|| format!("running {}", python.display()))?;
+    if !out.status.success() {
+        bail!("the sweep benchmark failed (its error is above)");
+    }
+    for line in String::from_utf8_lossy(&out.stdout).lines() {
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
+            continue;
+        };
+        if a.json {
+            println!("{v}");
+        } else {
+            println!("{v:#}");
+        }
+    }
+    Ok(())
+}
+
 fn bench_python(a: &Args) -> Result<()> {
     let python = crate::python::interpreter()?;
     crate::python::check(&python, "swarmtwin, gymnasium, pettingzoo")?;

@@ -295,10 +295,32 @@ pub fn resolve(a: &Args) -> Result<Box<dyn swarm::Scenario>> {
     Ok(scenario.with_config(cfg))
 }
 
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// SHA-256 of a file's contents (hex), read once per process while its size and modification time stay the same:
+/// `validate --seeds N` keys every run on the same site files.
+fn file_digest(path: &std::path::Path) -> Option<String> {
+    use sha2::Digest as _;
+    type Seen = std::collections::BTreeMap<PathBuf, (u64, std::time::SystemTime, String)>;
+    static DIGESTS: std::sync::Mutex<Seen> = std::sync::Mutex::new(Seen::new());
+    let m = std::fs::metadata(path).ok()?;
+    let stamp = (m.len(), m.modified().ok()?);
+    let mut seen = DIGESTS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((len, t, h)) = seen.get(path)
+        && (*len, *t) == stamp
+    {
+        return Some(h.clone());
+    }
+    let h = hex(&sha2::Sha256::digest(std::fs::read(path).ok()?));
+    seen.insert(path.to_path_buf(), (stamp.0, stamp.1, h.clone()));
+    Some(h)
+}
+
 /// SHA-256 of the contents of each file directly in `dir` (those named in `only`, when given), sorted by name,
 /// as text: what says a site or a policy folder changed (rewritten with the same bytes is the same).
 fn folder_fingerprint(dir: &std::path::Path, only: Option<&[&str]>) -> String {
-    use sha2::Digest as _;
     let mut rows: Vec<String> = std::fs::read_dir(dir)
         .into_iter()
         .flatten()
@@ -306,11 +328,7 @@ fn folder_fingerprint(dir: &std::path::Path, only: Option<&[&str]>) -> String {
         .filter(|e| only.is_none_or(|names| names.iter().any(|n| e.file_name() == *n)))
         .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
         .filter_map(|e| {
-            let bytes = std::fs::read(e.path()).ok()?;
-            let h: String = sha2::Sha256::digest(&bytes)
-                .iter()
-                .map(|b| format!("{b:02x}"))
-                .collect();
+            let h = file_digest(&e.path())?;
             Some(format!("{} {h}", e.file_name().to_string_lossy()))
         })
         .collect();
@@ -347,7 +365,7 @@ pub fn run_key(a: &Args, scenario: &dyn swarm::Scenario) -> Result<String> {
         h.update(folder_fingerprint(policy, None).as_bytes());
     }
     h.update(format!("record {}", a.record_frames).as_bytes());
-    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+    Ok(hex(&h.finalize()))
 }
 
 /// The file in a run folder that holds its [`run_key`].
@@ -468,20 +486,31 @@ pub fn seed_list(first: Option<u64>, scenario: &str, n: u64) -> Result<Vec<u64>>
     Ok((first..first + n).collect())
 }
 
-/// Each metric's spread over `runs` (their `metrics.json`), the names the scenario's runs write.
-pub fn spreads_json(
-    scenario: &dyn swarm::Scenario,
-    runs: &[serde_json::Value],
-) -> serde_json::Value {
+/// The numeric metrics a run of `scenario` writes (`swarm::output::metric_names`), with camera perception's
+/// `detection.<key>` figures when `detection`: what acceptance checks and spreads may name.
+pub fn metric_names(scenario: &dyn swarm::Scenario, detection: bool) -> Vec<String> {
     let mut names = swarm::output::metric_names(scenario);
-    if runs.iter().any(|m| m.get("detection").is_some()) {
+    if detection {
         names.extend(
             perception::DETECTION_METRICS
                 .iter()
                 .map(|k| format!("detection.{k}")),
         );
     }
-    serde_json::to_value(verdict::metric_spreads(runs, &names)).expect("serialisable")
+    names
+}
+
+/// Each metric's spread over `runs` (their `metrics.json`).
+pub fn spreads_json(
+    scenario: &dyn swarm::Scenario,
+    runs: &[serde_json::Value],
+) -> serde_json::Value {
+    let detection = runs.iter().any(|m| m.get("detection").is_some());
+    serde_json::to_value(verdict::metric_spreads(
+        runs,
+        &metric_names(scenario, detection),
+    ))
+    .expect("serialisable")
 }
 
 /// `simulate --seeds N`: every seed into its own folder (a finished one with the same key is reused), then

@@ -99,41 +99,36 @@ fn differs(x: Option<f64>, gt: Option<f64>, tol: f64) -> bool {
     }
 }
 
-/// Every run side by side: per metric, each run's mean over its seeds (the value itself for one seed), its 95 %
-/// interval, and whether it differs from ground truth beyond `tol`.
-fn comparison(groups: &[verdict::RunGroup], tol: f64) -> Value {
-    let mean = |g: &verdict::RunGroup, k: &str| -> Option<f64> {
-        let v: Vec<f64> = g
-            .seeds
-            .iter()
-            .filter_map(|(_, m)| verdict::check::metric_value(m, k))
-            .collect();
-        (v.len() == g.seeds.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+/// Every run side by side, from each run's spreads over its seeds (`monte_carlo`): per metric each run's mean (the
+/// value itself for one seed; none when a seed left it unset), its 95 % interval with several seeds, and whether
+/// it differs from the first run's (ground truth) beyond `tol`.
+fn comparison(
+    groups: &[verdict::RunGroup],
+    spreads: &serde_json::Map<String, Value>,
+    tol: f64,
+) -> Value {
+    let cell = |g: &verdict::RunGroup, k: &str| -> (Option<f64>, Value, u64) {
+        let s = &spreads[&g.name][k];
+        let unset = s["unset"].as_u64().unwrap_or(g.seeds.len() as u64);
+        let value = if unset == 0 { s["mean"].as_f64() } else { None };
+        let ci = if g.seeds.len() > 1 && s["n"].as_u64().unwrap_or(0) > 0 {
+            s["ci95"].clone()
+        } else {
+            Value::Null
+        };
+        (value, ci, unset)
     };
     let runs: Vec<Value> = groups.iter().map(|g| json!(g.name)).collect();
     let rows: Vec<Value> = COMPARED
         .iter()
         .map(|k| {
-            let gt = groups.first().and_then(|g| mean(g, k));
+            let gt = groups.first().and_then(|g| cell(g, k).0);
             let cells: serde_json::Map<String, Value> = groups
                 .iter()
                 .map(|g| {
-                    let x = mean(g, k);
-                    let spread = swarm::stats::Spread::of(
-                        g.seeds
-                            .iter()
-                            .filter_map(|(_, m)| verdict::check::metric_value(m, k))
-                            .collect(),
-                    );
-                    (
-                        g.name.clone(),
-                        json!({
-                            "value": x,
-                            "ci95": if g.seeds.len() > 1 && spread.n > 0 { json!(spread.ci95) } else { Value::Null },
-                            "unset": g.seeds.len() - spread.n,
-                            "differs": differs(x, gt, tol),
-                        }),
-                    )
+                    let (x, ci95, unset) = cell(g, k);
+                    let v = json!({"value": x, "ci95": ci95, "unset": unset, "differs": differs(x, gt, tol)});
+                    (g.name.clone(), v)
                 })
                 .collect();
             json!({"metric": k, "runs": cells})
@@ -173,13 +168,7 @@ fn check_args(a: &Args) -> Result<verdict::Checks> {
     if let Some(path) = &a.expect {
         swarm::merge_expectations(&mut table, verdict::Checks::read_table(path)?);
     }
-    let scenario = swarm::load(&a.scenario, None)?;
-    let mut known = swarm::output::metric_names(scenario.as_ref());
-    known.extend(
-        perception::DETECTION_METRICS
-            .iter()
-            .map(|k| format!("detection.{k}")),
-    );
+    let known = crate::simulate::metric_names(swarm::load(&a.scenario, None)?.as_ref(), true);
     let where_ = a
         .expect
         .as_ref()
@@ -242,14 +231,17 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         };
         for (k, &seed) in seeds.iter().enumerate() {
             let dir = seed_dir(&runs, &s.name, seed, several);
+            // The camera's size and rate are camera runs' settings: the others' configuration (and so their key)
+            // does not change with them.
+            let camera = s.perception == PerceptionMode::Camera;
             let sim = crate::simulate::Args {
                 seed: Some(seed),
                 perception: Some(s.perception),
                 conditions: s.conditions.clone(),
                 channel: s.channel,
                 record_frames: s.record && k == 0,
-                camera_size: a.camera_size.clone(),
-                perception_hz: a.perception_hz,
+                camera_size: a.camera_size.clone().filter(|_| camera),
+                perception_hz: a.perception_hz.filter(|_| camera),
                 ..crate::simulate::Args::defaults(&a.scenario, Some(site.clone()), dir.clone())
             };
             let key = crate::simulate::run_key(&sim, crate::simulate::resolve(&sim)?.as_ref())?;
@@ -315,7 +307,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         "scenario": a.scenario,
         "seed": a.site.seed,
         "seeds": seeds,
-        "comparison": comparison(&groups, a.tolerance),
+        "comparison": comparison(&groups, &spreads, a.tolerance),
         "monte_carlo": spreads,
         "detection": {
             "conditions": a.conditions[0],

@@ -43,38 +43,30 @@ fn bad_input_exits_2_before_any_work() {
     }
     // An unknown metric names the check and lists the metrics; a malformed expression says how to write one.
     let file = d.path().join("bad.toml");
-    std::fs::write(
-        &file,
-        "base = \"fission_fusion\"\n[expect]\ncolisions = \"== 0\"\n",
-    )
-    .unwrap();
-    let err = run_err(
-        swarmtwin()
-            .args(["validate", "photos", "--scenario"])
-            .arg(&file)
-            .arg("-o")
-            .arg(&out),
-    );
-    assert!(
-        err.contains("colisions") && err.contains("min_parent_distance_m"),
-        "{err}"
-    );
-    std::fs::write(
-        &file,
-        "base = \"fission_fusion\"\n[expect]\ncollisions = \"= 0\"\n",
-    )
-    .unwrap();
-    let err = run_err(
-        swarmtwin()
-            .args(["validate", "photos", "--scenario"])
-            .arg(&file)
-            .arg("-o")
-            .arg(&out),
-    );
-    assert!(
-        err.contains("`collisions`") && err.contains("<= 120"),
-        "{err}"
-    );
+    let bad_checks: [(&str, &[&str]); 2] = [
+        (
+            "colisions = \"== 0\"",
+            &["colisions", "min_parent_distance_m"],
+        ),
+        ("collisions = \"= 0\"", &["`collisions`", "<= 120"]),
+    ];
+    for (check, words) in bad_checks {
+        std::fs::write(
+            &file,
+            format!("base = \"fission_fusion\"\n[expect]\n{check}\n"),
+        )
+        .unwrap();
+        let err = run_err(
+            swarmtwin()
+                .args(["validate", "photos", "--scenario"])
+                .arg(&file)
+                .arg("-o")
+                .arg(&out),
+        );
+        for w in words {
+            assert!(err.contains(w), "{check}: {err}");
+        }
+    }
     assert!(!out.exists(), "nothing is built before the checks are read");
 }
 
@@ -178,6 +170,18 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
                 <= db
         );
     }
+    // The detection figures checks may name are the ones the camera run writes.
+    let camera: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("runs/camera_clear/metrics.json")).unwrap(),
+    )
+    .unwrap();
+    for k in perception::DETECTION_METRICS {
+        let v = &camera["detection"][k];
+        assert!(
+            v.is_number() || (v.is_null() && camera["detection"].get(k).is_some()),
+            "detection.{k}: {v}"
+        );
+    }
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.find("Verdict: FAIL").unwrap() < html.find("Every run compared").unwrap());
 
@@ -187,14 +191,11 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
     assert!(stdout.contains("simulating camera_clear"), "{stdout}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
-    // Known gap: the unchanged runs are flown again too (something in the site changes between calls).
-    assert!(
-        report["flown"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .any(|r| r == "camera_clear")
+    assert_eq!(
+        report["reused"],
+        serde_json::json!(["ground_truth", "ground_truth_realistic_channel"])
     );
+    assert_eq!(report["flown"], serde_json::json!(["camera_clear"]));
     let cfg = std::fs::read_to_string(out.join("runs/camera_clear/config.toml")).unwrap();
     assert!(
         cfg.contains("width = 48") && cfg.contains("height = 28"),

@@ -8,8 +8,6 @@ use std::sync::Arc;
 use rayon::prelude::*;
 use serde::Serialize;
 use site::Obstacles;
-use swarm::controller::{norm, sub};
-use swarm::scenario::risk;
 use swarm::{ConfrontPolicy, Scenario};
 
 /// One run's figures.
@@ -45,17 +43,7 @@ pub fn run_seeds(
             let mut cfg = scenario.config().clone();
             cfg.seed = seed;
             let s = scenario.with_config(cfg);
-            let (mut risk_sum, mut steps) = (0.0, 0usize);
-            let r = swarm::run_scenario(s.as_ref(), obstacles.clone(), policy, |w, _, _| {
-                let parent = w.group_stats()[0].centroid;
-                let y_max = w.cfg.reward.y_max;
-                risk_sum += w
-                    .disturbances
-                    .iter()
-                    .map(|d| risk(norm(sub(d.position(), parent)), y_max))
-                    .sum::<f64>();
-                steps += 1;
-            });
+            let r = swarm::run_scenario(s.as_ref(), obstacles.clone(), policy, |_, _, _| {});
             let w = &r.world;
             let energy = w
                 .subswarms
@@ -69,11 +57,10 @@ pub fn run_seeds(
                 seed,
                 counterpoint_accuracy: r.summary.counterpoint_accuracy,
                 min_parent_distance_m: min_d,
-                mean_parent_sinr: r.timeline.iter().map(|m| m.mean_parent_sinr).sum::<f64>()
-                    / r.timeline.len().max(1) as f64,
+                mean_parent_sinr: r.summary.mean_parent_sinr,
                 energy,
                 path_length_m: path,
-                risk: risk_sum / steps.max(1) as f64,
+                risk: r.summary.parent_risk,
                 breach: min_d < w.cfg.metrics.r_safe,
                 fission: !w.subswarms.is_empty(),
             }

@@ -319,7 +319,7 @@ pub struct Summary {
     pub mean_parent_sinr_db: f64,
     /// The 5th percentile of the same samples (dB): the weak links.
     pub p5_parent_sinr_db: f64,
-    /// The risk to the parent averaged over the run's steps (Σ over disturbances of `max(0, 1 − y/y_max)`, `y`
+    /// The risk to the parent averaged over the steps flown (Σ over disturbances of `max(0, 1 − y/y_max)`, `y`
     /// the distance to the parent centroid): the confrontation policy's risk term.
     pub parent_risk: f64,
     /// Lowest height of any UAV above the ground (the site's top surface) over the run.
@@ -385,8 +385,9 @@ impl Summary {
             },
             mean_parent_sinr_db: mean(&sinr_db),
             p5_parent_sinr_db: crate::stats::percentile(&sinr_db, 5.0),
-            parent_risk: timeline.iter().map(|m| m.parent_risk).sum::<f64>()
-                / timeline.len().max(1) as f64,
+            // Over the steps flown (the timeline's first row is the initial state).
+            parent_risk: timeline.iter().skip(1).map(|m| m.parent_risk).sum::<f64>()
+                / timeline.len().saturating_sub(1).max(1) as f64,
             min_height_above_ground_m: timeline
                 .iter()
                 .map(|m| m.min_height_above_ground)

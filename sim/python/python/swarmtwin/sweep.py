@@ -178,8 +178,8 @@ def run_one(scenario: str, site: str | None, cell: dict[str, Any], seed: int) ->
     opts = {k: cell.get(k) for k in RUN_OPTIONS}
     metrics, _ = _native.simulate(
         scenario, seed, json.dumps(config) if config else None, site,
-        opts["perception"], opts["conditions"], opts["channel"], None, None,
-        opts["policy"] or None, None, False, False, False,
+        perception=opts["perception"], conditions=opts["conditions"], channel=opts["channel"],
+        policy=opts["policy"] or None, trajectories=False,
     )
     return json.loads(metrics)
 
@@ -279,7 +279,8 @@ def run(sweep_file: str | os.PathLike, output: str | os.PathLike, *, address: st
     if address:
         _check_address(address)
     (out / "sweep.toml").write_text(Path(sweep_file).read_text())
-    done = {(r["cell"], r["seed"]) for r in read_rows(out) if r["status"] == "ok"}
+    rows = read_rows(out)
+    done = {(r["cell"], r["seed"]) for r in rows if r["status"] == "ok"}
     cells = {cell_id(sweep.scenario, sweep.site, c): c for c in sweep.cells}
     todo: list[tuple[str, list[int]]] = []
     for cid, c in cells.items():
@@ -290,11 +291,15 @@ def run(sweep_file: str | os.PathLike, output: str | os.PathLike, *, address: st
     n_todo = sum(len(s) for _, s in todo)
     print(f"sweep: {len(cells)} cells x {len(sweep.seeds)} seeds = {total} runs; {total - n_todo} finished "
           f"before, {n_todo} to fly in {len(todo)} tasks", flush=True)
+    seconds = {"ray_init": 0.0, "runs": 0.0}
     if todo:
         init = {"address": address} if address else {"num_cpus": workers or os.cpu_count() or 1}
+        t0 = time.perf_counter()
         # One run per CPU: the library's own thread pool stays at one thread inside a task.
-        ray.init(**init, runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}}, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True,
-                 logging_level="ERROR")
+        ray.init(**init, runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}}, include_dashboard=False,
+                 log_to_driver=False, ignore_reinit_error=True, logging_level="ERROR")
+        seconds["ray_init"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
         task = ray.remote(num_cpus=1, max_retries=sweep.max_retries, retry_exceptions=True)(run_task)
         pending = {task.remote(sweep.scenario, sweep.site, cells[cid], seeds): (cid, seeds) for cid, seeds in todo}
         bar = None
@@ -303,6 +308,8 @@ def run(sweep_file: str | os.PathLike, output: str | os.PathLike, *, address: st
 
             bar = tqdm(total=n_todo, unit="run", desc="sweep", file=sys.stderr)
         journal = open(out / "results.jsonl", "a")
+        if journal.tell() > 0 and not (out / "results.jsonl").read_bytes().endswith(b"\n"):
+            journal.write("\n")  # after the torn last line of a killed driver
         last_write = time.monotonic()
         try:
             while pending:
@@ -310,37 +317,39 @@ def run(sweep_file: str | os.PathLike, output: str | os.PathLike, *, address: st
                 for ref in ready:
                     cid, seeds = pending.pop(ref)
                     try:
-                        rows = [_row(sweep, cid, cells[cid], r["seed"], "ok", metrics=r["metrics"],
-                                     seconds=r["seconds"]) for r in ray.get(ref)]
+                        new = [_row(sweep, cid, cells[cid], r["seed"], "ok", metrics=r["metrics"],
+                                    seconds=r["seconds"]) for r in ray.get(ref)]
                     except Exception as e:  # the task failed on every try: record it, go on
                         msg = str(getattr(e, "cause", None) or e).strip().splitlines()
-                        rows = [_row(sweep, cid, cells[cid], s, "error", error=msg[-1] if msg else repr(e))
-                                for s in seeds]
-                    for r in rows:
+                        new = [_row(sweep, cid, cells[cid], s, "error", error=msg[-1] if msg else repr(e))
+                               for s in seeds]
+                    rows += new
+                    for r in new:
                         journal.write(json.dumps(r) + "\n")
                     journal.flush()
                     os.fsync(journal.fileno())
                     if bar is not None:
-                        bar.update(len(rows))
+                        bar.update(len(new))
                 if time.monotonic() - last_write > 5:
-                    write_tables(out, read_rows(out))
+                    write_tables(out, rows)
                     last_write = time.monotonic()
+            seconds["runs"] = time.perf_counter() - t0
         finally:
             journal.close()
             if bar is not None:
                 bar.close()
             if not address:
                 ray.shutdown()
-    rows = read_rows(out)
     write_tables(out, rows)
     summary = summarize(sweep, rows)
+    summary["seconds"] = seconds
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     _write_summary_csv(out / "summary.csv", summary)
     try:
         plot(summary, sweep.keys, out / "summary.png")
     except ImportError:
         print("sweep: matplotlib is not installed; no summary.png", file=sys.stderr)
-    failed = sum(1 for c in summary["cells"] for _ in range(c["failed"]))
+    failed = sum(c["failed"] for c in summary["cells"])
     print(f"sweep: {total} runs, {failed} failed; results {out / 'results.parquet'}, summary {out / 'summary.csv'}",
           flush=True)
     return summary
@@ -365,19 +374,12 @@ def summarize(sweep: Sweep, rows: list[dict[str, Any]]) -> dict[str, Any]:
         runs = [[r["seed"], {k[2:]: v for k, v in r.items() if k.startswith("m.")}] for r in ok]
         v = json.loads(_native.evaluate_checks(sweep.scenario, json.dumps(runs), json.dumps(sweep.expect)))
         checks = {r["check"]: r["pass_rate"] for r in v["results"]}
-        all_pass = sum(1 for _, m in runs if _all_checks_pass(v, m)) / len(runs) if runs else 0.0
+        failing = {o["seed"] for r in v["results"] for o in r["outcomes"] if not o["passed"]}
+        all_pass = sum(1 for seed, _ in runs if seed not in failing) / len(runs) if runs else 0.0
         cells.append({"cell": cid, "params": c, "runs": len(ok), "failed": len(mine) - len(ok),
                       "errors": sorted({r["error"] for r in mine if r["status"] != "ok"}),
                       "metrics": metrics, "check_pass_rate": checks, "pass_rate": all_pass})
     return {"scenario": sweep.scenario, "seeds": len(sweep.seeds), "keys": sweep.keys, "cells": cells}
-
-
-def _all_checks_pass(verdict: dict[str, Any], metrics: dict[str, Any]) -> bool:
-    return all(o["passed"] for r in verdict["results"] for o in r["outcomes"] if _same_run(o, metrics))
-
-
-def _same_run(outcome: dict[str, Any], metrics: dict[str, Any]) -> bool:
-    return outcome["seed"] == metrics.get("seed")
 
 
 def _write_summary_csv(path: Path, summary: dict[str, Any]) -> None:
@@ -462,6 +464,35 @@ def plot(summary: dict[str, Any], keys: list[str], path: Path,
 def _nanmean(xs: list[float | None]) -> float:
     v = [x for x in xs if x is not None and not math.isnan(x)]
     return sum(v) / len(v) if v else float("nan")
+
+
+def bench(runs: int, workers: list[int], scenario: str = "fission_fusion") -> list[dict[str, Any]]:
+    """``swarmtwin bench sweep``: ``runs`` ground-truth runs of ``scenario`` (seeds 0..runs-1) flown by the library
+    in a loop in this process, then as a sweep on Ray's local cluster with each worker count; runs/s and Ray's
+    overhead per run against the loop (cluster start-up apart). Run it with ``RAYON_NUM_THREADS=1`` so the loop
+    uses one core, as each Ray worker does."""
+    import tempfile
+
+    t0 = time.perf_counter()
+    for s in range(runs):
+        run_one(scenario, None, {}, s)
+    loop = runs / (time.perf_counter() - t0)
+    rows: list[dict[str, Any]] = [{"stage": "sweep", "runner": "loop", "scenario": scenario, "runs": runs,
+                                   "runs_per_second": loop}]
+    by_workers: dict[int, float] = {}
+    for w in workers:
+        with tempfile.TemporaryDirectory() as d:
+            f = Path(d) / "bench.toml"
+            f.write_text(f'scenario = "{scenario}"\nseeds = {runs}\nruns_per_task = 20\n'
+                         f'[grid]\n"fission.enabled" = [true]\n')
+            summary = run(f, Path(d) / "out", workers=w, progress=False)
+        rate = runs / summary["seconds"]["runs"]
+        by_workers[w] = rate
+        rows.append({"stage": "sweep", "runner": "ray", "workers": w, "scenario": scenario, "runs": runs,
+                     "runs_per_second": rate, "ray_init_seconds": summary["seconds"]["ray_init"],
+                     "overhead_per_run_vs_loop": loop / rate * w - 1.0,
+                     "speedup_vs_1_worker": rate / by_workers[1] if 1 in by_workers else None})
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
