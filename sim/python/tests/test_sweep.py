@@ -152,3 +152,15 @@ def test_an_address_that_does_not_answer_fails_within_seconds(tmp_path):
                         "--address", "127.0.0.1:1"], capture_output=True, text=True)
     assert r.returncode == 2 and "no Ray head answers" in r.stderr, r.stderr
     assert time.monotonic() - t < 20
+
+
+def test_an_edited_scenario_file_is_flown_again(tmp_path):
+    scen = write(tmp_path, 'base = "fission_fusion"\n[time]\nduration = 40\n', "short.toml")
+    f = write(tmp_path, 'scenario = "short.toml"\nseeds = 2\n[grid]\n"disturbance.count" = [1]\n')
+    sweep.run(f, tmp_path / "out", workers=1, progress=False)
+    assert lines(tmp_path / "out") == 2
+    scen.write_text('base = "fission_fusion"\n[time]\nduration = 50\n')
+    sweep.run(f, tmp_path / "out", workers=1, progress=False)
+    assert lines(tmp_path / "out") == 4
+    durations = sorted({r["m.duration_s"] for r in sweep.read_rows(tmp_path / "out")})
+    assert durations == [40.0, 50.0]

@@ -133,3 +133,42 @@ fn realistic_channel_mode_runs_and_reports_sinr() {
     let sinr = r.timeline.last().unwrap().mean_parent_sinr;
     assert!(sinr.is_finite() && sinr > 0.0, "{sinr}");
 }
+
+/// `fission.subswarms = k` splits the threats approaching together into k groups, one sub-swarm each, where the
+/// paper's rule (0) gives the single threat group one sub-swarm.
+#[test]
+fn subswarms_fixes_how_many_split_off_at_once() {
+    for (k, want) in [(0, 1), (1, 1), (2, 2), (3, 3)] {
+        let s = swarm::builtin("fission_fusion", None).unwrap();
+        let mut o = toml::Table::new();
+        o.insert("fission.subswarms".into(), toml::Value::Integer(k));
+        o.insert("disturbance.count".into(), toml::Value::Integer(4));
+        let s = swarm::with_overrides(s, o).unwrap();
+        let r = run_scenario(
+            s.as_ref(),
+            Arc::new(site::GroundPlane::default()),
+            None,
+            |_, _, _| {},
+        );
+        let fissions: Vec<f64> = r
+            .world
+            .events
+            .iter()
+            .filter(|e| e.kind == "fission")
+            .map(|e| e.t)
+            .collect();
+        let first = fissions.first().copied().expect("a fission");
+        let at_once = fissions.iter().filter(|&&t| t == first).count();
+        assert_eq!(at_once, want, "subswarms = {k}: fissions at {fissions:?}");
+        // Every disturbance is assigned to exactly one of them.
+        let mut assigned: Vec<usize> = r
+            .world
+            .subswarms
+            .iter()
+            .flat_map(|s| s.disturbances.iter().copied())
+            .collect();
+        assigned.sort_unstable();
+        assigned.dedup();
+        assert_eq!(assigned.len(), 4, "subswarms = {k}");
+    }
+}

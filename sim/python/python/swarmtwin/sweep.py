@@ -80,8 +80,15 @@ class Sweep:
 
 
 def cell_id(scenario: str, site: str | None, cell: dict[str, Any]) -> str:
-    """The key of a cell: a hash of everything that decides its runs but the seed."""
-    text = json.dumps({"scenario": scenario, "site": site, "cell": cell}, sort_keys=True)
+    """The key of a cell: a hash of everything that decides its runs but the seed: the resolved config (so an
+    edited scenario file or changed default is a new cell), the run options, the site."""
+    config = {k: v for k, v in cell.items() if k not in RUN_OPTIONS}
+    try:
+        resolved: Any = json.loads(_native.scenario_config(scenario, json.dumps(config) if config else None))
+    except ValueError as e:  # an impossible value: the cell is flown to record its error
+        resolved = {"invalid": str(e), "cell": config}
+    text = json.dumps({"config": resolved, "options": {k: cell.get(k) for k in RUN_OPTIONS}, "site": site},
+                      sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

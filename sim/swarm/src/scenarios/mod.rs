@@ -42,30 +42,41 @@ struct ScenarioFile {
     expect: toml::Table,
     #[serde(flatten)]
     overrides: toml::Table,
+    /// The base's config with `overrides` merged and validated (set by [`scenario_file`]).
+    #[serde(skip)]
+    config: Option<SimConfig>,
+}
+
+/// A scenario file named by `name_or_path` (a `.toml` path or an existing file), read and parsed; `None` for a
+/// built-in's name.
+fn scenario_file(name_or_path: &str) -> Result<Option<ScenarioFile>, SimError> {
+    let path = Path::new(name_or_path);
+    if !(path.extension().is_some_and(|e| e == "toml") || path.is_file()) {
+        return Ok(None);
+    }
+    let err = |message: String| SimError::ScenarioFile {
+        path: path.to_path_buf(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read it: {e}")))?;
+    let mut file: ScenarioFile = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
+    // Merge: the base scenario's config, then the file's tables on top.
+    let base = builtin(&file.base, None).map_err(|e| err(e.to_string()))?;
+    let mut merged = toml::Table::try_from(base.config()).map_err(|e| err(e.to_string()))?;
+    merge(&mut merged, std::mem::take(&mut file.overrides));
+    let cfg: SimConfig = merged
+        .try_into()
+        .map_err(|e: toml::de::Error| err(e.to_string()))?;
+    cfg.validate().map_err(|e| err(e.to_string()))?;
+    file.config = Some(cfg);
+    Ok(Some(file))
 }
 
 /// Load a built-in by name, or a TOML file: `base = "fission_fusion"` plus any `[section] field = value`.
 pub fn load(name_or_path: &str, seed: Option<u64>) -> Result<Box<dyn Scenario>, SimError> {
-    let path = Path::new(name_or_path);
-    let mut scenario = if path.extension().is_some_and(|e| e == "toml") || path.is_file() {
-        let err = |message: String| SimError::ScenarioFile {
-            path: path.to_path_buf(),
-            message,
-        };
-        let text =
-            std::fs::read_to_string(path).map_err(|e| err(format!("cannot read it: {e}")))?;
-        let file: ScenarioFile = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
-        let base = builtin(&file.base, None).map_err(|e| err(e.to_string()))?;
-        // Merge: the base scenario's config, then the file's tables on top.
-        let mut merged = toml::Table::try_from(base.config()).map_err(|e| err(e.to_string()))?;
-        merge(&mut merged, file.overrides);
-        let cfg: SimConfig = merged
-            .try_into()
-            .map_err(|e: toml::de::Error| err(e.to_string()))?;
-        cfg.validate().map_err(|e| err(e.to_string()))?;
-        builtin(&file.base, Some(cfg))?
-    } else {
-        builtin(name_or_path, None)?
+    let mut scenario = match scenario_file(name_or_path)? {
+        Some(file) => builtin(&file.base, file.config)?,
+        None => builtin(name_or_path, None)?,
     };
     if let Some(seed) = seed {
         let mut cfg = scenario.config().clone();
@@ -79,19 +90,9 @@ pub fn load(name_or_path: &str, seed: Option<u64>) -> Result<Box<dyn Scenario>, 
 /// ([`Scenario::expectations`]) with the file's `[expect]` table over them (a check set to `"off"` is dropped).
 /// Values are left as written (a string `"op value"` or a table `{ check = "op value", rate = 0.95 }`).
 pub fn expectations(name_or_path: &str) -> Result<toml::Table, SimError> {
-    let path = Path::new(name_or_path);
-    let (base, file_expect) = if path.extension().is_some_and(|e| e == "toml") || path.is_file() {
-        let text = std::fs::read_to_string(path).map_err(|e| SimError::ScenarioFile {
-            path: path.to_path_buf(),
-            message: format!("cannot read it: {e}"),
-        })?;
-        let file: ScenarioFile = toml::from_str(&text).map_err(|e| SimError::ScenarioFile {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        (builtin(&file.base, None)?, file.expect)
-    } else {
-        (builtin(name_or_path, None)?, toml::Table::new())
+    let (base, file_expect) = match scenario_file(name_or_path)? {
+        Some(file) => (builtin(&file.base, None)?, file.expect),
+        None => (builtin(name_or_path, None)?, toml::Table::new()),
     };
     let mut out: toml::Table = base
         .expectations()

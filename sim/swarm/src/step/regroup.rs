@@ -162,9 +162,7 @@ impl World {
                     })
             });
             if let Some(k) = near {
-                self.subswarms[k].disturbances.push(o);
-                self.threats[o].group = Some(self.subswarms[k].id);
-                self.threats[o].ever_assigned = true;
+                self.join_subswarm(o, k);
                 joined.push(o);
             }
         }
@@ -199,9 +197,7 @@ impl World {
                         d(a).total_cmp(&d(b))
                     });
                     if let Some(k) = nearest {
-                        self.subswarms[k].disturbances.push(o);
-                        self.threats[o].group = Some(self.subswarms[k].id);
-                        self.threats[o].ever_assigned = true;
+                        self.join_subswarm(o, k);
                     }
                 }
                 return;
@@ -264,5 +260,14 @@ impl World {
                 parent_velocity_at_fission: stats[0].velocity,
             });
         }
+    }
+}
+
+impl World {
+    /// Disturbance `o` joins the threats of sub-swarm `k` (by index).
+    fn join_subswarm(&mut self, o: usize, k: usize) {
+        self.subswarms[k].disturbances.push(o);
+        self.threats[o].group = Some(self.subswarms[k].id);
+        self.threats[o].ever_assigned = true;
     }
 }
