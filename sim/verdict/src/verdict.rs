@@ -139,20 +139,17 @@ impl Verdict {
 
     /// The PASS/FAIL table as text, one row per (run, check).
     pub fn table(&self) -> String {
-        let w = self
-            .results
-            .iter()
-            .map(|r| r.run.len())
-            .chain([3])
-            .max()
-            .unwrap_or(3);
-        let c = self
-            .results
-            .iter()
-            .map(|r| r.check.len())
-            .chain([5])
-            .max()
-            .unwrap_or(5);
+        // Column widths: the longest entry or the heading.
+        let width = |f: fn(&CheckResult) -> usize, head: &str| {
+            self.results
+                .iter()
+                .map(f)
+                .chain([head.len()])
+                .max()
+                .unwrap_or(0)
+        };
+        let w = width(|r| r.run.len(), "run");
+        let c = width(|r| r.check.len(), "check");
         let mut s = format!(
             "{:<4}  {:<w$}  {:<c$}  {:>11}  values\n",
             "", "run", "check", "seeds"
