@@ -140,10 +140,8 @@ fn verdict_section(v: &Value) -> String {
             ]
         })
         .collect();
-    s.push_str(&table(
-        &["", "run", "check", "seeds passed", "values"],
-        &rows,
-    ));
+    let t = table(&["", "run", "check", "seeds passed", "values"], &rows);
+    s.push_str(&t.replacen("<table>", "<table class=\"verdict\">", 1));
     s
 }
 
@@ -177,7 +175,7 @@ pub fn html(report: &Value, site: &Path, gt_run: &Path, camera_run: &Path) -> Re
          <style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}\
          table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}\
          th{background:#eee}td:first-child{text-align:left}img{max-width:100%;border:1px solid #ccc}\
-         .pass{color:#1a7f37}.fail{color:#c0261d;font-weight:bold}td.differs{background:#ffe3b3;font-weight:bold}\
+         .pass{color:#1a7f37}.fail{color:#c0261d;font-weight:bold}td.differs{background:#ffe3b3;font-weight:bold}table.verdict td{text-align:left}\
          figure{margin:1em 0}figcaption{font-size:90%;color:#555}</style></head><body>\n",
     );
     let seeds = report["seeds"].as_array().map_or(1, Vec::len);

@@ -107,8 +107,10 @@ fn comparison(
     spreads: &serde_json::Map<String, Value>,
     tol: f64,
 ) -> Value {
-    let cell = |g: &verdict::RunGroup, k: &str| -> (Option<f64>, Value, u64) {
-        let s = &spreads[&g.name][k];
+    // (mean when every seed set it, 95 % interval, seeds that left it unset); None for a metric the run does
+    // not produce at all (detection figures of a ground-truth run).
+    let cell = |g: &verdict::RunGroup, k: &str| -> Option<(Option<f64>, Value, u64)> {
+        let s = spreads.get(&g.name)?.get(k)?;
         let unset = s["unset"].as_u64().unwrap_or(g.seeds.len() as u64);
         let value = if unset == 0 { s["mean"].as_f64() } else { None };
         let ci = if g.seeds.len() > 1 && s["n"].as_u64().unwrap_or(0) > 0 {
@@ -116,18 +118,28 @@ fn comparison(
         } else {
             Value::Null
         };
-        (value, ci, unset)
+        Some((value, ci, unset))
     };
     let runs: Vec<Value> = groups.iter().map(|g| json!(g.name)).collect();
     let rows: Vec<Value> = COMPARED
         .iter()
         .map(|k| {
-            let gt = groups.first().and_then(|g| cell(g, k).0);
+            let gt = groups.first().and_then(|g| cell(g, k));
             let cells: serde_json::Map<String, Value> = groups
                 .iter()
                 .map(|g| {
-                    let (x, ci95, unset) = cell(g, k);
-                    let v = json!({"value": x, "ci95": ci95, "unset": unset, "differs": differs(x, gt, tol)});
+                    let v = match cell(g, k) {
+                        Some((x, ci95, unset)) => json!({
+                            "value": x,
+                            "ci95": ci95,
+                            "unset": unset,
+                            // Against ground truth where it has the metric at all.
+                            "differs": gt.as_ref().is_some_and(|(r, _, _)| differs(x, *r, tol)),
+                        }),
+                        None => {
+                            json!({"value": null, "ci95": null, "unset": null, "differs": false})
+                        }
+                    };
                     (g.name.clone(), v)
                 })
                 .collect();
