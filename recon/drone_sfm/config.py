@@ -44,10 +44,12 @@ class ReconOptions:
     # Assumed GPS standard deviation (metres) horizontally / vertically, for the pose-prior covariance.
     gps_sigma_xy_m: float = 2.0
     gps_sigma_z_m: float = 3.0
-    # RANSAC inlier threshold (metres) of the camera-centre to GPS similarity alignment; outliers are reported.
+    # The smallest inlier radius (metres) of the camera-centre to GPS similarity: the radius itself comes from the
+    # GPS noise estimated on the data (its 99 % radius), never below this; positions beyond it are reported.
     gps_ransac_max_error_m: float = 3.0
     # The GPS altitudes count as drifting (horizontal-only georeference) when, after a horizontal fit, the altitude
-    # minus the camera height trends with capture time by more than 3 x gps_ransac_max_error_m with at least this R^2.
+    # minus the camera height trends with capture time by more than 3 x the altitude noise around the trend (and 3 x
+    # gps_ransac_max_error_m) with at least this R^2.
     altitude_drift_min_r2: float = 0.5
     # Fraction of images with GPS above which the frame is metric ENU.
     gps_min_fraction: float = 0.5

@@ -1,16 +1,20 @@
 """Put the model in the site frame.
 
 With GPS: metric, gravity-aligned ENU (x east, y north, z up, metres) with a recorded geodetic origin. The camera
-centres are aligned to the GPS positions by a RANSAC similarity; `gps_rmse_m` is the RMS distance between the
-aligned centres and GPS. The origin is the mean GPS latitude/longitude, at the altitude of the ground (median height
-of the sparse points), so the ground lies near z = 0.
+centres are aligned to the GPS positions by a similarity fitted as well as the GPS allows (`robust_similarity`): the
+GPS noise is estimated from the residuals themselves (consumer receivers scatter by metres to tens of metres, RTK by
+centimetres), positions beyond the 99 % radius of that noise are outliers (never a radius below
+`gps_ransac_max_error_m`), the fit is least squares over the inliers, and it is never worse than plain least squares
+over all images. `gps_rmse_m` is the RMS distance between the aligned centres and GPS. The origin is the mean GPS
+latitude/longitude, at the altitude of the ground (median height of the sparse points), so the ground lies near z = 0.
 
 GPS altitude is often the weak part: consumer drones write barometric or relative altitudes that drift during the
-flight. When the full 3-D alignment leaves vertical residuals that are large and trend with capture time while the
-horizontal ones are small, the georeference falls back to a horizontal-only similarity: up from gravity (the gimbal
-pitch the drone recorded, else nadir-looking cameras, else the ground plane / camera up vectors as without GPS), then
-scale, yaw and the east/north offset fitted to the GPS positions in the plane, and the height offset from the median
-altitude (`georeference = "horizontal"`, with a warning).
+flight. When the GPS altitude minus the camera height trends with capture time (a change over the flight well above
+the altitude noise around the trend, with R^2 >= `altitude_drift_min_r2`), whatever the horizontal noise, the
+georeference is horizontal-only: up from gravity (the gimbal pitch the drone recorded, else nadir-looking cameras,
+else the ground plane / camera up vectors as without GPS), then scale, yaw and the east/north offset fitted to the GPS
+positions in the plane, and the height offset from the median altitude (`georeference = "horizontal"`, with a
+warning).
 
 Without GPS: the scale stays arbitrary; up is the normal of the dominant (ground) plane of the points when the
 cameras look down onto it or stand upright above it, else the mean of the cameras' up vectors; the model is rotated
@@ -147,20 +151,43 @@ def align_arbitrary(rec, seed: int) -> dict:
     return {"type": "arbitrary", "up_estimate": source}
 
 
-def _umeyama_2d(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Least-squares 2-D similarity dst ~ s R src + t (Umeyama): (s, R 2x2, t)."""
+# sqrt of the chi-square quantiles: the median and the 99th percentile of the norm of a D-dimensional residual
+# whose axes are independent N(0, sigma^2), in units of sigma (D = 1, 2, 3).
+_MEDIAN_NORM = {1: 0.6745, 2: 1.1774, 3: 1.5382}
+_INLIER_NORM = {1: 2.5758, 2: 3.0349, 3: 3.3682}
+# A refined (outlier-free) fit is taken over least squares of all positions only when its clipped RMS residual is
+# at most this fraction of least squares' own.
+ROBUST_GAIN = 0.9
+
+
+def _umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Least-squares similarity dst ~ s R src + t in 2 or 3 dimensions (Umeyama): (s, R, t)."""
     ms, md = src.mean(axis=0), dst.mean(axis=0)
     a, b = src - ms, dst - md
     u, sig, vt = np.linalg.svd(b.T @ a / len(src))
-    d = np.diag([1.0, np.sign(np.linalg.det(u @ vt)) or 1.0])
-    r = u @ d @ vt
+    d = np.ones(src.shape[1])
+    d[-1] = np.sign(np.linalg.det(u @ vt)) or 1.0
+    r = u @ np.diag(d) @ vt
     var = (a ** 2).sum() / len(src)
-    scale = float(np.trace(np.diag(sig) @ d) / var) if var > 0 else 1.0
+    scale = float((sig * d).sum() / var) if var > 0 else 1.0
     return scale, r, md - scale * r @ ms
 
 
-def _robust_2d(src: np.ndarray, dst: np.ndarray, thr: float, seed: int):
-    """2-D similarity by RANSAC over point pairs (all pairs when few), refitted on the inliers."""
+def _apply_fit(fit, src: np.ndarray) -> np.ndarray:
+    s, r, t = fit
+    return (s * (r @ src.T)).T + t
+
+
+def noise_sigma(residuals: np.ndarray) -> float:
+    """Robust per-axis standard deviation of GPS noise from residual vectors (N x D): the median residual norm over
+    its expectation under Gaussian noise, so a minority of gross outliers does not inflate it."""
+    norms = np.linalg.norm(residuals.reshape(len(residuals), -1), axis=1)
+    return float(np.median(norms) / _MEDIAN_NORM[residuals.reshape(len(residuals), -1).shape[1]]) if len(norms) else 0.0
+
+
+def _ransac_pairs(src: np.ndarray, dst: np.ndarray, thr: float, seed: int):
+    """A similarity from the point pair that most positions agree with (within `thr`): a start that gross outliers
+    cannot drag, as least squares over all can be."""
     n = len(src)
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
     rng = np.random.default_rng(seed)
@@ -170,48 +197,93 @@ def _robust_2d(src: np.ndarray, dst: np.ndarray, thr: float, seed: int):
     for i, j in pairs:
         if np.linalg.norm(src[i] - src[j]) < 1e-9:
             continue
-        fit = _umeyama_2d(src[[i, j]], dst[[i, j]])
-        err = np.linalg.norm((fit[0] * (fit[1] @ src.T)).T + fit[2] - dst, axis=1)
-        cnt = int((err < thr).sum())
+        fit = _umeyama(src[[i, j]], dst[[i, j]])
+        cnt = int((np.linalg.norm(_apply_fit(fit, src) - dst, axis=1) < thr).sum())
         if cnt > best_in:
             best, best_in = fit, cnt
-    if best is None:
-        return None
-    for _ in range(3):
-        err = np.linalg.norm((best[0] * (best[1] @ src.T)).T + best[2] - dst, axis=1)
-        inl = err < thr
-        if inl.sum() < 2:
-            break
-        best = _umeyama_2d(src[inl], dst[inl])
     return best
 
 
-def _trend(values: np.ndarray, times: np.ndarray) -> tuple[float, float]:
-    """Linear fit of `values` against `times`: (change over the whole span, R^2)."""
+def robust_similarity(src: np.ndarray, dst: np.ndarray, min_threshold: float, seed: int) -> dict:
+    """Similarity dst ~ s R src + t (2-D or 3-D) as good as the GPS allows.
+
+    Candidates: least squares over all positions, and a RANSAC start over point pairs. Each is refined by
+    iterating: estimate the GPS noise sigma from the residuals (`noise_sigma`), call inliers the positions within
+    the 99 % radius of that noise (never tighter than `min_threshold`), refit by least squares on them, until the
+    inliers no longer change. The candidates (and plain least squares over all, so the result is never worse than
+    it) are scored alike, by the mean of the squared residuals clipped at the final threshold (MSAC); least squares
+    over all is kept unless a refined fit scores clearly better (`ROBUST_GAIN`). Returns the fit, sigma, threshold, the inlier mask and each
+    candidate's score."""
+    dims = src.shape[1]
+    ls_all = _umeyama(src, dst)
+
+    def refine(fit):
+        inl = None
+        for _ in range(20):
+            res = _apply_fit(fit, src) - dst
+            sigma = noise_sigma(res if inl is None else res[inl])
+            new = np.linalg.norm(res, axis=1) < max(_INLIER_NORM[dims] * sigma, min_threshold)
+            if new.sum() < 3 or (inl is not None and np.array_equal(new, inl)):
+                break
+            inl = new
+            fit = _umeyama(src[inl], dst[inl])
+        return fit
+
+    starts = {"least_squares_all": ls_all, "refined_least_squares": refine(ls_all)}
+    pair = _ransac_pairs(src, dst, min_threshold, seed) if len(src) >= 3 else None
+    if pair is not None:
+        starts["refined_ransac"] = refine(pair)
+    # One threshold for all candidates: from the noise left by the refined least-squares fit.
+    res0 = _apply_fit(starts["refined_least_squares"], src) - dst
+    inl0 = np.linalg.norm(res0, axis=1) < max(_INLIER_NORM[dims] * noise_sigma(res0), min_threshold)
+    sigma = noise_sigma(res0[inl0]) if inl0.sum() >= 3 else noise_sigma(res0)
+    thr = max(_INLIER_NORM[dims] * sigma, min_threshold)
+    scores = {}
+    for name, fit in starts.items():
+        r2 = (np.linalg.norm(_apply_fit(fit, src) - dst, axis=1)) ** 2
+        scores[name] = float(np.sqrt(np.minimum(r2, thr ** 2).mean()))
+    # Least squares is the efficient fit when the scatter is noise: a refined fit replaces it only when it explains
+    # the positions clearly better (gross outliers), not for the last percent.
+    best = min(scores, key=lambda k: scores[k])
+    if scores[best] > ROBUST_GAIN * scores["least_squares_all"]:
+        best = "least_squares_all"
+    fit = starts[best]
+    res = _apply_fit(fit, src) - dst
+    inliers = np.linalg.norm(res, axis=1) < thr
+    return {"fit": fit, "sigma": noise_sigma(res[inliers]) if inliers.sum() >= 3 else sigma, "threshold": thr,
+            "inliers": inliers, "chosen": best, "scores": scores}
+
+
+def _trend(values: np.ndarray, times: np.ndarray) -> tuple[float, float, float]:
+    """Linear fit of `values` against `times`: (change over the whole span, R^2, robust sigma of the residual)."""
     if len(values) < 3 or np.ptp(times) <= 0:
-        return 0.0, 0.0
+        return 0.0, 0.0, noise_sigma((values - np.median(values))[:, None]) if len(values) else 0.0
     slope, icpt = np.polyfit(times, values, 1)
     fit = slope * times + icpt
     ss = float(((values - values.mean()) ** 2).sum())
     r2 = 1.0 - float(((values - fit) ** 2).sum()) / ss if ss > 0 else 0.0
-    return float(slope * np.ptp(times)), r2
+    return float(slope * np.ptp(times)), r2, noise_sigma((values - fit)[:, None])
+
+
+def _sim3(scale: float, rot: np.ndarray, trans: np.ndarray):
+    return pycolmap.Sim3d(float(scale), pycolmap.Rotation3d(rot), np.asarray(trans, dtype=np.float64))
 
 
 def horizontal_similarity(rec, names: list[str], enu: np.ndarray, gimbal: dict, opts: ReconOptions):
-    """The horizontal-only alignment as a Sim3d (model -> ENU) and the up source, or None: up from gravity, then
-    scale, yaw and east/north offset from GPS, height from the median GPS altitude."""
+    """The horizontal-only alignment: (Sim3d model -> ENU, up source, the plane fit of `robust_similarity`), or
+    None: up from gravity, then scale, yaw and east/north offset from GPS, height from the median GPS altitude."""
     up, source = estimate_gravity(rec, gimbal, opts.seed)
     r0 = _rotation_to_z(up)
     centres = np.array([r0 @ rec.find_image_with_name(n).projection_center() for n in names])
-    fit = _robust_2d(centres[:, :2], enu[:, :2], opts.gps_ransac_max_error_m, opts.seed)
-    if fit is None:
+    if len(centres) < 3 or np.ptp(centres[:, :2], axis=0).max() < 1e-9:
         return None
-    scale, r2, t2 = fit
+    plane = robust_similarity(centres[:, :2], enu[:, :2], opts.gps_ransac_max_error_m, opts.seed)
+    scale, r2, t2 = plane["fit"]
     rot = np.eye(3)
     rot[:2, :2] = r2
     rot = rot @ r0
     tz = float(np.median(enu[:, 2]) - np.median(scale * centres[:, 2]))
-    return pycolmap.Sim3d(float(scale), pycolmap.Rotation3d(rot), np.array([t2[0], t2[1], tz])), source
+    return _sim3(scale, rot, np.array([t2[0], t2[1], tz])), source, plane
 
 
 def _residuals(sim, rec, names: list[str], enu: np.ndarray) -> np.ndarray:
@@ -220,32 +292,44 @@ def _residuals(sim, rec, names: list[str], enu: np.ndarray) -> np.ndarray:
     return (m[:, :3] @ c.T).T + m[:, 3] - enu
 
 
+def _rmse(res: np.ndarray) -> float:
+    return float(np.sqrt((res ** 2).sum(axis=1).mean())) if len(res) else 0.0
+
+
 def choose_georeference(rec, names, enu, times, gimbal: dict, opts: ReconOptions):
-    """Full 3-D or horizontal-only alignment: returns (sim or None, mode, facts dict)."""
-    ransac = pycolmap.RANSACOptions()
-    ransac.max_error = opts.gps_ransac_max_error_m
-    ransac.random_seed = opts.seed
-    full = pycolmap.align_reconstruction_to_locations(rec, names, enu, 3, ransac)
+    """Full 3-D or horizontal-only alignment: returns (sim or None, mode, facts dict).
+
+    Both are fitted by `robust_similarity` (thresholds from the GPS noise estimated on the data). The horizontal
+    one is taken when the GPS altitude minus the camera height trends with capture time (R^2 >=
+    `altitude_drift_min_r2`, and a change over the flight of more than 3 x the altitude noise left around the
+    trend, or 3 x `gps_ransac_max_error_m` when that is larger): whatever the horizontal noise."""
     facts: dict = {}
-    if full is not None:
+    centres = np.array([rec.find_image_with_name(n).projection_center() for n in names])
+    full, full_fit = None, None
+    if len(names) >= 3 and np.ptp(centres, axis=0).max() > 1e-9:
+        full_fit = robust_similarity(centres, enu, opts.gps_ransac_max_error_m, opts.seed)
+        s, r, t = full_fit["fit"]
+        full = _sim3(s, r, t)
         res = _residuals(full, rec, names, enu)
-        facts["full"] = {"rmse_m": float(np.sqrt((res ** 2).sum(axis=1).mean())),
-                         "horizontal_rmse_m": float(np.sqrt((res[:, :2] ** 2).sum(axis=1).mean())),
-                         "vertical_rmse_m": float(np.sqrt((res[:, 2] ** 2).mean()))}
-        if facts["full"]["rmse_m"] <= opts.gps_ransac_max_error_m:
-            return full, "full", facts
+        facts["full"] = {"rmse_m": _rmse(res), "horizontal_rmse_m": _rmse(res[:, :2]),
+                         "vertical_rmse_m": _rmse(res[:, 2:]), "noise_m": full_fit["sigma"],
+                         "inlier_threshold_m": full_fit["threshold"], "inliers": int(full_fit["inliers"].sum()),
+                         "fit": full_fit["chosen"], "scores_m": full_fit["scores"]}
     horiz = horizontal_similarity(rec, names, enu, gimbal, opts)
     if horiz is None:
         return full, "full", facts
-    hsim, up_source = horiz
+    hsim, up_source, plane = horiz
     res = _residuals(hsim, rec, names, enu)
-    h_rmse = float(np.sqrt((res[:, :2] ** 2).sum(axis=1).mean()))
     v = -res[:, 2]  # GPS altitude minus the camera height
-    drift, r2 = _trend(v, times)
-    facts["horizontal"] = {"horizontal_rmse_m": h_rmse, "vertical_rmse_m": float(np.sqrt(((v - np.median(v)) ** 2).mean())),
-                           "altitude_trend_m": drift, "altitude_trend_r2": r2, "up_estimate": up_source}
-    drifting = (abs(drift) > 3.0 * opts.gps_ransac_max_error_m and r2 >= opts.altitude_drift_min_r2
-                and h_rmse <= opts.gps_ransac_max_error_m)
+    drift, r2, v_sigma = _trend(v, times)
+    facts["horizontal"] = {"horizontal_rmse_m": _rmse(res[:, :2]),
+                           "vertical_rmse_m": float(np.sqrt(((v - np.median(v)) ** 2).mean())),
+                           "noise_m": plane["sigma"], "inlier_threshold_m": plane["threshold"],
+                           "inliers": int(plane["inliers"].sum()), "fit": plane["chosen"], "scores_m": plane["scores"],
+                           "altitude_trend_m": drift, "altitude_trend_r2": r2, "altitude_noise_m": v_sigma,
+                           "up_estimate": up_source}
+    significant = max(3.0 * v_sigma, 3.0 * opts.gps_ransac_max_error_m)
+    drifting = abs(drift) > significant and r2 >= opts.altitude_drift_min_r2
     if drifting or full is None:
         return hsim, "horizontal", facts
     return full, "full", facts
@@ -278,9 +362,10 @@ def align_gps(rec, images, opts: ReconOptions, progress) -> tuple[dict, float | 
         _fix_roll_on_line(rec, enu, progress)
     else:
         h = facts["horizontal"]
-        progress.warn(f"the GPS altitudes drift by {h['altitude_trend_m']:+.0f} m over the flight while the "
-                      f"horizontal positions fit to {h['horizontal_rmse_m']:.2f} m: georeferenced horizontally "
-                      f"only (up from {h['up_estimate']}, height from the median altitude)")
+        progress.warn(f"the GPS altitudes drift by {h['altitude_trend_m']:+.0f} m over the flight (R^2 "
+                      f"{h['altitude_trend_r2']:.2f}) while the horizontal positions fit to "
+                      f"{h['horizontal_rmse_m']:.2f} m: georeferenced horizontally only (up from {h['up_estimate']}, "
+                      "height from the median altitude)")
     # Lift the origin to ground level: the median height of the points.
     pts = _points(rec)
     ground = float(np.median(pts[:, 2])) if len(pts) else 0.0
@@ -293,18 +378,32 @@ def align_gps(rec, images, opts: ReconOptions, progress) -> tuple[dict, float | 
     res = np.linalg.norm(d, axis=1)
     h_res = np.linalg.norm(d[:, :2], axis=1)
     rmse = float(np.sqrt(np.mean(res ** 2)))
-    # Horizontal mode: the altitudes are not trusted, so outliers are judged in the plane.
+    # Outliers: beyond the inlier radius of the noise estimated for the chosen fit; in horizontal mode the
+    # altitudes are not trusted, so they are judged in the plane.
+    fit = facts[mode]
     judged = res if mode == "full" else h_res
-    outliers = [{"image": im.name, "error_m": float(e)} for im, e in zip(reg, judged)
-                if e > opts.gps_ransac_max_error_m]
+    thr = fit["inlier_threshold_m"]
+    inliers = judged < thr
+    outliers = [{"image": im.name, "error_m": float(e)} for im, e in zip(reg, judged) if e >= thr]
     if outliers:
-        progress.warn(f"{len(outliers)} images sit more than {opts.gps_ransac_max_error_m} m from their GPS "
-                      "position" + (" (bad GPS altitude?)" if mode == "full" else "") + ": "
+        progress.warn(f"{len(outliers)} of {len(reg)} images sit more than {thr:.1f} m (the 99 % radius of the GPS "
+                      "noise estimated from the fit) from their GPS position"
+                      + (" (bad GPS altitude?)" if mode == "full" else "") + ": "
                       + ", ".join(o["image"] for o in outliers[:5]))
+    if mode == "full":
+        noise_h, noise_v = noise_sigma(d[inliers, :2]), noise_sigma(d[inliers, 2:])
+    else:
+        noise_h, noise_v = fit["noise_m"], fit["altitude_noise_m"]
+    progress.info(f"GPS noise estimated from the fit: {noise_h:.2f} m horizontally, {noise_v:.2f} m vertically "
+                  f"(per axis); {int(inliers.sum())}/{len(reg)} images within {thr:.1f} m")
     frame = {"type": "enu", "origin_lat": origin[0], "origin_lon": origin[1], "origin_alt": origin[2],
              "georeference": mode,
              "gps_rmse_horizontal_m": float(np.sqrt(np.mean(h_res ** 2))),
              "gps_rmse_vertical_m": float(np.sqrt(np.mean(d[:, 2] ** 2))),
+             "gps_noise_horizontal_m": noise_h,
+             "gps_noise_vertical_m": noise_v,
+             "gps_inliers": int(inliers.sum()),
+             "gps_inlier_threshold_m": thr,
              "alignment": facts}
     return frame, rmse, outliers
 

@@ -7,14 +7,20 @@ Per image, on a grey copy whose longest side is `WORK_SIZE` px (so that scores c
 * exposure: mean luminance (0..1) and the fractions of near-black (<= 2/255) and near-white (>= 253/255) pixels.
 
 An image is judged against the set's own distribution, not a fixed number (a foggy coast is soft everywhere):
-* blurred: log sharpness more than `k` robust standard deviations (1.4826 MAD) below the median, and below
-  `ratio` x the median sharpness;
-* badly exposed: over a third of the pixels clipped at one end, or mean luminance more than `k` robust standard
-  deviations from the median and more than 0.25 away from it.
+* soft: log sharpness more than `k` robust standard deviations (1.4826 MAD) below the median, and below `ratio` x the
+  median sharpness;
+* unusable blur: soft, and below `unusable_ratio` x the median (more than 50 x softer: a Gaussian blur of 3 px at
+  1600 px already reads 0.012, one of 1.5 px 0.11, a flat facade 0.28);
+* badly exposed: over a third of the pixels clipped at one end (black or white frames), or mean luminance more than
+  `k` robust standard deviations from the median and more than 0.25 away from it.
 
-`auto` uses k = 3.5, ratio = 0.35 and drops at most 20 % of the images; `strict` uses k = 2.5, ratio = 0.5 and at
-most 40 %; `off` scores without dropping. The worst are dropped first, and never so many that fewer than
-`MIN_KEPT` images remain (the fewest an overlap graph can be built from).
+`auto` never drops an image without evidence that it cannot help: only unusable blur and clipped frames are dropped;
+a soft or oddly exposed image is kept and flagged (`flag` in the report), since with few images the set's own
+distribution is a weak judge and a soft view that registers is still a view (the mapper's verdict then stands: an
+image that does not register is listed with its reason). `auto` uses k = 3.5, ratio = 0.35, unusable_ratio = 0.02
+and drops at most 20 % of the images. `strict` drops every soft or badly exposed outlier (k = 2.5, ratio = 0.5, at
+most 40 %); `off` scores without dropping. The worst are dropped first, and never so many that fewer than `MIN_KEPT`
+images remain (the fewest an overlap graph can be built from).
 """
 
 from dataclasses import dataclass
@@ -35,9 +41,14 @@ class Rule:
     k: float
     ratio: float
     max_drop_fraction: float
+    # Soft images below this fraction of the median sharpness are dropped; above it they are kept and flagged
+    # (None: every soft image is dropped).
+    unusable_ratio: float | None
+    # Whether a luminance outlier that is not clipped is dropped (else kept and flagged).
+    drops_odd_exposure: bool
 
 
-RULES = {"auto": Rule(3.5, 0.35, 0.2), "strict": Rule(2.5, 0.5, 0.4)}
+RULES = {"auto": Rule(3.5, 0.35, 0.2, 0.02, False), "strict": Rule(2.5, 0.5, 0.4, None, True)}
 
 
 def score(path: Path) -> dict:
@@ -70,8 +81,8 @@ def _robust_z(values: np.ndarray) -> np.ndarray:
 
 def judge(names: list[str], scores: list[dict], mode: str) -> list[dict]:
     """One entry per image: name, sharpness, exposure, kept, why (None when kept). Input order is kept."""
-    entries = [{"image": n, "sharpness": s["sharpness"], "exposure": s["exposure"], "kept": True, "why": None}
-               for n, s in zip(names, scores)]
+    entries = [{"image": n, "sharpness": s["sharpness"], "exposure": s["exposure"], "kept": True, "why": None,
+                "flag": None} for n, s in zip(names, scores)]
     if mode == "off" or len(entries) <= MIN_KEPT:
         return entries
     rule = RULES[mode]
@@ -85,10 +96,14 @@ def judge(names: list[str], scores: list[dict], mode: str) -> list[dict]:
     candidates = []  # (badness, index, why)
     for i, e in enumerate(entries):
         ex = e["exposure"]
-        whys, badness = [], 0.0
+        whys, flags, badness = [], [], 0.0
         if z_sharp[i] < -rule.k and sharp[i] < rule.ratio * med_sharp:
-            whys.append(f"blurred: sharpness {sharp[i]:.2g} is {sharp[i] / med_sharp:.2f}x the set's median")
-            badness = max(badness, -z_sharp[i])
+            text = f"sharpness {sharp[i]:.2g} is {sharp[i] / med_sharp:.2g}x the set's median"
+            if rule.unusable_ratio is None or sharp[i] < rule.unusable_ratio * med_sharp:
+                whys.append(f"blurred: {text}")
+                badness = max(badness, -z_sharp[i])
+            else:
+                flags.append(f"soft: {text}")
         if ex["bright_fraction"] > CLIP_FRACTION or ex["dark_fraction"] > CLIP_FRACTION:
             which = "over" if ex["bright_fraction"] > ex["dark_fraction"] else "under"
             frac = max(ex["bright_fraction"], ex["dark_fraction"])
@@ -96,8 +111,14 @@ def judge(names: list[str], scores: list[dict], mode: str) -> list[dict]:
             badness = max(badness, 100.0 * frac)
         elif abs(z_lum[i]) > rule.k and abs(mean_lum[i] - med_lum) > 0.25:
             which = "over" if mean_lum[i] > med_lum else "under"
-            whys.append(f"{which}exposed: mean luminance {mean_lum[i]:.2f} against the set's median {med_lum:.2f}")
-            badness = max(badness, abs(z_lum[i]))
+            text = f"{which}exposed: mean luminance {mean_lum[i]:.2f} against the set's median {med_lum:.2f}"
+            if rule.drops_odd_exposure:
+                whys.append(text)
+                badness = max(badness, abs(z_lum[i]))
+            else:
+                flags.append(text)
+        if flags:
+            e["flag"] = "; ".join(flags) + f" (kept by the {mode} rule)"
         if whys:
             candidates.append((badness, i, "; ".join(whys)))
     budget = min(int(rule.max_drop_fraction * len(entries)), len(entries) - MIN_KEPT)
@@ -120,6 +141,10 @@ def screen(images, image_dir: Path, mode: str, progress) -> tuple[list, list[dic
     dropped = [e for e in entries if not e["kept"]]
     for e in dropped:
         progress.warn(f"screening drops {e['image']}: {e['why']} (use --screen off to keep it)")
+    flagged = [e for e in entries if e["kept"] and e["flag"]]
+    if flagged:
+        progress.info(f"screening keeps {len(flagged)} flagged image(s): "
+                      + "; ".join(f"{e['image']}: {e['flag']}" for e in flagged[:3]))
     kept = [im for im, e in zip(images, entries) if e["kept"]]
     progress.step("screen", "done", f"{len(kept)}/{len(images)} kept")
     return kept, entries

@@ -1,5 +1,6 @@
-"""Image screening: synthetically blurred and over/under-exposed copies of shipped photos are named and dropped;
-the clean photos are all kept; `off` keeps everything; the drop budget is respected."""
+"""Image screening: heavily blurred, clipped and black copies of shipped photos are named and dropped; slightly
+blurred and dark ones are kept and flagged under `auto` (they still register) and dropped under `strict`; the clean
+photos are all kept; `off` keeps everything; the drop budget is respected."""
 
 from pathlib import Path
 
@@ -15,7 +16,8 @@ SHIPPED = Path(__file__).resolve().parents[2] / "datasets" / "brighton_beach" / 
 
 @pytest.fixture(scope="module")
 def photo_set(tmp_path_factory):
-    """The 18 shipped photos, with DJI_0020 blurred, DJI_0023 overexposed and DJI_0027 underexposed."""
+    """The 18 shipped photos (1600 px), with DJI_0020 blurred heavily (Gaussian sigma 8 px), DJI_0021 slightly (1.5
+    px), DJI_0023 overexposed (clipped), DJI_0025 black and DJI_0027 underexposed (dark, not clipped)."""
     if not SHIPPED.is_dir():
         pytest.fail(f"the shipped dataset is expected at {SHIPPED}")
     out = tmp_path_factory.mktemp("screen")
@@ -23,7 +25,11 @@ def photo_set(tmp_path_factory):
     for p in paths:
         img = cv2.imread(str(p))
         if p.name == "DJI_0020.JPG":
-            img = cv2.GaussianBlur(img, (0, 0), 6.0)
+            img = cv2.GaussianBlur(img, (0, 0), 8.0)
+        elif p.name == "DJI_0021.JPG":
+            img = cv2.GaussianBlur(img, (0, 0), 1.5)
+        elif p.name == "DJI_0025.JPG":
+            img = np.zeros_like(img)
         elif p.name == "DJI_0023.JPG":
             img = np.clip(img.astype(np.float32) * 3.5, 0, 255).astype(np.uint8)
         elif p.name == "DJI_0027.JPG":
@@ -33,25 +39,38 @@ def photo_set(tmp_path_factory):
     return names, [score(out / n) for n in names]
 
 
-def test_auto_drops_the_blurred_and_badly_exposed_copies(photo_set):
+ALTERED = ("DJI_0020.JPG", "DJI_0021.JPG", "DJI_0023.JPG", "DJI_0025.JPG", "DJI_0027.JPG")
+
+
+def test_auto_drops_only_the_unusable_copies_and_flags_the_soft_and_dark_ones(photo_set):
     names, scores = photo_set
     entries = judge(names, scores, "auto")
     dropped = {e["image"]: e["why"] for e in entries if not e["kept"]}
-    assert set(dropped) == {"DJI_0020.JPG", "DJI_0023.JPG", "DJI_0027.JPG"}, dropped
+    assert set(dropped) == {"DJI_0020.JPG", "DJI_0023.JPG", "DJI_0025.JPG"}, dropped
     assert dropped["DJI_0020.JPG"].startswith("blurred")
     assert dropped["DJI_0023.JPG"].startswith("overexposed")
-    assert dropped["DJI_0027.JPG"].startswith("underexposed")
+    assert "underexposed: 100% of the pixels clipped" in dropped["DJI_0025.JPG"]
+    flags = {e["image"]: e["flag"] for e in entries if e["flag"]}
+    assert flags.keys() <= {"DJI_0021.JPG", "DJI_0027.JPG"}, flags
+    assert flags["DJI_0027.JPG"].startswith("underexposed") and "kept by the auto rule" in flags["DJI_0027.JPG"]
     for e in entries:
-        assert e["sharpness"] > 0 and 0 <= e["exposure"]["mean"] <= 1
+        assert e["sharpness"] >= 0 and 0 <= e["exposure"]["mean"] <= 1
         assert (e["why"] is None) == e["kept"]
+
+
+def test_strict_also_drops_the_soft_and_dark_ones(photo_set):
+    names, scores = photo_set
+    entries = judge(names, scores, "strict")
+    dropped = {e["image"] for e in entries if not e["kept"]}
+    assert dropped == set(ALTERED), dropped
 
 
 def test_clean_photos_are_all_kept(photo_set):
     names, scores = photo_set
-    clean = [(n, s) for n, s in zip(names, scores) if n not in ("DJI_0020.JPG", "DJI_0023.JPG", "DJI_0027.JPG")]
+    clean = [(n, s) for n, s in zip(names, scores) if n not in ALTERED]
     for mode in ("auto", "strict"):
         entries = judge([n for n, _ in clean], [s for _, s in clean], mode)
-        assert all(e["kept"] for e in entries), (mode, [e for e in entries if not e["kept"]])
+        assert all(e["kept"] and not e["flag"] for e in entries), (mode, [e for e in entries if e["why"] or e["flag"]])
 
 
 def test_off_keeps_everything_and_still_scores(photo_set):

@@ -43,3 +43,24 @@ def test_lund_forward_motion_all_registered(tmp_path):
     assert rep["images_registered"] == rep["images_total"] == 29
     assert rep["matcher"] == "sequential"
     assert rep["frame"]["type"] == "enu"
+
+
+def test_caliterra_consumer_gps_is_georeferenced_as_well_as_it_allows(tmp_path):
+    """A consumer camera's own GPS (about 12 m of scatter per axis, the altitude climbing 118 m in a level flight):
+    horizontal-only, the horizontal fit no worse than plain least squares of the level flight over all images, and
+    fewer than 10 % of the images flagged (a 3 m threshold flagged 67 of 75). Downscaled to 800 px for time."""
+    images = SHARED / "caliterra" / "images"
+    if not images.is_dir():
+        pytest.fail(f"the shared datasets are expected at {SHARED} (beside the repository)")
+    rep = reconstruct(images, tmp_path / "caliterra", ReconOptions(max_image_size=800), Recorder())
+    f = rep["frame"]
+    assert rep["images_registered"] == rep["images_total"] == 75
+    assert f["georeference"] == "horizontal", f
+    h = f["alignment"]["horizontal"]
+    assert h["altitude_trend_m"] > 80 and h["altitude_trend_r2"] > 0.9, h
+    assert 5.0 < f["gps_noise_horizontal_m"] < 20.0, f
+    assert len(rep["gps_outliers"]) < 0.1 * 75, rep["gps_outliers"]
+    assert f["gps_inliers"] == 75 - len(rep["gps_outliers"])
+    assert f["gps_rmse_horizontal_m"] <= 18.0, f
+    # Never worse than least squares over all images (the least-squares candidate's clipped RMS bounds the fit's).
+    assert h["scores_m"][h["fit"]] <= h["scores_m"]["least_squares_all"] + 1e-9
