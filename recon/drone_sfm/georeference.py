@@ -36,8 +36,13 @@ def gps_enu(images, origin: tuple[float, float, float] | None = None) -> tuple[n
     return np.asarray(enu), origin
 
 
+def _sim3(scale: float, rot: np.ndarray, trans: np.ndarray):
+    """x -> scale * rot @ x + trans as a pycolmap Sim3d."""
+    return pycolmap.Sim3d(float(scale), pycolmap.Rotation3d(rot), np.asarray(trans, dtype=np.float64))
+
+
 def _apply(rec, scale: float, rot: np.ndarray, trans: np.ndarray) -> None:
-    rec.transform(pycolmap.Sim3d(float(scale), pycolmap.Rotation3d(rot), np.asarray(trans, dtype=np.float64)))
+    rec.transform(_sim3(scale, rot, trans))
 
 
 def camera_up_vectors(rec) -> np.ndarray:
@@ -263,10 +268,6 @@ def _trend(values: np.ndarray, times: np.ndarray) -> tuple[float, float, float]:
     ss = float(((values - values.mean()) ** 2).sum())
     r2 = 1.0 - float(((values - fit) ** 2).sum()) / ss if ss > 0 else 0.0
     return float(slope * np.ptp(times)), r2, noise_sigma((values - fit)[:, None])
-
-
-def _sim3(scale: float, rot: np.ndarray, trans: np.ndarray):
-    return pycolmap.Sim3d(float(scale), pycolmap.Rotation3d(rot), np.asarray(trans, dtype=np.float64))
 
 
 def horizontal_similarity(rec, names: list[str], enu: np.ndarray, gimbal: dict, opts: ReconOptions):
