@@ -311,13 +311,14 @@ pub fn eval(a: EvalArgs) -> Result<serde_json::Value> {
         policy::eval::PolicyFigures::of(&ppo_runs),
         policy::eval::PolicyFigures::of(&heur_runs),
     );
+    let paired = policy::eval::Comparison::of(&ppo_runs, &heur_runs);
     std::fs::create_dir_all(&a.output)?;
-    let json = policy::eval::eval_json(&pf, &hf);
+    let json = policy::eval::eval_json(&pf, &hf, &paired);
     std::fs::write(
         a.output.join("eval.json"),
         serde_json::to_string_pretty(&json)?,
     )?;
-    let table = policy::eval::table(&pf, &hf);
+    let table = policy::eval::table(&pf, &hf, &paired);
     std::fs::write(a.output.join("eval_table.txt"), &table)?;
     let mut csv = String::from(
         "policy,seed,counterpoint_accuracy,min_parent_distance_m,mean_parent_sinr,energy,path_length_m,risk,breach\n",

@@ -110,6 +110,16 @@ fn train_resume_eval_and_simulate_with_a_policy() {
         }
         assert_eq!(e[side]["seeds"], serde_json::json!([0, 1]));
     }
+    // The seed-by-seed comparison: a difference per figure with its interval, and the breaches by seed.
+    let risk = &e["paired"]["figures"][5];
+    assert_eq!(risk["metric"], "risk");
+    assert_eq!(risk["difference"]["n"], 2);
+    let b = &e["paired"]["breaches"];
+    let seeds: u64 = ["both", "only_ppo", "only_heuristic", "neither"]
+        .iter()
+        .map(|k| b[*k].as_u64().unwrap())
+        .sum();
+    assert_eq!(seeds, 2);
     let png = image::open(ev.join("eval_boxplots.png")).unwrap();
     assert!(png.width() > 100);
 

@@ -115,19 +115,109 @@ impl PolicyFigures {
     }
 }
 
-/// `{"ppo": ..., "heuristic": ...}` with sorted keys.
-pub fn eval_json(ppo: &PolicyFigures, heuristic: &PolicyFigures) -> serde_json::Value {
+/// A per-run figure of [`RunFigures`] for the paired comparison: name, value, whether larger is better.
+type Figure = (&'static str, fn(&RunFigures) -> f64, bool);
+
+/// The figures compared seed by seed, in the order of [`PolicyFigures::rows`].
+const PAIRED: [Figure; 6] = [
+    ("counterpoint_accuracy", |r| r.counterpoint_accuracy, true),
+    ("min_parent_distance_m", |r| r.min_parent_distance_m, true),
+    ("mean_parent_sinr", |r| r.mean_parent_sinr, true),
+    ("energy", |r| r.energy, false),
+    ("path_length_m", |r| r.path_length_m, false),
+    ("risk", |r| r.risk, false),
+];
+
+/// One figure of the policy against the heuristic on the same seeds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Paired {
+    pub metric: &'static str,
+    pub higher_is_better: bool,
+    /// `ppo − heuristic` per seed: its mean, spread and 95 % interval (an interval that excludes 0 is a difference
+    /// the seeds support).
+    pub difference: Spread,
+    /// Seeds on which the policy does better, worse, the same (exactly).
+    pub better: usize,
+    pub worse: usize,
+    pub ties: usize,
+}
+
+/// Seeds by who let a disturbance within `r_safe` of the parent.
+#[derive(Debug, Clone, Serialize, PartialEq, Eq)]
+pub struct Breaches {
+    pub both: usize,
+    pub only_ppo: usize,
+    pub only_heuristic: usize,
+    pub neither: usize,
+}
+
+/// The paired, seed-by-seed comparison of the policy's runs with the heuristic's on the same seeds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    pub figures: Vec<Paired>,
+    pub breaches: Breaches,
+}
+
+impl Comparison {
+    /// `ppo` and `heuristic` are runs on the same seeds in the same order ([`run_seeds`] with one seed list).
+    pub fn of(ppo: &[RunFigures], heuristic: &[RunFigures]) -> Self {
+        assert!(
+            ppo.iter()
+                .map(|r| r.seed)
+                .eq(heuristic.iter().map(|r| r.seed)),
+            "a paired comparison needs both policies' runs on the same seeds"
+        );
+        let pairs = || ppo.iter().zip(heuristic);
+        let figures = PAIRED
+            .iter()
+            .map(|&(metric, value, higher_is_better)| {
+                let d: Vec<f64> = pairs().map(|(p, h)| value(p) - value(h)).collect();
+                let gain = |x: f64| if higher_is_better { x } else { -x };
+                Paired {
+                    metric,
+                    higher_is_better,
+                    better: d.iter().filter(|&&x| gain(x) > 0.0).count(),
+                    worse: d.iter().filter(|&&x| gain(x) < 0.0).count(),
+                    ties: d.iter().filter(|&&x| x == 0.0).count(),
+                    difference: Spread::of(d),
+                }
+            })
+            .collect();
+        let count =
+            |f: fn(bool, bool) -> bool| pairs().filter(|(p, h)| f(p.breach, h.breach)).count();
+        Self {
+            figures,
+            breaches: Breaches {
+                both: count(|p, h| p && h),
+                only_ppo: count(|p, h| p && !h),
+                only_heuristic: count(|p, h| !p && h),
+                neither: count(|p, h| !p && !h),
+            },
+        }
+    }
+}
+
+/// `{"heuristic": ..., "paired": ..., "ppo": ...}` with sorted keys.
+pub fn eval_json(
+    ppo: &PolicyFigures,
+    heuristic: &PolicyFigures,
+    paired: &Comparison,
+) -> serde_json::Value {
     let mut m = BTreeMap::new();
     m.insert(
         "heuristic",
         serde_json::to_value(heuristic).expect("serialisable"),
     );
+    m.insert(
+        "paired",
+        serde_json::to_value(paired).expect("serialisable"),
+    );
     m.insert("ppo", serde_json::to_value(ppo).expect("serialisable"));
     serde_json::to_value(m).expect("serialisable")
 }
 
-/// A plain-text table of both policies' means and medians.
-pub fn table(ppo: &PolicyFigures, heuristic: &PolicyFigures) -> String {
+/// A plain-text table of both policies' means and medians, then the paired differences.
+pub fn table(ppo: &PolicyFigures, heuristic: &PolicyFigures, paired: &Comparison) -> String {
     let mut s = format!(
         "{:<24} {:>12} {:>12} {:>12} {:>12}\n",
         "metric", "ppo mean", "heur. mean", "ppo median", "heur. median"
@@ -142,12 +232,98 @@ pub fn table(ppo: &PolicyFigures, heuristic: &PolicyFigures) -> String {
         "{:<24} {:>12} {:>12}\n",
         "r_safe breaches", ppo.breaches, heuristic.breaches
     );
+    s += &format!(
+        "\npaired over {} seeds (ppo - heuristic)\n{:<24} {:>12} {:>24} {:>20}\n",
+        ppo.seeds.len(),
+        "metric",
+        "mean diff",
+        "95 % interval",
+        "ppo better/worse/tie"
+    );
+    for p in &paired.figures {
+        let d = &p.difference;
+        s += &format!(
+            "{:<24} {:>12.4} {:>24} {:>20}\n",
+            p.metric,
+            d.mean,
+            format!("[{:.4}, {:.4}]", d.ci95[0], d.ci95[1]),
+            format!("{}/{}/{}", p.better, p.worse, p.ties)
+        );
+    }
+    let b = &paired.breaches;
+    s += &format!(
+        "{:<24} both {}, only ppo {}, only heuristic {}, neither {}\n",
+        "r_safe breaches by seed", b.both, b.only_ppo, b.only_heuristic, b.neither
+    );
     s
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn run(seed: u64, risk: f64, path: f64, breach: bool) -> RunFigures {
+        RunFigures {
+            seed,
+            counterpoint_accuracy: 1.0,
+            min_parent_distance_m: 4.0,
+            mean_parent_sinr: 1.0,
+            energy: 10.0,
+            path_length_m: path,
+            risk,
+            breach,
+            fission: true,
+        }
+    }
+
+    #[test]
+    fn the_paired_comparison_is_seed_by_seed_with_the_metric_direction() {
+        let ppo: Vec<_> = (0..10)
+            .map(|s| run(s, 0.1, 30.0 + s as f64, s == 3))
+            .collect();
+        let heur: Vec<_> = (0..10)
+            .map(|s| run(s, 0.2 + 0.01 * s as f64, 35.0, s >= 8))
+            .collect();
+        let c = Comparison::of(&ppo, &heur);
+        let get = |m: &str| c.figures.iter().find(|p| p.metric == m).unwrap();
+        let risk = get("risk");
+        assert!(
+            (risk.difference.mean + 0.145).abs() < 1e-9,
+            "{:?}",
+            risk.difference
+        );
+        assert!(
+            risk.difference.ci95[1] < 0.0,
+            "lower risk on every seed is significant"
+        );
+        assert_eq!((risk.better, risk.worse, risk.ties), (10, 0, 0));
+        // Path 30..39 against 35: shorter on 5 seeds, longer on 4, equal on 1.
+        let path = get("path_length_m");
+        assert_eq!((path.better, path.worse, path.ties), (5, 4, 1));
+        assert_eq!(get("energy").ties, 10);
+        assert_eq!(
+            c.breaches,
+            Breaches {
+                both: 0,
+                only_ppo: 1,
+                only_heuristic: 2,
+                neither: 7
+            }
+        );
+        let t = table(&PolicyFigures::of(&ppo), &PolicyFigures::of(&heur), &c);
+        assert!(
+            t.contains("10/0/0") && t.contains("only heuristic 2"),
+            "{t}"
+        );
+        let j = eval_json(&PolicyFigures::of(&ppo), &PolicyFigures::of(&heur), &c);
+        assert_eq!(j["paired"]["figures"][5]["metric"], "risk");
+    }
+
+    #[test]
+    #[should_panic(expected = "same seeds")]
+    fn runs_on_different_seeds_are_not_paired() {
+        Comparison::of(&[run(0, 0.1, 1.0, false)], &[run(1, 0.1, 1.0, false)]);
+    }
 
     #[test]
     fn heuristic_runs_are_deterministic() {
