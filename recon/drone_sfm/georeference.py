@@ -186,8 +186,13 @@ def _apply_fit(fit, src: np.ndarray) -> np.ndarray:
 def noise_sigma(residuals: np.ndarray) -> float:
     """Robust per-axis standard deviation of GPS noise from residual vectors (N x D): the median residual norm over
     its expectation under Gaussian noise, so a minority of gross outliers does not inflate it."""
-    norms = np.linalg.norm(residuals.reshape(len(residuals), -1), axis=1)
-    return float(np.median(norms) / _MEDIAN_NORM[residuals.reshape(len(residuals), -1).shape[1]]) if len(norms) else 0.0
+    res = residuals.reshape(len(residuals), -1)
+    return float(np.median(np.linalg.norm(res, axis=1)) / _MEDIAN_NORM[res.shape[1]]) if len(res) else 0.0
+
+
+def _inlier_radius(sigma: float, dims: int, floor: float) -> float:
+    """The 99 % radius of D-dimensional noise of per-axis `sigma`, never below `floor`."""
+    return max(_INLIER_NORM[dims] * sigma, floor)
 
 
 def _ransac_pairs(src: np.ndarray, dst: np.ndarray, thr: float, seed: int):
@@ -217,8 +222,8 @@ def robust_similarity(src: np.ndarray, dst: np.ndarray, min_threshold: float, se
     the 99 % radius of that noise (never tighter than `min_threshold`), refit by least squares on them, until the
     inliers no longer change. The candidates (and plain least squares over all, so the result is never worse than
     it) are scored alike, by the mean of the squared residuals clipped at the final threshold (MSAC); least squares
-    over all is kept unless a refined fit scores clearly better (`ROBUST_GAIN`). Returns the fit, sigma, threshold, the inlier mask and each
-    candidate's score."""
+    over all is kept unless a refined fit scores clearly better (`ROBUST_GAIN`). Returns the fit, sigma,
+    threshold, the inlier mask and each candidate's score."""
     dims = src.shape[1]
     ls_all = _umeyama(src, dst)
 
@@ -227,7 +232,7 @@ def robust_similarity(src: np.ndarray, dst: np.ndarray, min_threshold: float, se
         for _ in range(20):
             res = _apply_fit(fit, src) - dst
             sigma = noise_sigma(res if inl is None else res[inl])
-            new = np.linalg.norm(res, axis=1) < max(_INLIER_NORM[dims] * sigma, min_threshold)
+            new = np.linalg.norm(res, axis=1) < _inlier_radius(sigma, dims, min_threshold)
             if new.sum() < 3 or (inl is not None and np.array_equal(new, inl)):
                 break
             inl = new
@@ -238,11 +243,11 @@ def robust_similarity(src: np.ndarray, dst: np.ndarray, min_threshold: float, se
     pair = _ransac_pairs(src, dst, min_threshold, seed) if len(src) >= 3 else None
     if pair is not None:
         starts["refined_ransac"] = refine(pair)
-    # One threshold for all candidates: from the noise left by the refined least-squares fit.
+    # One threshold for all candidates: from the noise left by the refined least-squares fit on its inliers.
     res0 = _apply_fit(starts["refined_least_squares"], src) - dst
-    inl0 = np.linalg.norm(res0, axis=1) < max(_INLIER_NORM[dims] * noise_sigma(res0), min_threshold)
-    sigma = noise_sigma(res0[inl0]) if inl0.sum() >= 3 else noise_sigma(res0)
-    thr = max(_INLIER_NORM[dims] * sigma, min_threshold)
+    inl0 = np.linalg.norm(res0, axis=1) < _inlier_radius(noise_sigma(res0), dims, min_threshold)
+    sigma = noise_sigma(res0[inl0] if inl0.sum() >= 3 else res0)
+    thr = _inlier_radius(sigma, dims, min_threshold)
     scores = {}
     for name, fit in starts.items():
         r2 = (np.linalg.norm(_apply_fit(fit, src) - dst, axis=1)) ** 2
@@ -255,7 +260,7 @@ def robust_similarity(src: np.ndarray, dst: np.ndarray, min_threshold: float, se
     fit = starts[best]
     res = _apply_fit(fit, src) - dst
     inliers = np.linalg.norm(res, axis=1) < thr
-    return {"fit": fit, "sigma": noise_sigma(res[inliers]) if inliers.sum() >= 3 else sigma, "threshold": thr,
+    return {"fit": fit, "sigma": noise_sigma(res[inliers] if inliers.sum() >= 3 else res), "threshold": thr,
             "inliers": inliers, "chosen": best, "scores": scores}
 
 
@@ -378,7 +383,7 @@ def align_gps(rec, images, opts: ReconOptions, progress) -> tuple[dict, float | 
     d = centres - enu
     res = np.linalg.norm(d, axis=1)
     h_res = np.linalg.norm(d[:, :2], axis=1)
-    rmse = float(np.sqrt(np.mean(res ** 2)))
+    rmse = _rmse(d)
     # Outliers: beyond the inlier radius of the noise estimated for the chosen fit; in horizontal mode the
     # altitudes are not trusted, so they are judged in the plane.
     fit = facts[mode]
@@ -399,8 +404,8 @@ def align_gps(rec, images, opts: ReconOptions, progress) -> tuple[dict, float | 
                   f"(per axis); {int(inliers.sum())}/{len(reg)} images within {thr:.1f} m")
     frame = {"type": "enu", "origin_lat": origin[0], "origin_lon": origin[1], "origin_alt": origin[2],
              "georeference": mode,
-             "gps_rmse_horizontal_m": float(np.sqrt(np.mean(h_res ** 2))),
-             "gps_rmse_vertical_m": float(np.sqrt(np.mean(d[:, 2] ** 2))),
+             "gps_rmse_horizontal_m": _rmse(d[:, :2]),
+             "gps_rmse_vertical_m": _rmse(d[:, 2:]),
              "gps_noise_horizontal_m": noise_h,
              "gps_noise_vertical_m": noise_v,
              "gps_inliers": int(inliers.sum()),

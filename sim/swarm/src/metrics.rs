@@ -252,7 +252,7 @@ impl StepMetrics {
                 .map(|d| norm(sub(d.position(), stats[0].centroid)))
                 .fold(f64::INFINITY, f64::min),
             mean_parent_sinr: w.mean_parent_sinr(),
-            mean_parent_sinr_db: mean(&parent_sinr_db),
+            mean_parent_sinr_db: crate::stats::mean(&parent_sinr_db),
             parent_sinr_db,
             parent_risk: w
                 .disturbances
@@ -289,15 +289,6 @@ impl StepMetrics {
                 })
                 .fold(f64::INFINITY, f64::min),
         }
-    }
-}
-
-/// The mean of `xs` (NaN when empty).
-fn mean(xs: &[f64]) -> f64 {
-    if xs.is_empty() {
-        f64::NAN
-    } else {
-        xs.iter().sum::<f64>() / xs.len() as f64
     }
 }
 
@@ -383,7 +374,7 @@ impl Summary {
             } else {
                 timeline.iter().map(|m| m.mean_parent_sinr).sum::<f64>() / timeline.len() as f64
             },
-            mean_parent_sinr_db: mean(&sinr_db),
+            mean_parent_sinr_db: crate::stats::mean(&sinr_db),
             p5_parent_sinr_db: crate::stats::percentile(&sinr_db, 5.0),
             // Over the steps flown (the timeline's first row is the initial state).
             parent_risk: timeline.iter().skip(1).map(|m| m.parent_risk).sum::<f64>()

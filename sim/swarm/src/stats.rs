@@ -47,7 +47,7 @@ impl Spread {
                 values,
             };
         }
-        let mean = values.iter().sum::<f64>() / n as f64;
+        let mean = mean(&values);
         let std = if n > 1 {
             (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
         } else {
@@ -68,6 +68,15 @@ impl Spread {
             max: values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
             values,
         }
+    }
+}
+
+/// The mean of `xs` (NaN when empty).
+pub fn mean(xs: &[f64]) -> f64 {
+    if xs.is_empty() {
+        f64::NAN
+    } else {
+        xs.iter().sum::<f64>() / xs.len() as f64
     }
 }
 
