@@ -25,8 +25,8 @@ def test_consumer_gps_noise_is_estimated_and_every_image_kept():
     # A 3 m threshold (survey-grade GPS) would call most of them outliers; the estimated noise keeps them all.
     assert r["inliers"].sum() >= 73, r["inliers"].sum()
     ls = _umeyama(model, gps)
-    assert np.allclose(_apply_fit(r["fit"], model), _apply_fit(ls, model), atol=2.0), "least squares, near enough"
-    assert r["scores"][r["chosen"]] <= r["scores"]["least_squares_all"] + 1e-9
+    assert np.allclose(_apply_fit(r["fit"], model), _apply_fit(ls, model), atol=1e-9)
+    assert r["chosen"] == "least_squares_all", "noise alone: least squares over all is the fit"
 
 
 def test_gross_outliers_are_found_and_left_out():

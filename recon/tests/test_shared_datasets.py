@@ -62,5 +62,5 @@ def test_caliterra_consumer_gps_is_georeferenced_as_well_as_it_allows(tmp_path):
     assert len(rep["gps_outliers"]) < 0.1 * 75, rep["gps_outliers"]
     assert f["gps_inliers"] == 75 - len(rep["gps_outliers"])
     assert f["gps_rmse_horizontal_m"] <= 18.0, f
-    # Never worse than least squares over all images (the least-squares candidate's clipped RMS bounds the fit's).
-    assert h["scores_m"][h["fit"]] <= h["scores_m"]["least_squares_all"] + 1e-9
+    # Scatter without gross outliers: the fit is least squares of the level flight over all images itself.
+    assert h["fit"] == "least_squares_all", h
