@@ -8,6 +8,7 @@
 //!
 //! * [`GpuContext`]: the adapter, picked from `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` (lavapipe works).
 //! * [`SplatRenderer`]: the tile-based compute rasteriser, for batches of cameras ([`forward`]).
+//! * [`CpuRenderer`]: the native CPU rasteriser with the same frames ([`cpu`]), for machines without a GPU.
 //! * [`mesh`]: triangle meshes depth-tested against the splats.
 //! * [`reference`]: the plain-Rust rasteriser that every GPU kernel is tested against (slow and clear), and
 //!   [`reference_backward`], its f64 forward and backward; both use one projection and the constants of [`types`].
@@ -23,6 +24,7 @@ pub mod camera;
 pub mod cameras;
 
 pub mod context;
+pub mod cpu;
 pub mod error;
 pub mod forward;
 pub mod gpu_types;
@@ -42,6 +44,7 @@ pub mod types;
 pub use backward::SplatBackward;
 pub use camera::{Camera, Intrinsics};
 pub use context::GpuContext;
+pub use cpu::CpuRenderer;
 pub use error::RenderError;
 pub use forward::{GpuScene, RenderOutput, SplatRenderer};
 pub use loss::{ImageGradient, LossValue, PhotometricLoss};

@@ -66,12 +66,22 @@ pub fn render_reference_with_mesh(
     s: &RenderSettings,
     mesh: Option<&[Option<MeshSample>]>,
 ) -> Frame {
+    rasterize(&project_sorted(g, cam, s), cam.width, cam.height, s, mesh)
+}
+
+/// Stage 1 for every splat of one camera, front to back (depth, then index): the culled splats dropped. The CPU
+/// renderer ([`crate::cpu`]) starts from the same list. Splats are projected in parallel (the order of the result
+/// does not depend on the threads).
+pub fn project_sorted(g: &Gaussians, cam: &Camera, s: &RenderSettings) -> Vec<Projected> {
+    use rayon::prelude::*;
     let c = reference_project::cam_d(cam);
     let mut splats: Vec<Projected> = (0..g.len())
+        .into_par_iter()
+        .with_min_len(1024)
         .filter_map(|i| project_with(g, i, &c, cam, s))
         .collect();
-    splats.sort_by(|a, b| a.depth.total_cmp(&b.depth).then(a.index.cmp(&b.index)));
-    rasterize(&splats, cam.width, cam.height, s, mesh)
+    splats.sort_unstable_by(|a, b| a.depth.total_cmp(&b.depth).then(a.index.cmp(&b.index)));
+    splats
 }
 
 /// Stages 2-5 for one camera: blend `splats` (projected and sorted front to back) into a `width` x `height` frame
@@ -131,23 +141,19 @@ pub fn rasterize(
             }
         }
     }
-    let mut alpha: Vec<f32> = t.iter().map(|t| 1.0 - t).collect();
+    let mut alpha = vec![0.0f32; w * h];
     for k in 0..w * h {
-        if let Some(m) = mesh_at(k) {
-            if t[k] >= 0.5 {
-                median[k] = m.z;
-            }
-            depth[k] += t[k] * m.z;
-            alpha[k] = 1.0;
-            rgb[k] += m.colour * t[k];
-        } else {
-            depth[k] = if alpha[k] > 1e-6 {
-                depth[k] / alpha[k]
-            } else {
-                0.0
-            };
-            rgb[k] += s.background * t[k];
-        }
+        let p = resolve(
+            Blended {
+                rgb: rgb[k],
+                depth: depth[k],
+                t: t[k],
+                median: median[k],
+            },
+            mesh_at(k),
+            s.background,
+        );
+        (rgb[k], alpha[k], depth[k], median[k]) = p;
     }
     Frame {
         width,
@@ -156,5 +162,37 @@ pub fn rasterize(
         alpha,
         depth,
         depth_median: median,
+    }
+}
+
+/// What front-to-back blending leaves at a pixel before the mesh layer and the background: the accumulated colour
+/// `Σ α T c` and depth `Σ α T z`, the transmittance left, and the median depth so far.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Blended {
+    pub(crate) rgb: Vec3,
+    pub(crate) depth: f32,
+    pub(crate) t: f32,
+    pub(crate) median: f32,
+}
+
+/// A pixel's output `(rgb, alpha, depth, median depth)` from its blend: the mesh (when one is there) as an opaque
+/// last layer, else the background behind the splats and the depth normalised by the opacity.
+pub(crate) fn resolve(
+    b: Blended,
+    mesh: Option<MeshSample>,
+    background: Vec3,
+) -> (Vec3, f32, f32, f32) {
+    match mesh {
+        Some(m) => (
+            b.rgb + m.colour * b.t,
+            1.0,
+            b.depth + b.t * m.z,
+            if b.t >= 0.5 { m.z } else { b.median },
+        ),
+        None => {
+            let alpha = 1.0 - b.t;
+            let depth = if alpha > 1e-6 { b.depth / alpha } else { 0.0 };
+            (b.rgb + background * b.t, alpha, depth, b.median)
+        }
     }
 }

@@ -21,6 +21,9 @@ pub const TAN_CLAMP: f32 = 1.3;
 pub const SIGMAS: f32 = 3.0;
 /// Floor of the discriminant in the larger eigenvalue of the 2-D covariance (keeps the radius finite).
 pub const EIGEN_FLOOR: f32 = 0.1;
+/// Mesh shading: this share of the colour is ambient, the rest follows the cosine between face normal and viewing
+/// ray (a head light, two-sided).
+pub const MESH_AMBIENT: f32 = 0.35;
 
 /// The constants above as WGSL declarations (the head of every splat shader).
 pub fn wgsl_constants() -> String {
@@ -32,7 +35,8 @@ pub fn wgsl_constants() -> String {
          const T_MIN: f32 = {T_MIN:?};\n\
          const TAN_CLAMP: f32 = {TAN_CLAMP:?};\n\
          const SIGMAS: f32 = {SIGMAS:?};\n\
-         const EIGEN_FLOOR: f32 = {EIGEN_FLOOR:?};\n"
+         const EIGEN_FLOOR: f32 = {EIGEN_FLOOR:?};\n\
+         const MESH_AMBIENT: f32 = {MESH_AMBIENT:?};\n"
     )
 }
 
@@ -51,6 +55,15 @@ pub fn tile_box(mean2d: Vec2, extent: Vec2, tiles: (u32, u32)) -> [u32; 4] {
     [lo.x as u32, lo.y as u32, hi.x as u32, hi.y as u32]
 }
 
+/// Half-size (x, y) in pixels of the bounding box of the ellipse where a splat of conic `(a, b, c)` and `opacity`
+/// can reach [`ALPHA_MIN`] (`dᵀ conic d ≤ 2 ln(opacity / ALPHA_MIN)`), widened by 1 % + 0.01 px against rounding:
+/// outside it the splat's alpha is below the cut.
+pub fn alpha_extent(conic: Vec3, opacity: f32) -> Vec2 {
+    let q = 2.0 * (opacity / ALPHA_MIN).max(1.0).ln();
+    let det = conic.x * conic.z - conic.y * conic.y;
+    (q * Vec2::new(conic.z, conic.x) / det).map(f32::sqrt) * 1.01 + Vec2::splat(0.01)
+}
+
 /// Tiles a projected splat (centre, radius, conic `(a, b, c)`, opacity) is listed in: those its 3σ square touches,
 /// cut to the bounding box of the ellipse where its alpha can reach [`ALPHA_MIN`]
 /// (`dᵀ conic d ≤ 2 ln(opacity / ALPHA_MIN)`, widened by 1 % + 0.01 px against rounding): the dropped tiles hold no
@@ -63,10 +76,7 @@ pub fn splat_tile_rect(
     tiles: (u32, u32),
 ) -> [u32; 4] {
     let square = tile_box(mean2d, Vec2::splat(radius), tiles);
-    let q = 2.0 * (opacity / ALPHA_MIN).max(1.0).ln();
-    let det = conic.x * conic.z - conic.y * conic.y;
-    let extent = (q * Vec2::new(conic.z, conic.x) / det).map(f32::sqrt) * 1.01 + Vec2::splat(0.01);
-    let ellipse = tile_box(mean2d, extent, tiles);
+    let ellipse = tile_box(mean2d, alpha_extent(conic, opacity), tiles);
     let (x0, y0) = (square[0].max(ellipse[0]), square[1].max(ellipse[1]));
     [
         x0,

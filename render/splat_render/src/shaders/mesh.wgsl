@@ -43,6 +43,6 @@ fn fs_main(f: VertexOut) -> @location(0) vec4<f32> {
     // Head-light shading: ambient plus the cosine to the viewing ray, two-sided.
     let ray = normalize(f.world - cam.centre.xyz);
     let n = normalize(f.normal);
-    let shade = 0.35 + 0.65 * abs(dot(n, ray));
+    let shade = MESH_AMBIENT + (1.0 - MESH_AMBIENT) * abs(dot(n, ray));
     return vec4<f32>(f.colour * shade, f.z);
 }
