@@ -18,7 +18,7 @@ struct Vertex {
 }
 
 /// The mesh layer of `cam` (row-major, one sample per pixel), or None when no triangle is in view.
-pub(crate) fn mesh_layer(
+pub fn mesh_layer(
     cam: &Camera,
     meshes: &[TriangleMesh],
     near: f32,

@@ -18,6 +18,8 @@ mod bins;
 pub(crate) mod blend;
 mod mesh_layer;
 
+pub use mesh_layer::mesh_layer;
+
 use gaussians::Gaussians;
 use rayon::prelude::*;
 
