@@ -9,6 +9,7 @@
 //! * [`GpuContext`]: the adapter, picked from `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` (lavapipe works).
 //! * [`SplatRenderer`]: the tile-based compute rasteriser, for batches of cameras ([`forward`]).
 //! * [`CpuRenderer`]: the native CPU rasteriser with the same frames ([`cpu`]), for machines without a GPU.
+//! * [`SceneRenderer`]: a scene on the path `renderer = auto | gpu | cpu` resolves to ([`select`]).
 //! * [`mesh`]: triangle meshes depth-tested against the splats.
 //! * [`reference`]: the plain-Rust rasteriser that every GPU kernel is tested against (slow and clear), and
 //!   [`reference_backward`], its f64 forward and backward; both use one projection and the constants of [`types`].
@@ -39,6 +40,7 @@ pub mod reference_backward;
 pub mod reference_loss;
 pub mod reference_optim;
 mod reference_project;
+pub mod select;
 pub mod types;
 
 pub use backward::SplatBackward;
@@ -50,4 +52,5 @@ pub use forward::{GpuScene, RenderOutput, SplatRenderer};
 pub use loss::{ImageGradient, LossValue, PhotometricLoss};
 pub use mesh::{MeshScene, TriangleMesh};
 pub use reference::render_reference;
+pub use select::{RenderPath, RendererKind, SceneRenderer};
 pub use types::{Frame, RenderSettings};

@@ -235,3 +235,33 @@ fn bad_input_is_refused_with_the_gpu_paths_errors() {
         Err(RenderError::EmptyScene)
     ));
 }
+
+#[test]
+fn auto_takes_the_cpu_path_on_a_cpu_adapter_and_both_paths_draw_the_same() {
+    use splat_render::select::{RenderPath, RendererKind, SceneRenderer, resolve};
+    let ctx = gpu();
+    let (path, _, why) = resolve(RendererKind::Auto).unwrap();
+    let expected = if ctx.is_cpu() { RenderPath::Cpu } else { RenderPath::Gpu };
+    assert_eq!(path, expected, "{why} (adapter {})", ctx.adapter_description());
+    assert!(why.contains("auto"), "{why}");
+    let g = random_scene(2000, 2, 11);
+    let cams = mixed_cameras();
+    let s = settings();
+    let fixed = vec![bodies().remove(1)];
+    let mut frames = Vec::new();
+    for kind in [RendererKind::Cpu, RendererKind::Gpu] {
+        let mut r = SceneRenderer::new(kind, &g, fixed.clone()).unwrap();
+        assert_eq!(r.path().to_string(), kind.to_string());
+        frames.push(r.render_with_prior(&cams, &s, &bodies()[..1]).unwrap());
+    }
+    for (k, ((cw, cp), (gw, gp))) in frames[0].iter().zip(&frames[1]).enumerate() {
+        for (c, g) in [(cw, gw), (cp, gp)] {
+            let mean = mean_abs(
+                &c.rgb.iter().flat_map(|v| v.to_array()).collect::<Vec<_>>(),
+                &g.rgb.iter().flat_map(|v| v.to_array()).collect::<Vec<_>>(),
+            );
+            assert!(mean < 2e-3, "camera {k}: mean difference {mean}");
+        }
+        assert_ne!(cw, cp, "camera {k}: the meshes show in the observed frame only");
+    }
+}
