@@ -65,6 +65,10 @@ pub struct Args {
     /// Ray worker counts of the local cluster to time (sweep).
     #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
     pub workers: Vec<usize>,
+    /// Rasterisers to measure (render, perception): gpu (the wgpu passes on the environment's adapter, lavapipe
+    /// here) and cpu (the native renderer); auto measures what `auto` picks.
+    #[arg(long, value_delimiter = ',', default_values_t = [splat_render::RendererKind::Gpu, splat_render::RendererKind::Cpu])]
+    pub renderers: Vec<splat_render::RendererKind>,
     /// Seconds to time each measurement for, at least (render, rpc).
     #[arg(long, default_value_t = 2.0)]
     pub min_seconds: f64,
@@ -92,6 +96,13 @@ pub fn run(a: Args) -> Result<()> {
 /// Camera perception in the loop: 20 UAVs, one 256x144 camera each, a tick every 0.5 s of simulated time (the
 /// swarm step set to 0.5 s so that 2 Hz is reached), on the site's trained splats.
 fn bench_perception(a: &Args) -> Result<()> {
+    for &renderer in &a.renderers {
+        bench_perception_on(a, renderer)?;
+    }
+    Ok(())
+}
+
+fn bench_perception_on(a: &Args, renderer: splat_render::RendererKind) -> Result<()> {
     let site = a.site.clone();
     let mut scenario = swarm::load("fission_fusion", Some(0))?;
     let mut cfg = scenario.config().clone();
@@ -102,9 +113,10 @@ fn bench_perception(a: &Args) -> Result<()> {
     cfg.validate()?;
     scenario = scenario.with_config(cfg.clone());
     let obstacles = crate::simulate::site_for_sim(Some(&site))?.obstacles;
-    let sensor = crate::simulate::camera_sensor(&cfg, Some(&site), obstacles.clone(), None)
-        .with_context(|| format!("bench perception renders the site {}", site.display()))?;
-    let adapter = splat_render::GpuContext::new()?.adapter_description();
+    let sensor =
+        crate::simulate::camera_sensor(&cfg, Some(&site), obstacles.clone(), None, renderer)
+            .with_context(|| format!("bench perception renders the site {}", site.display()))?;
+    let adapter = sensor.renderer_description().to_string();
     let t = std::time::Instant::now();
     let mut r = swarm::run_scenario_with_sensor(
         scenario.as_ref(),
@@ -135,19 +147,21 @@ fn bench_perception(a: &Args) -> Result<()> {
         "frames_per_second": ticks * cfg.world.n_uavs as f64 / sensor_seconds.max(1e-9),
         "sim_seconds_per_wall_second": cfg.time.duration / wall,
         "sensor_share": sensor_seconds / wall,
+        "renderer": stats["renderer"],
         "adapter": adapter,
     });
     if a.json {
         println!("{row}");
     } else {
         println!(
-            "perception: {} UAVs x {}x{} at {} Hz: {:.1} camera frames/s, {:.3} simulated s per wall s ({})",
+            "perception: {} UAVs x {}x{} at {} Hz: {:.1} camera frames/s, {:.3} simulated s per wall s ({}: {})",
             row["uavs"],
             row["width"],
             row["height"],
             row["rate_hz"],
             row["frames_per_second"].as_f64().unwrap_or(0.0),
             row["sim_seconds_per_wall_second"].as_f64().unwrap_or(0.0),
+            row["renderer"],
             row["adapter"]
         );
     }
@@ -427,38 +441,42 @@ fn bench_sim(a: &Args) -> Result<()> {
 }
 
 fn bench_render(a: &Args) -> Result<()> {
-    let ctx = splat_render::GpuContext::new()?;
-    eprintln!("adapter: {}", ctx.adapter_description());
-    for &n in &a.splats {
-        for res in &a.resolutions {
-            let Some((w, h)) = res
-                .split_once('x')
-                .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
-            else {
-                bail!("--resolutions takes WxH values such as 640x480, not {res:?}");
-            };
-            let cameras = if (w, h) == (256, 144) {
-                a.cameras.max(1)
-            } else {
-                1
-            };
-            let b = splat_render::bench::bench_render(&ctx, n, w, h, cameras, a.min_seconds)?;
-            print_render_row(&b, a.json)?;
-        }
-    }
-    // The demo site's trained splats seen by a 20-UAV swarm's cameras (what camera perception renders each tick).
-    let splats = a.site.join("splats.ply");
-    if splats.is_file() {
-        let g = gaussians::read_ply(&splats)?;
-        let cams = splat_render::bench::site_cameras(&g, a.cameras.max(1), 256, 144);
-        let label = splats.display().to_string();
-        let b = splat_render::bench::bench_scene(&ctx, &label, &g, &cams, a.min_seconds)?;
-        print_render_row(&b, a.json)?;
+    let site_splats = a.site.join("splats.ply");
+    let site = if site_splats.is_file() {
+        Some(gaussians::read_ply(&site_splats)?)
     } else {
         eprintln!(
-            "bench render: no {} (run `make demo` or pass --site) - the site row is skipped",
-            splats.display()
+            "bench render: no {} (run `make demo` or pass --site) - the site rows are skipped",
+            site_splats.display()
         );
+        None
+    };
+    for &renderer in &a.renderers {
+        for &n in &a.splats {
+            for res in &a.resolutions {
+                let Some((w, h)) = res
+                    .split_once('x')
+                    .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+                else {
+                    bail!("--resolutions takes WxH values such as 640x480, not {res:?}");
+                };
+                let cameras = if (w, h) == (256, 144) {
+                    a.cameras.max(1)
+                } else {
+                    1
+                };
+                let b = splat_render::bench::bench_render(renderer, n, w, h, cameras, a.min_seconds)?;
+                print_render_row(&b, a.json)?;
+            }
+        }
+        // The demo site's trained splats seen by a 20-UAV swarm's cameras (what camera perception renders each
+        // tick).
+        if let Some(g) = &site {
+            let cams = splat_render::bench::site_cameras(g, a.cameras.max(1), 256, 144);
+            let label = site_splats.display().to_string();
+            let b = splat_render::bench::bench_scene(renderer, &label, g, &cams, a.min_seconds)?;
+            print_render_row(&b, a.json)?;
+        }
     }
     Ok(())
 }
@@ -467,9 +485,17 @@ fn print_render_row(b: &splat_render::bench::RenderBench, json: bool) -> Result<
     if json {
         println!("{}", serde_json::to_string(b)?);
     } else {
+        let work = b.work.map_or(String::new(), |w| {
+            let frames = b.cameras.max(1) as f64;
+            format!(
+                "  [{:.2} M blends/frame, {:.2} M lane-rows/frame]",
+                w.blends as f64 / frames / 1e6,
+                w.rows as f64 * 16.0 / frames / 1e6
+            )
+        });
         println!(
-            "{:>9} splats  {:>4}x{:<4} x{:<3} {:>8.2} frames/s  {} ({})",
-            b.splats, b.width, b.height, b.cameras, b.frames_per_second, b.scene, b.adapter
+            "{:>9} splats  {:>4}x{:<4} x{:<3} {:>8.2} frames/s  {} {}  ({}){work}",
+            b.splats, b.width, b.height, b.cameras, b.frames_per_second, b.renderer, b.scene, b.adapter
         );
     }
     Ok(())

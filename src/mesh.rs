@@ -22,7 +22,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
 use site::{Bounds, GroundRange, Heightfield, SiteFiles, SiteManifest, SiteMesh};
 use splat_render::cameras::{NamedCamera, read_colmap_cameras};
-use splat_render::{Camera, GpuContext, Intrinsics, MeshScene, RenderSettings, SplatRenderer};
+use splat_render::{Camera, Intrinsics, RenderSettings, RendererKind, SceneRenderer};
 
 #[derive(clap::Args, Clone, serde::Serialize)]
 pub struct Args {
@@ -57,6 +57,10 @@ pub struct Args {
     pub cell_m: f64,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Which rasteriser renders the depth views: auto (the wgpu passes on a GPU, the native CPU renderer on a CPU
+    /// adapter such as lavapipe or without one), gpu, cpu.
+    #[arg(long, default_value_t = RendererKind::Auto)]
+    pub renderer: RendererKind,
 }
 
 impl Args {
@@ -364,17 +368,15 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let views_dir = mesh_dir.join("views");
     std::fs::create_dir_all(&views_dir)
         .with_context(|| format!("creating {}", views_dir.display()))?;
-    let ctx = GpuContext::new()?;
+    let mut renderer = SceneRenderer::new(a.renderer, &splats, Vec::new())?;
     eprintln!(
         "mesh: rendering {} views ({} training, {} virtual) of {} splats on {}; voxel {voxel:.3}",
         views.len(),
         train.len(),
         views.len() - train.len(),
         splats.len(),
-        ctx.adapter_description()
+        renderer.description()
     );
-    let mut renderer = SplatRenderer::new(&ctx);
-    let scene = renderer.upload(&splats)?;
     let settings = RenderSettings::default();
     let bar = ProgressBar::new(views.len() as u64);
     bar.set_style(
@@ -388,7 +390,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let mut total_pixels = 0usize;
     for group in views.chunks(8) {
         let cams: Vec<Camera> = group.iter().map(|v| v.camera).collect();
-        let frames = renderer.render(&scene, &cams, &settings, None)?;
+        let frames = renderer.render(&cams, &settings, &[])?;
         for (v, f) in group.iter().zip(&frames) {
             let c = &v.camera;
             let (centre, world_from_cam) = (c.centre(), c.rot_cw.transpose());
@@ -492,11 +494,11 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let (lo, hi) = mesh.bounds();
     let (z_min, z_max) = hf.height_range();
     let ortho = orthographic_camera(lo.truncate(), hi.truncate(), s.ground_z, 1024);
-    let frames = renderer.render(&scene, &[ortho], &settings, None)?;
+    let frames = renderer.render(&[ortho], &settings, &[])?;
     let ortho_path = mesh_dir.join("orthophoto.png");
     splat_render::image_io::write_rgb_png(&frames[0], &ortho_path)?;
     let top_path = mesh_dir.join("top_view.png");
-    write_top_view(&ctx, &mesh, ortho, &top_path)?;
+    write_top_view(a.renderer, &mesh, ortho, &top_path)?;
 
     let manifest = SiteManifest {
         format: site::manifest::FORMAT,
@@ -546,7 +548,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         json!({"ground_z": s.ground_z, "altitude": s.altitude, "extent": extent,
                "looks_down": s.looks_down, "virtual_views": which}),
     );
-    report.insert("adapter".into(), json!(ctx.adapter_description()));
+    report.insert("adapter".into(), json!(renderer.description()));
     report.insert("options".into(), serde_json::to_value(&a)?);
     let report = Value::Object(report);
     crate::write_atomic(
@@ -585,7 +587,12 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
 
 /// The collision mesh seen from above, flat-shaded and coloured by height (blue low, through green and yellow, to
 /// red high, between the 2nd and 98th percentile of the vertex heights), as a screenshot of the mesh.
-fn write_top_view(ctx: &GpuContext, mesh: &SiteMesh, camera: Camera, path: &Path) -> Result<()> {
+fn write_top_view(
+    renderer: RendererKind,
+    mesh: &SiteMesh,
+    camera: Camera,
+    path: &Path,
+) -> Result<()> {
     const BANDS: usize = 12;
     let (positions, triangles) = mesh.triangles();
     let mut zs: Vec<f32> = positions.iter().map(|p| p.z).collect();
@@ -617,15 +624,13 @@ fn write_top_view(ctx: &GpuContext, mesh: &SiteMesh, camera: Camera, path: &Path
             colour: ramp((k as f32 + 0.5) / BANDS as f32),
         })
         .collect();
-    let meshes = MeshScene::new(ctx, &meshes);
     let empty = gaussians::Gaussians::placeholder(camera.centre());
-    let mut r = SplatRenderer::new(ctx);
-    let scene = r.upload(&empty)?;
+    let mut r = SceneRenderer::new(renderer, &empty, meshes)?;
     let settings = RenderSettings {
         background: Vec3::new(1.0, 1.0, 1.0),
         ..Default::default()
     };
-    let frames = r.render(&scene, &[camera], &settings, Some(&meshes))?;
+    let frames = r.render(&[camera], &settings, &[])?;
     splat_render::image_io::write_rgb_png(&frames[0], path)
         .with_context(|| format!("writing {}", path.display()))
 }

@@ -11,9 +11,7 @@ use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use splat_render::cameras::{self, CameraSource, NamedCamera, TrajectoryCameras};
-use splat_render::{
-    GpuContext, Intrinsics, MeshScene, RenderSettings, SplatRenderer, TriangleMesh, image_io,
-};
+use splat_render::{Intrinsics, RenderSettings, RendererKind, SceneRenderer, TriangleMesh, image_io};
 
 #[derive(clap::Args, Clone, Serialize)]
 pub struct Args {
@@ -61,7 +59,7 @@ pub struct Args {
     /// Background colour r,g,b in 0..1.
     #[arg(long, value_delimiter = ',', default_values_t = [0.0f32, 0.0, 0.0])]
     pub background: Vec<f32>,
-    /// Cameras per GPU submission.
+    /// Cameras rendered per batch (one GPU submission on the GPU path).
     #[arg(long, default_value_t = 20)]
     pub batch: usize,
     /// Depth PNG units: metres per 16-bit step (0.01: centimetres, up to 655 m).
@@ -76,6 +74,10 @@ pub struct Args {
     /// Near clipping distance in metres.
     #[arg(long, default_value_t = 0.01)]
     pub near: f32,
+    /// Which rasteriser: auto (the wgpu passes on a GPU, the native CPU renderer on a CPU adapter such as
+    /// lavapipe or without one), gpu, cpu.
+    #[arg(long, default_value_t = RendererKind::Auto)]
+    pub renderer: RendererKind,
 }
 
 impl Args {
@@ -106,6 +108,7 @@ impl Args {
             no_depth: false,
             mesh: None,
             near: 0.01,
+            renderer: RendererKind::Auto,
         }
     }
 }
@@ -115,8 +118,11 @@ struct Report {
     frames: usize,
     width: u32,
     height: u32,
-    /// Frames per second of GPU rendering and read-back (PNG writing excluded).
+    /// Frames per second of rendering (and, on the GPU path, read-back; PNG writing excluded).
     frames_per_second: f64,
+    /// The path that rendered (`gpu` or `cpu`).
+    renderer: String,
+    /// Which path rendered and why (the adapter on the GPU path).
     adapter: String,
     splats: usize,
     sh_degree: u32,
@@ -240,34 +246,25 @@ fn load_cameras(a: &Args, source_path: &Path) -> Result<Vec<NamedCamera>> {
     Ok(cams)
 }
 
-/// Splats (and a mesh, if any) uploaded once, rendering camera batches on the GPU adapter: what `swarmtwin
-/// render` and the Python package's `Site.render` draw with.
+/// Splats (and a mesh, if any) loaded once on the path `renderer` resolves to, rendering camera batches: what
+/// `swarmtwin render` and the Python package's `Site.render` draw with.
 pub struct Scene {
-    ctx: GpuContext,
-    renderer: SplatRenderer,
-    scene: splat_render::GpuScene,
-    meshes: Option<MeshScene>,
+    renderer: SceneRenderer,
     pub splats: usize,
     pub sh_degree: u32,
 }
 
 impl Scene {
-    /// Read `splats` (a 3DGS PLY) and `mesh` (.ply / .obj) and upload them.
-    pub fn open(splats: &Path, mesh: Option<&Path>) -> Result<Self> {
+    /// Read `splats` (a 3DGS PLY) and `mesh` (.ply / .obj) and load them for `renderer`.
+    pub fn open(splats: &Path, mesh: Option<&Path>, renderer: RendererKind) -> Result<Self> {
         let g = gaussians::read_ply(splats)
             .with_context(|| format!("reading splats {}", splats.display()))?;
-        let ctx = GpuContext::new()?;
-        let renderer = SplatRenderer::new(&ctx);
-        let scene = renderer.upload(&g)?;
         let meshes = match mesh {
-            Some(p) => Some(MeshScene::new(&ctx, &[load_mesh(p)?])),
-            None => None,
+            Some(p) => vec![load_mesh(p)?],
+            None => Vec::new(),
         };
         Ok(Self {
-            ctx,
-            renderer,
-            scene,
-            meshes,
+            renderer: SceneRenderer::new(renderer, &g, meshes)?,
             splats: g.len(),
             sh_degree: g.sh_degree,
         })
@@ -275,13 +272,19 @@ impl Scene {
 
     /// The scene of a site folder: its splats (validated through `site.toml` when `swarmtwin mesh` has run),
     /// with its collision mesh drawn when `show_collision_mesh`.
-    pub fn of_site(dir: &Path, show_collision_mesh: bool) -> Result<Self> {
+    pub fn of_site(dir: &Path, show_collision_mesh: bool, renderer: RendererKind) -> Result<Self> {
         let f = site_files(dir, show_collision_mesh)?;
-        Self::open(&f.splats, f.collision.as_deref())
+        Self::open(&f.splats, f.collision.as_deref(), renderer)
     }
 
+    /// Which path renders and why.
     pub fn adapter_description(&self) -> String {
-        self.ctx.adapter_description()
+        self.renderer.description().to_string()
+    }
+
+    /// `gpu` or `cpu`.
+    pub fn path(&self) -> splat_render::RenderPath {
+        self.renderer.path()
     }
 
     /// Render `cameras` in batches of `batch`; frames in camera order.
@@ -293,10 +296,7 @@ impl Scene {
     ) -> Result<Vec<splat_render::Frame>> {
         let mut out = Vec::with_capacity(cameras.len());
         for group in cameras.chunks(batch.max(1)) {
-            out.extend(
-                self.renderer
-                    .render(&self.scene, group, settings, self.meshes.as_ref())?,
-            );
+            out.extend(self.renderer.render(group, settings, &[])?);
         }
         Ok(out)
     }
@@ -334,7 +334,7 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
     }
     let inp = inputs(&a)?;
     let cams = load_cameras(&a, &inp.cameras)?;
-    let mut scene = Scene::open(&inp.splats, inp.mesh.as_deref())?;
+    let mut scene = Scene::open(&inp.splats, inp.mesh.as_deref(), a.renderer)?;
     eprintln!(
         "rendering {} cameras of {} splats on {}",
         cams.len(),
@@ -383,6 +383,7 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
         width: cams[0].camera.width,
         height: cams[0].camera.height,
         frames_per_second: cams.len() as f64 / render_seconds.max(1e-9),
+        renderer: scene.path().to_string(),
         adapter: scene.adapter_description(),
         splats: scene.splats,
         sh_degree: scene.sh_degree,

@@ -24,9 +24,13 @@ pub struct Args {
     /// Version numbers to report: airsim (1/1) or cosys (4/4). Both clients work with either.
     #[arg(long, default_value = "airsim")]
     pub dialect: String,
-    /// Do not open a GPU adapter (simGetImages then answers with an error).
+    /// Do not render (simGetImages then answers with an error).
     #[arg(long)]
     pub no_images: bool,
+    /// Which rasteriser answers simGetImages: auto (the wgpu passes on a GPU, the native CPU renderer on a CPU
+    /// adapter such as lavapipe or without one), gpu, cpu.
+    #[arg(long, default_value_t = splat_render::RendererKind::Auto)]
+    pub renderer: splat_render::RendererKind,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -59,7 +63,7 @@ pub fn run(a: Args) -> Result<()> {
             None => None,
         };
         let ground = site.obstacles.ground_z(0.0, 0.0);
-        let src = airsim::render::SplatImages::new(splats.as_ref(), ground)
+        let src = airsim::render::SplatImages::new(splats.as_ref(), ground, a.renderer)
             .map_err(anyhow::Error::msg)?;
         eprintln!("serve: images on {}", src.adapter());
         Some(Arc::new(src))

@@ -51,6 +51,10 @@ pub struct Args {
     /// Perception ticks per simulated second (overrides `perception.rate_hz`).
     #[arg(long)]
     pub perception_hz: Option<f64>,
+    /// Which rasteriser renders the camera frames: auto (the wgpu passes on a GPU, the native CPU renderer on a
+    /// CPU adapter such as lavapipe or without one), gpu, cpu.
+    #[arg(long, default_value_t = splat_render::RendererKind::Auto)]
+    pub renderer: splat_render::RendererKind,
     /// Config overrides merged over the scenario's (`swarm::with_overrides`: `{section: {field: value}}` or
     /// dotted keys); the Python package's `config=`.
     #[arg(skip)]
@@ -86,6 +90,7 @@ impl Args {
             channel: None,
             camera_size: None,
             perception_hz: None,
+            renderer: splat_render::RendererKind::Auto,
             overrides: toml::Table::new(),
         }
     }
@@ -117,34 +122,36 @@ fn site_splats(site: Option<&PathBuf>) -> Result<PathBuf> {
     )
 }
 
-/// The camera sensor for a run: the site's splats on the GPU adapter, the run's perception config (scaled).
+/// The camera sensor for a run: the site's splats on the path `renderer` resolves to, the run's perception config
+/// (scaled).
 pub fn camera_sensor(
     cfg: &swarm::SimConfig,
     site: Option<&PathBuf>,
     obstacles: Arc<dyn Obstacles>,
     record: Option<PathBuf>,
+    renderer: splat_render::RendererKind,
 ) -> Result<perception::CameraSensor> {
     let path = site_splats(site)?;
     let splats = gaussians::read_ply(&path)
         .with_context(|| format!("reading the site's splats {}", path.display()))?;
-    let ctx = splat_render::GpuContext::new()?;
-    tracing::info!(
-        "camera perception: {} splats from {} on {}",
-        splats.len(),
-        path.display(),
-        ctx.adapter_description()
-    );
     let scaled = cfg.scaled();
-    Ok(perception::CameraSensor::new(
-        &ctx,
+    let sensor = perception::CameraSensor::new(
         &splats,
         perception::SensorOptions {
             perception: scaled.perception.clone(),
             seed: cfg.seed,
             obstacles,
             record,
+            renderer,
         },
-    )?)
+    )?;
+    tracing::info!(
+        "camera perception: {} splats from {} on {}",
+        splats.len(),
+        path.display(),
+        sensor.renderer_description()
+    );
+    Ok(sensor)
 }
 
 /// What a site folder gives the simulator: its obstacles and, when it has one, a picture for the plots.
@@ -338,8 +345,8 @@ fn folder_fingerprint(dir: &std::path::Path, only: Option<&[&str]>) -> String {
 
 /// The key of a finished run: SHA-256 of everything that decides its outcome (the resolved config with its seed,
 /// perception, camera size and rate, conditions, channel; the scenario's name; the site folder and its files; the
-/// policy folder and its files; whether frames are recorded). A run folder whose `run_key.txt` holds the same key
-/// is reused.
+/// policy folder and its files; whether frames are recorded; for camera runs the renderer asked for). A run folder
+/// whose `run_key.txt` holds the same key is reused.
 pub fn run_key(a: &Args, scenario: &dyn swarm::Scenario) -> Result<String> {
     use sha2::Digest as _;
     let mut h = sha2::Sha256::new();
@@ -365,6 +372,10 @@ pub fn run_key(a: &Args, scenario: &dyn swarm::Scenario) -> Result<String> {
         h.update(folder_fingerprint(policy, None).as_bytes());
     }
     h.update(format!("record {}", a.record_frames).as_bytes());
+    if scenario.config().perception.mode == swarm::threats::ThreatSource::Camera {
+        // The paths agree to f32 rounding, which can still move a detection across a threshold.
+        h.update(format!("renderer {}", a.renderer).as_bytes());
+    }
     Ok(hex(&h.finalize()))
 }
 
@@ -399,6 +410,7 @@ pub fn simulate(a: &Args, mut stop: impl FnMut() -> bool) -> Result<Simulated> {
             a.site.as_ref(),
             obstacles.clone(),
             a.record_frames.then(|| a.output.join("frames")),
+            a.renderer,
         )?))
     } else {
         None

@@ -37,6 +37,10 @@ pub struct Args {
     /// Perception ticks per simulated second for the camera runs instead of the scenario's.
     #[arg(long)]
     pub perception_hz: Option<f64>,
+    /// Which rasteriser renders the camera runs' frames: auto (the wgpu passes on a GPU, the native CPU renderer
+    /// on a CPU adapter such as lavapipe or without one), gpu, cpu.
+    #[arg(long, default_value_t = splat_render::RendererKind::Auto)]
+    pub renderer: splat_render::RendererKind,
     /// Fly every run for N seeds (from --seed on): the report gives each metric's mean, spread and 95 % interval
     /// and each check's pass rate (a check passes when at least its `rate` of the seeds pass, 95 % by default).
     #[arg(long, default_value_t = 1)]
@@ -254,6 +258,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
                 record_frames: s.record && k == 0,
                 camera_size: a.camera_size.clone().filter(|_| camera),
                 perception_hz: a.perception_hz.filter(|_| camera),
+                renderer: a.renderer,
                 ..crate::simulate::Args::defaults(&a.scenario, Some(site.clone()), dir.clone())
             };
             let key = crate::simulate::run_key(&sim, crate::simulate::resolve(&sim)?.as_ref())?;

@@ -11,9 +11,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::camera::{Camera, Intrinsics};
-use crate::context::GpuContext;
+use crate::cpu::{CpuRenderer, CpuStats};
 use crate::error::RenderError;
-use crate::forward::SplatRenderer;
+use crate::select::{RenderPath, RendererKind, SceneRenderer};
 use crate::types::RenderSettings;
 
 /// `n` random degree-`degree` splats in a 20 m cube centred on the origin (seeded).
@@ -110,17 +110,22 @@ pub struct RenderBench {
     pub height: u32,
     pub cameras: usize,
     pub frames_per_second: f64,
+    /// The path that rendered: `gpu` (wgpu passes) or `cpu` (the native renderer).
+    pub renderer: String,
+    /// Which path and why (the adapter on the GPU path).
     pub adapter: String,
     pub sh_degree: u32,
     /// Timed batches (after one warm-up batch).
     pub repeats: usize,
     pub seconds: f64,
+    /// CPU path: the work of one batch (visible splats, splat-tile pairs, rows, splat-pixel blends).
+    pub work: Option<CpuStats>,
 }
 
-/// Render `cameras` cameras per batch of the random cube scene, once to warm up and then until `min_seconds` have
-/// passed (at least once).
+/// Render `cameras` cameras per batch of the random cube scene on `renderer`, once to warm up and then until
+/// `min_seconds` have passed (at least once).
 pub fn bench_render(
-    ctx: &GpuContext,
+    renderer: RendererKind,
     splats: usize,
     width: u32,
     height: u32,
@@ -129,28 +134,32 @@ pub fn bench_render(
 ) -> Result<RenderBench, RenderError> {
     let g = synthetic_scene(splats, 3, 42);
     let cams = orbit_cameras(cameras, width, height);
-    bench_scene(ctx, "random", &g, &cams, min_seconds)
+    bench_scene(renderer, "random", &g, &cams, min_seconds)
 }
 
-/// Render the batch `cams` of `g`, once to warm up and then until `min_seconds` have passed (at least once).
+/// Render the batch `cams` of `g` on `renderer`, once to warm up and then until `min_seconds` have passed (at
+/// least once).
 pub fn bench_scene(
-    ctx: &GpuContext,
+    renderer: RendererKind,
     scene: &str,
     g: &Gaussians,
     cams: &[Camera],
     min_seconds: f64,
 ) -> Result<RenderBench, RenderError> {
-    let mut r = SplatRenderer::new(ctx);
-    let uploaded = r.upload(g)?;
+    let mut r = SceneRenderer::new(renderer, g, Vec::new())?;
     let s = RenderSettings::default();
-    r.render(&uploaded, cams, &s, None)?;
+    r.render(cams, &s, &[])?;
     let t = Instant::now();
     let mut repeats = 0;
     while repeats == 0 || t.elapsed().as_secs_f64() < min_seconds {
-        r.render(&uploaded, cams, &s, None)?;
+        r.render(cams, &s, &[])?;
         repeats += 1;
     }
     let seconds = t.elapsed().as_secs_f64();
+    let work = match r.path() {
+        RenderPath::Cpu => Some(CpuRenderer::new().render_counted(g, cams, &s)?.1),
+        RenderPath::Gpu => None,
+    };
     Ok(RenderBench {
         scene: scene.to_string(),
         splats: g.len(),
@@ -158,9 +167,11 @@ pub fn bench_scene(
         height: cams.first().map_or(0, |c| c.height),
         cameras: cams.len(),
         frames_per_second: (repeats * cams.len()) as f64 / seconds,
-        adapter: ctx.adapter_description(),
+        renderer: r.path().to_string(),
+        adapter: r.description().to_string(),
         sh_degree: g.sh_degree,
         repeats,
         seconds,
+        work,
     })
 }

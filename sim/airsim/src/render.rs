@@ -1,54 +1,54 @@
 //! The renderer behind `simGetImages`: the site's splats (or, in the open world, a ground plane) with every other
-//! vehicle and disturbance as a small mesh, through `splat_render` on any wgpu adapter (lavapipe included).
+//! vehicle and disturbance as a small mesh, through `splat_render` on the path `renderer` resolves to (the wgpu
+//! passes on a GPU, the native CPU renderer on a CPU adapter or without one).
 
 use std::sync::Mutex;
 
 use glam::{DVec3, Vec3};
 use splat_render::{
-    Camera, GpuContext, GpuScene, Intrinsics, MeshScene, RenderSettings, SplatRenderer,
-    TriangleMesh,
+    Camera, Intrinsics, RenderSettings, RendererKind, SceneRenderer, TriangleMesh,
 };
 
 use crate::images::{CameraShot, ImageSource, Shot};
 
 pub struct SplatImages {
-    ctx: GpuContext,
-    state: Mutex<(SplatRenderer, GpuScene)>,
-    /// Static meshes drawn every time (the open world's ground).
-    fixed: Vec<TriangleMesh>,
+    /// The scene, with the static meshes drawn every time (the open world's ground).
+    state: Mutex<SceneRenderer>,
+    description: String,
     sky: Vec3,
 }
 
 impl SplatImages {
     /// `splats`: the site's; None for the open world (a ground plane at `ground_z`).
-    pub fn new(splats: Option<&gaussians::Gaussians>, ground_z: f32) -> Result<Self, String> {
-        let ctx = GpuContext::new().map_err(|e| e.to_string())?;
-        let renderer = SplatRenderer::new(&ctx);
-        let mut fixed = Vec::new();
-        let scene = match splats {
-            Some(g) => renderer.upload(g),
+    pub fn new(
+        splats: Option<&gaussians::Gaussians>,
+        ground_z: f32,
+        renderer: RendererKind,
+    ) -> Result<Self, String> {
+        let placeholder;
+        let (g, fixed) = match splats {
+            Some(g) => (g, Vec::new()),
             None => {
-                fixed.push(TriangleMesh::cuboid(
+                placeholder = gaussians::Gaussians::placeholder(Vec3::new(0.0, 0.0, -1e4));
+                let ground = TriangleMesh::cuboid(
                     Vec3::new(-500.0, -500.0, ground_z - 1.0),
                     Vec3::new(500.0, 500.0, ground_z),
                     Vec3::new(0.45, 0.55, 0.4),
-                ));
-                renderer.upload(&gaussians::Gaussians::placeholder(Vec3::new(
-                    0.0, 0.0, -1e4,
-                )))
+                );
+                (&placeholder, vec![ground])
             }
-        }
-        .map_err(|e| e.to_string())?;
+        };
+        let scene = SceneRenderer::new(renderer, g, fixed).map_err(|e| e.to_string())?;
         Ok(Self {
-            ctx,
-            state: Mutex::new((renderer, scene)),
-            fixed,
+            description: scene.description().to_string(),
+            state: Mutex::new(scene),
             sky: Vec3::new(0.55, 0.7, 0.9),
         })
     }
 
+    /// Which path renders and why (the adapter on the GPU path).
     pub fn adapter(&self) -> String {
-        self.ctx.adapter_description()
+        self.description.clone()
     }
 }
 
@@ -60,7 +60,7 @@ impl ImageSource for SplatImages {
         let intr = Intrinsics::from_fov(shot.width, shot.height, shot.fov_deg as f32);
         let cam = Camera::look_at(f(shot.position), f(shot.position + fwd), f(up), intr)
             .ok_or("the camera attitude is degenerate")?;
-        let mut meshes = self.fixed.clone();
+        let mut meshes = Vec::new();
         for &(c, r, id) in &shot.bodies {
             let colour = if id > 200 {
                 Vec3::new(0.9, 0.15, 0.1)
@@ -69,16 +69,14 @@ impl ImageSource for SplatImages {
             };
             meshes.push(TriangleMesh::octahedron(f(c), r as f32 * 1.5, colour));
         }
-        let scene_meshes = MeshScene::new(&self.ctx, &meshes);
         let settings = RenderSettings {
             background: self.sky,
             ..Default::default()
         };
         let frame = {
-            let mut st = self.state.lock().unwrap_or_else(|e| e.into_inner());
-            let (renderer, scene) = &mut *st;
-            renderer
-                .render(scene, &[cam], &settings, Some(&scene_meshes))
+            let mut scene = self.state.lock().unwrap_or_else(|e| e.into_inner());
+            scene
+                .render(&[cam], &settings, &meshes)
                 .map_err(|e| e.to_string())?
                 .remove(0)
         };

@@ -7,7 +7,7 @@ use glam::Vec3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use site::Obstacles;
-use splat_render::{Camera, GpuContext, GpuScene, MeshScene, RenderSettings, SplatRenderer};
+use splat_render::{Camera, RenderSettings, RendererKind, SceneRenderer};
 use swarm::perception::{Detection, PerceptionConfig, Sensor, SensorInput};
 
 use crate::bodies::body_mesh;
@@ -27,6 +27,8 @@ pub struct SensorOptions {
     pub obstacles: Arc<dyn Obstacles>,
     /// Write every camera's observed frames (PNG per camera and tick) and a mosaic per tick here.
     pub record: Option<PathBuf>,
+    /// Which rasteriser renders the frames (`auto`: the native CPU renderer unless a real GPU is there).
+    pub renderer: RendererKind,
 }
 
 /// One camera's result at a tick, kept for mosaics.
@@ -38,8 +40,8 @@ struct CameraView {
 }
 
 pub struct CameraSensor {
-    renderer: SplatRenderer,
-    scene: GpuScene,
+    renderer: SceneRenderer,
+    splats: usize,
     settings: RenderSettings,
     cfg: PerceptionConfig,
     rng: ChaCha8Rng,
@@ -56,15 +58,13 @@ pub struct CameraSensor {
 
 impl CameraSensor {
     pub fn new(
-        ctx: &GpuContext,
         splats: &gaussians::Gaussians,
         opts: SensorOptions,
     ) -> Result<Self, splat_render::RenderError> {
-        let renderer = SplatRenderer::new(ctx);
-        let scene = renderer.upload(splats)?;
+        let renderer = SceneRenderer::new(opts.renderer, splats, Vec::new())?;
         Ok(Self {
             renderer,
-            scene,
+            splats: splats.len(),
             settings: RenderSettings {
                 background: SKY,
                 ..Default::default()
@@ -79,6 +79,11 @@ impl CameraSensor {
             frames: 0,
             best: None,
         })
+    }
+
+    /// Which path renders the frames and why.
+    pub fn renderer_description(&self) -> &str {
+        self.renderer.description()
     }
 
     /// The cameras of a tick, in UAV order.
@@ -267,12 +272,10 @@ impl Sensor for CameraSensor {
                     .map(|d| body_mesh(d, b.disturbance_span, b.colour)),
             )
             .collect();
-        let ctx = self.renderer.context().clone();
-        let bodies = MeshScene::new(&ctx, &meshes);
         // The view with the aircraft and the prior map without them share one projection and sort.
         let frames = self
             .renderer
-            .render_with_prior(&self.scene, &cams, &self.settings, &bodies)
+            .render_with_prior(&cams, &self.settings, &meshes)
             .map_err(|e| e.to_string())?;
         self.frames += cams.len() as u64;
         let mut views = Vec::with_capacity(cams.len());
@@ -312,7 +315,9 @@ impl Sensor for CameraSensor {
         // Keep in step with DETECTION_METRICS.
         Ok(serde_json::json!({
             "conditions": self.cfg.conditions.name,
-            "splats": self.scene.len(),
+            "splats": self.splats,
+            "renderer": self.renderer.path().to_string(),
+            "renderer_detail": self.renderer.description(),
             "precision": total.precision,
             "recall": total.recall,
             "range_error_m": total.range_error_m,

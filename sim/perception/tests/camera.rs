@@ -8,19 +8,22 @@ use perception::{CameraSensor, SensorOptions};
 use swarm::perception::{Body, Conditions, Detection, PerceptionConfig, Sensor, SensorInput};
 
 fn sensor(conditions: &str) -> CameraSensor {
-    let ctx = splat_render::GpuContext::new().expect("a wgpu adapter (lavapipe)");
+    sensor_on(conditions, splat_render::RendererKind::Auto)
+}
+
+fn sensor_on(conditions: &str, renderer: splat_render::RendererKind) -> CameraSensor {
     let perception = PerceptionConfig {
         conditions: Conditions::preset(conditions).expect("preset"),
         ..Default::default()
     };
     CameraSensor::new(
-        &ctx,
         &perception::synthetic::ground(80.0, 1.0, 1),
         SensorOptions {
             perception,
             seed: 3,
             obstacles: Arc::new(site::GroundPlane::default()),
             record: std::env::var_os("PERCEPTION_RECORD").map(std::path::PathBuf::from),
+            renderer,
         },
     )
     .expect("upload")
@@ -95,6 +98,24 @@ fn a_disturbance_is_found_at_its_bearing_and_range() {
     assert!(angle < 1.5, "bearing off by {angle} degrees");
     // Nothing there: nothing found.
     assert!(observe(&mut s, &[], &[], true).is_empty());
+}
+
+#[test]
+fn the_cpu_and_gpu_renderers_give_the_same_detections() {
+    use splat_render::RendererKind;
+    let threats = [[15.0, 2.0, 12.0], [25.0, -6.0, 9.0], [9.0, 3.0, 10.5]];
+    let friend = [6.0, -1.0, 10.2];
+    let mut found = Vec::new();
+    for kind in [RendererKind::Cpu, RendererKind::Gpu] {
+        let mut s = sensor_on("clear", kind);
+        found.push(observe(&mut s, &[friend], &threats, true));
+    }
+    assert_eq!(found[0].len(), found[1].len(), "{found:?}");
+    assert!(found[0].len() >= 2, "{found:?}");
+    for (c, g) in found[0].iter().zip(&found[1]) {
+        assert!(dist(c.position, g.position) < 0.05, "{c:?} vs {g:?}");
+        assert!((c.range - g.range).abs() < 0.05, "{c:?} vs {g:?}");
+    }
 }
 
 #[test]

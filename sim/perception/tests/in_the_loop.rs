@@ -17,15 +17,14 @@ fn fission_and_fusion_with_camera_perception() {
     cfg.perception.rate_hz = 0.25;
     scenario = scenario.with_config(cfg.clone());
     let ground: Arc<dyn site::Obstacles> = Arc::new(site::GroundPlane::default());
-    let ctx = splat_render::GpuContext::new().expect("a wgpu adapter (lavapipe)");
     let sensor = CameraSensor::new(
-        &ctx,
         &perception::synthetic::ground(70.0, 3.0, 2),
         SensorOptions {
             perception: cfg.scaled().perception,
             seed: 0,
             obstacles: ground.clone(),
             record: None,
+            renderer: splat_render::RendererKind::Auto,
         },
     )
     .expect("upload");

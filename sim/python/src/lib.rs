@@ -514,6 +514,7 @@ struct Site {
     geometry: Arc<dyn Obstacles>,
     scene: Option<swarmtwin::render::Scene>,
     show_collision_mesh: bool,
+    renderer: splat_render::RendererKind,
 }
 
 fn points<'py>(a: &PyReadonlyArray2<'py, f64>, cols: usize, what: &str) -> PyResult<Vec<f64>> {
@@ -554,14 +555,16 @@ fn v3(c: &[f64]) -> glam::Vec3 {
 #[pymethods]
 impl Site {
     #[new]
-    #[pyo3(signature = (path, show_collision_mesh=false))]
-    fn new(path: PathBuf, show_collision_mesh: bool) -> PyResult<Self> {
+    #[pyo3(signature = (path, show_collision_mesh=false, renderer="auto"))]
+    fn new(path: PathBuf, show_collision_mesh: bool, renderer: &str) -> PyResult<Self> {
+        let renderer = renderer.parse().map_err(value_error)?;
         let s = site::Site::open(&path).map_err(value_error)?;
         Ok(Self {
             geometry: s.geometry(),
             dir: path,
             scene: None,
             show_collision_mesh,
+            renderer,
         })
     }
 
@@ -646,7 +649,7 @@ impl Site {
         Ok(PyArray1::from_vec(py, out))
     }
 
-    /// Render cameras given as `CAMERAS.json` text on the wgpu renderer: `(rgb uint8 [N,H,W,3], depth float32
+    /// Render cameras given as `CAMERAS.json` text (on the path `renderer` chose at construction): `(rgb uint8 [N,H,W,3], depth float32
     /// [N,H,W])`, depth the expected camera-z (0 where nothing was hit), every camera the same size.
     #[pyo3(signature = (cameras_json, background=(0.0, 0.0, 0.0), near=0.01, batch=20))]
     #[allow(clippy::type_complexity)]
@@ -678,13 +681,13 @@ impl Site {
             background: glam::Vec3::new(background.0, background.1, background.2),
             ..Default::default()
         };
-        let (dir, show) = (self.dir.clone(), self.show_collision_mesh);
+        let (dir, show, renderer) = (self.dir.clone(), self.show_collision_mesh, self.renderer);
         let scene = &mut self.scene;
         let cameras: Vec<splat_render::Camera> = cams.iter().map(|c| c.camera).collect();
         let frames = py
             .detach(|| -> anyhow::Result<Vec<splat_render::Frame>> {
                 if scene.is_none() {
-                    *scene = Some(swarmtwin::render::Scene::of_site(&dir, show)?);
+                    *scene = Some(swarmtwin::render::Scene::of_site(&dir, show, renderer)?);
                 }
                 scene
                     .as_mut()
@@ -780,7 +783,7 @@ fn columns<'py>(py: Python<'py>, rows: &[swarm::run::TrajectoryRow]) -> PyResult
 #[pyfunction]
 #[pyo3(signature = (scenario, seed=None, config=None, site=None, perception=None, conditions=None,
     channel=None, camera_size=None, perception_hz=None, policy=None, output=None, plots=false,
-    record_frames=false, trajectories=true))]
+    record_frames=false, trajectories=true, renderer="auto"))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -798,7 +801,9 @@ fn simulate<'py>(
     plots: bool,
     record_frames: bool,
     trajectories: bool,
+    renderer: &str,
 ) -> PyResult<(String, Columns<'py>)> {
+    let renderer = renderer.parse().map_err(value_error)?;
     use clap::ValueEnum;
     use swarmtwin::simulate::{Args, ChannelArg, PerceptionMode};
     let perception = perception
@@ -833,6 +838,7 @@ fn simulate<'py>(
         perception_hz,
         policy,
         record_frames,
+        renderer,
         no_plots: !plots,
         overrides: overrides(config)?,
         ..Args::defaults(&scenario, site, out_dir)

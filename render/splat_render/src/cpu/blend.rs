@@ -110,8 +110,17 @@ impl Tile {
 
     /// One splat over row `j`, whose pixel centres lie `dy = mean.y − (y + ½)` from the splat's centre (the
     /// reference's sign); `ax = a·dx·dx`, `bx = b·dx` for the row's columns.
+    /// Returns the pixels blended when `COUNT` (else 0).
     #[inline(always)]
-    fn blend_row(&mut self, j: usize, sp: &Splat2d, ax: &[f32x8; H], bx: &[f32x8; H], dy: f32) {
+    fn blend_row<const COUNT: bool>(
+        &mut self,
+        j: usize,
+        sp: &Splat2d,
+        ax: &[f32x8; H],
+        bx: &[f32x8; H],
+        dy: f32,
+    ) -> u32 {
+        let mut blended = 0;
         let s = f32x8::splat;
         let (zero, half) = (s(0.0), s(0.5));
         let cy = s(sp.conic.z * dy * dy);
@@ -137,7 +146,11 @@ impl Tile {
             let crossed = blend & t.simd_ge(half) & next.simd_lt(half);
             self.median[j][h] = crossed.select(depth, self.median[j][h]);
             self.t[j][h] = blend.select(next, t);
+            if COUNT {
+                blended += blend.to_bitmask().count_ones();
+            }
         }
+        blended
     }
 
     fn any_live(&self) -> bool {
@@ -170,16 +183,26 @@ fn pixel(rect: TileRect, j: usize, i: usize, image_width: usize) -> usize {
     (rect.y0 as usize + j) * image_width + rect.x0 as usize + i
 }
 
+/// Work a tile's blend did: splat rows evaluated (16 pixels each) and splat-pixel blends (alpha past the cut, the
+/// pixel still live).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct Work {
+    pub(crate) rows: u64,
+    pub(crate) blends: u64,
+}
+
 /// Blend the splats `list` (indices into `splats`, front to back) over the tile at `rect` of a `image_width`-wide
-/// image, stopping at the mesh layer when given, and stop early once every pixel is done.
-pub(crate) fn blend_tile(
+/// image, stopping at the mesh layer when given, and stop early once every pixel is done. With `COUNT`, the work is
+/// counted (the benchmark's figures; zero otherwise).
+pub(crate) fn blend_tile<const COUNT: bool>(
     splats: &[Splat2d],
     list: &[u32],
     rect: TileRect,
     mesh: Option<&[Option<MeshSample>]>,
     image_width: usize,
-) -> Tile {
+) -> (Tile, Work) {
     let mut tile = Tile::new(rect, mesh, image_width);
+    let mut work = Work::default();
     let (xc, yc) = (rect.x0 as f32 + 0.5, rect.y0 as f32 + 0.5);
     for (n, &k) in list.iter().enumerate() {
         if n % 8 == 0 && n > 0 && !tile.any_live() {
@@ -203,10 +226,14 @@ pub(crate) fn blend_tile(
         }
         for j in top..=bottom {
             let dy = sp.mean.y - (yc + j as f32);
-            tile.blend_row(j, sp, &ax, &bx, dy);
+            let n = tile.blend_row::<COUNT>(j, sp, &ax, &bx, dy);
+            if COUNT {
+                work.rows += 1;
+                work.blends += n as u64;
+            }
         }
     }
-    tile
+    (tile, work)
 }
 
 /// Per-pixel outputs of a horizontal band of tiles (rows `TILE` high, the image's width), row-major.

@@ -29,7 +29,7 @@ use crate::mesh::TriangleMesh;
 use crate::reference;
 use crate::types::{Frame, MeshSample, RenderSettings, TILE, tiles};
 use bins::TileLists;
-use blend::{Band, TileRect, blend_tile, write_tile};
+use blend::{Band, TileRect, Work, blend_tile, write_tile};
 
 /// Largest image side the CPU renderer accepts (the GPU path's texture limit, for the same errors).
 pub const MAX_SIDE: u32 = 1 << 14;
@@ -38,13 +38,18 @@ pub const MAX_SIDE: u32 = 1 << 14;
 #[derive(Debug, Clone, Copy, Default)]
 pub struct CpuRenderer;
 
-/// Work done for a batch, for benchmarks (`blends` is the count the speed-of-light estimate starts from).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// Work done for a batch, summed over its cameras, for benchmarks (`blends` is what the speed-of-light estimate
+/// starts from).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct CpuStats {
-    /// Splats left after culling, summed over cameras.
-    pub visible: usize,
-    /// Splat-tile pairs listed, summed over cameras.
-    pub pairs: usize,
+    /// Splats left after culling.
+    pub visible: u64,
+    /// Splat-tile pairs listed.
+    pub pairs: u64,
+    /// Splat rows evaluated (16 pixel lanes each; rows out of a splat's reach are skipped).
+    pub rows: u64,
+    /// Splat-pixel blends: alpha past the cut at a pixel still blending (what the image needs).
+    pub blends: u64,
 }
 
 /// One camera prepared for blending.
@@ -67,7 +72,7 @@ impl CpuRenderer {
         meshes: &[TriangleMesh],
     ) -> Result<Vec<Frame>, RenderError> {
         Ok(self
-            .render_inner(splats, cameras, settings, meshes, false)?
+            .render_inner::<false>(splats, cameras, settings, meshes, false)?
             .0
             .into_iter()
             .map(|(f, _)| f)
@@ -84,7 +89,7 @@ impl CpuRenderer {
         meshes: &[TriangleMesh],
     ) -> Result<Vec<(Frame, Frame)>, RenderError> {
         Ok(self
-            .render_inner(splats, cameras, settings, meshes, true)?
+            .render_inner::<false>(splats, cameras, settings, meshes, true)?
             .0
             .into_iter()
             .map(|(f, p)| {
@@ -94,18 +99,18 @@ impl CpuRenderer {
             .collect())
     }
 
-    /// [`CpuRenderer::render`] with the work counted.
+    /// [`CpuRenderer::render`] (no meshes) with the work counted (a little slower).
     pub fn render_counted(
         &self,
         splats: &Gaussians,
         cameras: &[Camera],
         settings: &RenderSettings,
     ) -> Result<(Vec<Frame>, CpuStats), RenderError> {
-        let (frames, stats) = self.render_inner(splats, cameras, settings, &[], false)?;
+        let (frames, stats) = self.render_inner::<true>(splats, cameras, settings, &[], false)?;
         Ok((frames.into_iter().map(|(f, _)| f).collect(), stats))
     }
 
-    fn render_inner(
+    fn render_inner<const COUNT: bool>(
         &self,
         splats: &Gaussians,
         cameras: &[Camera],
@@ -141,9 +146,10 @@ impl CpuRenderer {
                 }
             })
             .collect();
-        let stats = CpuStats {
-            visible: prepared.iter().map(|p| p.lists.splats.len()).sum(),
-            pairs: prepared.iter().map(|p| p.lists.pairs()).sum(),
+        let mut stats = CpuStats {
+            visible: prepared.iter().map(|p| p.lists.splats.len() as u64).sum(),
+            pairs: prepared.iter().map(|p| p.lists.pairs() as u64).sum(),
+            ..Default::default()
         };
         let mut frames: Vec<(Frame, Option<Frame>)> = cameras
             .iter()
@@ -163,13 +169,16 @@ impl CpuRenderer {
                 items.push((c, ty as u32, band, prior_band));
             }
         }
-        items
+        let work = items
             .into_par_iter()
-            .for_each(|(c, ty, mut band, prior_band)| {
-                let cam = &cameras[c];
-                let p = &prepared[c];
-                render_band(cam, p, ty, settings, &mut band, prior_band);
+            .map(|(c, ty, mut band, prior_band)| {
+                render_band::<COUNT>(&cameras[c], &prepared[c], ty, settings, &mut band, prior_band)
+            })
+            .reduce(Work::default, |a, b| Work {
+                rows: a.rows + b.rows,
+                blends: a.blends + b.blends,
             });
+        (stats.rows, stats.blends) = (work.rows, work.blends);
         Ok((frames, stats))
     }
 }
@@ -203,15 +212,17 @@ fn bands_of(f: &mut Frame, n: usize) -> Vec<Band<'_>> {
         .collect()
 }
 
-/// Blend and write every tile of band `ty` of one camera (and of its prior frame, without meshes).
-fn render_band(
+/// Blend and write every tile of band `ty` of one camera (and of its prior frame, without meshes); the work done
+/// when `COUNT`.
+fn render_band<const COUNT: bool>(
     cam: &Camera,
     p: &Prepared,
     ty: u32,
     s: &RenderSettings,
     band: &mut Band,
     mut prior: Option<Band>,
-) {
+) -> Work {
+    let mut work = Work::default();
     let (w, h) = (cam.width, cam.height);
     let (tiles_x, _) = tiles(w, h);
     let mesh = p.mesh.as_deref();
@@ -224,17 +235,20 @@ fn render_band(
         };
         let list = p.lists.list(tx, ty);
         let meshed = mesh.filter(|m| tile_has_mesh(m, rect, w as usize));
-        let tile = blend_tile(&p.lists.splats, list, rect, meshed, w as usize);
+        let (tile, done) = blend_tile::<COUNT>(&p.lists.splats, list, rect, meshed, w as usize);
+        work.rows += done.rows;
+        work.blends += done.blends;
         write_tile(&tile, rect, meshed, s.background, w as usize, band);
         if let Some(prior) = prior.as_mut() {
             if meshed.is_some() {
-                let bare = blend_tile(&p.lists.splats, list, rect, None, w as usize);
+                let (bare, _) = blend_tile::<false>(&p.lists.splats, list, rect, None, w as usize);
                 write_tile(&bare, rect, None, s.background, w as usize, prior);
             } else {
                 write_tile(&tile, rect, None, s.background, w as usize, prior);
             }
         }
     }
+    work
 }
 
 /// Whether any pixel of the tile at `rect` has a mesh sample.

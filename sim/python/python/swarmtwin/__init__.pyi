@@ -28,5 +28,6 @@ def simulate(
     output: str | PathLike | None = None,
     plots: bool = False,
     record_frames: bool = False,
+    renderer: str = "auto",
 ) -> dict[str, Any]: ...
 def validate(images: str | PathLike, output: str | PathLike, *, verbose: int = 0, **options: Any) -> dict[str, Any]: ...

@@ -42,6 +42,7 @@ def simulate(
     output: str | os.PathLike | None = None,
     plots: bool = False,
     record_frames: bool = False,
+    renderer: str = "auto",
 ) -> dict[str, Any]:
     """Fly ``scenario`` for its duration, as ``swarmtwin simulate`` does, and return its metrics.
 
@@ -59,6 +60,8 @@ def simulate(
         output: also write the run folder there (``metrics.json``, ``timeline.csv``, ``trajectories.csv``, plots
             with ``plots=True``), as the CLI does.
         record_frames: with camera perception and ``output``, write every camera frame.
+        renderer: what renders the camera frames: ``"auto"`` (the wgpu passes on a GPU, the native CPU renderer
+            on a CPU adapter such as lavapipe, or without one), ``"gpu"`` or ``"cpu"``.
 
     Returns:
         The metrics (``metrics.json``'s keys) with ``"trajectories"``: a dict of numpy arrays ``t``, ``kind``
@@ -83,6 +86,8 @@ def simulate(
         _path(output),
         plots,
         record_frames,
+        True,
+        renderer,
     )
     out = json.loads(metrics)
     out["trajectories"] = {
@@ -109,7 +114,7 @@ def validate(
 
     ``options`` are the CLI's flags with ``_`` for ``-``: ``scenario="fission_fusion"``,
     ``conditions=["clear", "fog"]``, ``camera_size="128x72"``, ``perception_hz=0.25``, ``rerun=True``,
-    ``seed=0``, ... (``swarmtwin validate --help`` lists them). ``True`` passes a switch, a list joins with commas.
+    ``seed=0``, ``renderer="cpu"``, ... (``swarmtwin validate --help`` lists them). ``True`` passes a switch, a list joins with commas.
     """
     argv = [os.fspath(images), "-o", os.fspath(output)]
     for k, v in options.items():

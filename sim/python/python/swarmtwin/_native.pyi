@@ -1,6 +1,7 @@
 """Type stubs of the extension module `swarmtwin._native` (pyo3). Use the wrappers in `swarmtwin` instead."""
 
 from os import PathLike
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -53,7 +54,9 @@ class Swarm:
     def top_view(self, width: int, height: int) -> npt.NDArray[np.uint8]: ...
 
 class Site:
-    def __init__(self, path: str | PathLike, show_collision_mesh: bool = False) -> None: ...
+    def __init__(
+        self, path: str | PathLike, show_collision_mesh: bool = False, renderer: Literal["auto", "gpu", "cpu"] = "auto"
+    ) -> None: ...
     @property
     def path(self) -> str: ...
     def ray_cast(
@@ -85,6 +88,7 @@ def simulate(
     plots: bool = False,
     record_frames: bool = False,
     trajectories: bool = True,
+    renderer: Literal["auto", "gpu", "cpu"] = "auto",
 ) -> tuple[str, tuple[npt.NDArray[np.float64], list[str], npt.NDArray[np.int64], npt.NDArray[np.int64],
                       npt.NDArray[np.float64], npt.NDArray[np.float64]]]: ...
 def validate(argv: list[str], verbose: int = 0) -> str: ...

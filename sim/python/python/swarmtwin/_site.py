@@ -24,11 +24,17 @@ class Site:
     """A site folder built by ``swarmtwin mesh`` (``SITE/site.toml``): its collision mesh and heightfield
     (parry3d), and its trained splats for :meth:`render`. Scene frame: metric ENU, metres.
 
-    Raises ``ValueError`` with the CLI's message when the folder has no ``site.toml`` (run ``swarmtwin mesh``).
+    ``renderer``: ``"auto"`` (the wgpu passes on a GPU; the native CPU renderer on a CPU adapter such as lavapipe,
+    or without one), ``"gpu"`` or ``"cpu"``; the frames agree to f32 rounding.
+
+    Raises ``ValueError`` with the CLI's message when the folder has no ``site.toml`` (run ``swarmtwin mesh``),
+    or for an unknown ``renderer``.
     """
 
-    def __init__(self, path: str | os.PathLike, show_collision_mesh: bool = False) -> None:
-        self._native = _native.Site(os.fspath(path), show_collision_mesh)
+    def __init__(
+        self, path: str | os.PathLike, show_collision_mesh: bool = False, renderer: str = "auto"
+    ) -> None:
+        self._native = _native.Site(os.fspath(path), show_collision_mesh, renderer)
 
     @property
     def path(self) -> str:
@@ -59,8 +65,8 @@ class Site:
         background: tuple[float, float, float] = (0.0, 0.0, 0.0),
         near: float = 0.01,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Render the site's splats (and its collision mesh with ``show_collision_mesh``) on the wgpu renderer,
-        as ``swarmtwin render`` does.
+        """Render the site's splats (and its collision mesh with ``show_collision_mesh``) on the site's
+        ``renderer``, as ``swarmtwin render`` does.
 
         ``cameras``: a ``CAMERAS.json`` path, or a list of its entries, e.g.
         ``{"width": 256, "height": 144, "fov_deg": 90, "position": [x, y, z], "look_at": [x, y, z]}`` or
