@@ -83,8 +83,10 @@ demo: setup runtime-dir
 
 # The main job with sensor-in-the-loop: the demo's site (reused when `make demo` built it), then the swarm with
 # ground-truth perception, camera perception (clear and fog) and the realistic channel -> $(DEMO_OUT)/report.html.
-# Camera frames are small and ticks sparse so that a CPU adapter finishes (see README).
-VALIDATE_CAMERA ?= --camera-size 128x72 --perception-hz 0.25
+# The cameras at the scenario's own size and rate (256x144, 2 Hz: with the paper's 1 s swarm step one tick per
+# step), rendered by the native CPU renderer where there is no GPU (`--renderer auto`). Smaller or sparser, e.g.
+# VALIDATE_CAMERA="--camera-size 128x72 --perception-hz 0.25", for a quick look.
+VALIDATE_CAMERA ?=
 validate: setup runtime-dir
 	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
 	  --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1

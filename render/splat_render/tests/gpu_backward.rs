@@ -270,3 +270,67 @@ fn chunked_parameters_give_the_same_gradients() {
     assert!(a.sh.iter().any(|v| *v != 0.0));
     assert_eq!(a, b);
 }
+
+#[test]
+fn cpu_gradients_match_the_reference_backward() {
+    // The CPU path's training backward (f32 tiles, then the reference projection backward) against the f64
+    // reference, screen space and every parameter, with the same tolerance as the GPU's.
+    use splat_render::CpuRenderer;
+    use splat_render::reference_backward::rasterize_backward_f64;
+    let r = CpuRenderer::new();
+    for (n, degree, seed) in [(200usize, 0u32, 1u64), (600, 1, 2), (300, 3, 3), (500, 2, 12)] {
+        let (g, cam, dl) = setup(n, degree, seed);
+        let s = RenderSettings {
+            background: Vec3::new(0.3, 0.2, 0.1),
+            ..Default::default()
+        };
+        let (frame, fwd) = r.render_for_backward(&g, &cam, &s).unwrap();
+        assert_eq!(frame, r.render(&g, &[cam], &s, &[]).unwrap()[0], "the forward is the render");
+        let dl64: Vec<DVec3> = dl.iter().map(|v| v.as_dvec3()).collect();
+        let what = |w: &str| format!("{w} (n {n}, degree {degree})");
+        let screen = r.screen_backward(&g, &fwd, &dl).unwrap();
+        let want = rasterize_backward_f64(&g, &cam, &s, &Thresholds::RENDER, &dl64);
+        let v2 = |v: &[glam::DVec2]| v.iter().flat_map(|x| x.to_array()).collect::<Vec<_>>();
+        let v3 = |v: &[DVec3]| v.iter().flat_map(|x| x.to_array()).collect::<Vec<_>>();
+        close(&what("screen mean2d"), &v2(&screen.mean2d), &v2(&want.mean2d), 2e-3);
+        close(&what("screen conic"), &v3(&screen.conic), &v3(&want.conic), 2e-3);
+        close(&what("screen opacity"), &screen.opacity, &want.opacity, 2e-3);
+        close(&what("screen colour"), &v3(&screen.colour), &v3(&want.colour), 2e-3);
+        let grads = r.backward(&g, &fwd, &dl).unwrap();
+        let cpu = backward_f64(&g, &cam, &s, &Thresholds::RENDER, &dl64);
+        close_grads(&what("backward"), &grads, &cpu, 2e-3);
+        let ndc: Vec<f64> = cpu
+            .mean2d
+            .iter()
+            .map(|m| (m * glam::DVec2::new(28.0, 20.0)).length())
+            .collect();
+        close(&what("grad2d"), &flat4(&grads.log_scales_grad2d, 3..4), &ndc, 2e-3);
+    }
+}
+
+#[test]
+fn cpu_gradients_are_bit_identical_across_reruns_and_thread_counts() {
+    use splat_render::CpuRenderer;
+    let (g, cam, dl) = setup(800, 2, 5);
+    let s = RenderSettings::default();
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let r = CpuRenderer::new();
+                let (_, fwd) = r.render_for_backward(&g, &cam, &s).unwrap();
+                r.backward(&g, &fwd, &dl).unwrap()
+            })
+    };
+    let one = run(1);
+    assert_eq!(one, run(1));
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(5));
+    // A gradient image of the wrong size, or another scene, is refused.
+    let r = CpuRenderer::new();
+    let (_, fwd) = r.render_for_backward(&g, &cam, &s).unwrap();
+    assert!(r.backward(&g, &fwd, &dl[1..]).is_err());
+    assert!(r.backward(&setup(20, 2, 6).0, &fwd, &dl).is_err());
+}

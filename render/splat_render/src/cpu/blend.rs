@@ -12,8 +12,8 @@ use crate::types::{ALPHA_MAX, ALPHA_MIN, MeshSample, T_MIN, TILE};
 /// Tile side in pixels.
 pub(crate) const T: usize = TILE as usize;
 /// Lanes per vector, and vectors per tile row.
-const L: usize = 8;
-const H: usize = T / L;
+pub(crate) const L: usize = 8;
+pub(crate) const H: usize = T / L;
 
 /// A projected splat as the blend reads it.
 #[derive(Debug, Clone, Copy)]
@@ -63,6 +63,8 @@ pub(crate) struct Tile {
     live: [[f32x8; H]; T],
     /// The mesh layer's camera z, +∞ where no mesh is.
     mesh_z: [[f32x8; H]; T],
+    /// One past the list position of the last splat blended (0: none), what the backward walks back from.
+    last: [[f32x8; H]; T],
 }
 
 /// Where a tile lies in its image: top-left pixel and the size inside the image.
@@ -86,6 +88,7 @@ impl Tile {
             median: [[zero; H]; T],
             live: [[zero; H]; T],
             mesh_z: [[f32x8::splat(f32::INFINITY); H]; T],
+            last: [[zero; H]; T],
         };
         let all_ones = f32::from_bits(u32::MAX);
         for j in 0..rect.height {
@@ -111,7 +114,9 @@ impl Tile {
     /// One splat over row `j`, whose pixel centres lie `dy = mean.y − (y + ½)` from the splat's centre (the
     /// reference's sign); `ax = a·dx·dx`, `bx = b·dx` for the row's columns.
     /// Returns the pixels blended when `COUNT` (else 0).
+    /// `after`: one past the splat's list position.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn blend_row<const COUNT: bool>(
         &mut self,
         j: usize,
@@ -119,6 +124,7 @@ impl Tile {
         ax: &[f32x8; H],
         bx: &[f32x8; H],
         dy: f32,
+        after: f32x8,
     ) -> u32 {
         let mut blended = 0;
         let s = f32x8::splat;
@@ -146,6 +152,7 @@ impl Tile {
             let crossed = blend & t.simd_ge(half) & next.simd_lt(half);
             self.median[j][h] = crossed.select(depth, self.median[j][h]);
             self.t[j][h] = blend.select(next, t);
+            self.last[j][h] = blend.select(after, self.last[j][h]);
             if COUNT {
                 blended += blend.to_bitmask().count_ones();
             }
@@ -159,6 +166,12 @@ impl Tile {
             .flatten()
             .fold(f32x8::splat(0.0), |a, &l| a | l)
             .any()
+    }
+
+    /// Transmittance left and one past the last list position blended at pixel `(j, i)`.
+    pub(crate) fn t_and_last(&self, j: usize, i: usize) -> (f32, u32) {
+        let (h, l) = (i / L, i % L);
+        (self.t[j][h].as_array()[l], self.last[j][h].as_array()[l] as u32)
     }
 
     /// Pixel `(j, i)` of the blend.
@@ -203,37 +216,60 @@ pub(crate) fn blend_tile<const COUNT: bool>(
 ) -> (Tile, Work) {
     let mut tile = Tile::new(rect, mesh, image_width);
     let mut work = Work::default();
-    let (xc, yc) = (rect.x0 as f32 + 0.5, rect.y0 as f32 + 0.5);
+    let yc = rect.y0 as f32 + 0.5;
     for (n, &k) in list.iter().enumerate() {
         if n % 8 == 0 && n > 0 && !tile.any_live() {
             break;
         }
         let sp = &splats[k as usize];
-        let top = (sp.mean.y - sp.reach_y - yc).ceil().max(0.0) as usize;
-        let bottom = (sp.mean.y + sp.reach_y - yc).floor();
-        if bottom < 0.0 {
+        let Some((top, bottom)) = reach_rows(sp, rect) else {
             continue;
-        }
-        let bottom = (bottom as usize).min(rect.height.saturating_sub(1));
-        let mut ax = [f32x8::splat(0.0); H];
-        let mut bx = [f32x8::splat(0.0); H];
-        for h in 0..H {
-            // Pixel centres x + ½ of the half row (exact in f32), as the reference computes them.
-            let centres = f32x8::splat(xc + (h * L) as f32) + LANES;
-            let dx = f32x8::splat(sp.mean.x) - centres;
-            ax[h] = f32x8::splat(sp.conic.x) * dx * dx;
-            bx[h] = f32x8::splat(sp.conic.y) * dx;
-        }
+        };
+        let after = f32x8::splat((n + 1) as f32);
+        let (ax, bx) = column_terms(sp, rect);
         for j in top..=bottom {
             let dy = sp.mean.y - (yc + j as f32);
-            let n = tile.blend_row::<COUNT>(j, sp, &ax, &bx, dy);
+            let blended = tile.blend_row::<COUNT>(j, sp, &ax, &bx, dy, after);
             if COUNT {
                 work.rows += 1;
-                work.blends += n as u64;
+                work.blends += blended as u64;
             }
         }
     }
     (tile, work)
+}
+
+/// The rows `top..=bottom` of the tile at `rect` within the splat's reach, or None.
+#[inline(always)]
+pub(crate) fn reach_rows(sp: &Splat2d, rect: TileRect) -> Option<(usize, usize)> {
+    let yc = rect.y0 as f32 + 0.5;
+    let top = (sp.mean.y - sp.reach_y - yc).ceil().max(0.0) as usize;
+    let bottom = (sp.mean.y + sp.reach_y - yc).floor();
+    if bottom < 0.0 {
+        return None;
+    }
+    Some((top, (bottom as usize).min(rect.height.saturating_sub(1))))
+}
+
+/// Per half row of the tile at `rect`: `dx = mean.x − (x + ½)` at each column, `a·dx·dx` and `b·dx` (the
+/// reference's order of operations).
+#[inline(always)]
+pub(crate) fn column_terms(sp: &Splat2d, rect: TileRect) -> ([f32x8; H], [f32x8; H]) {
+    let xc = rect.x0 as f32 + 0.5;
+    let mut ax = [f32x8::splat(0.0); H];
+    let mut bx = [f32x8::splat(0.0); H];
+    for h in 0..H {
+        let dx = column_dx(sp, xc, h);
+        ax[h] = f32x8::splat(sp.conic.x) * dx * dx;
+        bx[h] = f32x8::splat(sp.conic.y) * dx;
+    }
+    (ax, bx)
+}
+
+/// `mean.x − (x + ½)` over half row `h` of a tile whose first pixel centre is `xc` (centres exact in f32).
+#[inline(always)]
+pub(crate) fn column_dx(sp: &Splat2d, xc: f32, h: usize) -> f32x8 {
+    f32x8::splat(sp.mean.x) - (f32x8::splat(xc + (h * L) as f32) + LANES)
 }
 
 /// Per-pixel outputs of a horizontal band of tiles (rows `TILE` high, the image's width), row-major.
@@ -242,6 +278,9 @@ pub(crate) struct Band<'a> {
     pub(crate) alpha: &'a mut [f32],
     pub(crate) depth: &'a mut [f32],
     pub(crate) median: &'a mut [f32],
+    /// For a render the backward will follow: each pixel's transmittance left and one past the last list
+    /// position blended.
+    pub(crate) aux: Option<(&'a mut [f32], &'a mut [u32])>,
 }
 
 /// Write a blended tile into its band (rows from the band's top), resolving mesh and background per pixel.
@@ -259,6 +298,9 @@ pub(crate) fn write_tile(
             let m = mesh.and_then(|m| m[pixel(rect, j, i, image_width)]);
             (band.rgb[k], band.alpha[k], band.depth[k], band.median[k]) =
                 resolve(tile.blended(j, i), m, background);
+            if let Some((t, last)) = band.aux.as_mut() {
+                (t[k], last[k]) = tile.t_and_last(j, i);
+            }
         }
     }
 }

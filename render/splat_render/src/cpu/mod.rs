@@ -12,12 +12,15 @@
 //! order, so the frames do not depend on the thread count and reruns are bit-identical.
 //!
 //! [`CpuRenderer::render_with_prior`] rasterises each camera with and without the meshes from one projection and
-//! binning; tiles the meshes do not reach are blended once and copied.
+//! binning; tiles the meshes do not reach are blended once and copied. [`CpuRenderer::render_for_backward`] and
+//! [`CpuRenderer::backward`] ([`backward`]) are the training step's forward and backward on this path.
 
+mod backward;
 mod bins;
 pub(crate) mod blend;
 mod mesh_layer;
 
+pub use backward::CpuForward;
 pub use mesh_layer::mesh_layer;
 
 use gaussians::Gaussians;
@@ -121,17 +124,7 @@ impl CpuRenderer {
         if splats.is_empty() {
             return Err(RenderError::EmptyScene);
         }
-        for (index, cam) in cameras.iter().enumerate() {
-            if cam.width == 0 || cam.height == 0 || cam.width > MAX_SIDE || cam.height > MAX_SIDE {
-                return Err(RenderError::BadCameraSize {
-                    index,
-                    width: cam.width,
-                    height: cam.height,
-                    max: MAX_SIDE,
-                });
-            }
-            cam.validate(index)?;
-        }
+        check_cameras(cameras)?;
         let prepared: Vec<Prepared> = cameras
             .par_iter()
             .map(|cam| {
@@ -183,6 +176,22 @@ impl CpuRenderer {
     }
 }
 
+/// The GPU path's checks of camera sizes and values, with its errors.
+fn check_cameras(cameras: &[Camera]) -> Result<(), RenderError> {
+    for (index, cam) in cameras.iter().enumerate() {
+        if cam.width == 0 || cam.height == 0 || cam.width > MAX_SIDE || cam.height > MAX_SIDE {
+            return Err(RenderError::BadCameraSize {
+                index,
+                width: cam.width,
+                height: cam.height,
+                max: MAX_SIDE,
+            });
+        }
+        cam.validate(index)?;
+    }
+    Ok(())
+}
+
 /// A frame of `cam`'s size, to be filled.
 fn blank(cam: &Camera) -> Frame {
     let n = cam.width as usize * cam.height as usize;
@@ -208,6 +217,7 @@ fn bands_of(f: &mut Frame, n: usize) -> Vec<Band<'_>> {
             alpha,
             depth,
             median,
+            aux: None,
         })
         .collect()
 }
