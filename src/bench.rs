@@ -534,8 +534,19 @@ fn banana_site(dir: &std::path::Path) -> Result<std::path::PathBuf> {
 }
 
 fn bench_train(a: &Args) -> Result<()> {
-    let ctx = splat_render::GpuContext::new()?;
-    eprintln!("adapter: {}", ctx.adapter_description());
+    for &renderer in &a.renderers {
+        let (_, ctx, why) = splat_render::select::resolve(renderer)?;
+        eprintln!("bench train: {why}");
+        let device = match &ctx {
+            Some(c) => splat_train::Device::Gpu(c),
+            None => splat_train::Device::Cpu,
+        };
+        bench_train_on(a, device)?;
+    }
+    Ok(())
+}
+
+fn bench_train_on(a: &Args, device: splat_train::Device<'_>) -> Result<()> {
     let print = |b: &serde_json::Value| {
         if a.json {
             println!("{b}");
@@ -553,8 +564,14 @@ fn bench_train(a: &Args) -> Result<()> {
             );
         }
     };
-    let b = splat_train::bench::synthetic_run(&ctx, 128, a.synthetic_steps, 0)?;
-    print(&serde_json::to_value(&b)?);
+    let mut b = serde_json::to_value(splat_train::bench::synthetic_run(
+        device,
+        128,
+        a.synthetic_steps,
+        0,
+    )?)?;
+    b["renderer"] = device.description().into();
+    print(&b);
     if a.banana_steps > 0 {
         let tmp = tempfile::tempdir()?;
         let cfg = splat_train::TrainConfig {
@@ -564,7 +581,7 @@ fn bench_train(a: &Args) -> Result<()> {
             ..Default::default()
         };
         print(&train_row(
-            &ctx,
+            device,
             "banana (Brush's COLMAP model)",
             &banana_site(tmp.path())?,
             &cfg,
@@ -578,7 +595,7 @@ fn bench_train(a: &Args) -> Result<()> {
             },
             0,
         )?;
-        let mut r = train_row(&ctx, "banana (our reconstruction, 800 px)", &ours, &cfg)?;
+        let mut r = train_row(device, "banana (our reconstruction, 800 px)", &ours, &cfg)?;
         r["images_registered"] = rep["images_registered"].clone();
         print(&r);
     }
@@ -591,7 +608,7 @@ fn bench_train(a: &Args) -> Result<()> {
         let mut cfg = splat_train::TrainConfig::default();
         splat_train::Preset::Demo.apply(&mut cfg);
         print(&train_row(
-            &ctx,
+            device,
             "brighton (our reconstruction, demo preset)",
             &site,
             &cfg,
@@ -602,13 +619,13 @@ fn bench_train(a: &Args) -> Result<()> {
 
 /// Train `site` with `cfg` and return the benchmark row (the keys of `train.json` that compare runs).
 fn train_row(
-    ctx: &splat_render::GpuContext,
+    device: splat_train::Device<'_>,
     scene: &str,
     site: &std::path::Path,
     cfg: &splat_train::TrainConfig,
 ) -> Result<serde_json::Value> {
-    let r = splat_train::site::train_site(ctx, site, cfg, &Default::default(), &mut |_| {})?;
-    let mut row = serde_json::json!({ "scene": scene });
+    let r = splat_train::site::train_site(device, site, cfg, &Default::default(), &mut |_| {})?;
+    let mut row = serde_json::json!({ "scene": scene, "renderer": device.description() });
     for k in [
         "width",
         "height",

@@ -46,6 +46,10 @@ pub struct Args {
     /// override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Which rasteriser trains: auto (the wgpu passes on a GPU; the native CPU renderer's forward and backward,
+    /// with the loss and optimiser on the CPU, on a CPU adapter such as lavapipe or without one), gpu, cpu.
+    #[arg(long, default_value_t = splat_render::RendererKind::Auto)]
+    pub renderer: splat_render::RendererKind,
     /// Save held-out renders beside their photos in SITE/train/eval/.
     #[arg(long)]
     pub save_eval_renders: bool,
@@ -97,21 +101,21 @@ pub fn config(a: &Args) -> Result<TrainConfig> {
 
 pub fn run(a: Args) -> Result<serde_json::Value> {
     let cfg = config(&a)?;
-    let ctx = splat_render::GpuContext::new()?;
-    eprintln!(
-        "training {} on {}",
-        a.site.display(),
-        ctx.adapter_description()
-    );
+    let (_, ctx, why) = splat_render::select::resolve(a.renderer)?;
+    let device = match &ctx {
+        Some(c) => splat_train::Device::Gpu(c),
+        None => splat_train::Device::Cpu,
+    };
+    eprintln!("training {} on {why}", a.site.display());
     let bar = ProgressBar::new(cfg.steps as u64);
     bar.set_style(
         ProgressStyle::with_template("train {bar:30} {pos}/{len} {msg}  eta {eta}")
             .expect("template"),
     );
-    let on_cpu = ctx.is_cpu();
+    let on_cpu = ctx.as_ref().is_none_or(|c| c.is_cpu());
     let mut estimated = false;
     let report = train_site(
-        &ctx,
+        device,
         &a.site,
         &cfg,
         &SiteRun {

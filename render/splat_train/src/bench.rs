@@ -3,7 +3,6 @@
 //! 1 600-point init, 600 steps) and the banana photos at ~200 px (1000 steps, seed 42).
 
 use serde::Serialize;
-use splat_render::GpuContext;
 
 use crate::config::TrainConfig;
 use crate::error::TrainError;
@@ -27,12 +26,12 @@ pub struct TrainBench {
 /// The synthetic scene at `size`² for `steps` steps (default densification: from step 100 every 100 steps, as
 /// Brush's `--refine-every 100` run).
 pub fn synthetic_run(
-    ctx: &GpuContext,
+    device: crate::trainer::Device<'_>,
     size: u32,
     steps: u32,
     seed: u64,
 ) -> Result<TrainBench, TrainError> {
-    let (data, init) = synthetic::dataset(ctx, 24, size, 8, 1600, 3, seed)?;
+    let (data, init) = synthetic::dataset(device, 24, size, 8, 1600, 3, seed)?;
     let cfg = TrainConfig {
         steps,
         max_resolution: size,
@@ -41,7 +40,7 @@ pub fn synthetic_run(
         ..Default::default()
     };
     let r = train(
-        ctx,
+        device,
         &cfg,
         &data,
         init,

@@ -30,4 +30,4 @@ pub use splat_render::reference_loss as loss;
 
 pub use config::{LossDevice, Preset, StrategyKind, TrainConfig};
 pub use error::TrainError;
-pub use trainer::{StepReport, TrainResult, train};
+pub use trainer::{Device, StepReport, TrainResult, train};

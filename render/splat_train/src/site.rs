@@ -7,7 +7,6 @@ use gaussians::init::{InitSettings, from_points};
 use glam::Vec3;
 use image::RgbImage;
 use serde_json::json;
-use splat_render::GpuContext;
 
 use crate::checkpoint;
 use crate::config::TrainConfig;
@@ -53,7 +52,7 @@ fn write_side_by_side(path: &Path, view: &View, render: &[Vec3]) -> Result<(), T
 
 /// Train `site` and write its outputs; returns the `train.json` report.
 pub fn train_site(
-    ctx: &GpuContext,
+    device: crate::trainer::Device<'_>,
     site: &Path,
     cfg: &TrainConfig,
     run: &SiteRun,
@@ -133,7 +132,7 @@ pub fn train_site(
     };
     let resumed_from = resume.as_ref().map(|c| c.step);
     let result = train(
-        ctx,
+        device,
         cfg,
         &data,
         init,

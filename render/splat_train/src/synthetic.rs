@@ -6,7 +6,7 @@ use gaussians::{Gaussians, sh};
 use glam::{Quat, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use splat_render::{Camera, GpuContext, Intrinsics, RenderSettings, SplatRenderer};
+use splat_render::{Camera, Intrinsics, RenderSettings};
 
 use crate::data::{Dataset, View};
 use crate::error::TrainError;
@@ -86,7 +86,7 @@ pub fn ring_cameras(count: usize, size: u32) -> Vec<Camera> {
 /// Render the true scene from `views` ring cameras at `size`², hold out every `holdout_every`-th view, and draw
 /// `init_points` initial points from it (SH degree `sh_degree`, opacity 0.1, nearest-neighbour scales).
 pub fn dataset(
-    ctx: &GpuContext,
+    device: crate::trainer::Device<'_>,
     views: usize,
     size: u32,
     holdout_every: usize,
@@ -96,9 +96,7 @@ pub fn dataset(
 ) -> Result<(Dataset, Gaussians), TrainError> {
     let gt = ground_truth(seed);
     let cams = ring_cameras(views, size);
-    let mut r = SplatRenderer::new(ctx);
-    let scene = r.upload(&gt)?;
-    let frames = r.render(&scene, &cams, &RenderSettings::default(), None)?;
+    let frames = crate::trainer::Raster::new(device).render(&gt, &cams, &RenderSettings::default())?;
     let mut train = Vec::new();
     let mut eval = Vec::new();
     for (i, (cam, f)) in cams.iter().zip(frames).enumerate() {

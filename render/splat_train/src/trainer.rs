@@ -1,5 +1,5 @@
-//! The training loop, top to bottom: pick a view, render it (GPU), the photometric loss (GPU or CPU), backward
-//! (GPU), the optimiser step with the strategy's stages (regularisers, Adam, statistics, refine, noise:
+//! The training loop, top to bottom: pick a view, render it (wgpu, or the native CPU renderer on the CPU path), the
+//! photometric loss (GPU or CPU), backward (GPU, or the CPU renderer's), the optimiser step with the strategy's stages (regularisers, Adam, statistics, refine, noise:
 //! `strategy/mod.rs`), evaluation, checkpoints. The optimiser step runs on the CPU ([`Model::adam_step`], the
 //! scene uploaded every step) or GPU-resident ([`splat_render::optim`]: parameters and moments stay in GPU
 //! buffers, the model is read back only for a refine, an evaluation or a checkpoint). Every random draw comes from a ChaCha stream
@@ -18,8 +18,8 @@ use serde::Serialize;
 use splat_render::optim::{LearningRates, OptimState, OptimStep, Optimizer};
 use splat_render::reference_optim::AdamConsts;
 use splat_render::{
-    GpuContext, GpuScene, ImageGradient, PhotometricLoss, RenderSettings, SplatBackward,
-    SplatRenderer,
+    CpuRenderer, Frame, GpuContext, GpuScene, ImageGradient, LossValue, PhotometricLoss,
+    RenderError, RenderSettings, SplatBackward, SplatRenderer,
 };
 
 use crate::appearance::Appearance;
@@ -123,9 +123,68 @@ fn settings(cfg: &TrainConfig) -> RenderSettings {
     }
 }
 
+/// Where training rasterises: the wgpu passes on an adapter, or the native CPU renderer (its forward and backward;
+/// the loss and the optimiser then run on the CPU too).
+#[derive(Clone, Copy)]
+pub enum Device<'a> {
+    Gpu(&'a GpuContext),
+    Cpu,
+}
+
+impl Device<'_> {
+    /// Which path and where, for reports.
+    pub fn description(&self) -> String {
+        match self {
+            Self::Gpu(ctx) => ctx.adapter_description(),
+            Self::Cpu => format!(
+                "cpu (native renderer, {} threads)",
+                rayon::current_num_threads()
+            ),
+        }
+    }
+}
+
+/// A renderer on one of the two paths.
+pub enum Raster {
+    Gpu(SplatRenderer),
+    Cpu(CpuRenderer),
+}
+
+impl Raster {
+    pub fn new(device: Device<'_>) -> Self {
+        match device {
+            Device::Gpu(ctx) => Self::Gpu(SplatRenderer::new(ctx)),
+            Device::Cpu => Self::Cpu(CpuRenderer::new()),
+        }
+    }
+
+    /// Render `g` from every camera.
+    pub fn render(
+        &mut self,
+        g: &Gaussians,
+        cameras: &[splat_render::Camera],
+        settings: &RenderSettings,
+    ) -> Result<Vec<Frame>, RenderError> {
+        match self {
+            Self::Gpu(r) => {
+                let scene = r.upload(g)?;
+                r.render(&scene, cameras, settings, None)
+            }
+            Self::Cpu(r) => r.render(g, cameras, settings, &[]),
+        }
+    }
+
+    fn gpu(&mut self) -> &mut SplatRenderer {
+        match self {
+            Self::Gpu(r) => r,
+            Self::Cpu(_) => unreachable!("GPU work on the CPU path"),
+        }
+    }
+}
+
 /// Render every eval view with the whole model and score it.
 pub fn evaluate(
-    renderer: &mut SplatRenderer,
+    renderer: &mut Raster,
     model: &Model,
     degree: u32,
     views: &[View],
@@ -140,9 +199,8 @@ pub fn evaluate(
         };
         return Ok((none, Vec::new()));
     }
-    let scene = renderer.upload(&model.at_degree(degree))?;
     let cams: Vec<_> = views.iter().map(|v| v.camera).collect();
-    let frames = renderer.render(&scene, &cams, &settings(cfg), None)?;
+    let frames = renderer.render(&model.at_degree(degree), &cams, &settings(cfg))?;
     let mut scores = Vec::new();
     let mut renders = Vec::new();
     for (k, (v, f)) in views.iter().zip(frames).enumerate() {
@@ -250,9 +308,46 @@ fn optim_step(
     }
 }
 
-/// Train `init` on `data` for `cfg.steps` steps (from the checkpoint's step when resuming).
+/// The loss of a render on the CPU (through this photo's appearance transform when it is learnt, whose own step it
+/// takes) and its gradient with respect to the render.
+fn cpu_loss(
+    frame: &Frame,
+    view: &View,
+    view_index: usize,
+    appearance: &mut Appearance,
+    learn_appearance: bool,
+    cfg: &TrainConfig,
+) -> (LossValue, Vec<Vec3>) {
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    if !learn_appearance {
+        let l = loss::photometric(&frame.rgb, &view.pixels, w, h, cfg.lambda_dssim);
+        return (l.scores(), l.grad);
+    }
+    // The loss compares the render as this photo's camera recorded it, through the transform.
+    let seen = appearance.apply(view_index, &frame.rgb);
+    let l = loss::photometric(&seen, &view.pixels, w, h, cfg.lambda_dssim);
+    let (g, gp) = appearance.backward(view_index, &frame.rgb, &l.grad, cfg.appearance.reg);
+    appearance.adam_step(
+        view_index,
+        &gp,
+        cfg.appearance.lr,
+        cfg.adam_beta1,
+        cfg.adam_beta2,
+        cfg.adam_eps,
+    );
+    (l.scores(), g)
+}
+
+/// A step's backward still to run on the GPU, or its gradients from the CPU path.
+enum Pending {
+    Gpu(ImageGradient, splat_render::RenderOutput),
+    Cpu(splat_render::backward::SplatGrads),
+}
+
+/// Train `init` on `data` for `cfg.steps` steps (from the checkpoint's step when resuming), rasterising on
+/// `device`.
 pub fn train(
-    ctx: &GpuContext,
+    device: Device<'_>,
     cfg: &TrainConfig,
     data: &Dataset,
     init: Gaussians,
@@ -260,14 +355,22 @@ pub fn train(
     progress: &mut dyn FnMut(&StepReport),
 ) -> Result<TrainResult, TrainError> {
     cfg.validate()?;
-    let mut renderer = SplatRenderer::new(ctx);
-    let backward = SplatBackward::new(&renderer);
-    let mut gpu_loss = PhotometricLoss::new(&renderer);
-    let loss_on_gpu = cfg.loss_device.on_gpu(ctx.is_cpu());
-    let optimizer = cfg
-        .optimizer_device
-        .on_gpu(ctx.is_cpu())
-        .then(|| Optimizer::new(&renderer, &backward));
+    let ctx = match device {
+        Device::Gpu(ctx) => Some(ctx),
+        Device::Cpu => None,
+    };
+    let mut raster = Raster::new(device);
+    let mut gpu_parts = match &raster {
+        Raster::Gpu(r) => Some((SplatBackward::new(r), PhotometricLoss::new(r))),
+        Raster::Cpu(_) => None,
+    };
+    let loss_on_gpu = ctx.is_some_and(|c| cfg.loss_device.on_gpu(c.is_cpu()));
+    let optimizer = match (&raster, &gpu_parts, ctx) {
+        (Raster::Gpu(r), Some((backward, _)), Some(c)) if cfg.optimizer_device.on_gpu(c.is_cpu()) => {
+            Some(Optimizer::new(r, backward))
+        }
+        _ => None,
+    };
     let mut strategy = strategy(cfg);
     let (mut model, start, mut appearance) = match files.resume {
         Some(c) => {
@@ -286,7 +389,7 @@ pub fn train(
         None => (Model::new(init), 0, Appearance::new(data.train.len())),
     };
     let mut on_gpu = match &optimizer {
-        Some(o) => Some(OnGpu::upload(&renderer, o, &model, strategy.as_mut())?),
+        Some(o) => Some(OnGpu::upload(raster.gpu(), o, &model, strategy.as_mut())?),
         None => None,
     };
     let settings = settings(cfg);
@@ -334,47 +437,47 @@ pub fn train(
             lr_position,
         };
 
-        // The CPU path uploads the model at the active degree; the GPU-resident scene evaluates it.
-        let uploaded = match &on_gpu {
-            Some(p) => {
-                p.scene.set_active_degree(ctx, degree)?;
+        // The CPU optimiser uploads the model at the active degree; the GPU-resident scene evaluates it; the CPU
+        // renderer reads the model itself.
+        let uploaded = match (&on_gpu, &mut raster) {
+            (Some(p), _) => {
+                p.scene
+                    .set_active_degree(ctx.expect("GPU-resident on an adapter"), degree)?;
                 None
             }
-            None => Some(renderer.upload(&model.at_degree(degree))?),
+            (None, Raster::Gpu(r)) => Some(r.upload(&model.at_degree(degree))?),
+            (None, Raster::Cpu(_)) => None,
         };
-        let scene = uploaded
-            .as_ref()
-            .or(on_gpu.as_ref().map(|p| &p.scene))
-            .expect("a scene on one path");
         let learn_appearance = cfg.appearance.enabled && step > cfg.appearance.start;
-        let (l, grad_render, output) = if learn_appearance {
-            // The loss compares the render as this photo's camera recorded it: on the CPU, through the transform.
-            let (frame, output) = renderer.render_for_backward(scene, &view.camera, &settings)?;
-            let (w, h) = (frame.width as usize, frame.height as usize);
-            let seen = appearance.apply(view_index, &frame.rgb);
-            let l = loss::photometric(&seen, &view.pixels, w, h, cfg.lambda_dssim);
-            let (g, gp) = appearance.backward(view_index, &frame.rgb, &l.grad, cfg.appearance.reg);
-            appearance.adam_step(
-                view_index,
-                &gp,
-                cfg.appearance.lr,
-                cfg.adam_beta1,
-                cfg.adam_beta2,
-                cfg.adam_eps,
-            );
-            let g = ImageGradient::from_pixels(&renderer, frame.width, frame.height, &g)?;
-            (l.scores(), g, output)
-        } else if loss_on_gpu {
-            // The render never leaves the GPU.
-            let output = renderer.render_for_backward_on_gpu(scene, &view.camera, &settings)?;
-            let (l, g) = gpu_loss.compute(&output, &view.pixels, cfg.lambda_dssim)?;
-            (l, g, output)
-        } else {
-            let (frame, output) = renderer.render_for_backward(scene, &view.camera, &settings)?;
-            let (w, h) = (frame.width as usize, frame.height as usize);
-            let l = loss::photometric(&frame.rgb, &view.pixels, w, h, cfg.lambda_dssim);
-            let g = ImageGradient::from_pixels(&renderer, frame.width, frame.height, &l.grad)?;
-            (l.scores(), g, output)
+        let (l, pending) = match &mut raster {
+            Raster::Cpu(cpu) => {
+                let g = model.at_degree(degree);
+                let (frame, fwd) = cpu.render_for_backward(&g, &view.camera, &settings)?;
+                let (l, grad) =
+                    cpu_loss(&frame, view, view_index, &mut appearance, learn_appearance, cfg);
+                (l, Pending::Cpu(cpu.backward(&g, &fwd, &grad)?))
+            }
+            Raster::Gpu(renderer) => {
+                let scene = uploaded
+                    .as_ref()
+                    .or(on_gpu.as_ref().map(|p| &p.scene))
+                    .expect("a scene on one path");
+                if loss_on_gpu && !learn_appearance {
+                    // The render never leaves the GPU.
+                    let gpu_loss = &mut gpu_parts.as_mut().expect("GPU parts").1;
+                    let output =
+                        renderer.render_for_backward_on_gpu(scene, &view.camera, &settings)?;
+                    let (l, g) = gpu_loss.compute(&output, &view.pixels, cfg.lambda_dssim)?;
+                    (l, Pending::Gpu(g, output))
+                } else {
+                    let (frame, output) =
+                        renderer.render_for_backward(scene, &view.camera, &settings)?;
+                    let (l, grad) =
+                        cpu_loss(&frame, view, view_index, &mut appearance, learn_appearance, cfg);
+                    let g = ImageGradient::from_pixels(renderer, frame.width, frame.height, &grad)?;
+                    (l, Pending::Gpu(g, output))
+                }
+            }
         };
         if !l.value.is_finite() {
             return Err(TrainError::NotFinite {
@@ -388,9 +491,12 @@ pub fn train(
             what: format!("{group} of splat {i}"),
             checkpoint: last_good.clone(),
         };
-        let refine = match (&optimizer, on_gpu.as_mut()) {
-            (Some(optimizer), Some(p)) => {
+        let refine = match (&optimizer, on_gpu.as_mut(), pending) {
+            (Some(optimizer), Some(p), Pending::Gpu(grad_render, output)) => {
                 // GPU-resident: Adam, statistics and (off refine steps) noise in one pass over the scene.
+                let ctx = ctx.expect("GPU-resident on an adapter");
+                let backward = &gpu_parts.as_ref().expect("GPU parts").0;
+                let renderer = raster.gpu();
                 let grads = backward.backward_on_gpu(&p.scene, &output, &grad_render)?;
                 renderer.reclaim(output);
                 let refines = strategy.refines_at(&info);
@@ -416,16 +522,23 @@ pub fn train(
                     if let Some(bad) = model.first_non_finite() {
                         return Err(not_finite(bad));
                     }
-                    *p = OnGpu::upload(&renderer, optimizer, &model, strategy.as_mut())?;
+                    *p = OnGpu::upload(renderer, optimizer, &model, strategy.as_mut())?;
                     report
                 } else {
                     RefineReport::default()
                 }
             }
-            _ => {
-                let scene = uploaded.as_ref().expect("uploaded on the CPU path");
-                let mut grads = backward.backward(scene, &output, &grad_render)?;
-                renderer.reclaim(output);
+            (_, _, pending) => {
+                let mut grads = match pending {
+                    Pending::Cpu(grads) => grads,
+                    Pending::Gpu(grad_render, output) => {
+                        let scene = uploaded.as_ref().expect("uploaded on the CPU path");
+                        let backward = &gpu_parts.as_ref().expect("GPU parts").0;
+                        let grads = backward.backward(scene, &output, &grad_render)?;
+                        raster.gpu().reclaim(output);
+                        grads
+                    }
+                };
                 strategy::regularise(&strategy.regularisers(), &model, &mut grads);
                 model.adam_step(&grads, degree, lr_position, cfg, step);
                 let report = strategy::after_optimizer_step(
@@ -449,11 +562,15 @@ pub fn train(
         if let Some(p) = on_gpu.as_mut()
             && (evaluates || checkpoints || files.stop_after == Some(step))
         {
-            p.sync(ctx, &mut model, strategy.as_mut())?;
+            p.sync(
+                ctx.expect("GPU-resident on an adapter"),
+                &mut model,
+                strategy.as_mut(),
+            )?;
         }
         if evaluates {
             let (held_out, renders) = evaluate(
-                &mut renderer,
+                &mut raster,
                 &model,
                 degree,
                 &data.eval,
@@ -513,7 +630,7 @@ pub fn train(
         evaluations,
         steps_run: cfg.steps.saturating_sub(start),
         seconds: t0.elapsed().as_secs_f64(),
-        adapter: ctx.adapter_description(),
+        adapter: device.description(),
         final_loss,
         eval_renders,
     })

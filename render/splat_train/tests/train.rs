@@ -6,7 +6,7 @@ use std::path::Path;
 use splat_render::GpuContext;
 use splat_train::checkpoint;
 use splat_train::config::{OptimizerDevice, StrategyKind};
-use splat_train::trainer::{RunFiles, evaluate, train};
+use splat_train::trainer::{Device, Raster, RunFiles, evaluate, train};
 use splat_train::{LossDevice, TrainConfig, TrainError, synthetic};
 
 fn gpu() -> GpuContext {
@@ -49,10 +49,10 @@ fn none() -> RunFiles {
 #[test]
 fn training_improves_held_out_psnr_and_densifies() {
     let ctx = gpu();
-    let (data, init) = synthetic::dataset(&ctx, 16, 48, 8, 800, 2, 1).unwrap();
+    let (data, init) = synthetic::dataset(Device::Gpu(&ctx), 16, 48, 8, 800, 2, 1).unwrap();
     assert_eq!((data.train.len(), data.eval.len()), (14, 2));
     let cfg = small_config(200);
-    let mut r = splat_render::SplatRenderer::new(&ctx);
+    let mut r = Raster::new(Device::Gpu(&ctx));
     let before = evaluate(
         &mut r,
         &splat_train::model::Model::new(init.clone()),
@@ -65,7 +65,7 @@ fn training_improves_held_out_psnr_and_densifies() {
     .0
     .psnr;
     let mut reports = Vec::new();
-    let out = train(&ctx, &cfg, &data, init, none(), &mut |s| reports.push(*s)).unwrap();
+    let out = train(Device::Gpu(&ctx), &cfg, &data, init, none(), &mut |s| reports.push(*s)).unwrap();
     let after = out.evaluations.last().unwrap().held_out.psnr;
     println!(
         "held-out PSNR {before:.2} -> {after:.2} dB, {} splats",
@@ -91,11 +91,11 @@ fn training_with_the_gpu_loss_follows_training_with_the_cpu_loss() {
     // Same loss, computed on the GPU (the gradient image never leaves it) or on the CPU (uploaded): reruns of
     // each are bit-identical, and the two runs end at the same quality with the same splats.
     let ctx = gpu();
-    let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 4).unwrap();
+    let (data, init) = synthetic::dataset(Device::Gpu(&ctx), 10, 32, 8, 300, 1, 4).unwrap();
     let run = |device| {
         let mut cfg = small_config(60);
         cfg.loss_device = device;
-        train(&ctx, &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap()
+        train(Device::Gpu(&ctx), &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap()
     };
     let (gpu_run, cpu_run) = (run(LossDevice::Gpu), run(LossDevice::Cpu));
     assert!(
@@ -119,13 +119,46 @@ fn training_with_the_gpu_loss_follows_training_with_the_cpu_loss() {
 }
 
 #[test]
+fn training_on_the_cpu_path_follows_the_wgpu_path() {
+    // The native CPU renderer's forward and backward (loss and optimiser on the CPU) against the wgpu passes with
+    // the CPU loss and optimiser: for both strategies the runs end at the same quality with the same splat count;
+    // CPU-path reruns are bit-identical, with 1 thread or several.
+    let ctx = gpu();
+    let (data, init) = synthetic::dataset(Device::Cpu, 10, 32, 8, 300, 1, 4).unwrap();
+    for strategy in [StrategyKind::Default, StrategyKind::Mcmc] {
+        let mut cfg = small_config(80);
+        cfg.strategy = strategy;
+        cfg.loss_device = LossDevice::Cpu;
+        cfg.optimizer_device = OptimizerDevice::Cpu;
+        cfg.mcmc.refine_start = 20;
+        cfg.mcmc.refine_every = 20;
+        let run = |device| train(device, &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap();
+        let (wgpu_run, cpu_run) = (run(Device::Gpu(&ctx)), run(Device::Cpu));
+        let one_thread = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| run(Device::Cpu));
+        assert!(one_thread.model == cpu_run.model, "{strategy:?}: CPU-path reruns differ");
+        let (a, b) = (
+            wgpu_run.evaluations.last().unwrap().held_out.psnr,
+            cpu_run.evaluations.last().unwrap().held_out.psnr,
+        );
+        println!("{strategy:?}: held-out PSNR wgpu {a:.3} dB, cpu {b:.3} dB");
+        assert!((a - b).abs() < 0.1, "{strategy:?}: wgpu {a} dB vs cpu {b} dB");
+        assert_eq!(wgpu_run.model.len(), cpu_run.model.len(), "{strategy:?}");
+        assert!(cpu_run.adapter.starts_with("cpu"), "{}", cpu_run.adapter);
+    }
+}
+
+#[test]
 fn the_gpu_resident_step_follows_the_cpu_step() {
     // The optimiser step on the GPU (parameters and moments stay there, the model read back to refine) or on the
     // CPU (the model uploaded every step): for both strategies, with refines, MCMC's regularisers and noise, and
     // an SH degree schedule, the runs end at the same quality with the same splat count; GPU reruns are
     // bit-identical.
     let ctx = gpu();
-    let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 4).unwrap();
+    let (data, init) = synthetic::dataset(Device::Gpu(&ctx), 10, 32, 8, 300, 1, 4).unwrap();
     for strategy in [StrategyKind::Default, StrategyKind::Mcmc] {
         let run = |device| {
             let mut cfg = small_config(80);
@@ -136,7 +169,7 @@ fn the_gpu_resident_step_follows_the_cpu_step() {
             cfg.mcmc.refine_every = 20;
             cfg.mcmc.opacity_reg = 0.01;
             cfg.mcmc.scale_reg = 0.01;
-            train(&ctx, &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap()
+            train(Device::Gpu(&ctx), &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap()
         };
         let (gpu_run, cpu_run) = (run(OptimizerDevice::Gpu), run(OptimizerDevice::Cpu));
         assert!(
@@ -173,7 +206,7 @@ fn a_killed_run_resumed_from_its_checkpoint_equals_the_uninterrupted_run() {
 #[test]
 fn a_stop_request_ends_training_naming_the_checkpoint() {
     let ctx = gpu();
-    let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 2).unwrap();
+    let (data, init) = synthetic::dataset(Device::Gpu(&ctx), 10, 32, 8, 300, 1, 2).unwrap();
     let cfg = small_config(70);
     fn stop() -> bool {
         true
@@ -185,7 +218,7 @@ fn a_stop_request_ends_training_naming_the_checkpoint() {
         stop: Some(stop),
     };
     let mut steps = 0;
-    let e = train(&ctx, &cfg, &data, init, files, &mut |_| steps += 1)
+    let e = train(Device::Gpu(&ctx), &cfg, &data, init, files, &mut |_| steps += 1)
         .err()
         .expect("interrupted");
     assert_eq!(steps, 1, "it stops after the first step");
@@ -198,7 +231,7 @@ fn a_stop_request_ends_training_naming_the_checkpoint() {
 
 fn resume_equals_uninterrupted(device: OptimizerDevice) {
     let ctx = gpu();
-    let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 300, 1, 2).unwrap();
+    let (data, init) = synthetic::dataset(Device::Gpu(&ctx), 10, 32, 8, 300, 1, 2).unwrap();
     let mut cfg = small_config(70);
     cfg.optimizer_device = device;
     // With per-view appearance learning on: its transforms and moments must come back from the checkpoint too.
@@ -207,7 +240,7 @@ fn resume_equals_uninterrupted(device: OptimizerDevice) {
         start: 10,
         ..Default::default()
     };
-    let whole = train(&ctx, &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap();
+    let whole = train(Device::Gpu(&ctx), &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap();
 
     let dir = tempfile::tempdir().unwrap();
     let ckpt = dir.path().join("checkpoint.bin");
@@ -218,7 +251,7 @@ fn resume_equals_uninterrupted(device: OptimizerDevice) {
         stop_after: Some(55),
         stop: None,
     };
-    train(&ctx, &cfg, &data, init.clone(), files, &mut |_| {}).unwrap();
+    train(Device::Gpu(&ctx), &cfg, &data, init.clone(), files, &mut |_| {}).unwrap();
     let c = checkpoint::load(&ckpt).unwrap();
     assert_eq!(c.step, 40);
     let files = RunFiles {
@@ -227,7 +260,7 @@ fn resume_equals_uninterrupted(device: OptimizerDevice) {
         stop_after: None,
         stop: None,
     };
-    let resumed = train(&ctx, &cfg, &data, init, files, &mut |_| {}).unwrap();
+    let resumed = train(Device::Gpu(&ctx), &cfg, &data, init, files, &mut |_| {}).unwrap();
     assert_eq!(resumed.steps_run, 30);
     assert!(
         resumed.model == whole.model,
@@ -248,7 +281,7 @@ fn a_non_finite_value_stops_training_and_keeps_the_last_checkpoint() {
 
 fn non_finite_stops(device: OptimizerDevice) {
     let ctx = gpu();
-    let (data, init) = synthetic::dataset(&ctx, 10, 32, 8, 200, 0, 3).unwrap();
+    let (data, init) = synthetic::dataset(Device::Gpu(&ctx), 10, 32, 8, 200, 0, 3).unwrap();
     let mut cfg = small_config(60);
     cfg.optimizer_device = device;
     cfg.checkpoint_every = 5;
@@ -263,7 +296,7 @@ fn non_finite_stops(device: OptimizerDevice) {
         stop_after: None,
         stop: None,
     };
-    let err = match train(&ctx, &cfg, &data, init, files, &mut |_| {}) {
+    let err = match train(Device::Gpu(&ctx), &cfg, &data, init, files, &mut |_| {}) {
         Err(e) => e,
         Ok(_) => panic!("training with absurd learning rates finished"),
     };
@@ -294,7 +327,7 @@ fn bad_sites_are_clear_errors() {
     let d = tempfile::tempdir().unwrap();
     let empty = d.path().join("empty");
     std::fs::create_dir_all(&empty).unwrap();
-    let e = splat_train::site::train_site(&ctx, &empty, &cfg, &run, &mut |_| {}).unwrap_err();
+    let e = splat_train::site::train_site(Device::Gpu(&ctx), &empty, &cfg, &run, &mut |_| {}).unwrap_err();
     assert!(matches!(e, TrainError::NoModel { .. }), "{e}");
     assert!(e.to_string().contains("swarmtwin reconstruct"), "{e}");
 
@@ -305,7 +338,7 @@ fn bad_sites_are_clear_errors() {
         .write(&site.join("sparse/0"), sparse_model::ModelFormat::Binary)
         .unwrap();
     std::fs::create_dir_all(site.join("images")).unwrap();
-    let e = splat_train::site::train_site(&ctx, &site, &cfg, &run, &mut |_| {}).unwrap_err();
+    let e = splat_train::site::train_site(Device::Gpu(&ctx), &site, &cfg, &run, &mut |_| {}).unwrap_err();
     assert!(
         matches!(e, TrainError::Image { .. }) && e.to_string().contains(".JPG"),
         "{e}"
@@ -315,14 +348,14 @@ fn bad_sites_are_clear_errors() {
             .save(site.join("images").join(&im.name))
             .unwrap();
     }
-    let e = splat_train::site::train_site(&ctx, &site, &cfg, &run, &mut |_| {}).unwrap_err();
+    let e = splat_train::site::train_site(Device::Gpu(&ctx), &site, &cfg, &run, &mut |_| {}).unwrap_err();
     assert!(e.to_string().contains("different shape"), "{e}");
     let mut no_points = model.clone();
     no_points.points3d.clear();
     no_points
         .write(&site.join("sparse/0"), sparse_model::ModelFormat::Binary)
         .unwrap();
-    let e = splat_train::site::train_site(&ctx, &site, &cfg, &run, &mut |_| {}).unwrap_err();
+    let e = splat_train::site::train_site(Device::Gpu(&ctx), &site, &cfg, &run, &mut |_| {}).unwrap_err();
     assert!(matches!(e, TrainError::NoPoints { .. }), "{e}");
     let mut bad = cfg.clone();
     bad.max_resolution = 2;
