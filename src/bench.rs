@@ -27,6 +27,9 @@ pub struct Args {
     /// Training steps on the banana photos (train; 0 skips it).
     #[arg(long, default_value_t = 1000)]
     pub banana_steps: u32,
+    /// Also train the banana photos from our own reconstruction (train).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub banana_ours: bool,
     /// Train the shipped brighton survey at the demo preset (600 steps, 320 px) from our own reconstruction (train).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub brighton: bool,
@@ -587,17 +590,19 @@ fn bench_train_on(a: &Args, device: splat_train::Device<'_>) -> Result<()> {
             &cfg,
         )?);
         // End to end as a user runs it: our own reconstruction of the photos (800 px), then the same training.
-        let ours = tmp.path().join("banana_ours");
-        let rep = crate::reconstruct::run(
-            crate::reconstruct::Args {
-                max_image_size: 800,
-                ..crate::reconstruct::Args::defaults(&shared_dataset("banana/images")?, &ours)
-            },
-            0,
-        )?;
-        let mut r = train_row(device, "banana (our reconstruction, 800 px)", &ours, &cfg)?;
-        r["images_registered"] = rep["images_registered"].clone();
-        print(&r);
+        if a.banana_ours {
+            let ours = tmp.path().join("banana_ours");
+            let rep = crate::reconstruct::run(
+                crate::reconstruct::Args {
+                    max_image_size: 800,
+                    ..crate::reconstruct::Args::defaults(&shared_dataset("banana/images")?, &ours)
+                },
+                0,
+            )?;
+            let mut r = train_row(device, "banana (our reconstruction, 800 px)", &ours, &cfg)?;
+            r["images_registered"] = rep["images_registered"].clone();
+            print(&r);
+        }
     }
     if a.brighton {
         // The drone survey users bring: the shipped photos, our reconstruction, the demo budget.

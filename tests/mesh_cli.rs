@@ -382,6 +382,15 @@ p = np.deg2rad(20.0)
 look = [x + np.cos(psi) * np.cos(p), y + np.sin(psi) * np.cos(p), z - np.sin(p)]
 ref, _ = s.render([dict(width=64, height=48, fov_deg=90.0, position=[x, y, z], look_at=look)])
 res["camera_frame"] = [list(cam.shape), bool(np.array_equal(cam, ref[0]))]
+cpu, _ = swarmtwin.Site({site:?}, renderer="cpu").render({cams:?})
+gpu, _ = swarmtwin.Site({site:?}, renderer="gpu").render({cams:?})
+res["cpu_equals_auto"] = bool(np.array_equal(cpu, rgb))
+res["cpu_vs_gpu"] = float(np.abs(cpu.astype(float) - gpu.astype(float)).mean())
+try:
+    swarmtwin.Site({site:?}, renderer="vulkan")
+    res["bad_renderer"] = None
+except ValueError as e:
+    res["bad_renderer"] = str(e)
 print(json.dumps(res))
 "#,
         site = site_dir.display().to_string(),
@@ -417,6 +426,14 @@ print(json.dumps(res))
     // not the top view.
     assert_eq!(res["camera_frame"][0], serde_json::json!([48, 64, 3]));
     assert_eq!(res["camera_frame"][1], true, "{}", res["camera_frame"]);
+    // renderer="cpu" is what auto picks on a CPU adapter; the wgpu path draws the same frames to rounding.
+    if splat_render::GpuContext::new().is_ok_and(|c| c.is_cpu()) {
+        assert_eq!(res["cpu_equals_auto"], true);
+    }
+    let diff = res["cpu_vs_gpu"].as_f64().unwrap();
+    assert!(diff < 0.5, "mean |cpu - gpu| {diff} of 255");
+    let bad = res["bad_renderer"].as_str().unwrap_or("");
+    assert!(bad.contains("auto, gpu, cpu"), "{bad}");
     let cli = tmp.join("cli_render");
     run_ok(
         swarmtwin()
