@@ -468,7 +468,8 @@ fn bench_render(a: &Args) -> Result<()> {
                 } else {
                     1
                 };
-                let b = splat_render::bench::bench_render(renderer, n, w, h, cameras, a.min_seconds)?;
+                let b =
+                    splat_render::bench::bench_render(renderer, n, w, h, cameras, a.min_seconds)?;
                 print_render_row(&b, a.json)?;
             }
         }
@@ -498,7 +499,14 @@ fn print_render_row(b: &splat_render::bench::RenderBench, json: bool) -> Result<
         });
         println!(
             "{:>9} splats  {:>4}x{:<4} x{:<3} {:>8.2} frames/s  {} {}  ({}){work}",
-            b.splats, b.width, b.height, b.cameras, b.frames_per_second, b.renderer, b.scene, b.adapter
+            b.splats,
+            b.width,
+            b.height,
+            b.cameras,
+            b.frames_per_second,
+            b.renderer,
+            b.scene,
+            b.adapter
         );
     }
     Ok(())

@@ -11,7 +11,9 @@ use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use splat_render::cameras::{self, CameraSource, NamedCamera, TrajectoryCameras};
-use splat_render::{Intrinsics, RenderSettings, RendererKind, SceneRenderer, TriangleMesh, image_io};
+use splat_render::{
+    Intrinsics, RenderSettings, RendererKind, SceneRenderer, TriangleMesh, image_io,
+};
 
 #[derive(clap::Args, Clone, Serialize)]
 pub struct Args {

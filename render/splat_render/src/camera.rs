@@ -90,6 +90,30 @@ impl Camera {
         )
     }
 
+    /// Check the image size (1 to `max_side` pixels per side, at most `max_pixels` pixels) and then
+    /// [`Camera::validate`] (`index` names the camera): the checks both render paths make before any work.
+    pub fn check(
+        &self,
+        index: usize,
+        max_side: u32,
+        max_pixels: u64,
+    ) -> Result<(), crate::RenderError> {
+        if self.width == 0
+            || self.height == 0
+            || self.width > max_side
+            || self.height > max_side
+            || self.width as u64 * self.height as u64 > max_pixels
+        {
+            return Err(crate::RenderError::BadCameraSize {
+                index,
+                width: self.width,
+                height: self.height,
+                max: max_side,
+            });
+        }
+        self.validate(index)
+    }
+
     /// Check that intrinsics and pose are finite and the focal lengths positive (`index` names the camera).
     pub fn validate(&self, index: usize) -> Result<(), crate::RenderError> {
         let bad = |field| Err(crate::RenderError::BadCamera { index, field });

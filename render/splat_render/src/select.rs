@@ -78,7 +78,9 @@ impl fmt::Display for RenderPath {
 
 /// The path `kind` resolves to on this machine, the wgpu context when it is the GPU path, and why (for logs and
 /// reports).
-pub fn resolve(kind: RendererKind) -> Result<(RenderPath, Option<GpuContext>, String), RenderError> {
+pub fn resolve(
+    kind: RendererKind,
+) -> Result<(RenderPath, Option<GpuContext>, String), RenderError> {
     let threads = rayon::current_num_threads();
     let cpu = |why: String| (RenderPath::Cpu, None, why);
     Ok(match kind {

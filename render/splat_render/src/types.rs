@@ -7,6 +7,8 @@ use glam::{Vec2, Vec3};
 
 use crate::camera::Camera;
 
+/// Largest image side either render path accepts, pixels (the GPU path also keeps to its adapter's texture limit).
+pub const MAX_SIDE: u32 = 1 << 14;
 /// Side of a square screen tile in pixels.
 pub const TILE: u32 = 16;
 /// Largest alpha one splat contributes at a pixel.

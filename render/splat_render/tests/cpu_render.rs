@@ -174,7 +174,8 @@ fn the_cpu_and_gpu_paths_agree() {
 fn a_trained_scene_matches_the_reference() {
     // Brush's banana splats (a real trained scene, shared/datasets), from its COLMAP cameras at 200 px.
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/datasets/banana_brush");
-    let g = gaussians::read_ply(&root.join("splats.ply")).expect("shared datasets beside the repository");
+    let g = gaussians::read_ply(&root.join("splats.ply"))
+        .expect("shared datasets beside the repository");
     let model = sparse_model::SparseModel::read(&root.join("sparse/0")).unwrap();
     let cams: Vec<Camera> = model
         .images_by_name()
@@ -200,7 +201,10 @@ fn the_demo_site_matches_the_reference_when_built() {
     // `make demo` builds it; a fresh clone's `make test` runs before any demo, so this one says so and passes.
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../out/demo/site/splats.ply");
     if !path.exists() {
-        eprintln!("no demo site at {} (run `make demo`): skipped", path.display());
+        eprintln!(
+            "no demo site at {} (run `make demo`): skipped",
+            path.display()
+        );
         return;
     }
     let g = gaussians::read_ply(&path).unwrap();
@@ -241,8 +245,17 @@ fn auto_takes_the_cpu_path_on_a_cpu_adapter_and_both_paths_draw_the_same() {
     use splat_render::select::{RenderPath, RendererKind, SceneRenderer, resolve};
     let ctx = gpu();
     let (path, _, why) = resolve(RendererKind::Auto).unwrap();
-    let expected = if ctx.is_cpu() { RenderPath::Cpu } else { RenderPath::Gpu };
-    assert_eq!(path, expected, "{why} (adapter {})", ctx.adapter_description());
+    let expected = if ctx.is_cpu() {
+        RenderPath::Cpu
+    } else {
+        RenderPath::Gpu
+    };
+    assert_eq!(
+        path,
+        expected,
+        "{why} (adapter {})",
+        ctx.adapter_description()
+    );
     assert!(why.contains("auto"), "{why}");
     let g = random_scene(2000, 2, 11);
     let cams = mixed_cameras();
@@ -262,6 +275,9 @@ fn auto_takes_the_cpu_path_on_a_cpu_adapter_and_both_paths_draw_the_same() {
             );
             assert!(mean < 2e-3, "camera {k}: mean difference {mean}");
         }
-        assert_ne!(cw, cp, "camera {k}: the meshes show in the observed frame only");
+        assert_ne!(
+            cw, cp,
+            "camera {k}: the meshes show in the observed frame only"
+        );
     }
 }

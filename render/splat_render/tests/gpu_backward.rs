@@ -278,24 +278,53 @@ fn cpu_gradients_match_the_reference_backward() {
     use splat_render::CpuRenderer;
     use splat_render::reference_backward::rasterize_backward_f64;
     let r = CpuRenderer::new();
-    for (n, degree, seed) in [(200usize, 0u32, 1u64), (600, 1, 2), (300, 3, 3), (500, 2, 12)] {
+    for (n, degree, seed) in [
+        (200usize, 0u32, 1u64),
+        (600, 1, 2),
+        (300, 3, 3),
+        (500, 2, 12),
+    ] {
         let (g, cam, dl) = setup(n, degree, seed);
         let s = RenderSettings {
             background: Vec3::new(0.3, 0.2, 0.1),
             ..Default::default()
         };
         let (frame, fwd) = r.render_for_backward(&g, &cam, &s).unwrap();
-        assert_eq!(frame, r.render(&g, &[cam], &s, &[]).unwrap()[0], "the forward is the render");
+        assert_eq!(
+            frame,
+            r.render(&g, &[cam], &s, &[]).unwrap()[0],
+            "the forward is the render"
+        );
         let dl64: Vec<DVec3> = dl.iter().map(|v| v.as_dvec3()).collect();
         let what = |w: &str| format!("{w} (n {n}, degree {degree})");
         let screen = r.screen_backward(&g, &fwd, &dl).unwrap();
         let want = rasterize_backward_f64(&g, &cam, &s, &Thresholds::RENDER, &dl64);
         let v2 = |v: &[glam::DVec2]| v.iter().flat_map(|x| x.to_array()).collect::<Vec<_>>();
         let v3 = |v: &[DVec3]| v.iter().flat_map(|x| x.to_array()).collect::<Vec<_>>();
-        close(&what("screen mean2d"), &v2(&screen.mean2d), &v2(&want.mean2d), 2e-3);
-        close(&what("screen conic"), &v3(&screen.conic), &v3(&want.conic), 2e-3);
-        close(&what("screen opacity"), &screen.opacity, &want.opacity, 2e-3);
-        close(&what("screen colour"), &v3(&screen.colour), &v3(&want.colour), 2e-3);
+        close(
+            &what("screen mean2d"),
+            &v2(&screen.mean2d),
+            &v2(&want.mean2d),
+            2e-3,
+        );
+        close(
+            &what("screen conic"),
+            &v3(&screen.conic),
+            &v3(&want.conic),
+            2e-3,
+        );
+        close(
+            &what("screen opacity"),
+            &screen.opacity,
+            &want.opacity,
+            2e-3,
+        );
+        close(
+            &what("screen colour"),
+            &v3(&screen.colour),
+            &v3(&want.colour),
+            2e-3,
+        );
         let grads = r.backward(&g, &fwd, &dl).unwrap();
         let cpu = backward_f64(&g, &cam, &s, &Thresholds::RENDER, &dl64);
         close_grads(&what("backward"), &grads, &cpu, 2e-3);
@@ -304,7 +333,12 @@ fn cpu_gradients_match_the_reference_backward() {
             .iter()
             .map(|m| (m * glam::DVec2::new(28.0, 20.0)).length())
             .collect();
-        close(&what("grad2d"), &flat4(&grads.log_scales_grad2d, 3..4), &ndc, 2e-3);
+        close(
+            &what("grad2d"),
+            &flat4(&grads.log_scales_grad2d, 3..4),
+            &ndc,
+            2e-3,
+        );
     }
 }
 

@@ -5,6 +5,7 @@ fn main() {
     let size = args.next().and_then(|s| s.parse().ok()).unwrap_or(128);
     let steps = args.next().and_then(|s| s.parse().ok()).unwrap_or(600);
     let ctx = splat_render::GpuContext::new().expect("a wgpu adapter");
-    let b = splat_train::bench::synthetic_run(splat_train::Device::Gpu(&ctx), size, steps, 0).expect("training");
+    let b = splat_train::bench::synthetic_run(splat_train::Device::Gpu(&ctx), size, steps, 0)
+        .expect("training");
     println!("{}", serde_json::to_string(&b).expect("json"));
 }

@@ -96,7 +96,8 @@ pub fn dataset(
 ) -> Result<(Dataset, Gaussians), TrainError> {
     let gt = ground_truth(seed);
     let cams = ring_cameras(views, size);
-    let frames = crate::trainer::Raster::new(device).render(&gt, &cams, &RenderSettings::default())?;
+    let frames =
+        crate::trainer::Raster::new(device).render(&gt, &cams, &RenderSettings::default())?;
     let mut train = Vec::new();
     let mut eval = Vec::new();
     for (i, (cam, f)) in cams.iter().zip(frames).enumerate() {

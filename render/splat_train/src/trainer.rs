@@ -146,14 +146,14 @@ impl Device<'_> {
 
 /// A renderer on one of the two paths.
 pub enum Raster {
-    Gpu(SplatRenderer),
+    Gpu(Box<SplatRenderer>),
     Cpu(CpuRenderer),
 }
 
 impl Raster {
     pub fn new(device: Device<'_>) -> Self {
         match device {
-            Device::Gpu(ctx) => Self::Gpu(SplatRenderer::new(ctx)),
+            Device::Gpu(ctx) => Self::Gpu(Box::new(SplatRenderer::new(ctx))),
             Device::Cpu => Self::Cpu(CpuRenderer::new()),
         }
     }
@@ -340,7 +340,7 @@ fn cpu_loss(
 
 /// A step's backward still to run on the GPU, or its gradients from the CPU path.
 enum Pending {
-    Gpu(ImageGradient, splat_render::RenderOutput),
+    Gpu(ImageGradient, Box<splat_render::RenderOutput>),
     Cpu(splat_render::backward::SplatGrads),
 }
 
@@ -366,7 +366,9 @@ pub fn train(
     };
     let loss_on_gpu = ctx.is_some_and(|c| cfg.loss_device.on_gpu(c.is_cpu()));
     let optimizer = match (&raster, &gpu_parts, ctx) {
-        (Raster::Gpu(r), Some((backward, _)), Some(c)) if cfg.optimizer_device.on_gpu(c.is_cpu()) => {
+        (Raster::Gpu(r), Some((backward, _)), Some(c))
+            if cfg.optimizer_device.on_gpu(c.is_cpu()) =>
+        {
             Some(Optimizer::new(r, backward))
         }
         _ => None,
@@ -453,8 +455,14 @@ pub fn train(
             Raster::Cpu(cpu) => {
                 let g = model.at_degree(degree);
                 let (frame, fwd) = cpu.render_for_backward(&g, &view.camera, &settings)?;
-                let (l, grad) =
-                    cpu_loss(&frame, view, view_index, &mut appearance, learn_appearance, cfg);
+                let (l, grad) = cpu_loss(
+                    &frame,
+                    view,
+                    view_index,
+                    &mut appearance,
+                    learn_appearance,
+                    cfg,
+                );
                 (l, Pending::Cpu(cpu.backward(&g, &fwd, &grad)?))
             }
             Raster::Gpu(renderer) => {
@@ -468,14 +476,20 @@ pub fn train(
                     let output =
                         renderer.render_for_backward_on_gpu(scene, &view.camera, &settings)?;
                     let (l, g) = gpu_loss.compute(&output, &view.pixels, cfg.lambda_dssim)?;
-                    (l, Pending::Gpu(g, output))
+                    (l, Pending::Gpu(g, Box::new(output)))
                 } else {
                     let (frame, output) =
                         renderer.render_for_backward(scene, &view.camera, &settings)?;
-                    let (l, grad) =
-                        cpu_loss(&frame, view, view_index, &mut appearance, learn_appearance, cfg);
+                    let (l, grad) = cpu_loss(
+                        &frame,
+                        view,
+                        view_index,
+                        &mut appearance,
+                        learn_appearance,
+                        cfg,
+                    );
                     let g = ImageGradient::from_pixels(renderer, frame.width, frame.height, &grad)?;
-                    (l, Pending::Gpu(g, output))
+                    (l, Pending::Gpu(g, Box::new(output)))
                 }
             }
         };
@@ -498,7 +512,7 @@ pub fn train(
                 let backward = &gpu_parts.as_ref().expect("GPU parts").0;
                 let renderer = raster.gpu();
                 let grads = backward.backward_on_gpu(&p.scene, &output, &grad_render)?;
-                renderer.reclaim(output);
+                renderer.reclaim(*output);
                 let refines = strategy.refines_at(&info);
                 let accumulate = strategy.accumulates(&info) && strategy.stats_mut().is_some();
                 let noise_scale = if refines {
@@ -535,7 +549,7 @@ pub fn train(
                         let scene = uploaded.as_ref().expect("uploaded on the CPU path");
                         let backward = &gpu_parts.as_ref().expect("GPU parts").0;
                         let grads = backward.backward(scene, &output, &grad_render)?;
-                        raster.gpu().reclaim(output);
+                        raster.gpu().reclaim(*output);
                         grads
                     }
                 };

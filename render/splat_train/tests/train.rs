@@ -65,7 +65,10 @@ fn training_improves_held_out_psnr_and_densifies() {
     .0
     .psnr;
     let mut reports = Vec::new();
-    let out = train(Device::Gpu(&ctx), &cfg, &data, init, none(), &mut |s| reports.push(*s)).unwrap();
+    let out = train(Device::Gpu(&ctx), &cfg, &data, init, none(), &mut |s| {
+        reports.push(*s)
+    })
+    .unwrap();
     let after = out.evaluations.last().unwrap().held_out.psnr;
     println!(
         "held-out PSNR {before:.2} -> {after:.2} dB, {} splats",
@@ -95,7 +98,15 @@ fn training_with_the_gpu_loss_follows_training_with_the_cpu_loss() {
     let run = |device| {
         let mut cfg = small_config(60);
         cfg.loss_device = device;
-        train(Device::Gpu(&ctx), &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap()
+        train(
+            Device::Gpu(&ctx),
+            &cfg,
+            &data,
+            init.clone(),
+            none(),
+            &mut |_| {},
+        )
+        .unwrap()
     };
     let (gpu_run, cpu_run) = (run(LossDevice::Gpu), run(LossDevice::Cpu));
     assert!(
@@ -139,13 +150,19 @@ fn training_on_the_cpu_path_follows_the_wgpu_path() {
             .build()
             .unwrap()
             .install(|| run(Device::Cpu));
-        assert!(one_thread.model == cpu_run.model, "{strategy:?}: CPU-path reruns differ");
+        assert!(
+            one_thread.model == cpu_run.model,
+            "{strategy:?}: CPU-path reruns differ"
+        );
         let (a, b) = (
             wgpu_run.evaluations.last().unwrap().held_out.psnr,
             cpu_run.evaluations.last().unwrap().held_out.psnr,
         );
         println!("{strategy:?}: held-out PSNR wgpu {a:.3} dB, cpu {b:.3} dB");
-        assert!((a - b).abs() < 0.1, "{strategy:?}: wgpu {a} dB vs cpu {b} dB");
+        assert!(
+            (a - b).abs() < 0.1,
+            "{strategy:?}: wgpu {a} dB vs cpu {b} dB"
+        );
         assert_eq!(wgpu_run.model.len(), cpu_run.model.len(), "{strategy:?}");
         assert!(cpu_run.adapter.starts_with("cpu"), "{}", cpu_run.adapter);
     }
@@ -169,7 +186,15 @@ fn the_gpu_resident_step_follows_the_cpu_step() {
             cfg.mcmc.refine_every = 20;
             cfg.mcmc.opacity_reg = 0.01;
             cfg.mcmc.scale_reg = 0.01;
-            train(Device::Gpu(&ctx), &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap()
+            train(
+                Device::Gpu(&ctx),
+                &cfg,
+                &data,
+                init.clone(),
+                none(),
+                &mut |_| {},
+            )
+            .unwrap()
         };
         let (gpu_run, cpu_run) = (run(OptimizerDevice::Gpu), run(OptimizerDevice::Cpu));
         assert!(
@@ -218,9 +243,11 @@ fn a_stop_request_ends_training_naming_the_checkpoint() {
         stop: Some(stop),
     };
     let mut steps = 0;
-    let e = train(Device::Gpu(&ctx), &cfg, &data, init, files, &mut |_| steps += 1)
-        .err()
-        .expect("interrupted");
+    let e = train(Device::Gpu(&ctx), &cfg, &data, init, files, &mut |_| {
+        steps += 1
+    })
+    .err()
+    .expect("interrupted");
     assert_eq!(steps, 1, "it stops after the first step");
     assert!(
         matches!(e, splat_train::TrainError::Interrupted { step: 1, .. }),
@@ -240,7 +267,15 @@ fn resume_equals_uninterrupted(device: OptimizerDevice) {
         start: 10,
         ..Default::default()
     };
-    let whole = train(Device::Gpu(&ctx), &cfg, &data, init.clone(), none(), &mut |_| {}).unwrap();
+    let whole = train(
+        Device::Gpu(&ctx),
+        &cfg,
+        &data,
+        init.clone(),
+        none(),
+        &mut |_| {},
+    )
+    .unwrap();
 
     let dir = tempfile::tempdir().unwrap();
     let ckpt = dir.path().join("checkpoint.bin");
@@ -251,7 +286,15 @@ fn resume_equals_uninterrupted(device: OptimizerDevice) {
         stop_after: Some(55),
         stop: None,
     };
-    train(Device::Gpu(&ctx), &cfg, &data, init.clone(), files, &mut |_| {}).unwrap();
+    train(
+        Device::Gpu(&ctx),
+        &cfg,
+        &data,
+        init.clone(),
+        files,
+        &mut |_| {},
+    )
+    .unwrap();
     let c = checkpoint::load(&ckpt).unwrap();
     assert_eq!(c.step, 40);
     let files = RunFiles {
@@ -327,7 +370,8 @@ fn bad_sites_are_clear_errors() {
     let d = tempfile::tempdir().unwrap();
     let empty = d.path().join("empty");
     std::fs::create_dir_all(&empty).unwrap();
-    let e = splat_train::site::train_site(Device::Gpu(&ctx), &empty, &cfg, &run, &mut |_| {}).unwrap_err();
+    let e = splat_train::site::train_site(Device::Gpu(&ctx), &empty, &cfg, &run, &mut |_| {})
+        .unwrap_err();
     assert!(matches!(e, TrainError::NoModel { .. }), "{e}");
     assert!(e.to_string().contains("swarmtwin reconstruct"), "{e}");
 
@@ -338,7 +382,8 @@ fn bad_sites_are_clear_errors() {
         .write(&site.join("sparse/0"), sparse_model::ModelFormat::Binary)
         .unwrap();
     std::fs::create_dir_all(site.join("images")).unwrap();
-    let e = splat_train::site::train_site(Device::Gpu(&ctx), &site, &cfg, &run, &mut |_| {}).unwrap_err();
+    let e = splat_train::site::train_site(Device::Gpu(&ctx), &site, &cfg, &run, &mut |_| {})
+        .unwrap_err();
     assert!(
         matches!(e, TrainError::Image { .. }) && e.to_string().contains(".JPG"),
         "{e}"
@@ -348,14 +393,16 @@ fn bad_sites_are_clear_errors() {
             .save(site.join("images").join(&im.name))
             .unwrap();
     }
-    let e = splat_train::site::train_site(Device::Gpu(&ctx), &site, &cfg, &run, &mut |_| {}).unwrap_err();
+    let e = splat_train::site::train_site(Device::Gpu(&ctx), &site, &cfg, &run, &mut |_| {})
+        .unwrap_err();
     assert!(e.to_string().contains("different shape"), "{e}");
     let mut no_points = model.clone();
     no_points.points3d.clear();
     no_points
         .write(&site.join("sparse/0"), sparse_model::ModelFormat::Binary)
         .unwrap();
-    let e = splat_train::site::train_site(Device::Gpu(&ctx), &site, &cfg, &run, &mut |_| {}).unwrap_err();
+    let e = splat_train::site::train_site(Device::Gpu(&ctx), &site, &cfg, &run, &mut |_| {})
+        .unwrap_err();
     assert!(matches!(e, TrainError::NoPoints { .. }), "{e}");
     let mut bad = cfg.clone();
     bad.max_resolution = 2;

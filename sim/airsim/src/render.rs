@@ -5,9 +5,7 @@
 use std::sync::Mutex;
 
 use glam::{DVec3, Vec3};
-use splat_render::{
-    Camera, Intrinsics, RenderSettings, RendererKind, SceneRenderer, TriangleMesh,
-};
+use splat_render::{Camera, Intrinsics, RenderSettings, RendererKind, SceneRenderer, TriangleMesh};
 
 use crate::images::{CameraShot, ImageSource, Shot};
 

@@ -115,7 +115,10 @@ impl CpuRenderer {
     ) -> Result<SplatGrads, RenderError> {
         let screen = self.screen_backward(splats, fwd, dl_dcolour)?;
         let grads = project_backward_f64(splats, &fwd.camera, &fwd.settings, &screen);
-        let half = DVec2::new(0.5 * fwd.camera.width as f64, 0.5 * fwd.camera.height as f64);
+        let half = DVec2::new(
+            0.5 * fwd.camera.width as f64,
+            0.5 * fwd.camera.height as f64,
+        );
         let n = splats.len();
         Ok(SplatGrads {
             means_opacity: (0..n)
@@ -224,6 +227,7 @@ fn backward_tile(
     for j in 0..rect.height {
         for h in 0..H {
             let mut lanes = [[0.0f32; L]; 8];
+            #[allow(clippy::needless_range_loop)] // `l` indexes every row of `lanes`
             for l in 0..L {
                 let i = h * L + l;
                 if i >= rect.width {
@@ -269,8 +273,9 @@ fn backward_tile(
                 let gauss = exp_neg(power);
                 let raw = s(sp.opacity) * gauss;
                 let alpha = raw.min(s(ALPHA_MAX));
-                let blended =
-                    position.simd_lt(last[j][h]) & power.simd_le(zero) & alpha.simd_ge(s(ALPHA_MIN));
+                let blended = position.simd_lt(last[j][h])
+                    & power.simd_le(zero)
+                    & alpha.simd_ge(s(ALPHA_MIN));
                 if blended.none() {
                     continue;
                 }
@@ -280,7 +285,8 @@ fn backward_tile(
                 let mut d_alpha = zero;
                 for ch in 0..3 {
                     acc[ch] += dl[j][h][ch] * weight;
-                    d_alpha += dl[j][h][ch] * (colour[ch] * t_before - behind[j][h][ch] / one_minus);
+                    d_alpha +=
+                        dl[j][h][ch] * (colour[ch] * t_before - behind[j][h][ch] / one_minus);
                     behind[j][h][ch] += colour[ch] * weight;
                 }
                 t[j][h] = t_before;

@@ -171,7 +171,10 @@ impl Tile {
     /// Transmittance left and one past the last list position blended at pixel `(j, i)`.
     pub(crate) fn t_and_last(&self, j: usize, i: usize) -> (f32, u32) {
         let (h, l) = (i / L, i % L);
-        (self.t[j][h].as_array()[l], self.last[j][h].as_array()[l] as u32)
+        (
+            self.t[j][h].as_array()[l],
+            self.last[j][h].as_array()[l] as u32,
+        )
     }
 
     /// Pixel `(j, i)` of the blend.
@@ -324,7 +327,10 @@ mod tests {
         assert_eq!(exp(1.0), 1.0, "positive inputs are clamped to 0");
         let lanes = exp_neg(f32x8::new([0.0, -1.0, -2.0, -3.0, -4.0, -5.0, -6.0, -7.0]));
         for (l, v) in lanes.as_array().iter().enumerate() {
-            assert!((*v as f64 / (-(l as f64)).exp() - 1.0).abs() < 3e-7, "lane {l}");
+            assert!(
+                (*v as f64 / (-(l as f64)).exp() - 1.0).abs() < 3e-7,
+                "lane {l}"
+            );
         }
     }
 }

@@ -167,7 +167,11 @@ mod tests {
         let half = cam.fx / 9.0;
         let row: Vec<bool> = (0..64).map(|i| layer[24 * 64 + i].is_some()).collect();
         let width = row.iter().filter(|&&c| c).count() as f32;
-        assert!((width - 2.0 * half).abs() <= 1.0, "{width} vs {}", 2.0 * half);
+        assert!(
+            (width - 2.0 * half).abs() <= 1.0,
+            "{width} vs {}",
+            2.0 * half
+        );
         assert!(layer[0].is_none());
     }
 
@@ -175,12 +179,20 @@ mod tests {
     fn triangles_behind_the_camera_are_clipped_not_mirrored() {
         let cam = camera();
         // A box around the camera centre: only the parts in front are drawn, at z >= near.
-        let mesh = TriangleMesh::cuboid(Vec3::new(-2.0, -12.0, -2.0), Vec3::new(2.0, -8.0, 2.0), Vec3::ONE);
+        let mesh = TriangleMesh::cuboid(
+            Vec3::new(-2.0, -12.0, -2.0),
+            Vec3::new(2.0, -8.0, 2.0),
+            Vec3::ONE,
+        );
         let layer = mesh_layer(&cam, &[mesh], 0.5).expect("in view");
         assert!(layer.iter().flatten().all(|m| m.z >= 0.5 - 1e-4));
         // Looking at the box's far face (y = -8, 2 m ahead) from inside: every pixel sees it.
         assert!(layer.iter().all(|m| m.is_some()));
-        let none_behind = TriangleMesh::cuboid(Vec3::new(-1.0, -20.0, -1.0), Vec3::new(1.0, -18.0, 1.0), Vec3::ONE);
+        let none_behind = TriangleMesh::cuboid(
+            Vec3::new(-1.0, -20.0, -1.0),
+            Vec3::new(1.0, -18.0, 1.0),
+            Vec3::ONE,
+        );
         assert!(mesh_layer(&cam, &[none_behind], 0.01).is_none());
     }
 }

@@ -30,12 +30,9 @@ use crate::camera::Camera;
 use crate::error::RenderError;
 use crate::mesh::TriangleMesh;
 use crate::reference;
-use crate::types::{Frame, MeshSample, RenderSettings, TILE, tiles};
+use crate::types::{Frame, MAX_SIDE, MeshSample, RenderSettings, TILE, tiles};
 use bins::TileLists;
 use blend::{Band, TileRect, Work, blend_tile, write_tile};
-
-/// Largest image side the CPU renderer accepts (the GPU path's texture limit, for the same errors).
-pub const MAX_SIDE: u32 = 1 << 14;
 
 /// The CPU rasteriser (stateless: the rayon thread pool it runs on is the caller's).
 #[derive(Debug, Clone, Copy, Default)]
@@ -54,6 +51,9 @@ pub struct CpuStats {
     /// Splat-pixel blends: alpha past the cut at a pixel still blending (what the image needs).
     pub blends: u64,
 }
+
+/// A camera's frame and, for [`CpuRenderer::render_with_prior`], its prior frame.
+type FramePair = (Frame, Option<Frame>);
 
 /// One camera prepared for blending.
 struct Prepared {
@@ -120,7 +120,7 @@ impl CpuRenderer {
         settings: &RenderSettings,
         meshes: &[TriangleMesh],
         prior: bool,
-    ) -> Result<(Vec<(Frame, Option<Frame>)>, CpuStats), RenderError> {
+    ) -> Result<(Vec<FramePair>, CpuStats), RenderError> {
         if splats.is_empty() {
             return Err(RenderError::EmptyScene);
         }
@@ -144,7 +144,7 @@ impl CpuRenderer {
             pairs: prepared.iter().map(|p| p.lists.pairs() as u64).sum(),
             ..Default::default()
         };
-        let mut frames: Vec<(Frame, Option<Frame>)> = cameras
+        let mut frames: Vec<FramePair> = cameras
             .iter()
             .map(|c| (blank(c), prior.then(|| blank(c))))
             .collect();
@@ -165,7 +165,14 @@ impl CpuRenderer {
         let work = items
             .into_par_iter()
             .map(|(c, ty, mut band, prior_band)| {
-                render_band::<COUNT>(&cameras[c], &prepared[c], ty, settings, &mut band, prior_band)
+                render_band::<COUNT>(
+                    &cameras[c],
+                    &prepared[c],
+                    ty,
+                    settings,
+                    &mut band,
+                    prior_band,
+                )
             })
             .reduce(Work::default, |a, b| Work {
                 rows: a.rows + b.rows,
@@ -179,15 +186,7 @@ impl CpuRenderer {
 /// The GPU path's checks of camera sizes and values, with its errors.
 fn check_cameras(cameras: &[Camera]) -> Result<(), RenderError> {
     for (index, cam) in cameras.iter().enumerate() {
-        if cam.width == 0 || cam.height == 0 || cam.width > MAX_SIDE || cam.height > MAX_SIDE {
-            return Err(RenderError::BadCameraSize {
-                index,
-                width: cam.width,
-                height: cam.height,
-                max: MAX_SIDE,
-            });
-        }
-        cam.validate(index)?;
+        cam.check(index, MAX_SIDE, u64::MAX)?;
     }
     Ok(())
 }

@@ -31,7 +31,7 @@ use crate::error::RenderError;
 use crate::gpu_types::{BatchSlot, CAMERA_STRIDE, CameraUniform, ProjectedGpu};
 use crate::gpu_util::{self, Binding, Resource};
 use crate::mesh::{MeshPass, MeshScene};
-use crate::types::{Frame, RenderSettings, tiles};
+use crate::types::{Frame, MAX_SIDE, RenderSettings, tiles};
 
 /// Pixels each rasteriser invocation blends (`ROWS` in `rasterize.wgsl`). On a CPU adapter (lavapipe) the reads of
 /// the splat batch from workgroup memory, not the arithmetic, bound the pass: 8 pixels per read renders 2.4x faster
@@ -447,23 +447,10 @@ impl SplatRenderer {
     ) -> Result<Vec<Frame>, RenderError> {
         let per_camera = if prior { 2 } else { 1 };
         let limit = self.ctx.max_binding();
-        let max_side = self.ctx.limits.max_texture_dimension_2d.min(1 << 14);
-        let max_pixels = limit / RGBA_BYTES;
+        let max_side = self.ctx.limits.max_texture_dimension_2d.min(MAX_SIDE);
+        let max_pixels = limit / RGBA_BYTES / per_camera;
         for (index, cam) in cameras.iter().enumerate() {
-            if cam.width == 0
-                || cam.height == 0
-                || cam.width > max_side
-                || cam.height > max_side
-                || cam.width as u64 * cam.height as u64 * per_camera > max_pixels
-            {
-                return Err(RenderError::BadCameraSize {
-                    index,
-                    width: cam.width,
-                    height: cam.height,
-                    max: max_side,
-                });
-            }
-            cam.validate(index)?;
+            cam.check(index, max_side, max_pixels)?;
         }
         let mut frames = Vec::with_capacity(cameras.len() * per_camera as usize);
         let mut start = 0;
