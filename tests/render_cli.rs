@@ -240,7 +240,8 @@ fn bench_render_prints_one_json_object_per_measurement() {
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    assert_eq!(lines.len(), 2);
+    // A row per measurement and path: the wgpu passes, then the native CPU renderer (`--renderers gpu,cpu`).
+    assert_eq!(lines.len(), 4);
     for l in &lines {
         for key in [
             "splats",
@@ -248,11 +249,29 @@ fn bench_render_prints_one_json_object_per_measurement() {
             "height",
             "cameras",
             "frames_per_second",
+            "renderer",
             "adapter",
         ] {
             assert!(l.get(key).is_some(), "{key} missing: {l}");
         }
     }
-    assert_eq!(lines[0]["cameras"], 3);
-    assert_eq!(lines[1]["cameras"], 1);
+    let col = |k: &str| lines.iter().map(|l| l[k].clone()).collect::<Vec<_>>();
+    assert_eq!(
+        col("cameras"),
+        serde_json::json!([3, 1, 3, 1]).as_array().unwrap().clone()
+    );
+    assert_eq!(
+        col("renderer"),
+        serde_json::json!(["gpu", "gpu", "cpu", "cpu"])
+            .as_array()
+            .unwrap()
+            .clone()
+    );
+    // The CPU rows count their work; blends happened.
+    assert!(
+        lines[2]["work"]["blends"].as_u64().unwrap() > 0,
+        "{}",
+        lines[2]
+    );
+    assert!(lines[0]["work"].is_null());
 }

@@ -67,5 +67,8 @@ fn fission_and_fusion_with_camera_perception() {
         );
     }
     let fused = flights.iter().filter(|f| f.2.is_some()).count();
-    assert!(fused >= 3, "the sub-swarm came back on {fused} of 4 seeds: {flights:?}");
+    assert!(
+        fused >= 3,
+        "the sub-swarm came back on {fused} of 4 seeds: {flights:?}"
+    );
 }
