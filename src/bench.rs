@@ -546,13 +546,9 @@ fn banana_site(dir: &std::path::Path) -> Result<std::path::PathBuf> {
 
 fn bench_train(a: &Args) -> Result<()> {
     for &renderer in &a.renderers {
-        let (_, ctx, why) = splat_render::select::resolve(renderer)?;
+        let (ctx, why) = splat_render::select::resolve(renderer)?;
         eprintln!("bench train: {why}");
-        let device = match &ctx {
-            Some(c) => splat_train::Device::Gpu(c),
-            None => splat_train::Device::Cpu,
-        };
-        bench_train_on(a, device)?;
+        bench_train_on(a, splat_train::Device::of(ctx.as_ref()))?;
     }
     Ok(())
 }
@@ -581,7 +577,7 @@ fn bench_train_on(a: &Args, device: splat_train::Device<'_>) -> Result<()> {
         a.synthetic_steps,
         0,
     )?)?;
-    b["renderer"] = device.description().into();
+    b["renderer"] = device.path().to_string().into();
     print(&b);
     if a.banana_steps > 0 {
         let tmp = tempfile::tempdir()?;
@@ -638,7 +634,7 @@ fn train_row(
     cfg: &splat_train::TrainConfig,
 ) -> Result<serde_json::Value> {
     let r = splat_train::site::train_site(device, site, cfg, &Default::default(), &mut |_| {})?;
-    let mut row = serde_json::json!({ "scene": scene, "renderer": device.description() });
+    let mut row = serde_json::json!({ "scene": scene, "renderer": device.path().to_string() });
     for k in [
         "width",
         "height",

@@ -101,11 +101,8 @@ pub fn config(a: &Args) -> Result<TrainConfig> {
 
 pub fn run(a: Args) -> Result<serde_json::Value> {
     let cfg = config(&a)?;
-    let (_, ctx, why) = splat_render::select::resolve(a.renderer)?;
-    let device = match &ctx {
-        Some(c) => splat_train::Device::Gpu(c),
-        None => splat_train::Device::Cpu,
-    };
+    let (ctx, why) = splat_render::select::resolve(a.renderer)?;
+    let device = splat_train::Device::of(ctx.as_ref());
     eprintln!("training {} on {why}", a.site.display());
     let bar = ProgressBar::new(cfg.steps as u64);
     bar.set_style(

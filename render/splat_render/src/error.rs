@@ -44,6 +44,8 @@ pub enum RenderError {
     EmptyScene,
     #[error("GPU work failed: {0}")]
     Gpu(String),
+    #[error("the backward's inputs do not match the render it differentiates: {0}")]
+    Mismatch(String),
     #[error("camera file {path}: {detail}")]
     CameraFile { path: PathBuf, detail: String },
 }

@@ -4,6 +4,7 @@
 //! and the CPU path when the only adapter is a CPU emulation (Mesa's lavapipe / llvmpipe, several times slower than
 //! the native renderer on the same cores) or when there is no adapter at all, and says which it took and why.
 
+use std::borrow::Cow;
 use std::fmt;
 use std::str::FromStr;
 
@@ -53,7 +54,8 @@ impl FromStr for RendererKind {
             "gpu" => Ok(Self::Gpu),
             "cpu" => Ok(Self::Cpu),
             other => Err(format!(
-                "unknown renderer {other:?}; choose one of auto, gpu, cpu"
+                "unknown renderer {other:?}; choose one of {}",
+                Self::NAMES.join(", ")
             )),
         }
     }
@@ -76,24 +78,22 @@ impl fmt::Display for RenderPath {
     }
 }
 
-/// The path `kind` resolves to on this machine, the wgpu context when it is the GPU path, and why (for logs and
-/// reports).
-pub fn resolve(
-    kind: RendererKind,
-) -> Result<(RenderPath, Option<GpuContext>, String), RenderError> {
+/// What `kind` resolves to on this machine: the wgpu context on the GPU path (None: the CPU path), and why (for
+/// logs and reports).
+pub fn resolve(kind: RendererKind) -> Result<(Option<GpuContext>, String), RenderError> {
     let threads = rayon::current_num_threads();
-    let cpu = |why: String| (RenderPath::Cpu, None, why);
+    let cpu = |why: String| (None, why);
     Ok(match kind {
         RendererKind::Cpu => cpu(format!("cpu (native, {threads} threads; asked for)")),
         RendererKind::Gpu => {
             let ctx = GpuContext::new()?;
             let why = format!("gpu on {} (asked for)", ctx.adapter_description());
-            (RenderPath::Gpu, Some(ctx), why)
+            (Some(ctx), why)
         }
         RendererKind::Auto => match GpuContext::new() {
             Ok(ctx) if !ctx.is_cpu() => {
                 let why = format!("gpu on {} (auto: a GPU adapter)", ctx.adapter_description());
-                (RenderPath::Gpu, Some(ctx), why)
+                (Some(ctx), why)
             }
             Ok(ctx) => cpu(format!(
                 "cpu (native, {threads} threads; auto: the only wgpu adapter, {}, emulates a GPU on the CPU)",
@@ -119,12 +119,20 @@ enum Backend {
     },
 }
 
+/// `fixed` followed by `meshes`, borrowed when there are no fixed meshes (camera perception's case, every tick).
+fn with_fixed<'a>(fixed: &[TriangleMesh], meshes: &'a [TriangleMesh]) -> Cow<'a, [TriangleMesh]> {
+    if fixed.is_empty() {
+        Cow::Borrowed(meshes)
+    } else {
+        Cow::Owned(fixed.iter().chain(meshes).cloned().collect())
+    }
+}
+
 /// A splat scene (and meshes drawn in every frame) ready to render on the path [`RendererKind`] resolved to.
 pub struct SceneRenderer {
     backend: Backend,
     fixed: Vec<TriangleMesh>,
     description: String,
-    path: RenderPath,
 }
 
 impl SceneRenderer {
@@ -134,7 +142,7 @@ impl SceneRenderer {
         splats: &Gaussians,
         fixed: Vec<TriangleMesh>,
     ) -> Result<Self, RenderError> {
-        let (path, ctx, description) = resolve(kind)?;
+        let (ctx, description) = resolve(kind)?;
         tracing::info!("renderer: {description}");
         let backend = match ctx {
             Some(ctx) => {
@@ -161,12 +169,14 @@ impl SceneRenderer {
             backend,
             fixed,
             description,
-            path,
         })
     }
 
     pub fn path(&self) -> RenderPath {
-        self.path
+        match self.backend {
+            Backend::Gpu { .. } => RenderPath::Gpu,
+            Backend::Cpu { .. } => RenderPath::Cpu,
+        }
     }
 
     /// Which path renders and why, e.g. "cpu (native, 2 threads; auto: the only wgpu adapter, llvmpipe ..., emulates
@@ -191,16 +201,12 @@ impl SceneRenderer {
                 if meshes.is_empty() {
                     return renderer.render(scene, cameras, settings, fixed.as_ref());
                 }
-                let all: Vec<TriangleMesh> = self.fixed.iter().chain(meshes).cloned().collect();
+                let all = with_fixed(&self.fixed, meshes);
                 let uploaded = MeshScene::new(renderer.context(), &all);
                 renderer.render(scene, cameras, settings, Some(&uploaded))
             }
             Backend::Cpu { renderer, splats } => {
-                if self.fixed.is_empty() {
-                    return renderer.render(splats, cameras, settings, meshes);
-                }
-                let all: Vec<TriangleMesh> = self.fixed.iter().chain(meshes).cloned().collect();
-                renderer.render(splats, cameras, settings, &all)
+                renderer.render(splats, cameras, settings, &with_fixed(&self.fixed, meshes))
             }
         }
     }
@@ -213,7 +219,7 @@ impl SceneRenderer {
         settings: &RenderSettings,
         meshes: &[TriangleMesh],
     ) -> Result<Vec<(Frame, Frame)>, RenderError> {
-        let all: Vec<TriangleMesh> = self.fixed.iter().chain(meshes).cloned().collect();
+        let all = with_fixed(&self.fixed, meshes);
         match &mut self.backend {
             Backend::Gpu {
                 renderer, scene, ..

@@ -244,7 +244,12 @@ fn bad_input_is_refused_with_the_gpu_paths_errors() {
 fn auto_takes_the_cpu_path_on_a_cpu_adapter_and_both_paths_draw_the_same() {
     use splat_render::select::{RenderPath, RendererKind, SceneRenderer, resolve};
     let ctx = gpu();
-    let (path, _, why) = resolve(RendererKind::Auto).unwrap();
+    let (picked, why) = resolve(RendererKind::Auto).unwrap();
+    let path = if picked.is_some() {
+        RenderPath::Gpu
+    } else {
+        RenderPath::Cpu
+    };
     let expected = if ctx.is_cpu() {
         RenderPath::Cpu
     } else {

@@ -45,6 +45,14 @@ fn close(name: &str, gpu: &[f64], cpu: &[f64], rel: f64) {
     );
 }
 
+/// The NDC screen-gradient norm densification uses, per splat, for the 56 x 40 camera of `setup`.
+fn ndc_norms(g: &Grads) -> Vec<f64> {
+    g.mean2d
+        .iter()
+        .map(|m| (m * glam::DVec2::new(28.0, 20.0)).length())
+        .collect()
+}
+
 /// Columns `range` of each vec4, as f64.
 fn flat4(v: &[[f32; 4]], range: std::ops::Range<usize>) -> Vec<f64> {
     v.iter()
@@ -115,11 +123,7 @@ fn gpu_gradients_match_the_reference_backward() {
         let what = |w: &str| format!("{w} (n {n}, degree {degree})");
         close_grads(&what("backward"), &gg, &cpu, 2e-3);
         // The NDC screen gradient norm densification uses.
-        let ndc: Vec<f64> = cpu
-            .mean2d
-            .iter()
-            .map(|m| (m * glam::DVec2::new(28.0, 20.0)).length())
-            .collect();
+        let ndc = ndc_norms(&cpu);
         close(
             &what("grad2d"),
             &flat4(&gg.log_scales_grad2d, 3..4),
@@ -328,11 +332,7 @@ fn cpu_gradients_match_the_reference_backward() {
         let grads = r.backward(&g, &fwd, &dl).unwrap();
         let cpu = backward_f64(&g, &cam, &s, &Thresholds::RENDER, &dl64);
         close_grads(&what("backward"), &grads, &cpu, 2e-3);
-        let ndc: Vec<f64> = cpu
-            .mean2d
-            .iter()
-            .map(|m| (m * glam::DVec2::new(28.0, 20.0)).length())
-            .collect();
+        let ndc = ndc_norms(&cpu);
         close(
             &what("grad2d"),
             &flat4(&grads.log_scales_grad2d, 3..4),

@@ -131,7 +131,19 @@ pub enum Device<'a> {
     Cpu,
 }
 
-impl Device<'_> {
+impl<'a> Device<'a> {
+    /// The device of a resolved renderer (`splat_render::select::resolve`): its wgpu context, or the CPU path.
+    pub fn of(ctx: Option<&'a GpuContext>) -> Self {
+        ctx.map_or(Self::Cpu, Self::Gpu)
+    }
+
+    pub fn path(&self) -> splat_render::RenderPath {
+        match self {
+            Self::Gpu(_) => splat_render::RenderPath::Gpu,
+            Self::Cpu => splat_render::RenderPath::Cpu,
+        }
+    }
+
     /// Which path and where, for reports.
     pub fn description(&self) -> String {
         match self {

@@ -153,8 +153,8 @@ impl CpuRenderer {
         let cam = &fwd.camera;
         let (w, h) = (cam.width as usize, cam.height as usize);
         if dl_dcolour.len() != w * h || splats.len() != fwd.splats {
-            return Err(RenderError::Gpu(format!(
-                "backward: {} pixel gradients and {} splats for a {w}x{h} render of {} splats",
+            return Err(RenderError::Mismatch(format!(
+                "{} pixel gradients and {} splats for a {w}x{h} render of {} splats",
                 dl_dcolour.len(),
                 splats.len(),
                 fwd.splats
