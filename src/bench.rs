@@ -117,7 +117,7 @@ fn bench_perception_on(a: &Args, renderer: splat_render::RendererKind) -> Result
     scenario = scenario.with_config(cfg.clone());
     let obstacles = crate::simulate::site_for_sim(Some(&site))?.obstacles;
     let sensor =
-        crate::simulate::camera_sensor(&cfg, Some(&site), obstacles.clone(), None, renderer)
+        crate::simulate::camera_sensor(&cfg, Some(&site), obstacles.clone(), None, renderer, None)
             .with_context(|| format!("bench perception renders the site {}", site.display()))?;
     let adapter = sensor.renderer_description().to_string();
     let t = std::time::Instant::now();

@@ -55,11 +55,23 @@ pub struct Args {
     /// CPU adapter such as lavapipe or without one), gpu, cpu.
     #[arg(long, default_value_t = splat_render::RendererKind::Auto)]
     pub renderer: splat_render::RendererKind,
+    /// The detector of camera perception (overrides `perception.detection.detector`): change (against the
+    /// empty-site render: an oracle upper bound), egomotion (the UAV's own previous frame warped by its motion; no
+    /// map), onnx:PATH (your YOLOv5/v8-style model; settings in `[perception.detection.onnx]`).
+    #[arg(long)]
+    pub detector: Option<String>,
+    /// A detector built in code (the Python package's callable): used in place of `perception.detection.detector`,
+    /// which then reads `python`.
+    #[arg(skip)]
+    pub custom_detector: Option<DetectorFactory>,
     /// Config overrides merged over the scenario's (`swarm::with_overrides`: `{section: {field: value}}` or
     /// dotted keys); the Python package's `config=`.
     #[arg(skip)]
     pub overrides: toml::Table,
 }
+
+/// Makes a detector for a run (each run gets its own: detectors keep per-run state).
+pub type DetectorFactory = Arc<dyn Fn() -> Box<dyn perception::Detector> + Send + Sync>;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ChannelArg {
@@ -91,6 +103,8 @@ impl Args {
             camera_size: None,
             perception_hz: None,
             renderer: splat_render::RendererKind::Auto,
+            detector: None,
+            custom_detector: None,
             overrides: toml::Table::new(),
         }
     }
@@ -130,6 +144,7 @@ pub fn camera_sensor(
     obstacles: Arc<dyn Obstacles>,
     record: Option<PathBuf>,
     renderer: splat_render::RendererKind,
+    detector: Option<Box<dyn perception::Detector>>,
 ) -> Result<perception::CameraSensor> {
     let path = site_splats(site)?;
     let splats = gaussians::read_ply(&path)
@@ -143,13 +158,21 @@ pub fn camera_sensor(
             obstacles,
             record,
             renderer,
+            detector,
         },
-    )?;
+    )
+    .map_err(|e| match e {
+        perception::SensorError::Detector(d) => {
+            anyhow::anyhow!("camera perception's detector: {d}")
+        }
+        other => other.into(),
+    })?;
     tracing::info!(
-        "camera perception: {} splats from {} on {}",
+        "camera perception: {} splats from {} on {}, detector {}",
         splats.len(),
         path.display(),
-        sensor.renderer_description()
+        sensor.renderer_description(),
+        sensor.detector_name()
     );
     Ok(sensor)
 }
@@ -289,6 +312,14 @@ pub fn resolve(a: &Args) -> Result<Box<dyn swarm::Scenario>> {
     if let Some(hz) = a.perception_hz {
         cfg.perception.rate_hz = hz;
     }
+    if let Some(d) = &a.detector {
+        d.parse::<swarm::perception::DetectorSpec>()
+            .map_err(|e| anyhow::anyhow!("--detector: {e}"))?;
+        cfg.perception.detection.detector = d.trim().to_string();
+    }
+    if a.custom_detector.is_some() {
+        cfg.perception.detection.detector = "python".into();
+    }
     match a.channel {
         Some(ChannelArg::Paper) => cfg.channel.mode = swarm::config::ChannelMode::Paper,
         Some(ChannelArg::Realistic) => cfg.channel.mode = swarm::config::ChannelMode::Realistic,
@@ -375,6 +406,12 @@ pub fn run_key(a: &Args, scenario: &dyn swarm::Scenario) -> Result<String> {
     if scenario.config().perception.mode == swarm::threats::ThreatSource::Camera {
         // The paths agree to f32 rounding, which can still move a detection across a threshold.
         h.update(format!("renderer {}", a.renderer).as_bytes());
+        // A model file's contents decide the detections as much as its path.
+        if let Ok(swarm::perception::DetectorSpec::Onnx(p)) =
+            scenario.config().perception.detection.detector.parse()
+        {
+            h.update(format!("model {}\n", file_digest(&p).unwrap_or_default()).as_bytes());
+        }
     }
     Ok(hex(&h.finalize()))
 }
@@ -411,6 +448,7 @@ pub fn simulate(a: &Args, mut stop: impl FnMut() -> bool) -> Result<Simulated> {
             obstacles.clone(),
             a.record_frames.then(|| a.output.join("frames")),
             a.renderer,
+            a.custom_detector.as_ref().map(|f| f()),
         )?))
     } else {
         None

@@ -12,9 +12,11 @@
 pub mod bodies;
 pub mod conditions;
 pub mod detect;
+pub mod detector;
 pub mod rig;
 pub mod score;
 pub mod sensor;
 pub mod synthetic;
 
-pub use sensor::{CameraSensor, DETECTION_METRICS, SensorOptions};
+pub use detector::{Detector, DetectorError, FrameInput};
+pub use sensor::{CameraSensor, DETECTION_METRICS, SensorError, SensorOptions};

@@ -12,7 +12,8 @@ use swarm::perception::{Detection, PerceptionConfig, Sensor, SensorInput};
 
 use crate::bodies::body_mesh;
 use crate::conditions::{fog, ray_distance, sensor};
-use crate::detect::{Sighting, blobs, changed, friend_or_foe, sightings};
+use crate::detect::{Blob, Sighting, friend_or_foe, sightings};
+use crate::detector::{Detector, DetectorError, FrameInput};
 use crate::rig::uav_camera;
 use crate::score::{Scorer, in_view};
 
@@ -29,6 +30,16 @@ pub struct SensorOptions {
     pub record: Option<PathBuf>,
     /// Which rasteriser renders the frames (`auto`: the native CPU renderer unless a real GPU is there).
     pub renderer: RendererKind,
+    /// The detector; `None`: the one `perception.detection.detector` names ([`crate::detector::build`]).
+    pub detector: Option<Box<dyn Detector>>,
+}
+
+/// One camera's frame after weather, light and sensor noise, ready for the detector.
+struct Sensed {
+    rgb: Vec<Vec3>,
+    distance: Vec<f32>,
+    /// The prior map with the same fog (for detectors that use it).
+    prior: Option<Vec<Vec3>>,
 }
 
 /// One camera's result at a tick, kept for mosaics.
@@ -39,8 +50,18 @@ struct CameraView {
     cam: Camera,
 }
 
+/// Why a camera sensor could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SensorError {
+    #[error(transparent)]
+    Render(#[from] splat_render::RenderError),
+    #[error(transparent)]
+    Detector(#[from] DetectorError),
+}
+
 pub struct CameraSensor {
     renderer: SceneRenderer,
+    detector: Box<dyn Detector>,
     splats: usize,
     settings: RenderSettings,
     cfg: PerceptionConfig,
@@ -60,10 +81,16 @@ impl CameraSensor {
     pub fn new(
         splats: &gaussians::Gaussians,
         opts: SensorOptions,
-    ) -> Result<Self, splat_render::RenderError> {
+    ) -> Result<Self, SensorError> {
+        let cam = &opts.perception.camera;
+        let detector = match opts.detector {
+            Some(d) => d,
+            None => crate::detector::build(&opts.perception.detection, (cam.width, cam.height))?,
+        };
         let renderer = SceneRenderer::new(opts.renderer, splats, Vec::new())?;
         Ok(Self {
             renderer,
+            detector,
             splats: splats.len(),
             settings: RenderSettings {
                 background: SKY,
@@ -79,6 +106,11 @@ impl CameraSensor {
             frames: 0,
             best: None,
         })
+    }
+
+    /// The detector's name (`change`, `egomotion`, `onnx:PATH`, `python:NAME`).
+    pub fn detector_name(&self) -> String {
+        self.detector.name()
     }
 
     /// Which path renders the frames and why.
@@ -102,29 +134,41 @@ impl CameraSensor {
             .collect()
     }
 
+    /// Sense: weather, light and sensor noise on one camera's frame (and the fog on its prior map).
+    fn sense(
+        &mut self,
+        cam: &Camera,
+        obs: &splat_render::Frame,
+        prior: Option<&splat_render::Frame>,
+    ) -> Sensed {
+        let c = &self.cfg.conditions;
+        let distance = ray_distance(obs, cam);
+        let mut rgb = obs.rgb.clone();
+        fog(&mut rgb, &distance, c);
+        sensor(&mut rgb, cam.width, c, &mut self.rng);
+        let prior = prior.map(|p| {
+            let mut expected = p.rgb.clone();
+            fog(&mut expected, &ray_distance(p, cam), c);
+            expected
+        });
+        Sensed {
+            rgb,
+            distance,
+            prior,
+        }
+    }
+
+    /// Sightings from one camera's blobs, told friend or foe, scored against the truth.
     fn view(
         &mut self,
         input: &SensorInput,
         i: usize,
         cam: &Camera,
-        obs: &splat_render::Frame,
-        prior: &splat_render::Frame,
+        sensed: Sensed,
+        found: &[Blob],
     ) -> CameraView {
-        let c = &self.cfg.conditions;
         let det = &self.cfg.detection;
-        let dist = ray_distance(obs, cam);
-        let mut rgb = obs.rgb.clone();
-        fog(&mut rgb, &dist, c);
-        sensor(&mut rgb, cam.width, c, &mut self.rng);
-        let mut expected = prior.rgb.clone();
-        fog(&mut expected, &ray_distance(prior, cam), c);
-        let mask = changed(&rgb, &expected, det.colour_threshold);
-        let seen = sightings(
-            &blobs(&mask, cam.width as usize, &dist),
-            cam,
-            det,
-            &mut self.rng,
-        );
+        let seen = sightings(found, cam, det, &mut self.rng);
         let me = input.uavs[i].position;
         let friends: Vec<[f64; 3]> = input.friends[i]
             .iter()
@@ -152,7 +196,7 @@ impl CameraSensor {
             .collect();
         self.scorer.score(cam, &foes, &visible);
         CameraView {
-            rgb,
+            rgb: sensed.rgb,
             foes,
             friends: friends_seen,
             cam: *cam,
@@ -272,15 +316,59 @@ impl Sensor for CameraSensor {
                     .map(|d| body_mesh(d, b.disturbance_span, b.colour)),
             )
             .collect();
-        // The view with the aircraft and the prior map without them share one projection and sort.
-        let frames = self
-            .renderer
-            .render_with_prior(&cams, &self.settings, &meshes)
-            .map_err(|e| e.to_string())?;
+        // With a detector that compares against the prior map, the view with the aircraft and the map without
+        // them share one projection and sort.
+        let frames: Vec<(splat_render::Frame, Option<splat_render::Frame>)> =
+            if self.detector.uses_prior() {
+                self.renderer
+                    .render_with_prior(&cams, &self.settings, &meshes)
+                    .map_err(|e| e.to_string())?
+                    .into_iter()
+                    .map(|(o, p)| (o, Some(p)))
+                    .collect()
+            } else {
+                self.renderer
+                    .render(&cams, &self.settings, &meshes)
+                    .map_err(|e| e.to_string())?
+                    .into_iter()
+                    .map(|o| (o, None))
+                    .collect()
+            };
         self.frames += cams.len() as u64;
+        let sensed: Vec<Sensed> = cams
+            .iter()
+            .zip(&frames)
+            .map(|(cam, (o, p))| self.sense(cam, o, p.as_ref()))
+            .collect();
+        let inputs: Vec<FrameInput<'_>> = cams
+            .iter()
+            .zip(&sensed)
+            .enumerate()
+            .map(|(i, (cam, s))| FrameInput {
+                uav: i,
+                t: input.t,
+                camera: cam,
+                rgb: &s.rgb,
+                distance: &s.distance,
+                prior: s.prior.as_deref(),
+            })
+            .collect();
+        let found = self
+            .detector
+            .detect(&inputs)
+            .map_err(|e| format!("at t = {} s (tick {}): {e}", input.t, self.ticks))?;
+        if found.len() != cams.len() {
+            return Err(format!(
+                "the {} detector returned blobs for {} frames, not {} (one list per camera)",
+                self.detector.name(),
+                found.len(),
+                cams.len()
+            ));
+        }
+        drop(inputs);
         let mut views = Vec::with_capacity(cams.len());
-        for (i, (cam, (observed, prior))) in cams.iter().zip(&frames).enumerate() {
-            views.push(self.view(input, i, cam, observed, prior));
+        for (i, ((cam, s), f)) in cams.iter().zip(sensed).zip(&found).enumerate() {
+            views.push(self.view(input, i, cam, s, f));
         }
         self.record_tick(&views)?;
         self.ticks += 1;
@@ -315,6 +403,7 @@ impl Sensor for CameraSensor {
         // Keep in step with DETECTION_METRICS.
         Ok(serde_json::json!({
             "conditions": self.cfg.conditions.name,
+            "detector": self.detector.name(),
             "splats": self.splats,
             "renderer": self.renderer.path().to_string(),
             "renderer_detail": self.renderer.description(),

@@ -24,6 +24,7 @@ fn sensor_on(conditions: &str, renderer: splat_render::RendererKind) -> CameraSe
             obstacles: Arc::new(site::GroundPlane::default()),
             record: std::env::var_os("PERCEPTION_RECORD").map(std::path::PathBuf::from),
             renderer,
+            detector: None,
         },
     )
     .expect("upload")

@@ -25,6 +25,7 @@ fn fly(seed: u64) -> (usize, f64, Option<f64>) {
             obstacles: ground.clone(),
             record: None,
             renderer: splat_render::RendererKind::Auto,
+            detector: None,
         },
     )
     .expect("upload");

@@ -841,6 +841,59 @@ impl SimConfig {
             d.max_range_m > 0.0,
             "> 0",
         )?;
+        if let Err(e) = d.detector.parse::<crate::perception::DetectorSpec>() {
+            return Err(SimError::OutOfRange {
+                field: "perception.detection.detector".into(),
+                value: format!("{:?}", d.detector),
+                allowed: e,
+            });
+        }
+        let (em, ox) = (&d.egomotion, &d.onnx);
+        check(
+            "perception.detection.egomotion.colour_threshold",
+            em.colour_threshold as f64,
+            em.colour_threshold > 0.0 && em.colour_threshold < 1.0,
+            "0 < threshold < 1",
+        )?;
+        check(
+            "perception.detection.egomotion.occlusion_tolerance",
+            em.occlusion_tolerance as f64,
+            em.occlusion_tolerance > 0.0 && em.occlusion_tolerance < 1.0,
+            "0 < tolerance < 1",
+        )?;
+        check(
+            "perception.detection.onnx.confidence",
+            ox.confidence as f64,
+            (0.0..1.0).contains(&ox.confidence),
+            "0 <= confidence < 1",
+        )?;
+        check(
+            "perception.detection.onnx.iou",
+            ox.iou as f64,
+            ox.iou > 0.0 && ox.iou <= 1.0,
+            "0 < iou <= 1",
+        )?;
+        check(
+            "perception.detection.onnx.pixel_scale",
+            ox.pixel_scale as f64,
+            ox.pixel_scale.is_finite() && ox.pixel_scale > 0.0,
+            "> 0 (1 for inputs in 0..1, 255 for 0..255)",
+        )?;
+        for (k, s) in ox.std.iter().enumerate() {
+            check(
+                &format!("perception.detection.onnx.std[{k}]"),
+                *s as f64,
+                s.is_finite() && *s > 0.0,
+                "> 0",
+            )?;
+        }
+        if !["auto", "yolov8", "yolov5"].contains(&ox.layout.as_str()) {
+            return Err(SimError::OutOfRange {
+                field: "perception.detection.onnx.layout".into(),
+                value: format!("{:?}", ox.layout),
+                allowed: "auto, yolov8 or yolov5".into(),
+            });
+        }
         let c = &p.conditions;
         check(
             "perception.conditions.fog_beta",

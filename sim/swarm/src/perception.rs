@@ -67,7 +67,7 @@ impl Default for CameraMount {
     }
 }
 
-/// Detection in a frame by differencing against the UAV's prior map (the static site rendered from the same pose).
+/// Detection in a frame: which detector ([`DetectorSpec`]) and how its boxes or blobs become sightings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DetectionConfig {
@@ -87,6 +87,133 @@ pub struct DetectionConfig {
     pub friend_gate_m: f64,
     /// Detections farther than this are discarded (metres).
     pub max_range_m: f64,
+    /// Which detector finds the aircraft in each frame ([`DetectorSpec`]): `change` (differencing against the
+    /// empty-site render: an oracle upper bound), `egomotion` (the UAV's own previous frame warped by its known
+    /// motion and depth; no prior map), `onnx:PATH` (a user's model, YOLOv5/v8 outputs), `python` (a callable
+    /// given to the Python package's `simulate(detector=...)`).
+    pub detector: String,
+    /// The `egomotion` detector's settings.
+    pub egomotion: EgoMotionConfig,
+    /// The `onnx:` detector's settings.
+    pub onnx: OnnxConfig,
+}
+
+/// The ego-motion baseline: a pixel has changed when it differs from the UAV's previous frame, warped into the
+/// current view by the known motion between the two poses and the current depth, by more than `colour_threshold`
+/// (largest channel, the best match within one pixel of the warped position, so sub-pixel misregistration is not
+/// motion); pixels the previous frame could not see (something nearer was in front by more than
+/// `occlusion_tolerance` of the distance) are not compared.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EgoMotionConfig {
+    pub colour_threshold: f32,
+    /// Relative depth difference beyond which the previous frame saw something else in front (0..1).
+    pub occlusion_tolerance: f32,
+}
+
+impl Default for EgoMotionConfig {
+    fn default() -> Self {
+        Self {
+            colour_threshold: 0.15,
+            occlusion_tolerance: 0.1,
+        }
+    }
+}
+
+/// A YOLO-style ONNX detector: input `[N, 3, H, W]` (or `[N, H, W, 3]`) float RGB, each value
+/// `(pixel · pixel_scale − mean) / std` with pixels in 0..1; the frame letterboxed into `H x W` (grey 114/255
+/// borders) when `letterbox`, else stretched. Output `[N, 4 + classes, boxes]` (YOLOv8: centre x, centre y,
+/// width, height in input pixels, then class scores) or `[N, boxes, 5 + classes]` (YOLOv5: the same with an
+/// objectness score before the classes); `layout = "auto"` tells them apart by which axis is longer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OnnxConfig {
+    /// Input `[width, height]` when the model leaves them open (else the model's own; `[0, 0]`: the frame's).
+    pub input_size: [u32; 2],
+    pub pixel_scale: f32,
+    pub mean: [f32; 3],
+    pub std: [f32; 3],
+    pub letterbox: bool,
+    /// `auto`, `yolov8` or `yolov5`.
+    pub layout: String,
+    /// Boxes scoring below this are dropped (class score, times objectness for YOLOv5).
+    pub confidence: f32,
+    /// Non-maximum suppression: a box overlapping a better one by more than this IoU is dropped.
+    pub iou: f32,
+    /// The class indices that are aircraft (empty: every class).
+    pub classes: Vec<usize>,
+}
+
+impl Default for OnnxConfig {
+    fn default() -> Self {
+        Self {
+            input_size: [0, 0],
+            pixel_scale: 1.0,
+            mean: [0.0; 3],
+            std: [1.0; 3],
+            letterbox: true,
+            layout: "auto".into(),
+            confidence: 0.25,
+            iou: 0.45,
+            classes: Vec::new(),
+        }
+    }
+}
+
+/// The detector a run uses, parsed from `perception.detection.detector`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DetectorSpec {
+    Change,
+    EgoMotion,
+    Onnx(std::path::PathBuf),
+    /// A Python callable (only through the Python package).
+    Python,
+}
+
+impl DetectorSpec {
+    pub const NAMES: &'static str = "change, egomotion, onnx:PATH or python";
+
+    /// A short name for run folders and report columns: `change`, `egomotion`, `onnx_<file stem>`, `python`.
+    pub fn short_name(&self) -> String {
+        match self {
+            Self::Change => "change".into(),
+            Self::EgoMotion => "egomotion".into(),
+            Self::Onnx(p) => format!(
+                "onnx_{}",
+                p.file_stem().map_or("model".into(), |s| s.to_string_lossy())
+            ),
+            Self::Python => "python".into(),
+        }
+    }
+}
+
+impl std::str::FromStr for DetectorSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim() {
+            "change" => Ok(Self::Change),
+            "egomotion" => Ok(Self::EgoMotion),
+            "python" => Ok(Self::Python),
+            t => match t.strip_prefix("onnx:") {
+                Some(p) if !p.is_empty() => Ok(Self::Onnx(p.into())),
+                _ => Err(format!(
+                    "unknown detector {t:?}: use {} (e.g. onnx:models/yolo.onnx)",
+                    Self::NAMES
+                )),
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for DetectorSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Change => write!(f, "change"),
+            Self::EgoMotion => write!(f, "egomotion"),
+            Self::Onnx(p) => write!(f, "onnx:{}", p.display()),
+            Self::Python => write!(f, "python"),
+        }
+    }
 }
 
 impl Default for DetectionConfig {
@@ -100,6 +227,9 @@ impl Default for DetectionConfig {
             bearing_sigma_deg: 0.3,
             friend_gate_m: 1.0,
             max_range_m: 60.0,
+            detector: "change".into(),
+            egomotion: EgoMotionConfig::default(),
+            onnx: OnnxConfig::default(),
         }
     }
 }

@@ -1,0 +1,139 @@
+//! The `egomotion` baseline: what a UAV can do with its own frames and no map. Each pixel of the current frame is
+//! carried into the UAV's previous frame through the depth it rendered and the known motion between the two poses
+//! (back-project along the pixel's ray to the distance seen, project into the previous camera; pixels on the sky
+//! are carried by rotation alone); where the colours disagree by more than a threshold, something moved. Two
+//! safeguards against false motion: the best match within one pixel of the warped position is taken (sub-pixel
+//! misregistration and resampling are not motion), and a pixel the previous frame could not see (something nearer
+//! stood in front of that point: a disocclusion, or the old place of a mover) is not compared. A camera's first
+//! frame has nothing to compare with and gives no blobs.
+
+use std::collections::BTreeMap;
+
+use glam::Vec3;
+use splat_render::Camera;
+use swarm::perception::EgoMotionConfig;
+
+use super::{Blob, Detector, DetectorError, FrameInput};
+use crate::detect::blobs;
+
+/// A UAV's previous frame.
+struct Past {
+    camera: Camera,
+    rgb: Vec<Vec3>,
+    distance: Vec<f32>,
+}
+
+pub struct EgoMotionDetector {
+    cfg: EgoMotionConfig,
+    past: BTreeMap<usize, Past>,
+}
+
+impl EgoMotionDetector {
+    pub fn new(cfg: EgoMotionConfig) -> Self {
+        Self {
+            cfg,
+            past: BTreeMap::new(),
+        }
+    }
+}
+
+/// Where pixel `(i, j)` of `cam` (seeing `dist` metres along its ray; 0: sky) lands in `prev`: its pixel
+/// coordinates there and the distance from `prev`'s centre to the point (`f32::INFINITY` for the sky); `None`
+/// when it is behind `prev`.
+fn warp(cam: &Camera, prev: &Camera, i: usize, j: usize, dist: f32) -> Option<(f32, f32, f32)> {
+    let ray_cam = Vec3::new(
+        (i as f32 + 0.5 - cam.cx) / cam.fx,
+        (j as f32 + 0.5 - cam.cy) / cam.fy,
+        1.0,
+    )
+    .normalize();
+    let dir = cam.rot_cw.transpose() * ray_cam;
+    let (q, expected) = if dist > 0.0 {
+        let x = cam.centre() + dir * dist;
+        (prev.to_camera(x), x.distance(prev.centre()))
+    } else {
+        (prev.rot_cw * dir, f32::INFINITY)
+    };
+    if q.z <= 1e-3 {
+        return None;
+    }
+    let (u, v) = prev.project(q);
+    Some((u, v, expected))
+}
+
+/// The changed-pixel mask of `now` against `past`.
+fn motion_mask(
+    cam: &Camera,
+    rgb: &[Vec3],
+    dist: &[f32],
+    past: &Past,
+    cfg: &EgoMotionConfig,
+) -> Vec<bool> {
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let (pw, ph) = (past.camera.width as i64, past.camera.height as i64);
+    let mut mask = vec![false; w * h];
+    for j in 0..h {
+        for i in 0..w {
+            let k = j * w + i;
+            let Some((u, v, expected)) = warp(cam, &past.camera, i, j, dist[k]) else {
+                continue;
+            };
+            let (pi, pj) = (u.floor() as i64, v.floor() as i64);
+            if pi < 0 || pj < 0 || pi >= pw || pj >= ph {
+                continue;
+            }
+            let pk = (pj * pw + pi) as usize;
+            let seen = match past.distance[pk] {
+                d if d > 0.0 => d,
+                _ => f32::INFINITY,
+            };
+            // Something nearer stood in front of this point in the previous frame: it was not visible then.
+            if seen.is_finite() && seen < expected * (1.0 - cfg.occlusion_tolerance) {
+                continue;
+            }
+            let mut best = f32::INFINITY;
+            for dj in -1..=1 {
+                for di in -1..=1 {
+                    let (x, y) = (pi + di, pj + dj);
+                    if x < 0 || y < 0 || x >= pw || y >= ph {
+                        continue;
+                    }
+                    let d = (rgb[k] - past.rgb[(y * pw + x) as usize]).abs().max_element();
+                    best = best.min(d);
+                }
+            }
+            mask[k] = best > cfg.colour_threshold;
+        }
+    }
+    mask
+}
+
+impl Detector for EgoMotionDetector {
+    fn name(&self) -> String {
+        "egomotion".into()
+    }
+
+    fn detect(&mut self, frames: &[FrameInput<'_>]) -> Result<Vec<Vec<Blob>>, DetectorError> {
+        let out = frames
+            .iter()
+            .map(|f| match self.past.get(&f.uav) {
+                Some(p) => {
+                    let mask = motion_mask(f.camera, f.rgb, f.distance, p, &self.cfg);
+                    blobs(&mask, f.camera.width as usize, f.distance)
+                }
+                None => Vec::new(),
+            })
+            .collect();
+        for f in frames {
+            self.past.insert(
+                f.uav,
+                Past {
+                    camera: *f.camera,
+                    rgb: f.rgb.to_vec(),
+                    distance: f.distance.to_vec(),
+                },
+            );
+        }
+        Ok(out)
+    }
+}
