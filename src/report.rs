@@ -222,6 +222,54 @@ pub fn html(report: &Value, site: &Path, gt_run: &Path, camera_run: &Path) -> Re
         ],
         &detection_rows(d),
     ));
+    if let Some(rows) = d["by_detector"].as_array().filter(|r| r.len() > 1) {
+        s.push_str(
+            "<h3>By detector</h3>\n<p><code>change</code> differences each frame against the empty site rendered \
+             from the same pose, a background the simulator knows exactly and a real UAV never has: an upper bound. \
+             <code>egomotion</code> compares with the UAV's own previous frame warped by its known motion and depth \
+             (no map); <code>onnx:</code> is a user's model. Recall and precision by distance band (0-10 / 10-20 / \
+             20-40 / 40+ m).</p>\n",
+        );
+        let band = |r: &Value, k: &str| -> String {
+            r["by_distance"]
+                .as_array()
+                .map(|bs| {
+                    bs.iter()
+                        .map(|b| cell(&b[k]))
+                        .collect::<Vec<_>>()
+                        .join(" / ")
+                })
+                .unwrap_or_default()
+        };
+        let rows: Vec<Vec<String>> = rows
+            .iter()
+            .map(|r| {
+                vec![
+                    esc(r["detector"].as_str().unwrap_or("")),
+                    esc(r["conditions"].as_str().unwrap_or("")),
+                    cell(&r["precision"]),
+                    cell(&r["recall"]),
+                    band(r, "precision"),
+                    band(r, "recall"),
+                    cell(&r["range_error_m"]),
+                    cell(&r["frames_per_second"]),
+                ]
+            })
+            .collect();
+        s.push_str(&table(
+            &[
+                "detector",
+                "condition",
+                "precision",
+                "recall",
+                "precision by distance",
+                "recall by distance",
+                "range error (m)",
+                "frames/s",
+            ],
+            &rows,
+        ));
+    }
     if let Some(m) = d["by_condition"].as_object() {
         s.push_str("<h3>By condition</h3>\n");
         let rows: Vec<Vec<String>> = m

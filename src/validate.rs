@@ -41,6 +41,12 @@ pub struct Args {
     /// on a CPU adapter such as lavapipe or without one), gpu, cpu.
     #[arg(long, default_value_t = splat_render::RendererKind::Auto)]
     pub renderer: splat_render::RendererKind,
+    /// Detectors for the camera runs, comma-separated (each condition is flown with each): change (against the
+    /// empty-site render: an oracle upper bound), egomotion (no map), onnx:PATH (your model). The first is the
+    /// main one (`camera_<condition>`); the others' runs are `camera_<condition>_<detector>`, and the report
+    /// compares them.
+    #[arg(long, value_delimiter = ',', default_value = "change,egomotion")]
+    pub detectors: Vec<String>,
     /// Fly every run for N seeds (from --seed on): the report gives each metric's mean, spread and 95 % interval
     /// and each check's pass rate (a check passes when at least its `rate` of the seeds pass, 95 % by default).
     #[arg(long, default_value_t = 1)]
@@ -71,6 +77,8 @@ struct RunSpec {
     name: String,
     perception: PerceptionMode,
     conditions: Option<String>,
+    /// The camera runs' detector (`perception.detection.detector`).
+    detector: Option<String>,
     channel: Option<ChannelArg>,
     record: bool,
 }
@@ -167,6 +175,27 @@ fn check_args(a: &Args) -> Result<verdict::Checks> {
             );
         }
     }
+    if a.detectors.is_empty() {
+        bail!("--detectors is empty: name at least one of change, egomotion, onnx:PATH");
+    }
+    let mut names = std::collections::BTreeSet::new();
+    for d in &a.detectors {
+        let spec: swarm::perception::DetectorSpec =
+            d.parse().map_err(|e| anyhow::anyhow!("--detectors: {e}"))?;
+        match &spec {
+            swarm::perception::DetectorSpec::Python => bail!(
+                "--detectors python: a Python detector is a callable given to the package's simulate(detector=...)"
+            ),
+            swarm::perception::DetectorSpec::Onnx(p) if !p.is_file() => bail!(
+                "--detectors {d}: no model file {}; export your detector to ONNX (e.g. `yolo export format=onnx`)",
+                p.display()
+            ),
+            _ => {}
+        }
+        if !names.insert(spec.short_name()) {
+            bail!("--detectors names {} twice", spec.short_name());
+        }
+    }
     if let Some(size) = &a.camera_size {
         crate::simulate::parse_camera_size(size)?;
     }
@@ -193,6 +222,21 @@ fn check_args(a: &Args) -> Result<verdict::Checks> {
         .with_context(|| format!("the acceptance checks of {where_}"))
 }
 
+/// A camera run's name: `camera_<condition>` for the main detector, `camera_<condition>_<detector>` for the others.
+fn camera_run_name(condition: &str, detector: &str, main: bool) -> String {
+    if main {
+        return format!("camera_{condition}");
+    }
+    let short = detector
+        .parse::<swarm::perception::DetectorSpec>()
+        .map_or_else(|_| detector.to_string(), |s| s.short_name());
+    format!("camera_{condition}_{short}")
+}
+
+fn cell_str(v: &Value) -> String {
+    v.as_str().map_or_else(|| v.to_string(), str::to_string)
+}
+
 /// The folder of one seed of a run: `runs/<name>` with one seed, `runs/<name>/seed_<s>` with several.
 fn seed_dir(runs: &Path, name: &str, seed: u64, several: bool) -> PathBuf {
     if several {
@@ -216,22 +260,27 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         name: "ground_truth".into(),
         perception: PerceptionMode::GroundTruth,
         conditions: None,
+        detector: None,
         channel: None,
         record: false,
     }];
-    for (k, c) in a.conditions.iter().enumerate() {
-        specs.push(RunSpec {
-            name: format!("camera_{c}"),
-            perception: PerceptionMode::Camera,
-            conditions: Some(c.clone()),
-            channel: None,
-            record: a.record_frames && k == 0,
-        });
+    for (j, d) in a.detectors.iter().enumerate() {
+        for (k, c) in a.conditions.iter().enumerate() {
+            specs.push(RunSpec {
+                name: camera_run_name(c, d, j == 0),
+                perception: PerceptionMode::Camera,
+                conditions: Some(c.clone()),
+                detector: Some(d.clone()),
+                channel: None,
+                record: a.record_frames && k == 0 && j == 0,
+            });
+        }
     }
     specs.push(RunSpec {
         name: "ground_truth_realistic_channel".into(),
         perception: PerceptionMode::GroundTruth,
         conditions: None,
+        detector: None,
         channel: Some(ChannelArg::Realistic),
         record: false,
     });
@@ -259,6 +308,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
                 camera_size: a.camera_size.clone().filter(|_| camera),
                 perception_hz: a.perception_hz.filter(|_| camera),
                 renderer: a.renderer,
+                detector: s.detector.clone(),
                 ..crate::simulate::Args::defaults(&a.scenario, Some(site.clone()), dir.clone())
             };
             let key = crate::simulate::run_key(&sim, crate::simulate::resolve(&sim)?.as_ref())?;
@@ -304,6 +354,31 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         .get("detection")
         .cloned()
         .unwrap_or(Value::Null);
+    // Each detector's detection quality in each condition (first seed), the main detector first.
+    let by_detector: Vec<Value> = a
+        .detectors
+        .iter()
+        .enumerate()
+        .flat_map(|(j, d)| {
+            let get = &get;
+            a.conditions.iter().map(move |c| {
+                let m = get(&camera_run_name(c, d, j == 0))
+                    .get("detection")
+                    .cloned()
+                    .unwrap_or(Value::Null);
+                json!({
+                    "detector": d,
+                    "run": camera_run_name(c, d, j == 0),
+                    "conditions": c,
+                    "precision": m.get("precision"),
+                    "recall": m.get("recall"),
+                    "range_error_m": m.get("range_error_m"),
+                    "by_distance": m.get("by_distance"),
+                    "frames_per_second": m.get("frames_per_second"),
+                })
+            })
+        })
+        .collect();
     let seconds_obj: serde_json::Map<String, Value> =
         seconds.iter().map(|(k, v)| (k.clone(), json!(v))).collect();
     let scenario = swarm::load(&a.scenario, None)?;
@@ -333,6 +408,8 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
             "range_error_m": main.get("range_error_m"),
             "by_distance": main.get("by_distance"),
             "by_condition": by_condition,
+            "detector": a.detectors[0],
+            "by_detector": by_detector,
         },
         "runs": specs.iter().map(|s| (s.name.clone(), json!(runs.join(&s.name)))).collect::<serde_json::Map<_, _>>(),
         "reused": reused,
@@ -357,12 +434,30 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
     }
     let f = |v: &Value| v.as_f64().map_or("-".to_string(), |x| format!("{x:.2}"));
     println!(
-        "\nvalidate: detection ({}) precision {} recall {} range error {} m",
+        "\nvalidate: detection ({}, {}) precision {} recall {} range error {} m",
         a.conditions[0],
+        a.detectors[0],
         f(&report["detection"]["precision"]),
         f(&report["detection"]["recall"]),
         f(&report["detection"]["range_error_m"]),
     );
+    if a.detectors.len() > 1 {
+        println!(
+            "\n{:<24} {:<8} {:>9} {:>7} {:>11} {:>9}",
+            "detector", "cond.", "precision", "recall", "range err m", "frames/s"
+        );
+        for r in &by_detector {
+            println!(
+                "{:<24} {:<8} {:>9} {:>7} {:>11} {:>9}",
+                cell_str(&r["detector"]),
+                cell_str(&r["conditions"]),
+                f(&r["precision"]),
+                f(&r["recall"]),
+                f(&r["range_error_m"]),
+                f(&r["frames_per_second"]),
+            );
+        }
+    }
     println!("\n{}", verdict.table());
     println!("  report  {}", html_path.display());
     println!("  json    {}", json_path.display());

@@ -78,10 +78,7 @@ pub struct CameraSensor {
 }
 
 impl CameraSensor {
-    pub fn new(
-        splats: &gaussians::Gaussians,
-        opts: SensorOptions,
-    ) -> Result<Self, SensorError> {
+    pub fn new(splats: &gaussians::Gaussians, opts: SensorOptions) -> Result<Self, SensorError> {
         let cam = &opts.perception.camera;
         let detector = match opts.detector {
             Some(d) => d,

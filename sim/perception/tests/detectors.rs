@@ -18,7 +18,13 @@ fn write(dir: &tempfile::TempDir, name: &str, bytes: &[u8]) -> std::path::PathBu
 }
 
 fn front_cam(w: u32, h: u32) -> Camera {
-    Camera::look_at(Vec3::ZERO, Vec3::X, Vec3::Z, Intrinsics::from_fov(w, h, 90.0)).expect("camera")
+    Camera::look_at(
+        Vec3::ZERO,
+        Vec3::X,
+        Vec3::Z,
+        Intrinsics::from_fov(w, h, 90.0),
+    )
+    .expect("camera")
 }
 
 /// A grey frame with foe-coloured squares `(x0, y0, size)`.
@@ -44,7 +50,9 @@ fn run_boxes(det: &mut OnnxDetector, cam: &Camera, rgb: &[Vec3]) -> Vec<PixelBox
         distance: &dist,
         prior: None,
     };
-    det.boxes(std::slice::from_ref(&f)).expect("inference").remove(0)
+    det.boxes(std::slice::from_ref(&f))
+        .expect("inference")
+        .remove(0)
 }
 
 #[test]
@@ -61,7 +69,10 @@ fn the_colour_model_finds_its_squares_and_nms_merges_neighbouring_cells() {
     let mut det = OnnxDetector::load_for(&path, &merged, None).expect("loads");
     let boxes = run_boxes(&mut det, &cam, &rgb);
     assert_eq!(boxes.len(), 2, "{boxes:?}");
-    for (sq, b) in [(10.0f32, 10.0f32), (44.0, 28.0)].iter().zip(&boxes_sorted(&boxes)) {
+    for (sq, b) in [(10.0f32, 10.0f32), (44.0, 28.0)]
+        .iter()
+        .zip(&boxes_sorted(&boxes))
+    {
         let c = (0.5 * (b.x0 + b.x1), 0.5 * (b.y0 + b.y1));
         assert!(
             (c.0 - sq.0).abs() <= 2.0 && (c.1 - sq.1).abs() <= 2.0,
@@ -70,8 +81,15 @@ fn the_colour_model_finds_its_squares_and_nms_merges_neighbouring_cells() {
         assert!((b.score - 1.0).abs() < 1e-5);
     }
     // Without merging, the straddling square is seen by each of its four cells.
-    let mut all = OnnxDetector::load_for(&path, &OnnxConfig { iou: 0.9, ..Default::default() }, None)
-        .expect("loads");
+    let mut all = OnnxDetector::load_for(
+        &path,
+        &OnnxConfig {
+            iou: 0.9,
+            ..Default::default()
+        },
+        None,
+    )
+    .expect("loads");
     assert_eq!(run_boxes(&mut all, &cam, &rgb).len(), 5);
     // Nothing of the colour: nothing found.
     assert!(run_boxes(&mut det, &cam, &frame_with(64, 48, &[])).is_empty());
@@ -99,7 +117,10 @@ fn frames_of_another_size_are_letterboxed_and_boxes_come_back_in_frame_pixels() 
         let mut det = OnnxDetector::load_for(&path, &cfg, None).expect("loads");
         let boxes = run_boxes(&mut det, &cam, &rgb);
         assert_eq!(boxes.len(), 1, "letterbox {letterbox}: {boxes:?}");
-        let c = (0.5 * (boxes[0].x0 + boxes[0].x1), 0.5 * (boxes[0].y0 + boxes[0].y1));
+        let c = (
+            0.5 * (boxes[0].x0 + boxes[0].x1),
+            0.5 * (boxes[0].y0 + boxes[0].y1),
+        );
         // Within a cell (4 input px = 5.3 frame px) of the square's centre (24, 34).
         assert!(
             (c.0 - 24.0).abs() <= 5.4 && (c.1 - 34.0).abs() <= 5.4,
@@ -119,7 +140,10 @@ fn fixed_output_model(dims: &[i64], values: Vec<f32>) -> Vec<u8> {
             "ReduceMax",
             &["images"],
             "m",
-            vec![("axes", Attr::Ints(vec![0, 1, 2, 3])), ("keepdims", Attr::Int(0))],
+            vec![
+                ("axes", Attr::Ints(vec![0, 1, 2, 3])),
+                ("keepdims", Attr::Int(0)),
+            ],
         )
         .node("Mul", &["m", "zero"], "z", vec![])
         .node("Add", &["fixed", "z"], "out", vec![]);
@@ -150,7 +174,10 @@ fn yolov5_outputs_are_decoded_with_objectness_classes_and_nms() {
     assert_eq!(boxes.len(), 2, "{boxes:?}");
     assert_eq!((boxes[0].class, boxes[1].class), (1, 0));
     assert!((boxes[0].score - 0.72).abs() < 1e-5 && (boxes[1].score - 0.45).abs() < 1e-5);
-    assert_eq!((boxes[0].x0, boxes[0].y0, boxes[0].x1, boxes[0].y1), (2.0, 2.0, 6.0, 6.0));
+    assert_eq!(
+        (boxes[0].x0, boxes[0].y0, boxes[0].x1, boxes[0].y1),
+        (2.0, 2.0, 6.0, 6.0)
+    );
     // Only class 0 counts as an aircraft.
     let mut only0 = OnnxDetector::load_for(
         &path,
@@ -176,24 +203,39 @@ fn models_the_decoder_cannot_read_are_refused_with_the_file_and_shapes() {
     };
     let junk = write(&dir, "junk.onnx", b"not a model at all");
     let m = msg(&junk);
-    assert!(m.contains("junk.onnx") && m.contains("does not load"), "{m}");
+    assert!(
+        m.contains("junk.onnx") && m.contains("does not load"),
+        "{m}"
+    );
     let missing = dir.path().join("missing.onnx");
     assert!(msg(&missing).contains("no such file"));
     // Rank-3 input.
     let mut b = Builder::default();
-    b.input("x", &[3, 16, 16]).output("y", &[3, 16, 16]).node("Relu", &["x"], "y", vec![]);
+    b.input("x", &[3, 16, 16])
+        .output("y", &[3, 16, 16])
+        .node("Relu", &["x"], "y", vec![]);
     let rank3 = write(&dir, "rank3.onnx", &b.encode());
     let m = msg(&rank3);
-    assert!(m.contains("rank3.onnx") && m.contains("[3, 16, 16]") && m.contains("[N, 3, H, W]"), "{m}");
+    assert!(
+        m.contains("rank3.onnx") && m.contains("[3, 16, 16]") && m.contains("[N, 3, H, W]"),
+        "{m}"
+    );
     // An image-shaped output is no box list.
     let mut b = Builder::default();
-    b.input("x", &[1, 3, 16, 16]).output("y", &[1, 3, 16, 16]).node("Relu", &["x"], "y", vec![]);
+    b.input("x", &[1, 3, 16, 16])
+        .output("y", &[1, 3, 16, 16])
+        .node("Relu", &["x"], "y", vec![]);
     let image_out = write(&dir, "image_out.onnx", &b.encode());
     let m = msg(&image_out);
-    assert!(m.contains("image_out.onnx") && m.contains("[1, 3, 16, 16]") && m.contains("YOLOv8"), "{m}");
+    assert!(
+        m.contains("image_out.onnx") && m.contains("[1, 3, 16, 16]") && m.contains("YOLOv8"),
+        "{m}"
+    );
     // An open input size without input_size.
     let mut b = Builder::default();
-    b.input("x", &[1, 3, -1, -1]).output("y", &[1, 3, -1, -1]).node("Relu", &["x"], "y", vec![]);
+    b.input("x", &[1, 3, -1, -1])
+        .output("y", &[1, 3, -1, -1])
+        .node("Relu", &["x"], "y", vec![]);
     let open = write(&dir, "open.onnx", &b.encode());
     assert!(msg(&open).contains("input_size"), "{}", msg(&open));
 }
@@ -217,7 +259,9 @@ fn render_analytic(cam: &Camera, sphere: Option<(Vec3, f32)>) -> (Vec<Vec3>, Vec
             if d.z < -1e-4 {
                 let t = -c.z / d.z;
                 let p = c + d * t;
-                let tex = 0.45 + 0.2 * (0.7 * p.x).sin() * (0.9 * p.y).cos() + 0.1 * (0.23 * p.x + 0.31 * p.y).sin();
+                let tex = 0.45
+                    + 0.2 * (0.7 * p.x).sin() * (0.9 * p.y).cos()
+                    + 0.1 * (0.23 * p.x + 0.31 * p.y).sin();
                 rgb[k] = Vec3::new(tex, 0.8 * tex + 0.1, 0.5 * tex + 0.15);
                 dist[k] = t;
             }
@@ -240,14 +284,21 @@ fn render_analytic(cam: &Camera, sphere: Option<(Vec3, f32)>) -> (Vec<Vec3>, Vec
 
 fn flying_cam(centre: Vec3, yaw: f32) -> Camera {
     let fwd = Vec3::new(yaw.cos(), yaw.sin(), -0.35).normalize();
-    Camera::look_at(centre, centre + fwd, Vec3::Z, Intrinsics::from_fov(160, 90, 90.0)).expect("camera")
+    Camera::look_at(
+        centre,
+        centre + fwd,
+        Vec3::Z,
+        Intrinsics::from_fov(160, 90, 90.0),
+    )
+    .expect("camera")
 }
 
 fn egomotion_blobs(
     cams: [Camera; 2],
     spheres: [Option<(Vec3, f32)>; 2],
 ) -> Vec<perception::detect::Blob> {
-    let mut det = perception::detector::egomotion::EgoMotionDetector::new(EgoMotionConfig::default());
+    let mut det =
+        perception::detector::egomotion::EgoMotionDetector::new(EgoMotionConfig::default(), 0.2);
     let mut last = Vec::new();
     for (k, (cam, s)) in cams.iter().zip(spheres).enumerate() {
         let (rgb, dist) = render_analytic(cam, s);
@@ -259,7 +310,10 @@ fn egomotion_blobs(
             distance: &dist,
             prior: None,
         };
-        last = det.detect(std::slice::from_ref(&f)).expect("detect").remove(0);
+        last = det
+            .detect(std::slice::from_ref(&f))
+            .expect("detect")
+            .remove(0);
         if k == 0 {
             assert!(last.is_empty(), "a first frame has nothing to compare with");
         }
@@ -275,9 +329,12 @@ fn egomotion_finds_a_mover_from_a_moving_camera_and_nothing_in_a_static_scene() 
         flying_cam(Vec3::new(6.0, 0.5, 15.0), 4f32.to_radians()),
     ];
     let now = Vec3::new(30.0, 2.0, 10.0);
-    // What the sightings keep (DetectionConfig's defaults: 2 px or more, within 60 m); beyond that the
-    // ground's texture is finer than a pixel and aliases differently from each pose.
-    let kept = |b: &perception::detect::Blob| b.pixels >= 2 && b.range > 0.0 && b.range <= 60.0;
+    // What the sightings keep (DetectionConfig's defaults: 2 px to a fifth of the frame, within 60 m); beyond
+    // 60 m the ground's texture is finer than a pixel and aliases differently from each pose, and a false change
+    // on the ground grows over the ground into a region no target is.
+    let kept = |b: &perception::detect::Blob| {
+        b.pixels >= 2 && b.pixels as f32 <= 0.2 * 160.0 * 90.0 && b.range > 0.0 && b.range <= 60.0
+    };
     let static_scene = egomotion_blobs(cams, [None, None]);
     let noise: usize = static_scene.iter().map(|b| b.pixels).sum();
     assert!(
@@ -285,11 +342,24 @@ fn egomotion_finds_a_mover_from_a_moving_camera_and_nothing_in_a_static_scene() 
         "the static ground moved: {static_scene:?}"
     );
     let parked = egomotion_blobs(cams, [Some((now, 0.6)), Some((now, 0.6))]);
-    assert!(!parked.iter().any(kept), "a body that stays put: {parked:?}");
+    assert!(
+        !parked.iter().any(kept),
+        "a body that stays put: {parked:?}"
+    );
     // The mover came 8 m closer along the ground between the frames.
-    let moving = egomotion_blobs(cams, [Some((now + Vec3::new(8.0, -3.0, 0.0), 0.6)), Some((now, 0.6))]);
+    let moving = egomotion_blobs(
+        cams,
+        [
+            Some((now + Vec3::new(8.0, -3.0, 0.0), 0.6)),
+            Some((now, 0.6)),
+        ],
+    );
     let big: Vec<_> = moving.iter().filter(|b| kept(b)).collect();
-    assert_eq!(big.len(), 1, "one mover, its old place not a second one: {moving:?} (static noise {noise} px)");
+    assert_eq!(
+        big.len(),
+        1,
+        "one mover, its old place not a second one: {moving:?} (static noise {noise} px)"
+    );
     let (u, v) = cams[1].project(cams[1].to_camera(now));
     let b = big[0];
     assert!(

@@ -887,6 +887,25 @@ impl SimConfig {
                 "> 0",
             )?;
         }
+        check(
+            "perception.detection.egomotion.grow_tolerance",
+            em.grow_tolerance as f64,
+            (0.0..1.0).contains(&em.grow_tolerance),
+            "0 <= tolerance < 1 (0: no growing)",
+        )?;
+        check(
+            "perception.detection.egomotion.min_seed_fraction",
+            em.min_seed_fraction as f64,
+            (0.0..=1.0).contains(&em.min_seed_fraction),
+            "0..=1",
+        )?;
+        if !["colour", "depth", "either", "both"].contains(&em.cue.as_str()) {
+            return Err(SimError::OutOfRange {
+                field: "perception.detection.egomotion.cue".into(),
+                value: format!("{:?}", em.cue),
+                allowed: "colour, depth, either or both".into(),
+            });
+        }
         if !["auto", "yolov8", "yolov5"].contains(&ox.layout.as_str()) {
             return Err(SimError::OutOfRange {
                 field: "perception.detection.onnx.layout".into(),

@@ -107,15 +107,30 @@ pub struct DetectionConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct EgoMotionConfig {
     pub colour_threshold: f32,
-    /// Relative depth difference beyond which the previous frame saw something else in front (0..1).
+    /// Relative depth difference beyond which the previous frame saw something else in front (0..1), or saw
+    /// through the point to something farther (the point is new: something moved there).
     pub occlusion_tolerance: f32,
+    /// What counts as motion: `colour` (the colours disagree), `depth` (the previous frame saw through the point),
+    /// `either`, or `both`; judged against every pixel within one pixel of the warped position.
+    pub cue: String,
+    /// Changed pixels grow into their neighbours whose distance differs by less than this fraction (one surface:
+    /// the rest of a mover whose colour did not change, since only its leading edge covers new background; on
+    /// the continuous ground a false change floods into a region too large to be a target and is dropped). 0: no
+    /// growing.
+    pub grow_tolerance: f32,
+    /// A grown region whose changed pixels are fewer than this fraction of it is dropped (a few false changes
+    /// spreading over a patch of the scene; a mover's leading edge is a good part of it).
+    pub min_seed_fraction: f32,
 }
 
 impl Default for EgoMotionConfig {
     fn default() -> Self {
         Self {
-            colour_threshold: 0.15,
+            colour_threshold: 0.2,
             occlusion_tolerance: 0.1,
+            cue: "colour".into(),
+            grow_tolerance: 0.03,
+            min_seed_fraction: 0.15,
         }
     }
 }
@@ -180,7 +195,8 @@ impl DetectorSpec {
             Self::EgoMotion => "egomotion".into(),
             Self::Onnx(p) => format!(
                 "onnx_{}",
-                p.file_stem().map_or("model".into(), |s| s.to_string_lossy())
+                p.file_stem()
+                    .map_or("model".into(), |s| s.to_string_lossy())
             ),
             Self::Python => "python".into(),
         }

@@ -79,8 +79,14 @@ pub fn nms(mut boxes: Vec<PixelBox>, iou: f32) -> Vec<PixelBox> {
 /// `None` when the box is outside the image.
 pub fn blob_of_box(b: &PixelBox, width: u32, height: u32, distance: &[f32]) -> Option<Blob> {
     let c = b.clipped(width, height)?;
-    let (i0, i1) = (c.x0.floor() as usize, (c.x1.ceil() as usize).min(width as usize));
-    let (j0, j1) = (c.y0.floor() as usize, (c.y1.ceil() as usize).min(height as usize));
+    let (i0, i1) = (
+        c.x0.floor() as usize,
+        (c.x1.ceil() as usize).min(width as usize),
+    );
+    let (j0, j1) = (
+        c.y0.floor() as usize,
+        (c.y1.ceil() as usize).min(height as usize),
+    );
     let mut ds: Vec<f32> = (j0..j1)
         .flat_map(|j| (i0..i1).map(move |i| j * width as usize + i))
         .map(|k| distance[k])
@@ -129,7 +135,17 @@ mod tests {
         let kept = nms(boxes, 0.45);
         let scores: Vec<f32> = kept.iter().map(|b| b.score).collect();
         assert_eq!(scores, vec![0.9, 0.5, 0.3]);
-        assert_eq!(nms(vec![bx(0.0, 0.0, 10.0, 10.0, 0.6, 0), bx(1.0, 1.0, 11.0, 11.0, 0.9, 0)], 0.7).len(), 2);
+        assert_eq!(
+            nms(
+                vec![
+                    bx(0.0, 0.0, 10.0, 10.0, 0.6, 0),
+                    bx(1.0, 1.0, 11.0, 11.0, 0.9, 0)
+                ],
+                0.7
+            )
+            .len(),
+            2
+        );
     }
 
     #[test]

@@ -14,7 +14,25 @@ use splat_render::Camera;
 use swarm::perception::EgoMotionConfig;
 
 use super::{Blob, Detector, DetectorError, FrameInput};
-use crate::detect::blobs;
+
+#[derive(Clone, Copy)]
+enum Cue {
+    Colour,
+    Depth,
+    Either,
+    Both,
+}
+
+impl Cue {
+    fn of(s: &str) -> Self {
+        match s {
+            "colour" => Self::Colour,
+            "depth" => Self::Depth,
+            "both" => Self::Both,
+            _ => Self::Either,
+        }
+    }
+}
 
 /// A UAV's previous frame.
 struct Past {
@@ -25,13 +43,16 @@ struct Past {
 
 pub struct EgoMotionDetector {
     cfg: EgoMotionConfig,
+    /// Regions larger than this fraction of the frame are scene, not targets (`detection.max_fraction`).
+    max_fraction: f32,
     past: BTreeMap<usize, Past>,
 }
 
 impl EgoMotionDetector {
-    pub fn new(cfg: EgoMotionConfig) -> Self {
+    pub fn new(cfg: EgoMotionConfig, max_fraction: f32) -> Self {
         Self {
             cfg,
+            max_fraction,
             past: BTreeMap::new(),
         }
     }
@@ -71,6 +92,7 @@ fn motion_mask(
 ) -> Vec<bool> {
     let (w, h) = (cam.width as usize, cam.height as usize);
     let (pw, ph) = (past.camera.width as i64, past.camera.height as i64);
+    let cue = Cue::of(&cfg.cue);
     let mut mask = vec![false; w * h];
     for j in 0..h {
         for i in 0..w {
@@ -82,30 +104,116 @@ fn motion_mask(
             if pi < 0 || pj < 0 || pi >= pw || pj >= ph {
                 continue;
             }
-            let pk = (pj * pw + pi) as usize;
-            let seen = match past.distance[pk] {
+            let seen_at = |k: usize| match past.distance[k] {
                 d if d > 0.0 => d,
                 _ => f32::INFINITY,
             };
+            let seen = seen_at((pj * pw + pi) as usize);
+            let tol = cfg.occlusion_tolerance;
             // Something nearer stood in front of this point in the previous frame: it was not visible then.
-            if seen.is_finite() && seen < expected * (1.0 - cfg.occlusion_tolerance) {
+            if seen.is_finite() && seen < expected * (1.0 - tol) {
                 continue;
             }
-            let mut best = f32::INFINITY;
+            // Motion only where no pixel near the warped position explains this one.
+            let mut explained = false;
             for dj in -1..=1 {
                 for di in -1..=1 {
                     let (x, y) = (pi + di, pj + dj);
                     if x < 0 || y < 0 || x >= pw || y >= ph {
                         continue;
                     }
-                    let d = (rgb[k] - past.rgb[(y * pw + x) as usize]).abs().max_element();
-                    best = best.min(d);
+                    let n = (y * pw + x) as usize;
+                    let colour = (rgb[k] - past.rgb[n]).abs().max_element() > cfg.colour_threshold;
+                    // Seen through: the previous frame looked past this point at something farther.
+                    let through = expected.is_finite() && seen_at(n) > expected * (1.0 + tol);
+                    let moved = match cue {
+                        Cue::Colour => colour,
+                        Cue::Depth => through,
+                        Cue::Either => colour || through,
+                        Cue::Both => colour && through,
+                    };
+                    if !moved {
+                        explained = true;
+                    }
                 }
             }
-            mask[k] = best > cfg.colour_threshold;
+            mask[k] = !explained;
         }
     }
     mask
+}
+
+/// The blobs of a changed-pixel `mask` (row-major, `width` wide), on surfaces: changed pixels join a region, and
+/// the region grows into its 4-neighbours, only across a distance step under `tol` of the pixel it grows from
+/// (so a mover is not joined to the ground behind it, and its parts whose colour did not change, since only its
+/// leading edge covers new background, join it); the sky joins only the sky. A region over `cap` pixels is a
+/// surface of the scene, not a target (a false change spreading over the continuous ground), and is dropped.
+/// Centroids and median distances as [`crate::detect::blobs`]; order by first pixel.
+fn regions(
+    mask: &[bool],
+    width: usize,
+    dist: &[f32],
+    tol: f32,
+    cap: usize,
+    min_seed_fraction: f32,
+) -> Vec<Blob> {
+    let height = mask.len() / width.max(1);
+    let mut seen = vec![false; mask.len()];
+    let mut stack = Vec::new();
+    let mut out = Vec::new();
+    for start in 0..mask.len() {
+        if !mask[start] || seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        stack.push(start);
+        let (mut n, mut sx, mut sy, mut seeds) = (0usize, 0f64, 0f64, 0usize);
+        let mut ds = Vec::new();
+        while let Some(k) = stack.pop() {
+            let (x, y, d) = (k % width, k / width, dist[k]);
+            n += 1;
+            seeds += mask[k] as usize;
+            sx += x as f64 + 0.5;
+            sy += y as f64 + 0.5;
+            if d > 0.0 {
+                ds.push(d);
+            }
+            let mut visit = |m: usize| {
+                let dm = dist[m];
+                let joins = if d > 0.0 {
+                    dm > 0.0 && ((dm - d).abs() < tol * d || (tol <= 0.0 && mask[m]))
+                } else {
+                    dm <= 0.0 && mask[m]
+                };
+                if !seen[m] && joins {
+                    seen[m] = true;
+                    stack.push(m);
+                }
+            };
+            if x > 0 {
+                visit(k - 1);
+            }
+            if x + 1 < width {
+                visit(k + 1);
+            }
+            if y > 0 {
+                visit(k - width);
+            }
+            if y + 1 < height {
+                visit(k + width);
+            }
+        }
+        if n > cap || (seeds as f32) < min_seed_fraction * n as f32 {
+            continue;
+        }
+        ds.sort_by(f32::total_cmp);
+        out.push(Blob {
+            pixels: n,
+            centroid: ((sx / n as f64) as f32, (sy / n as f64) as f32),
+            range: ds.get(ds.len() / 2).copied().unwrap_or(0.0),
+        });
+    }
+    out
 }
 
 impl Detector for EgoMotionDetector {
@@ -119,7 +227,15 @@ impl Detector for EgoMotionDetector {
             .map(|f| match self.past.get(&f.uav) {
                 Some(p) => {
                     let mask = motion_mask(f.camera, f.rgb, f.distance, p, &self.cfg);
-                    blobs(&mask, f.camera.width as usize, f.distance)
+                    let cap = (self.max_fraction * f.rgb.len() as f32) as usize;
+                    regions(
+                        &mask,
+                        f.camera.width as usize,
+                        f.distance,
+                        self.cfg.grow_tolerance,
+                        cap,
+                        self.cfg.min_seed_fraction,
+                    )
                 }
                 None => Vec::new(),
             })

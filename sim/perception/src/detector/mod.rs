@@ -70,8 +70,13 @@ pub fn build(cfg: &DetectionConfig, frame: (u32, u32)) -> Result<Box<dyn Detecto
     let spec: DetectorSpec = cfg.detector.parse().map_err(DetectorError::Config)?;
     Ok(match spec {
         DetectorSpec::Change => Box::new(change::ChangeDetector::new(cfg.colour_threshold)),
-        DetectorSpec::EgoMotion => Box::new(egomotion::EgoMotionDetector::new(cfg.egomotion.clone())),
-        DetectorSpec::Onnx(path) => Box::new(onnx::OnnxDetector::load_for(&path, &cfg.onnx, Some(frame))?),
+        DetectorSpec::EgoMotion => Box::new(egomotion::EgoMotionDetector::new(
+            cfg.egomotion.clone(),
+            cfg.max_fraction,
+        )),
+        DetectorSpec::Onnx(path) => {
+            Box::new(onnx::OnnxDetector::load_for(&path, &cfg.onnx, Some(frame))?)
+        }
         DetectorSpec::Python => {
             return Err(DetectorError::Config(
                 "detector \"python\" is a callable given to the Python package's simulate(detector=...); \

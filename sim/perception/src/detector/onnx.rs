@@ -86,14 +86,22 @@ impl OnnxDetector {
         let dims: Vec<Option<usize>> = fact
             .shape
             .dims()
-            .map(|d| d.concretize().and_then(|d| d.as_i64()).and_then(|d| usize::try_from(d).ok()))
+            .map(|d| {
+                d.concretize()
+                    .and_then(|d| d.as_i64())
+                    .and_then(|d| usize::try_from(d).ok())
+            })
             .collect();
         let expected = "expected [N, 3, H, W] or [N, H, W, 3] (RGB)";
         if fact.shape.is_open() || dims.len() != 4 {
             return Err(err(format!(
                 "input has shape {} (rank {}); {expected}",
                 shape_text(&dims),
-                if fact.shape.is_open() { "unknown".into() } else { dims.len().to_string() }
+                if fact.shape.is_open() {
+                    "unknown".into()
+                } else {
+                    dims.len().to_string()
+                }
             )));
         }
         let input = match (dims[1], dims[3]) {
@@ -174,7 +182,9 @@ impl OnnxDetector {
         });
         match layout {
             OutputLayout::YoloV8 if a < 5 => Err(bad("fewer than 4 box values + 1 class")),
-            OutputLayout::YoloV5 if b < 6 => Err(bad("fewer than 4 box values + objectness + 1 class")),
+            OutputLayout::YoloV5 if b < 6 => {
+                Err(bad("fewer than 4 box values + objectness + 1 class"))
+            }
             l => Ok(l),
         }
     }
@@ -210,7 +220,8 @@ impl OnnxDetector {
             InputLayout::Nchw => vec![batch, 3, h, w],
             InputLayout::Nhwc => vec![batch, h, w, 3],
         };
-        let input = Tensor::from_shape(&shape, data).map_err(|e| self.model_error(e.to_string()))?;
+        let input =
+            Tensor::from_shape(&shape, data).map_err(|e| self.model_error(e.to_string()))?;
         let plan = self.plan(batch)?;
         let out = plan
             .run(tvec!(input.into()))
@@ -334,7 +345,10 @@ impl OnnxDetector {
 
     /// Every frame's boxes (frame pixels), the frames run in batches of the model's batch size (all at once when
     /// the model leaves it open).
-    pub fn boxes(&mut self, frames: &[FrameInput<'_>]) -> Result<Vec<Vec<PixelBox>>, DetectorError> {
+    pub fn boxes(
+        &mut self,
+        frames: &[FrameInput<'_>],
+    ) -> Result<Vec<Vec<PixelBox>>, DetectorError> {
         let chunk = self.fixed_batch.unwrap_or(frames.len().max(1));
         let mut all = Vec::with_capacity(frames.len());
         for group in frames.chunks(chunk) {

@@ -199,6 +199,11 @@ pub fn colour_model(
         )
         .node("Mul", &["best", "inv_tolerance"], "score_grid", vec![])
         .node("Reshape", &["score_grid", "flat"], "score", vec![])
-        .node("Concat", &["boxes", "score"], "output0", vec![("axis", Attr::Int(1))]);
+        .node(
+            "Concat",
+            &["boxes", "score"],
+            "output0",
+            vec![("axis", Attr::Int(1))],
+        );
     b.encode()
 }
