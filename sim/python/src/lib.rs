@@ -22,6 +22,8 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use site::Obstacles;
 
+mod detector;
+
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
@@ -783,7 +785,7 @@ fn columns<'py>(py: Python<'py>, rows: &[swarm::run::TrajectoryRow]) -> PyResult
 #[pyfunction]
 #[pyo3(signature = (scenario, seed=None, config=None, site=None, perception=None, conditions=None,
     channel=None, camera_size=None, perception_hz=None, policy=None, output=None, plots=false,
-    record_frames=false, trajectories=true, renderer="auto"))]
+    record_frames=false, trajectories=true, renderer="auto", detector=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -802,8 +804,38 @@ fn simulate<'py>(
     record_frames: bool,
     trajectories: bool,
     renderer: &str,
+    detector: Option<Bound<'py, PyAny>>,
 ) -> PyResult<(String, Columns<'py>)> {
     let renderer = renderer.parse().map_err(value_error)?;
+    // A string names a built-in detector; a callable is the detector.
+    let mut detector_name: Option<String> = None;
+    let mut custom: Option<swarmtwin::simulate::DetectorFactory> = None;
+    let raised: detector::Raised = Default::default();
+    if let Some(d) = detector {
+        if let Ok(s) = d.extract::<String>() {
+            detector_name = Some(s);
+        } else if d.is_callable() {
+            let name = d
+                .getattr("__name__")
+                .or_else(|_| d.get_type().getattr("__name__"))
+                .and_then(|n| n.extract::<String>())
+                .unwrap_or_else(|_| "callable".into());
+            let f: Py<PyAny> = d.unbind();
+            let raised = raised.clone();
+            custom = Some(Arc::new(move || {
+                Box::new(detector::PyDetector {
+                    f: Python::attach(|py| f.clone_ref(py)),
+                    name: name.clone(),
+                    raised: raised.clone(),
+                }) as Box<dyn perception::Detector>
+            }));
+        } else {
+            return Err(value_error(format!(
+                "detector must be a name (\"change\", \"egomotion\", \"onnx:PATH\") or a callable f(rgb, depth, cameras) -> boxes, not {}",
+                d.get_type().name()?
+            )));
+        }
+    }
     use clap::ValueEnum;
     use swarmtwin::simulate::{Args, ChannelArg, PerceptionMode};
     let perception = perception
@@ -839,11 +871,13 @@ fn simulate<'py>(
         policy,
         record_frames,
         renderer,
+        detector: detector_name,
+        custom_detector: custom,
         no_plots: !plots,
         overrides: overrides(config)?,
         ..Args::defaults(&scenario, site, out_dir)
     };
-    let (metrics, rows) = interruptible(py, move || {
+    let job = interruptible(py, move || {
         let s = swarmtwin::simulate::simulate(&args, || false)?;
         let metrics = if output.is_some() {
             swarmtwin::simulate::write(&args, &s)?
@@ -859,11 +893,51 @@ fn simulate<'py>(
                 Vec::new()
             },
         ))
-    })?;
+    });
+    // A Python detector's own exception, raised as itself with the tick noted on it.
+    let taken = raised.lock().unwrap_or_else(|p| p.into_inner()).take();
+    if let Some((e, note)) = taken {
+        let _ = e.value(py).call_method1("add_note", (note,));
+        return Err(e);
+    }
+    let (metrics, rows) = job?;
     Ok((
         serde_json::to_string(&metrics).map_err(value_error)?,
         columns(py, &rows)?,
     ))
+}
+
+/// The bytes of a fixed-weight ONNX detector in the YOLOv8 layout
+/// (`perception::detector::onnx_model::colour_model`): per `stride` cell, how closely its best pixel matches
+/// `colour`. A model with known outputs, to check the `onnx:` path end to end.
+#[pyfunction]
+#[pyo3(signature = (width, height, stride=4, colour=(0.12, 0.12, 0.14), tolerance=0.1, box_px=8.0))]
+fn colour_detector_onnx<'py>(
+    py: Python<'py>,
+    width: u32,
+    height: u32,
+    stride: u32,
+    colour: (f32, f32, f32),
+    tolerance: f32,
+    box_px: f32,
+) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+    if stride == 0 || !width.is_multiple_of(stride) || !height.is_multiple_of(stride) {
+        return Err(value_error(format!(
+            "{width}x{height} is not a multiple of the stride {stride}"
+        )));
+    }
+    if !(tolerance > 0.0 && box_px > 0.0) {
+        return Err(value_error("tolerance and box_px must be > 0"));
+    }
+    let bytes = perception::detector::onnx_model::colour_model(
+        width,
+        height,
+        stride,
+        [colour.0, colour.1, colour.2],
+        tolerance,
+        box_px,
+    );
+    Ok(pyo3::types::PyBytes::new(py, &bytes))
 }
 
 #[derive(Parser)]
@@ -982,6 +1056,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Site>()?;
     m.add_class::<Policy>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(colour_detector_onnx, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;

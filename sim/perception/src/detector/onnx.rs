@@ -322,7 +322,7 @@ impl OnnxDetector {
                 .max_by(|a, b| a.1.total_cmp(&b.1));
             let Some((class, score)) = best else { continue };
             let score = score * objectness;
-            if !(score >= self.cfg.confidence) {
+            if score.is_nan() || score < self.cfg.confidence {
                 continue;
             }
             let (cx, cy, w, h) = (at(n, 0), at(n, 1), at(n, 2), at(n, 3));

@@ -154,7 +154,7 @@ pub fn colour_model(
     box_px: f32,
 ) -> Vec<u8> {
     assert!(
-        stride > 0 && width % stride == 0 && height % stride == 0,
+        stride > 0 && width.is_multiple_of(stride) && height.is_multiple_of(stride),
         "{width}x{height} is not a multiple of the stride {stride}"
     );
     let (gw, gh) = (width / stride, height / stride);

@@ -22,7 +22,7 @@ from . import _native
 if (_d := _native.private_runtime_dir()) is not None:
     _os.environ["XDG_RUNTIME_DIR"] = _os.fspath(_d)
 
-from ._jobs import simulate, validate  # noqa: E402
+from ._jobs import colour_detector_onnx, simulate, validate  # noqa: E402
 from ._site import Site  # noqa: E402
 from ._policy import Policy  # noqa: E402
 from ._native import OBS_DIM, REWARD_TERMS, UAV_OBS_DIM  # noqa: E402
@@ -35,6 +35,7 @@ __all__ = [
     "OBS_DIM",
     "REWARD_TERMS",
     "UAV_OBS_DIM",
+    "colour_detector_onnx",
     "Policy",
     "Site",
     "scenario_config",

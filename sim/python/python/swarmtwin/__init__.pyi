@@ -1,5 +1,8 @@
 from os import PathLike
-from typing import Any
+from typing import Any, Callable
+
+import numpy as np
+import numpy.typing as npt
 
 from . import envs as envs
 from . import swarm_v0 as swarm_v0
@@ -29,5 +32,16 @@ def simulate(
     plots: bool = False,
     record_frames: bool = False,
     renderer: str = "auto",
+    detector: str | Callable[[npt.NDArray[np.uint8], npt.NDArray[np.float32], list[dict[str, Any]]], Any] | None = None,
 ) -> dict[str, Any]: ...
+def colour_detector_onnx(
+    path: str | PathLike,
+    width: int,
+    height: int,
+    *,
+    stride: int = 4,
+    colour: tuple[float, float, float] = (0.12, 0.12, 0.14),
+    tolerance: float = 0.1,
+    box_px: float = 8.0,
+) -> str: ...
 def validate(images: str | PathLike, output: str | PathLike, *, verbose: int = 0, **options: Any) -> dict[str, Any]: ...

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -43,6 +43,7 @@ def simulate(
     plots: bool = False,
     record_frames: bool = False,
     renderer: str = "auto",
+    detector: str | Callable[..., Any] | None = None,
 ) -> dict[str, Any]:
     """Fly ``scenario`` for its duration, as ``swarmtwin simulate`` does, and return its metrics.
 
@@ -62,6 +63,14 @@ def simulate(
         record_frames: with camera perception and ``output``, write every camera frame.
         renderer: what renders the camera frames: ``"auto"`` (the wgpu passes on a GPU, the native CPU renderer
             on a CPU adapter such as lavapipe, or without one), ``"gpu"`` or ``"cpu"``.
+        detector: camera perception's detector: ``"change"`` (against the empty-site render: an oracle upper
+            bound), ``"egomotion"`` (no map), ``"onnx:PATH"`` (a YOLOv5/v8-style model), or a callable
+            ``f(rgb, depth, cameras) -> boxes`` called once per perception tick with every UAV's frame: ``rgb``
+            uint8 ``[N, H, W, 3]``, ``depth`` float32 ``[N, H, W]`` (metres along each pixel's ray, 0 for the sky),
+            ``cameras`` N dicts (``uav``, ``t``, ``width``, ``height``, ``fx``, ``fy``, ``cx``, ``cy``,
+            ``rotation`` and ``translation`` of camera-from-world in OpenCV axes, ``centre`` in scene ENU); it
+            returns N lists of boxes ``[x0, y0, x1, y1]`` in pixels, each optionally with a score and a class. An
+            exception it raises stops the run and is raised here as itself, with the tick in its notes.
 
     Returns:
         The metrics (``metrics.json``'s keys) with ``"trajectories"``: a dict of numpy arrays ``t``, ``kind``
@@ -88,6 +97,7 @@ def simulate(
         record_frames,
         True,
         renderer,
+        detector,
     )
     out = json.loads(metrics)
     out["trajectories"] = {
@@ -128,3 +138,27 @@ def validate(
         else:
             argv += [flag, os.fspath(v) if isinstance(v, os.PathLike) else str(v)]
     return json.loads(_native.validate(argv, verbose))
+
+
+def colour_detector_onnx(
+    path: str | os.PathLike,
+    width: int,
+    height: int,
+    *,
+    stride: int = 4,
+    colour: tuple[float, float, float] = (0.12, 0.12, 0.14),
+    tolerance: float = 0.1,
+    box_px: float = 8.0,
+) -> str:
+    """Write a fixed-weight ONNX detector (YOLOv8 layout, one class) to ``path`` and return the path.
+
+    Each ``stride x stride`` cell of a ``width x height`` RGB input (0..1) scores ``max(0, 1 - d / tolerance)``,
+    ``d`` the smallest largest-channel distance of one of its pixels to ``colour`` (the aircraft's default
+    colour), as a ``box_px`` square at the cell's centre. A model whose outputs are known: use it to check the
+    ``onnx:`` path (``simulate(detector="onnx:" + path)``) before bringing your own.
+    """
+    data = _native.colour_detector_onnx(int(width), int(height), int(stride), tuple(colour), float(tolerance), float(box_px))
+    p = os.fspath(path)
+    with open(p, "wb") as f:
+        f.write(data)
+    return p

@@ -1,7 +1,7 @@
 """Type stubs of the extension module `swarmtwin._native` (pyo3). Use the wrappers in `swarmtwin` instead."""
 
 from os import PathLike
-from typing import Literal
+from typing import Any, Callable, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -89,9 +89,14 @@ def simulate(
     record_frames: bool = False,
     trajectories: bool = True,
     renderer: Literal["auto", "gpu", "cpu"] = "auto",
+    detector: str | Callable[..., Any] | None = None,
 ) -> tuple[str, tuple[npt.NDArray[np.float64], list[str], npt.NDArray[np.int64], npt.NDArray[np.int64],
                       npt.NDArray[np.float64], npt.NDArray[np.float64]]]: ...
 def validate(argv: list[str], verbose: int = 0) -> str: ...
+def colour_detector_onnx(
+    width: int, height: int, stride: int = 4, colour: tuple[float, float, float] = (0.12, 0.12, 0.14),
+    tolerance: float = 0.1, box_px: float = 8.0,
+) -> bytes: ...
 def episode_seed(seed: int, env: int, episode: int) -> int: ...
 def builtin_scenarios() -> list[str]: ...
 def scenario_config(scenario: str, config: str | None = None) -> str: ...
