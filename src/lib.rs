@@ -3,6 +3,7 @@
 //! Python stages (pycolmap, open3d); `report` writes `validate`'s HTML page.
 
 pub mod bench;
+pub mod dataset;
 pub mod fit_channel;
 pub mod mesh;
 pub mod ppo;

@@ -3,8 +3,8 @@
 //! package calls too.
 
 use swarmtwin::{
-    bench, fit_channel, mesh, ppo, reconstruct, render, run, serve, simulate, sweep, train,
-    validate,
+    bench, dataset, fit_channel, mesh, ppo, reconstruct, render, run, serve, simulate, sweep,
+    train, validate,
 };
 
 use anyhow::Result;
@@ -41,6 +41,9 @@ enum Command {
     /// The main job: build the site, then validate the swarm in it with ground-truth and camera perception (and the
     /// realistic channel) -> OUT/report.json and a self-contained OUT/report.html.
     Validate(validate::Args),
+    /// Labelled frames of a site for training a detector: aircraft placed in view, COCO JSON + YOLO labels, RGB and
+    /// depth PNGs -> OUT/annotations.json, data.yaml, dataset.json.
+    Dataset(dataset::Args),
     /// Sweeps on Ray: a grid (or random sample) over scenario and config values times seeds -> OUT/results.parquet,
     /// OUT/summary.{csv,png}; an interrupted sweep resumes.
     Sweep(sweep::Args),
@@ -83,6 +86,7 @@ fn main() {
             Ok(v) if !v.passed => std::process::exit(1),
             r => r.map(|_| ()),
         },
+        Command::Dataset(a) => dataset::run(a).map(|_| ()),
         Command::Sweep(a) => match sweep::run(a) {
             Ok(0) => Ok(()),
             Ok(code) => std::process::exit(code),

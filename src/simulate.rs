@@ -118,7 +118,7 @@ pub struct Simulated {
 }
 
 /// The splats camera perception renders: the site's trained splats, else its initial ones.
-fn site_splats(site: Option<&PathBuf>) -> Result<PathBuf> {
+pub fn site_splats(site: Option<&PathBuf>) -> Result<PathBuf> {
     let Some(dir) = site else {
         anyhow::bail!(
             "camera perception renders the site: pass --site SITE_DIR (with splats.ply from `swarmtwin train`)"

@@ -11,6 +11,7 @@
 
 pub mod bodies;
 pub mod conditions;
+pub mod dataset;
 pub mod detect;
 pub mod detector;
 pub mod rig;
