@@ -124,7 +124,7 @@ impl DatasetOptions {
                 return bad(field, format!("{f}: give 0..=1"));
             }
         }
-        if !(self.depth_units_m > 0.0) {
+        if self.depth_units_m.is_nan() || self.depth_units_m <= 0.0 {
             return bad("depth_units_m", format!("{}: give > 0", self.depth_units_m));
         }
         Ok(())
