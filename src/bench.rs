@@ -72,6 +72,13 @@ pub struct Args {
     /// here) and cpu (the native renderer); auto measures what `auto` picks.
     #[arg(long, value_delimiter = ',', default_values_t = [splat_render::RendererKind::Gpu, splat_render::RendererKind::Cpu])]
     pub renderers: Vec<splat_render::RendererKind>,
+    /// Detectors to measure (perception): change, egomotion, onnx (the built-in colour model at the camera's size,
+    /// `perception::detector::onnx_model::colour_model`), or onnx:PATH (your model).
+    #[arg(long, value_delimiter = ',', default_value = "change,egomotion,onnx")]
+    pub detectors: Vec<String>,
+    /// Camera sizes to measure (perception).
+    #[arg(long, value_delimiter = ',', default_value = "128x72,256x144")]
+    pub camera_sizes: Vec<String>,
     /// Seconds to time each measurement for, at least (render, rpc).
     #[arg(long, default_value_t = 2.0)]
     pub min_seconds: f64,
@@ -96,16 +103,50 @@ pub fn run(a: Args) -> Result<()> {
     }
 }
 
-/// Camera perception in the loop: 20 UAVs, one 256x144 camera each, a tick every 0.5 s of simulated time (the
-/// swarm step set to 0.5 s so that 2 Hz is reached), on the site's trained splats.
+/// Camera perception in the loop: 20 UAVs, one camera each, a tick every 0.5 s of simulated time (the swarm step
+/// set to 0.5 s so that 2 Hz is reached), on the site's trained splats; a row per renderer, camera size and
+/// detector.
 fn bench_perception(a: &Args) -> Result<()> {
-    for &renderer in &a.renderers {
-        bench_perception_on(a, renderer)?;
+    let models = tempfile::tempdir()?;
+    for size in &a.camera_sizes {
+        let (w, h) = crate::simulate::parse_camera_size(size)?;
+        for d in &a.detectors {
+            let detector = if d == "onnx" {
+                let stride = [4u32, 2, 1]
+                    .into_iter()
+                    .find(|s| w.is_multiple_of(*s) && h.is_multiple_of(*s))
+                    .unwrap_or(1);
+                let p = models.path().join(format!("colour_{w}x{h}.onnx"));
+                std::fs::write(
+                    &p,
+                    perception::detector::onnx_model::colour_model(
+                        w,
+                        h,
+                        stride,
+                        swarm::perception::Bodies::default().colour,
+                        0.1,
+                        8.0,
+                    ),
+                )?;
+                format!("onnx:{}", p.display())
+            } else {
+                d.clone()
+            };
+            for &renderer in &a.renderers {
+                bench_perception_on(a, renderer, (w, h), &detector, d)?;
+            }
+        }
     }
     Ok(())
 }
 
-fn bench_perception_on(a: &Args, renderer: splat_render::RendererKind) -> Result<()> {
+fn bench_perception_on(
+    a: &Args,
+    renderer: splat_render::RendererKind,
+    (w, h): (u32, u32),
+    detector: &str,
+    detector_label: &str,
+) -> Result<()> {
     let site = a.site.clone();
     let mut scenario = swarm::load("fission_fusion", Some(0))?;
     let mut cfg = scenario.config().clone();
@@ -113,6 +154,9 @@ fn bench_perception_on(a: &Args, renderer: splat_render::RendererKind) -> Result
     cfg.perception.rate_hz = 2.0;
     cfg.time.dt_swarm = 0.5;
     cfg.time.duration = a.perception_seconds;
+    cfg.perception.camera.width = w;
+    cfg.perception.camera.height = h;
+    cfg.perception.detection.detector = detector.to_string();
     cfg.validate()?;
     scenario = scenario.with_config(cfg.clone());
     let obstacles = crate::simulate::site_for_sim(Some(&site))?.obstacles;
@@ -152,16 +196,18 @@ fn bench_perception_on(a: &Args, renderer: splat_render::RendererKind) -> Result
         "sensor_share": sensor_seconds / wall,
         "renderer": stats["renderer"],
         "adapter": adapter,
+        "detector": detector_label,
     });
     if a.json {
         println!("{row}");
     } else {
         println!(
-            "perception: {} UAVs x {}x{} at {} Hz: {:.1} camera frames/s, {:.3} simulated s per wall s ({}: {})",
+            "perception: {} UAVs x {}x{} at {} Hz, {}: {:.1} camera frames/s, {:.3} simulated s per wall s ({}: {})",
             row["uavs"],
             row["width"],
             row["height"],
             row["rate_hz"],
+            detector_label,
             row["frames_per_second"].as_f64().unwrap_or(0.0),
             row["sim_seconds_per_wall_second"].as_f64().unwrap_or(0.0),
             row["renderer"],

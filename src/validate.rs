@@ -190,6 +190,20 @@ fn check_args(a: &Args) -> Result<verdict::Checks> {
                 "--detectors {d}: no model file {}; export your detector to ONNX (e.g. `yolo export format=onnx`)",
                 p.display()
             ),
+            // Load it now: a model the decoder cannot read fails before the site is built.
+            swarm::perception::DetectorSpec::Onnx(p) => {
+                let cfg = swarm::load(&a.scenario, None)?.config().perception.clone();
+                let size = match &a.camera_size {
+                    Some(s) => crate::simulate::parse_camera_size(s)?,
+                    None => (cfg.camera.width, cfg.camera.height),
+                };
+                perception::detector::onnx::OnnxDetector::load_for(
+                    p,
+                    &cfg.detection.onnx,
+                    Some(size),
+                )
+                .map_err(|e| anyhow::anyhow!("--detectors {d}: {e}"))?;
+            }
             _ => {}
         }
         if !names.insert(spec.short_name()) {
