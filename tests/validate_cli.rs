@@ -21,13 +21,15 @@ fn status(cmd: &mut Command) -> (i32, String, String) {
 fn bad_input_exits_2_before_any_work() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("val");
-    let cases: [(&[&str], &[&str]); 6] = [
+    let cases: [(&[&str], &[&str]); 8] = [
         (&["--camera-size", "0x0"], &["0x0", "positive and even"]),
         (&["--camera-size", "127x72"], &["127x72", "even"]),
         (&["--perception-hz", "0"], &["--perception-hz", "positive"]),
         (&["--seeds", "0"], &["--seeds 0"]),
         (&["--tolerance=-1"], &["--tolerance"]),
         (&["--conditions", "snow"], &["snow", "clear, fog, dusk"]),
+        (&["--detectors", "yolo"], &["unknown detector", "onnx:PATH"]),
+        (&["--detectors", "change,change"], &["change twice"]),
     ];
     for (flags, words) in cases {
         let (code, _, err) = status(
@@ -121,9 +123,10 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let v = &report["verdict"];
     assert_eq!(v["verdict"], "FAIL");
-    // Three runs (ground truth, camera clear, realistic channel) x two checks.
-    assert_eq!(v["checks"], 6);
-    assert_eq!(v["failed"], 3, "{v}");
+    // Four runs (ground truth, camera clear with the change and the egomotion detectors, realistic channel) x two
+    // checks.
+    assert_eq!(v["checks"], 8);
+    assert_eq!(v["failed"], 4, "{v}");
     let failed: Vec<&str> = v["results"]
         .as_array()
         .unwrap()
@@ -136,8 +139,8 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
         "{failed:?}"
     );
     let xml = std::fs::read_to_string(&junit).unwrap();
-    assert_eq!(xml.matches("<testcase ").count(), 6, "{xml}");
-    assert_eq!(xml.matches("<failure ").count(), 3, "{xml}");
+    assert_eq!(xml.matches("<testcase ").count(), 8, "{xml}");
+    assert_eq!(xml.matches("<failure ").count(), 4, "{xml}");
     assert!(xml.contains("name=\"fusion_time_s &lt;= 1\""), "{xml}");
     // Every run in the comparison, SINR in dB for both channels.
     let c = &report["comparison"];
@@ -146,9 +149,26 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
         serde_json::json!([
             "ground_truth",
             "camera_clear",
+            "camera_clear_egomotion",
             "ground_truth_realistic_channel"
         ])
     );
+    // Each detector's figures side by side, each camera run naming its detector.
+    let by = report["detection"]["by_detector"].as_array().unwrap();
+    let names: Vec<&str> = by.iter().map(|r| r["detector"].as_str().unwrap()).collect();
+    assert_eq!(names, ["change", "egomotion"]);
+    for (r, run) in by.iter().zip(["camera_clear", "camera_clear_egomotion"]) {
+        assert_eq!(r["run"], run);
+        assert!(
+            r["by_distance"].as_array().is_some_and(|b| b.len() == 4),
+            "{r}"
+        );
+        let m: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("runs").join(run).join("metrics.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(m["detection"]["detector"], r["detector"]);
+    }
     let row = |m: &str| {
         c["metrics"]
             .as_array()
@@ -184,6 +204,7 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
     }
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.find("Verdict: FAIL").unwrap() < html.find("Every run compared").unwrap());
+    assert!(html.contains("By detector"), "the detectors side by side");
 
     // Another camera size: the camera run is flown again (it was keyed on the old size), the others reused.
     let (code, stdout, _) = status(&mut validate("48x28"));
@@ -195,7 +216,10 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
         report["reused"],
         serde_json::json!(["ground_truth", "ground_truth_realistic_channel"])
     );
-    assert_eq!(report["flown"], serde_json::json!(["camera_clear"]));
+    assert_eq!(
+        report["flown"],
+        serde_json::json!(["camera_clear", "camera_clear_egomotion"])
+    );
     let cfg = std::fs::read_to_string(out.join("runs/camera_clear/config.toml")).unwrap();
     assert!(
         cfg.contains("width = 48") && cfg.contains("height = 28"),
