@@ -167,4 +167,11 @@ impl Camera {
     pub fn project(&self, p: Vec3) -> (f32, f32) {
         (self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy)
     }
+
+    /// The unit direction, in the world, of the ray through pixel coordinates `(u, v)` (the inverse of
+    /// [`Camera::project`]; pixel `i`'s centre is `i + 0.5`).
+    pub fn ray(&self, u: f32, v: f32) -> Vec3 {
+        let cam = Vec3::new((u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0).normalize();
+        self.rot_cw.transpose() * cam
+    }
 }

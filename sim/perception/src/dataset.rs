@@ -204,13 +204,7 @@ pub fn frame_spec(
             let u = rng.random_range(0.05..0.95) * camera.width as f32;
             let v = rng.random_range(0.05..0.95) * camera.height as f32;
             let d = rng.random_range(opts.distance_m[0]..=opts.distance_m[1]) as f32;
-            let ray = camera.rot_cw.transpose()
-                * Vec3::new(
-                    (u - camera.cx) / camera.fx,
-                    (v - camera.cy) / camera.fy,
-                    1.0,
-                )
-                .normalize();
+            let ray = camera.ray(u, v);
             let p = camera.centre() + ray * d;
             let friend = rng.random_bool(opts.friend_fraction);
             let fixed_wing = !friend && rng.random_bool(opts.fixed_wing_fraction);

@@ -32,6 +32,21 @@ pub fn changed(observed: &[Vec3], prior: &[Vec3], threshold: f32) -> Vec<bool> {
 /// 4-connected components of `mask` (row-major `width` wide), with their pixel counts, centroids and median
 /// distances from `dist`. Deterministic order: by first pixel.
 pub fn blobs(mask: &[bool], width: usize, dist: &[f32]) -> Vec<Blob> {
+    regions(mask, width, dist, |_, m| mask[m])
+        .into_iter()
+        .map(|(b, _)| b)
+        .collect()
+}
+
+/// Regions grown from the pixels of `mask`: from a pixel `k` of a region, its 4-neighbour `m` joins when
+/// `joins(k, m)`. Each region as a [`Blob`] (pixel count, centroid, median of its positive distances) with the
+/// number of its pixels that are in `mask`; in the order of their first pixel.
+pub fn regions(
+    mask: &[bool],
+    width: usize,
+    dist: &[f32],
+    joins: impl Fn(usize, usize) -> bool,
+) -> Vec<(Blob, usize)> {
     let height = mask.len() / width.max(1);
     let mut seen = vec![false; mask.len()];
     let mut out = Vec::new();
@@ -42,41 +57,39 @@ pub fn blobs(mask: &[bool], width: usize, dist: &[f32]) -> Vec<Blob> {
         }
         seen[start] = true;
         stack.push(start);
-        let (mut n, mut sx, mut sy) = (0usize, 0f64, 0f64);
+        let (mut n, mut sx, mut sy, mut seeds) = (0usize, 0f64, 0f64, 0usize);
         let mut ds = Vec::new();
         while let Some(k) = stack.pop() {
             let (x, y) = (k % width, k / width);
             n += 1;
+            seeds += mask[k] as usize;
             sx += x as f64 + 0.5;
             sy += y as f64 + 0.5;
             if dist[k] > 0.0 {
                 ds.push(dist[k]);
             }
-            let mut push = |j: usize| {
-                if mask[j] && !seen[j] {
-                    seen[j] = true;
-                    stack.push(j);
+            let neighbours = [
+                (x > 0).then(|| k - 1),
+                (x + 1 < width).then(|| k + 1),
+                (y > 0).then(|| k - width),
+                (y + 1 < height).then(|| k + width),
+            ];
+            for m in neighbours.into_iter().flatten() {
+                if !seen[m] && joins(k, m) {
+                    seen[m] = true;
+                    stack.push(m);
                 }
-            };
-            if x > 0 {
-                push(k - 1);
-            }
-            if x + 1 < width {
-                push(k + 1);
-            }
-            if y > 0 {
-                push(k - width);
-            }
-            if y + 1 < height {
-                push(k + width);
             }
         }
         ds.sort_by(f32::total_cmp);
-        out.push(Blob {
-            pixels: n,
-            centroid: ((sx / n as f64) as f32, (sy / n as f64) as f32),
-            range: ds.get(ds.len() / 2).copied().unwrap_or(0.0),
-        });
+        out.push((
+            Blob {
+                pixels: n,
+                centroid: ((sx / n as f64) as f32, (sy / n as f64) as f32),
+                range: ds.get(ds.len() / 2).copied().unwrap_or(0.0),
+            },
+            seeds,
+        ));
     }
     out
 }
@@ -116,8 +129,7 @@ pub fn sightings<R: Rng + ?Sized>(
                 (b.range + Normal::new(0.0, sigma_r).expect("sigma > 0").sample(rng)).max(0.1);
             let u = b.centroid.0 + bearing.sample(rng) * cam.fx;
             let v = b.centroid.1 + bearing.sample(rng) * cam.fy;
-            let ray_cam = Vec3::new((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0).normalize();
-            let ray = cam.rot_cw.transpose() * ray_cam;
+            let ray = cam.ray(u, v);
             let across = range * cfg.bearing_sigma_deg.to_radians() as f32;
             Sighting {
                 position: cam.centre() + ray * range,

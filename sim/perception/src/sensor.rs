@@ -65,7 +65,10 @@ pub struct CameraSensor {
     splats: usize,
     settings: RenderSettings,
     cfg: PerceptionConfig,
+    /// Sensor noise on the frames, and the noise of the sightings: a stream each, so the detector's batching
+    /// does not reorder the draws.
     rng: ChaCha8Rng,
+    sight_rng: ChaCha8Rng,
     obstacles: Arc<dyn Obstacles>,
     record: Option<PathBuf>,
     scorer: Scorer,
@@ -95,6 +98,7 @@ impl CameraSensor {
             },
             cfg: opts.perception,
             rng: ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5e75_0a11),
+            sight_rng: ChaCha8Rng::seed_from_u64(opts.seed ^ 0x0b5e_77ed),
             obstacles: opts.obstacles,
             record: opts.record,
             scorer: Scorer::default(),
@@ -165,7 +169,7 @@ impl CameraSensor {
         found: &[Blob],
     ) -> CameraView {
         let det = &self.cfg.detection;
-        let seen = sightings(found, cam, det, &mut self.rng);
+        let seen = sightings(found, cam, det, &mut self.sight_rng);
         let me = input.uavs[i].position;
         let friends: Vec<[f64; 3]> = input.friends[i]
             .iter()

@@ -248,13 +248,7 @@ fn render_analytic(cam: &Camera, sphere: Option<(Vec3, f32)>) -> (Vec<Vec3>, Vec
     let mut dist = vec![0.0f32; w * h];
     for j in 0..h {
         for i in 0..w {
-            let ray = Vec3::new(
-                (i as f32 + 0.5 - cam.cx) / cam.fx,
-                (j as f32 + 0.5 - cam.cy) / cam.fy,
-                1.0,
-            )
-            .normalize();
-            let d = cam.rot_cw.transpose() * ray;
+            let d = cam.ray(i as f32 + 0.5, j as f32 + 0.5);
             let k = j * w + i;
             if d.z < -1e-4 {
                 let t = -c.z / d.z;

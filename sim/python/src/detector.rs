@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 
 use numpy::PyArray1;
 use numpy::PyArrayMethods;
-use perception::detector::boxes::blob_of_box;
+use perception::detector::boxes::blobs_of_boxes;
 use perception::detector::{Blob, Detector, DetectorError, FrameInput, PixelBox};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -157,14 +157,6 @@ impl Detector for PyDetector {
                 message,
             }
         })?;
-        Ok(frames
-            .iter()
-            .zip(boxes)
-            .map(|(f, bs)| {
-                bs.iter()
-                    .filter_map(|b| blob_of_box(b, f.camera.width, f.camera.height, f.distance))
-                    .collect()
-            })
-            .collect())
+        Ok(blobs_of_boxes(frames, boxes))
     }
 }

@@ -100,6 +100,22 @@ pub fn blob_of_box(b: &PixelBox, width: u32, height: u32, distance: &[f32]) -> O
     })
 }
 
+/// Every frame's boxes as blobs ([`blob_of_box`]), frame by frame.
+pub fn blobs_of_boxes(
+    frames: &[super::FrameInput<'_>],
+    boxes: Vec<Vec<PixelBox>>,
+) -> Vec<Vec<Blob>> {
+    frames
+        .iter()
+        .zip(boxes)
+        .map(|(f, bs)| {
+            bs.iter()
+                .filter_map(|b| blob_of_box(b, f.camera.width, f.camera.height, f.distance))
+                .collect()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

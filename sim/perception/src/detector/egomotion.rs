@@ -14,6 +14,7 @@ use splat_render::Camera;
 use swarm::perception::EgoMotionConfig;
 
 use super::{Blob, Detector, DetectorError, FrameInput};
+use crate::detect::regions;
 
 #[derive(Clone, Copy)]
 enum Cue {
@@ -62,13 +63,7 @@ impl EgoMotionDetector {
 /// coordinates there and the distance from `prev`'s centre to the point (`f32::INFINITY` for the sky); `None`
 /// when it is behind `prev`.
 fn warp(cam: &Camera, prev: &Camera, i: usize, j: usize, dist: f32) -> Option<(f32, f32, f32)> {
-    let ray_cam = Vec3::new(
-        (i as f32 + 0.5 - cam.cx) / cam.fx,
-        (j as f32 + 0.5 - cam.cy) / cam.fy,
-        1.0,
-    )
-    .normalize();
-    let dir = cam.rot_cw.transpose() * ray_cam;
+    let dir = cam.ray(i as f32 + 0.5, j as f32 + 0.5);
     let (q, expected) = if dist > 0.0 {
         let x = cam.centre() + dir * dist;
         (prev.to_camera(x), x.distance(prev.centre()))
@@ -146,10 +141,10 @@ fn motion_mask(
 /// The blobs of a changed-pixel `mask` (row-major, `width` wide), on surfaces: changed pixels join a region, and
 /// the region grows into its 4-neighbours, only across a distance step under `tol` of the pixel it grows from
 /// (so a mover is not joined to the ground behind it, and its parts whose colour did not change, since only its
-/// leading edge covers new background, join it); the sky joins only the sky. A region over `cap` pixels is a
-/// surface of the scene, not a target (a false change spreading over the continuous ground), and is dropped.
-/// Centroids and median distances as [`crate::detect::blobs`]; order by first pixel.
-fn regions(
+/// leading edge covers new background, join it); the sky joins only the sky, and with `tol = 0` only changed
+/// pixels join. A region over `cap` pixels, or with changed pixels under `min_seed_fraction` of it, is a surface
+/// of the scene, not a target (a false change spreading over the continuous ground), and is dropped.
+fn surface_blobs(
     mask: &[bool],
     width: usize,
     dist: &[f32],
@@ -157,63 +152,21 @@ fn regions(
     cap: usize,
     min_seed_fraction: f32,
 ) -> Vec<Blob> {
-    let height = mask.len() / width.max(1);
-    let mut seen = vec![false; mask.len()];
-    let mut stack = Vec::new();
-    let mut out = Vec::new();
-    for start in 0..mask.len() {
-        if !mask[start] || seen[start] {
-            continue;
+    let joins = |k: usize, m: usize| {
+        let (d, dm) = (dist[k], dist[m]);
+        if d > 0.0 {
+            dm > 0.0 && ((dm - d).abs() < tol * d || (tol <= 0.0 && mask[m]))
+        } else {
+            dm <= 0.0 && mask[m]
         }
-        seen[start] = true;
-        stack.push(start);
-        let (mut n, mut sx, mut sy, mut seeds) = (0usize, 0f64, 0f64, 0usize);
-        let mut ds = Vec::new();
-        while let Some(k) = stack.pop() {
-            let (x, y, d) = (k % width, k / width, dist[k]);
-            n += 1;
-            seeds += mask[k] as usize;
-            sx += x as f64 + 0.5;
-            sy += y as f64 + 0.5;
-            if d > 0.0 {
-                ds.push(d);
-            }
-            let mut visit = |m: usize| {
-                let dm = dist[m];
-                let joins = if d > 0.0 {
-                    dm > 0.0 && ((dm - d).abs() < tol * d || (tol <= 0.0 && mask[m]))
-                } else {
-                    dm <= 0.0 && mask[m]
-                };
-                if !seen[m] && joins {
-                    seen[m] = true;
-                    stack.push(m);
-                }
-            };
-            if x > 0 {
-                visit(k - 1);
-            }
-            if x + 1 < width {
-                visit(k + 1);
-            }
-            if y > 0 {
-                visit(k - width);
-            }
-            if y + 1 < height {
-                visit(k + width);
-            }
-        }
-        if n > cap || (seeds as f32) < min_seed_fraction * n as f32 {
-            continue;
-        }
-        ds.sort_by(f32::total_cmp);
-        out.push(Blob {
-            pixels: n,
-            centroid: ((sx / n as f64) as f32, (sy / n as f64) as f32),
-            range: ds.get(ds.len() / 2).copied().unwrap_or(0.0),
-        });
-    }
-    out
+    };
+    regions(mask, width, dist, joins)
+        .into_iter()
+        .filter(|(b, seeds)| {
+            b.pixels <= cap && *seeds as f32 >= min_seed_fraction * b.pixels as f32
+        })
+        .map(|(b, _)| b)
+        .collect()
 }
 
 impl Detector for EgoMotionDetector {
@@ -228,7 +181,7 @@ impl Detector for EgoMotionDetector {
                 Some(p) => {
                     let mask = motion_mask(f.camera, f.rgb, f.distance, p, &self.cfg);
                     let cap = (self.max_fraction * f.rgb.len() as f32) as usize;
-                    regions(
+                    surface_blobs(
                         &mask,
                         f.camera.width as usize,
                         f.distance,

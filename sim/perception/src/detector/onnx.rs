@@ -10,7 +10,7 @@ use swarm::perception::OnnxConfig;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid as _;
 
-use super::boxes::{PixelBox, blob_of_box, nms};
+use super::boxes::{PixelBox, blobs_of_boxes, nms};
 use super::{Blob, Detector, DetectorError, FrameInput};
 
 /// The most boxes one frame keeps after NMS.
@@ -376,14 +376,6 @@ impl Detector for OnnxDetector {
 
     fn detect(&mut self, frames: &[FrameInput<'_>]) -> Result<Vec<Vec<Blob>>, DetectorError> {
         let boxes = self.boxes(frames)?;
-        Ok(frames
-            .iter()
-            .zip(boxes)
-            .map(|(f, bs)| {
-                bs.iter()
-                    .filter_map(|b| blob_of_box(b, f.camera.width, f.camera.height, f.distance))
-                    .collect()
-            })
-            .collect())
+        Ok(blobs_of_boxes(frames, boxes))
     }
 }
