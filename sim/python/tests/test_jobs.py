@@ -58,7 +58,9 @@ def test_validate_bad_input_is_the_cli_message(tmp_path):
 
 def test_ctrl_c_returns_promptly():
     code = (
-        "import swarmtwin, sys, time\n"
+        "import signal, swarmtwin, sys, time\n"
+        # A parent started in the background may hand down SIGINT ignored; Ctrl-C's default is what is tested.
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "print('ready', flush=True)\n"
         "t = time.time()\n"
         "try:\n"
