@@ -7,6 +7,14 @@ use std::path::Path;
 use perception::dataset::{DatasetOptions, write};
 use splat_render::RendererKind;
 
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
 fn read(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).expect("read")).expect("json")
 }
@@ -43,12 +51,7 @@ fn boxes_hold_their_aircraft_and_reruns_reuse_frames() {
             img["width"].as_f64().unwrap(),
             img["height"].as_f64().unwrap(),
         );
-        let b: Vec<f64> = a["bbox"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
+        let b = floats(&a["bbox"]);
         assert!(
             b[0] >= 0.0 && b[1] >= 0.0 && b[2] > 0.0 && b[3] > 0.0,
             "{a}"
@@ -60,26 +63,10 @@ fn boxes_hold_their_aircraft_and_reruns_reuse_frames() {
             .as_array()
             .unwrap()
             .iter()
-            .map(|row| {
-                row.as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|v| v.as_f64().unwrap())
-                    .collect()
-            })
+            .map(floats)
             .collect();
-        let t: Vec<f64> = cam["translation"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
-        let p: Vec<f64> = a["position"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
+        let t = floats(&cam["translation"]);
+        let p = floats(&a["position"]);
         let q: Vec<f64> = (0..3)
             .map(|i| (0..3).map(|j| r[i][j] * p[j]).sum::<f64>() + t[i])
             .collect();

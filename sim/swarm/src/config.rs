@@ -899,20 +899,6 @@ impl SimConfig {
             (0.0..=1.0).contains(&em.min_seed_fraction),
             "0..=1",
         )?;
-        if !["colour", "depth", "either", "both"].contains(&em.cue.as_str()) {
-            return Err(SimError::OutOfRange {
-                field: "perception.detection.egomotion.cue".into(),
-                value: format!("{:?}", em.cue),
-                allowed: "colour, depth, either or both".into(),
-            });
-        }
-        if !["auto", "yolov8", "yolov5"].contains(&ox.layout.as_str()) {
-            return Err(SimError::OutOfRange {
-                field: "perception.detection.onnx.layout".into(),
-                value: format!("{:?}", ox.layout),
-                allowed: "auto, yolov8 or yolov5".into(),
-            });
-        }
         let c = &p.conditions;
         check(
             "perception.conditions.fog_beta",

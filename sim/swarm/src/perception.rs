@@ -112,7 +112,7 @@ pub struct EgoMotionConfig {
     pub occlusion_tolerance: f32,
     /// What counts as motion: `colour` (the colours disagree), `depth` (the previous frame saw through the point),
     /// `either`, or `both`; judged against every pixel within one pixel of the warped position.
-    pub cue: String,
+    pub cue: MotionCue,
     /// Changed pixels grow into their neighbours whose distance differs by less than this fraction (one surface:
     /// the rest of a mover whose colour did not change, since only its leading edge covers new background; on
     /// the continuous ground a false change floods into a region too large to be a target and is dropped). 0: no
@@ -128,7 +128,7 @@ impl Default for EgoMotionConfig {
         Self {
             colour_threshold: 0.2,
             occlusion_tolerance: 0.1,
-            cue: "colour".into(),
+            cue: MotionCue::Colour,
             grow_tolerance: 0.03,
             min_seed_fraction: 0.15,
         }
@@ -149,8 +149,7 @@ pub struct OnnxConfig {
     pub mean: [f32; 3],
     pub std: [f32; 3],
     pub letterbox: bool,
-    /// `auto`, `yolov8` or `yolov5`.
-    pub layout: String,
+    pub layout: OnnxLayout,
     /// Boxes scoring below this are dropped (class score, times objectness for YOLOv5).
     pub confidence: f32,
     /// Non-maximum suppression: a box overlapping a better one by more than this IoU is dropped.
@@ -167,12 +166,36 @@ impl Default for OnnxConfig {
             mean: [0.0; 3],
             std: [1.0; 3],
             letterbox: true,
-            layout: "auto".into(),
+            layout: OnnxLayout::Auto,
             confidence: 0.25,
             iou: 0.45,
             classes: Vec::new(),
         }
     }
+}
+
+/// What the `egomotion` detector counts as motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MotionCue {
+    /// The colours disagree.
+    Colour,
+    /// The previous frame saw through the point to something farther.
+    Depth,
+    Either,
+    Both,
+}
+
+/// The output layout of an `onnx:` model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnnxLayout {
+    /// YOLOv8 when the box axis is the longer one, else YOLOv5.
+    Auto,
+    /// `[N, 4 + classes, boxes]`.
+    Yolov8,
+    /// `[N, boxes, 5 + classes]` (objectness at index 4).
+    Yolov5,
 }
 
 /// The detector a run uses, parsed from `perception.detection.detector`.

@@ -11,29 +11,10 @@ use std::collections::BTreeMap;
 
 use glam::Vec3;
 use splat_render::Camera;
-use swarm::perception::EgoMotionConfig;
+use swarm::perception::{EgoMotionConfig, MotionCue};
 
 use super::{Blob, Detector, DetectorError, FrameInput};
 use crate::detect::regions;
-
-#[derive(Clone, Copy)]
-enum Cue {
-    Colour,
-    Depth,
-    Either,
-    Both,
-}
-
-impl Cue {
-    fn of(s: &str) -> Self {
-        match s {
-            "colour" => Self::Colour,
-            "depth" => Self::Depth,
-            "both" => Self::Both,
-            _ => Self::Either,
-        }
-    }
-}
 
 /// A UAV's previous frame.
 struct Past {
@@ -87,7 +68,6 @@ fn motion_mask(
 ) -> Vec<bool> {
     let (w, h) = (cam.width as usize, cam.height as usize);
     let (pw, ph) = (past.camera.width as i64, past.camera.height as i64);
-    let cue = Cue::of(&cfg.cue);
     let mut mask = vec![false; w * h];
     for j in 0..h {
         for i in 0..w {
@@ -121,11 +101,11 @@ fn motion_mask(
                     let colour = (rgb[k] - past.rgb[n]).abs().max_element() > cfg.colour_threshold;
                     // Seen through: the previous frame looked past this point at something farther.
                     let through = expected.is_finite() && seen_at(n) > expected * (1.0 + tol);
-                    let moved = match cue {
-                        Cue::Colour => colour,
-                        Cue::Depth => through,
-                        Cue::Either => colour || through,
-                        Cue::Both => colour && through,
+                    let moved = match cfg.cue {
+                        MotionCue::Colour => colour,
+                        MotionCue::Depth => through,
+                        MotionCue::Either => colour || through,
+                        MotionCue::Both => colour && through,
                     };
                     if !moved {
                         explained = true;

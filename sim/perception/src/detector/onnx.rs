@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use swarm::perception::OnnxConfig;
+use swarm::perception::{OnnxConfig, OnnxLayout};
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid as _;
 
@@ -24,8 +24,9 @@ enum InputLayout {
     Nhwc,
 }
 
+/// A decoded layout: `auto` is resolved against the model's output shape at load.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum OutputLayout {
+enum OutputLayout {
     /// `[N, 4 + classes, boxes]`.
     YoloV8,
     /// `[N, boxes, 5 + classes]` (objectness at index 4).
@@ -129,10 +130,10 @@ impl OnnxDetector {
                 shape_text(&dims)
             )));
         };
-        let layout = match cfg.layout.as_str() {
-            "yolov8" => Some(OutputLayout::YoloV8),
-            "yolov5" => Some(OutputLayout::YoloV5),
-            _ => None,
+        let layout = match cfg.layout {
+            OnnxLayout::Yolov8 => Some(OutputLayout::YoloV8),
+            OnnxLayout::Yolov5 => Some(OutputLayout::YoloV5),
+            OnnxLayout::Auto => None,
         };
         let mut me = Self {
             path: path.to_path_buf(),
@@ -189,13 +190,18 @@ impl OnnxDetector {
         }
     }
 
+    /// The model input's shape for `batch` frames.
+    fn input_shape(&self, batch: usize) -> [usize; 4] {
+        let (w, h) = self.size;
+        match self.input {
+            InputLayout::Nchw => [batch, 3, h, w],
+            InputLayout::Nhwc => [batch, h, w, 3],
+        }
+    }
+
     fn plan(&mut self, batch: usize) -> Result<&Plan, DetectorError> {
         if !self.plans.contains_key(&batch) {
-            let (w, h) = self.size;
-            let shape = match self.input {
-                InputLayout::Nchw => [batch, 3, h, w],
-                InputLayout::Nhwc => [batch, h, w, 3],
-            };
+            let shape = self.input_shape(batch);
             let plan = self
                 .model
                 .clone()
