@@ -56,6 +56,13 @@ pub struct Args {
     /// Timed training iterations per row (ppo), after one warm-up iteration.
     #[arg(long, default_value_t = 3)]
     pub iterations: usize,
+    /// Start pools of the confrontation environment to time (ppo): 0 re-flies every approach; a pool is filled
+    /// before the timed iterations (its fill time is reported apart).
+    #[arg(long, value_delimiter = ',', default_values_t = [0u64, 1024])]
+    pub start_pools: Vec<u64>,
+    /// Training autopilot steps (s) to time besides the scenario's own (ppo), e.g. 0.1.
+    #[arg(long, value_delimiter = ',')]
+    pub train_dt_autopilot: Vec<f64>,
     /// Skip the pendulum check's full 300k-step run (ppo).
     #[arg(long)]
     pub no_pendulum: bool,
@@ -230,14 +237,33 @@ fn bench_ppo(a: &Args) -> Result<()> {
                 b.collect_share * 100.0,
                 b.threads,
                 b.pendulum_mean_return
-                    .map_or(String::new(), |r| format!("  mean return {r:.1}"))
+                    .map_or(String::new(), |r| format!("  mean return {r:.1}")),
             );
+            if let Some(pool) = b.start_pool {
+                println!(
+                    "{:<32}      start pool {pool} (filled in {:.1} s), autopilot step {}",
+                    "",
+                    b.pool_fill_seconds.unwrap_or(0.0),
+                    b.dt_autopilot.map_or("the scenario's".into(), |d| format!("{d} s"))
+                );
+            }
         }
         Ok(())
     };
+    let dts: Vec<Option<f64>> = std::iter::once(None)
+        .chain(a.train_dt_autopilot.iter().map(|&d| Some(d)))
+        .collect();
     for s in &a.scenarios {
         for &n in &a.envs {
-            print(&policy::bench::confrontation(s, n, a.iterations)?)?;
+            for &pool in &a.start_pools {
+                for &dt in &dts {
+                    let env = policy::env::EnvConfig {
+                        start_pool: pool,
+                        dt_autopilot: dt,
+                    };
+                    print(&policy::bench::confrontation(s, n, a.iterations, env)?)?;
+                }
+            }
         }
     }
     if !a.no_pendulum {

@@ -58,16 +58,25 @@ pub struct TrainArgs {
     pub checkpoint_every: usize,
 }
 
-fn make_envs(scenario: &str, n: usize) -> Result<Vec<Box<dyn Env>>> {
+/// `cfg.num_envs` environments; confrontation ones share one pool of episode starts (`cfg.env`).
+fn make_envs(scenario: &str, cfg: &PpoConfig) -> Result<Vec<Box<dyn Env>>> {
+    let n = cfg.num_envs;
     if scenario == "pendulum" {
         return Ok((0..n)
             .map(|_| Box::new(Pendulum::default()) as Box<dyn Env>)
             .collect());
     }
     Confrontation::check_scenario(swarm::load(scenario, None)?.as_ref())?;
+    let starts = policy::confront::Starts::new();
+    let ground: Arc<dyn site::Obstacles> = Arc::new(site::GroundPlane::default());
     (0..n)
         .map(|_| -> Result<Box<dyn Env>> {
-            Ok(Box::new(Confrontation::new(swarm::load(scenario, None)?)))
+            Ok(Box::new(Confrontation::configured(
+                swarm::load(scenario, None)?,
+                ground.clone(),
+                cfg.env.clone(),
+                starts.clone(),
+            )))
         })
         .collect()
 }
@@ -108,12 +117,12 @@ fn resolve_config(a: &TrainArgs) -> Result<PpoConfig> {
     Ok(cfg)
 }
 
-const CSV_HEADER: &str = "iteration,global_step,sps,episodes,episodic_return,episodic_length,learning_rate,pg_loss,v_loss,entropy,approx_kl,clipfrac,explained_variance";
+const CSV_HEADER: &str = "iteration,global_step,sps,episodes,episodic_return,episodic_length,learning_rate,pg_loss,v_loss,entropy,approx_kl,clipfrac,explained_variance,lambda";
 
 fn csv_row(l: &IterationLog) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
     let mut row = format!(
-        "{},{},{:.1},{},{},{},{:.6e},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+        "{},{},{:.1},{},{},{},{:.6e},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
         l.iteration,
         l.global_step,
         l.sps,
@@ -126,7 +135,8 @@ fn csv_row(l: &IterationLog) -> String {
         l.entropy,
         l.approx_kl,
         l.clipfrac,
-        l.explained_variance
+        l.explained_variance,
+        l.lambda
     );
     for (_, v) in &l.reward_terms {
         row += &format!(",{v:.6}");
@@ -165,11 +175,11 @@ pub fn train(a: TrainArgs) -> Result<serde_json::Value> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut trainer = if a.resume {
         let meta = policy::checkpoint::load_meta(dir)?;
-        let envs = make_envs(&a.scenario, meta.ppo.num_envs)?;
+        let envs = make_envs(&a.scenario, &meta.ppo)?;
         policy::checkpoint::resume(dir, envs, a.steps)?
     } else {
         let cfg = resolve_config(&a)?;
-        let envs = make_envs(&a.scenario, cfg.num_envs)?;
+        let envs = make_envs(&a.scenario, &cfg)?;
         Trainer::new(cfg, envs)?
     };
     std::fs::write(dir.join("ppo.toml"), toml::to_string(&trainer.cfg)?)?;
@@ -289,6 +299,21 @@ pub struct EvalArgs {
     /// Evaluation seeds: 0, 1, ..., N-1 (the same for both policies).
     #[arg(long, default_value_t = 100)]
     pub seeds: u64,
+    /// More policy folders (e.g. trained at other risk budgets), evaluated on the same seeds: each gets its row in
+    /// eval.json's `others` with its paired comparison against the heuristic, and a point in pareto.png.
+    #[arg(long, value_delimiter = ',')]
+    pub also: Vec<PathBuf>,
+}
+
+/// A policy's label for tables and figures: its folder name, with its constraint budget or risk weight.
+fn policy_label(dir: &Path) -> String {
+    let name = dir
+        .file_name()
+        .map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned());
+    match policy::checkpoint::load_meta(dir).ok().and_then(|m| m.ppo.constraint) {
+        Some(c) => format!("{name} (budget {})", c.budget),
+        None => name,
+    }
 }
 
 pub fn eval(a: EvalArgs) -> Result<serde_json::Value> {
@@ -313,7 +338,30 @@ pub fn eval(a: EvalArgs) -> Result<serde_json::Value> {
     );
     let paired = policy::eval::Comparison::of(&ppo_runs, &heur_runs);
     std::fs::create_dir_all(&a.output)?;
-    let json = policy::eval::eval_json(&pf, &hf, &paired);
+    let mut json = policy::eval::eval_json(&pf, &hf, &paired);
+    let mut others = Vec::new();
+    for dir in &a.also {
+        let q = load_policy(dir, scenario.name())?;
+        let runs = policy::eval::run_seeds(
+            scenario.as_ref(),
+            Arc::new(site::GroundPlane::default()),
+            Some(&q),
+            &seeds,
+        );
+        others.push((policy_label(dir), policy::eval::PolicyFigures::of(&runs), runs));
+    }
+    let mut rows = Vec::new();
+    let mut points = vec![
+        ("heuristic".to_string(), &hf),
+        (policy_label(&a.policy), &pf),
+    ];
+    for (label, f, runs) in &others {
+        let c = policy::eval::Comparison::of(runs, &heur_runs);
+        rows.push(serde_json::json!({ "label": label, "figures": f, "paired": c }));
+        points.push((label.clone(), f));
+    }
+    json["others"] = serde_json::Value::Array(rows);
+    policy::plots::pareto(&a.output.join("pareto.png"), &points)?;
     std::fs::write(
         a.output.join("eval.json"),
         serde_json::to_string_pretty(&json)?,
@@ -321,12 +369,15 @@ pub fn eval(a: EvalArgs) -> Result<serde_json::Value> {
     let table = policy::eval::table(&pf, &hf, &paired);
     std::fs::write(a.output.join("eval_table.txt"), &table)?;
     let mut csv = String::from(
-        "policy,seed,counterpoint_accuracy,min_parent_distance_m,mean_parent_sinr,energy,path_length_m,risk,breach\n",
+        "policy,seed,counterpoint_accuracy,min_parent_distance_m,mean_parent_sinr,energy,path_length_m,risk,breach,fission_time_s,fusion_time_s\n",
     );
-    for (label, runs) in [("ppo", &ppo_runs), ("heuristic", &heur_runs)] {
+    let mut labelled = vec![("ppo".to_string(), &ppo_runs), ("heuristic".to_string(), &heur_runs)];
+    labelled.extend(others.iter().map(|(l, _, r)| (l.clone(), r)));
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.1}"));
+    for (label, runs) in labelled {
         for r in runs.iter() {
             csv += &format!(
-                "{label},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{}\n",
+                "{label},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{}\n",
                 r.seed,
                 r.counterpoint_accuracy,
                 r.min_parent_distance_m,
@@ -334,15 +385,23 @@ pub fn eval(a: EvalArgs) -> Result<serde_json::Value> {
                 r.energy,
                 r.path_length_m,
                 r.risk,
-                r.breach
+                r.breach,
+                opt(r.fission_time_s),
+                opt(r.fusion_time_s)
             );
         }
     }
     std::fs::write(a.output.join("eval_runs.csv"), csv)?;
     policy::plots::box_plots(&a.output.join("eval_boxplots.png"), &pf, &hf)?;
     print!("{table}");
+    for (label, f, _) in &others {
+        println!(
+            "{label}: risk {:.4} [{:.4}, {:.4}], path {:.1} m, breaches {}, median fusion {:.1} s",
+            f.risk.mean, f.risk.ci95[0], f.risk.ci95[1], f.path_length_m.mean, f.breaches, f.fusion_time_s.median
+        );
+    }
     println!(
-        "eval: {} (eval.json, eval_table.txt, eval_runs.csv, eval_boxplots.png)",
+        "eval: {} (eval.json, eval_table.txt, eval_runs.csv, eval_boxplots.png, pareto.png)",
         a.output.display()
     );
     Ok(json)

@@ -5,8 +5,10 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::confront::Confrontation;
-use crate::env::Env;
+use std::sync::Arc;
+
+use crate::confront::{Confrontation, Starts};
+use crate::env::{Env, EnvConfig};
 use crate::pendulum::Pendulum;
 use crate::ppo::{PpoConfig, Trainer};
 
@@ -25,6 +27,15 @@ pub struct PpoBench {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pendulum_mean_return: Option<f64>,
     pub seconds: f64,
+    /// Confrontation rows: the environment's start pool (0: every reset re-flies its approach) and training
+    /// autopilot step (none: the scenario's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_pool: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt_autopilot: Option<f64>,
+    /// Seconds spent flying the pool's starts before the timed iterations (each start is flown once per run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pool_fill_seconds: Option<f64>,
 }
 
 /// Train on `envs` for `iterations` (+ one warm-up iteration not counted).
@@ -58,32 +69,65 @@ pub fn time_training(
         collect_share: collect / total.max(1e-12),
         pendulum_mean_return: None,
         seconds,
+        start_pool: None,
+        dt_autopilot: None,
+        pool_fill_seconds: None,
     }
 }
 
-/// The confrontation environment of `scenario` with `envs` parallel copies (CleanRL settings otherwise).
+/// The confrontation environment of `scenario` with `envs` parallel copies sharing one start pool, with the
+/// environment settings `env` (CleanRL settings otherwise).
 pub fn confrontation(
     scenario: &str,
     envs: usize,
     iterations: usize,
+    env: EnvConfig,
 ) -> Result<PpoBench, crate::PolicyError> {
     let cfg = PpoConfig {
         num_envs: envs,
+        env: env.clone(),
         ..PpoConfig::confrontation()
     };
+    let starts = Starts::new();
+    let ground: Arc<dyn site::Obstacles> = Arc::new(site::GroundPlane::default());
     let list = (0..envs)
         .map(|_| -> Result<Box<dyn Env>, crate::PolicyError> {
-            Ok(Box::new(Confrontation::new(swarm::builtin(
-                scenario, None,
-            )?)))
+            Ok(Box::new(Confrontation::configured(
+                swarm::builtin(scenario, None)?,
+                ground.clone(),
+                env.clone(),
+                starts.clone(),
+            )))
         })
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(time_training(
+    // Fill the pool first (in parallel), so the timed iterations see the steady state of a long run.
+    let fill = Instant::now();
+    if env.start_pool > 0 {
+        use rayon::prelude::*;
+        (0..env.start_pool).into_par_iter().try_for_each(
+            |k| -> Result<(), crate::PolicyError> {
+                let mut c = Confrontation::configured(
+                    swarm::builtin(scenario, None)?,
+                    ground.clone(),
+                    env.clone(),
+                    starts.clone(),
+                );
+                c.reset(k);
+                Ok(())
+            },
+        )?;
+    }
+    let pool_fill_seconds = (env.start_pool > 0).then(|| fill.elapsed().as_secs_f64());
+    let mut b = time_training(
         &format!("confrontation/{scenario}"),
         cfg,
         list,
         iterations,
-    ))
+    );
+    b.start_pool = Some(env.start_pool);
+    b.dt_autopilot = env.dt_autopilot;
+    b.pool_fill_seconds = pool_fill_seconds;
+    Ok(b)
 }
 
 /// The pendulum check, whole: 300k steps with [`PpoConfig::pendulum`].
@@ -100,6 +144,9 @@ pub fn pendulum() -> PpoBench {
         collect_share: f64::NAN,
         pendulum_mean_return: Some(ret),
         seconds,
+        start_pool: None,
+        dt_autopilot: None,
+        pool_fill_seconds: None,
     }
 }
 

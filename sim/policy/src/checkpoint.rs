@@ -37,6 +37,9 @@ pub struct PolicyMeta {
     /// Observation statistics (used when `ppo.normalize_obs`).
     pub obs_rms: RunningMeanStd,
     pub rewards: RewardScaler,
+    /// The constraint's multiplier λ (0 without a constraint).
+    #[serde(default)]
+    pub lambda: f64,
 }
 
 fn write_atomic(
@@ -77,6 +80,7 @@ pub fn save(dir: &Path, t: &Trainer) -> Result<(), PolicyError> {
         adam_step: t.adam.t,
         obs_rms: t.obs_rms.clone(),
         rewards: t.rewards.clone(),
+        lambda: t.lambda,
     };
     write_atomic(&dir.join(WEIGHTS), |p| {
         candle_core::safetensors::save(&weights, p).map_err(|e| PolicyError::file(p, e))
@@ -209,6 +213,7 @@ pub fn resume(
     t.adam = adam;
     t.obs_rms = meta.obs_rms;
     t.rewards = meta.rewards;
+    t.lambda = meta.lambda;
     t.iteration = meta.iteration;
     t.global_step = meta.global_step;
     t.reset_envs();

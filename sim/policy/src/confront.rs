@@ -9,14 +9,47 @@
 //! policy, so ending the confrontation early is no escape from the per-step costs. The episode terminates at
 //! fusion, and is truncated when the scenario's duration runs out first. A seed whose run never splits moves on
 //! to the next seed.
+//!
+//! Resets are the expensive part of an episode (the approach is ~34 swarm steps, the confrontation ~40), so the
+//! environment can start episodes from a pool of stored fission states ([`EnvConfig::start_pool`]): the world of
+//! start `k` is flown once, snapshotted at the agent's fission ([`swarm::World::snapshot`]), and every later episode
+//! drawn to start `k` begins from a copy, bit for bit the state a re-flown reset reaches. The pool is shared by every
+//! copy of the environment made with the same [`Starts`] (a start is a pure function of its seed, so sharing it
+//! changes nothing but the time).
 
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
 
 use site::{GroundPlane, Obstacles};
 use swarm::fission::Phase;
 use swarm::{Scenario, World};
 
-use crate::env::{Env, Step};
+use crate::env::{Env, EnvConfig, Step, episode_seed};
+
+/// One stored episode start: the scenario and world at the agent's fission.
+struct Start {
+    scenario: Box<dyn Scenario>,
+    world: World,
+    agent: usize,
+}
+
+/// The shared pool of episode starts (see the module docs) and what filling it cost.
+#[derive(Default)]
+pub struct Starts {
+    stored: Mutex<HashMap<u64, Arc<Start>>>,
+    /// Swarm steps flown by the heuristic to reach fissions, over all environments sharing the pool.
+    pub warmup_steps: AtomicU64,
+    /// Resets served from the pool.
+    pub hits: AtomicU64,
+}
+
+impl Starts {
+    pub fn new() -> Arc<Self> {
+        Arc::new(Self::default())
+    }
+}
 
 pub struct Confrontation {
     scenario: Box<dyn Scenario>,
@@ -24,8 +57,11 @@ pub struct Confrontation {
     world: Option<World>,
     /// The agent's sub-swarm id.
     pub agent: usize,
-    /// Swarm steps flown by the heuristic before the agent's fission, over all resets (the cost of a reset).
+    /// Swarm steps flown by the heuristic before the agent's fission, over this environment's resets (the cost
+    /// of its resets; with a pool, only the starts it flew itself).
     pub warmup_steps: u64,
+    env: EnvConfig,
+    starts: Arc<Starts>,
 }
 
 impl Confrontation {
@@ -47,14 +83,76 @@ impl Confrontation {
         Self::with_obstacles(scenario, Arc::new(GroundPlane::default()))
     }
 
+    /// Every reset re-flies its approach ([`EnvConfig::exact`]); see [`Confrontation::configured`].
     pub fn with_obstacles(scenario: Box<dyn Scenario>, obstacles: Arc<dyn Obstacles>) -> Self {
+        Self::configured(scenario, obstacles, EnvConfig::exact(), Starts::new())
+    }
+
+    /// With `env`'s start pool and autopilot step; environments made with the same `starts` share stored starts.
+    pub fn configured(
+        scenario: Box<dyn Scenario>,
+        obstacles: Arc<dyn Obstacles>,
+        env: EnvConfig,
+        starts: Arc<Starts>,
+    ) -> Self {
+        let scenario = match env.dt_autopilot {
+            Some(dt) => {
+                let mut c = scenario.config().clone();
+                c.time.dt_autopilot = dt;
+                scenario.with_config(c)
+            }
+            None => scenario,
+        };
         Self {
             scenario,
             obstacles,
             world: None,
             agent: 0,
             warmup_steps: 0,
+            env,
+            starts,
         }
+    }
+
+    /// The seed an episode seeded `seed` starts its world from: its own, or its start's in the pool.
+    pub fn start_seed(&self, seed: u64) -> u64 {
+        match self.env.start_pool {
+            0 => seed,
+            n => episode_seed(0x5747_A275, (seed % n) as usize, 0),
+        }
+    }
+
+    /// Fly `seed`'s world with the heuristic to the first fission (trying the next seeds when a run never
+    /// splits): the start an episode seeded `seed` begins from.
+    fn fly_to_fission(&mut self, seed: u64) -> Start {
+        let max = self.max_steps();
+        for attempt in 0..64u64 {
+            let s = seed.wrapping_add(attempt.wrapping_mul(0x5851_F42D_4C95_7F2D));
+            let (scenario, mut w) = self.scenario.reset(self.obstacles.clone(), s);
+            while w.steps < max {
+                w.step();
+                scenario.after_step(&w);
+                self.warmup_steps += 1;
+                self.starts.warmup_steps.fetch_add(1, Ordering::Relaxed);
+                let confronting: Vec<usize> = w
+                    .active_subswarms()
+                    .filter(|s| s.phase == Phase::Confront)
+                    .map(|s| s.id)
+                    .collect();
+                if !confronting.is_empty() {
+                    let agent = confronting[(s % confronting.len() as u64) as usize];
+                    return Start {
+                        scenario,
+                        world: w,
+                        agent,
+                    };
+                }
+            }
+        }
+        panic!(
+            "scenario {} never split in 64 seeds from {seed}: it has no confrontation to learn",
+            self.scenario.name()
+        );
     }
 
     pub fn world(&self) -> Option<&World> {
@@ -114,31 +212,39 @@ impl Env for Confrontation {
     }
 
     fn reset(&mut self, seed: u64) -> Vec<f32> {
-        let max = self.max_steps();
-        for attempt in 0..64u64 {
-            let s = seed.wrapping_add(attempt.wrapping_mul(0x5851_F42D_4C95_7F2D));
-            let (scenario, mut w) = self.scenario.reset(self.obstacles.clone(), s);
-            while w.steps < max {
-                w.step();
-                scenario.after_step(&w);
-                self.warmup_steps += 1;
-                let confronting: Vec<usize> = w
-                    .active_subswarms()
-                    .filter(|s| s.phase == Phase::Confront)
-                    .map(|s| s.id)
-                    .collect();
-                if !confronting.is_empty() {
-                    self.agent = confronting[(s % confronting.len() as u64) as usize];
-                    self.scenario = scenario;
-                    self.world = Some(w);
-                    return self.observe();
+        let s = self.start_seed(seed);
+        let start = if self.env.start_pool == 0 {
+            self.fly_to_fission(s)
+        } else {
+            let stored = self.starts.stored.lock().expect("not poisoned").get(&s).cloned();
+            let start = match stored {
+                Some(st) => {
+                    self.starts.hits.fetch_add(1, Ordering::Relaxed);
+                    st
                 }
+                None => {
+                    // Flown outside the lock (another environment may fly the same start meanwhile: both
+                    // get the same state, one is kept).
+                    let st = Arc::new(self.fly_to_fission(s));
+                    self.starts
+                        .stored
+                        .lock()
+                        .expect("not poisoned")
+                        .entry(s)
+                        .or_insert(st)
+                        .clone()
+                }
+            };
+            Start {
+                scenario: start.scenario.snapshot(),
+                world: start.world.snapshot().expect("training worlds have no camera"),
+                agent: start.agent,
             }
-        }
-        panic!(
-            "scenario {} never split in 64 seeds from {seed}: it has no confrontation to learn",
-            self.scenario.name()
-        );
+        };
+        self.agent = start.agent;
+        self.scenario = start.scenario;
+        self.world = Some(start.world);
+        self.observe()
     }
 
     fn step(&mut self, action: &[f32]) -> Step {
@@ -198,5 +304,77 @@ mod tests {
         // Same seed, same episode.
         let mut again = Confrontation::new(swarm::builtin("fission_fusion", None).unwrap());
         assert_eq!(again.reset(7), o);
+    }
+
+    /// Steps `env` from `reset(seed)` with a fixed action sequence to the episode's end: the first observation,
+    /// then every step's observation and reward.
+    fn episode(env: &mut Confrontation, seed: u64) -> (Vec<f32>, Vec<(Vec<f32>, f64)>) {
+        let first = env.reset(seed);
+        let mut steps = Vec::new();
+        for k in 0..200 {
+            let a = [((k % 5) as f32 - 2.0) / 2.0, 0.3, -0.2];
+            let s = env.step(&a);
+            let end = s.terminated || s.truncated;
+            steps.push((s.obs, s.reward));
+            if end {
+                break;
+            }
+        }
+        (first, steps)
+    }
+
+    #[test]
+    fn a_reset_from_the_pool_equals_the_re_flown_reset() {
+        let sc = || swarm::builtin("fission_fusion", None).unwrap();
+        let ground: Arc<dyn Obstacles> = Arc::new(GroundPlane::default());
+        let pooled = EnvConfig {
+            start_pool: 4,
+            dt_autopilot: None,
+        };
+        let starts = Starts::new();
+        let mut a = Confrontation::configured(sc(), ground.clone(), pooled.clone(), starts.clone());
+        let mut b = Confrontation::configured(sc(), ground.clone(), pooled, starts.clone());
+        for seed in [3u64, 7, 11] {
+            // The re-flown reference: no pool, the start's own seed.
+            let mut exact = Confrontation::new(sc());
+            let reference = episode(&mut exact, a.start_seed(seed));
+            let flown = episode(&mut a, seed);
+            assert_eq!(flown, reference, "first reset of seed {seed} (flies and stores)");
+            let before = starts.warmup_steps.load(Ordering::Relaxed);
+            // Another environment sharing the pool: served from it, nothing flown, the same episode.
+            let served = episode(&mut b, seed);
+            assert_eq!(starts.warmup_steps.load(Ordering::Relaxed), before);
+            assert_eq!(served, reference, "pooled reset of seed {seed}");
+        }
+        assert!(starts.hits.load(Ordering::Relaxed) >= 3);
+        // Seeds that share a start share the first observation; the pool holds at most 4 starts.
+        assert_eq!(a.start_seed(1), a.start_seed(5));
+        assert_eq!(a.reset(1), b.reset(5));
+        assert!(starts.stored.lock().unwrap().len() <= 4);
+    }
+
+    #[test]
+    fn a_coarser_autopilot_step_changes_only_the_training_world() {
+        let ground: Arc<dyn Obstacles> = Arc::new(GroundPlane::default());
+        let env = EnvConfig {
+            start_pool: 0,
+            dt_autopilot: Some(0.1),
+        };
+        let mut c = Confrontation::configured(
+            swarm::builtin("fission_fusion", None).unwrap(),
+            ground,
+            env,
+            Starts::new(),
+        );
+        c.reset(2);
+        assert_eq!(c.world().unwrap().cfg.time.dt_autopilot, 0.1);
+        assert!(
+            EnvConfig {
+                start_pool: 0,
+                dt_autopilot: Some(-1.0)
+            }
+            .validate()
+            .is_err()
+        );
     }
 }

@@ -2,6 +2,57 @@
 //! with its named components, terminated (a true end: no bootstrap) apart from truncated (a time limit: the
 //! trainer bootstraps from the final observation).
 
+use serde::{Deserialize, Serialize};
+
+/// The confrontation environment's own settings (`[env]` in a PPO config), apart from the learner's; see
+/// [`crate::Confrontation::configured`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvConfig {
+    /// Episodes start from this many stored fission states, episode seed `s` from start `s mod start_pool`
+    /// (1024: a 200k-step run draws each ~5 times, the policy's action noise makes every episode its own).
+    /// 0: every episode flies its own approach from its own seed (no pool, nothing stored).
+    pub start_pool: u64,
+    /// The autopilot step used while training (s), instead of the scenario's `time.dt_autopilot` (0.01); none:
+    /// the scenario's. Evaluation always flies the scenario's own step. A coarser step trains faster (the
+    /// swarm step integrates `dt_swarm / dt_autopilot` autopilot steps) but flies slightly different
+    /// trajectories: `swarmtwin bench ppo` reports how far apart the heuristic's figures are.
+    pub dt_autopilot: Option<f64>,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            start_pool: 1024,
+            dt_autopilot: None,
+        }
+    }
+}
+
+impl EnvConfig {
+    /// No pool, the scenario's own step: every reset re-flies the approach (the reference the pool is tested
+    /// against, and what evaluation does).
+    pub fn exact() -> Self {
+        Self {
+            start_pool: 0,
+            dt_autopilot: None,
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), crate::PolicyError> {
+        if let Some(dt) = self.dt_autopilot
+            && !(dt > 0.0 && dt.is_finite())
+        {
+            return Err(crate::PolicyError::Config {
+                field: "env.dt_autopilot",
+                value: dt.to_string(),
+                allowed: "a positive step in seconds that divides time.dt_swarm (or leave it out)",
+            });
+        }
+        Ok(())
+    }
+}
+
 /// What one step returns.
 #[derive(Debug, Clone)]
 pub struct Step {

@@ -28,6 +28,9 @@ pub struct RunFigures {
     /// Whether a disturbance came within `metrics.r_safe` of the parent centroid.
     pub breach: bool,
     pub fission: bool,
+    /// The first fission's time, and the time by which every sub-swarm had fused back (none if one never did).
+    pub fission_time_s: Option<f64>,
+    pub fusion_time_s: Option<f64>,
 }
 
 /// Run `scenario` once per seed (in parallel, merged in seed order).
@@ -63,6 +66,8 @@ pub fn run_seeds(
                 risk: r.summary.parent_risk,
                 breach: min_d < w.cfg.metrics.r_safe,
                 fission: !w.subswarms.is_empty(),
+                fission_time_s: r.summary.fission_time_s,
+                fusion_time_s: r.summary.fusion_time_s,
             }
         })
         .collect()
@@ -83,6 +88,11 @@ pub struct PolicyFigures {
     pub breaches: usize,
     /// Runs without a fission (nothing to confront).
     pub runs_without_fission: usize,
+    /// Fission and fusion times over the runs that had them (the paper fuses near 60 s).
+    pub fission_time_s: Spread,
+    pub fusion_time_s: Spread,
+    /// Runs with a fission whose sub-swarms did not all fuse back before the end.
+    pub runs_without_fusion: usize,
     pub seeds: Vec<u64>,
 }
 
@@ -98,6 +108,12 @@ impl PolicyFigures {
             risk: f(|r| r.risk),
             breaches: runs.iter().filter(|r| r.breach).count(),
             runs_without_fission: runs.iter().filter(|r| !r.fission).count(),
+            fission_time_s: Spread::of(runs.iter().filter_map(|r| r.fission_time_s).collect()),
+            fusion_time_s: Spread::of(runs.iter().filter_map(|r| r.fusion_time_s).collect()),
+            runs_without_fusion: runs
+                .iter()
+                .filter(|r| r.fission && r.fusion_time_s.is_none())
+                .count(),
             seeds: runs.iter().map(|r| r.seed).collect(),
         }
     }
@@ -233,6 +249,14 @@ pub fn table(ppo: &PolicyFigures, heuristic: &PolicyFigures, paired: &Comparison
         "r_safe breaches", ppo.breaches, heuristic.breaches
     );
     s += &format!(
+        "{:<24} {:>12.1} {:>12.1}   (runs not fused: {} / {})\n",
+        "median fusion time (s)",
+        ppo.fusion_time_s.median,
+        heuristic.fusion_time_s.median,
+        ppo.runs_without_fusion,
+        heuristic.runs_without_fusion
+    );
+    s += &format!(
         "\npaired over {} seeds (ppo - heuristic)\n{:<24} {:>12} {:>24} {:>20}\n",
         ppo.seeds.len(),
         "metric",
@@ -273,6 +297,8 @@ mod tests {
             risk,
             breach,
             fission: true,
+            fission_time_s: Some(34.0),
+            fusion_time_s: (seed % 2 == 0).then_some(60.0 + seed as f64),
         }
     }
 

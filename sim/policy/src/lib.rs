@@ -11,6 +11,7 @@ pub mod adam;
 pub mod bench;
 pub mod checkpoint;
 pub mod confront;
+pub mod constraint;
 pub mod env;
 mod error;
 pub mod eval;
@@ -24,6 +25,7 @@ pub mod ppo;
 pub mod vec_env;
 
 pub use confront::Confrontation;
+pub use constraint::Constraint;
 pub use env::{Env, Step};
 pub use error::PolicyError;
 pub use pendulum::Pendulum;

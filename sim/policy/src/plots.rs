@@ -103,3 +103,70 @@ pub fn box_plots(
     }
     root.present().map_err(|e| err(path, e))
 }
+
+/// The trade-off over evaluation seeds: mean risk against mean path length (left) and against the sub-swarms'
+/// energy (right), one point per policy with its 95 % intervals as error bars in both directions; `points`:
+/// (label, figures), the heuristic among them.
+pub fn pareto(path: &Path, points: &[(String, &PolicyFigures)]) -> Result<(), PolicyError> {
+    swarm::plots::register_font()?;
+    let root = BitMapBackend::new(path, (1300, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let panels = root.split_evenly((1, 2));
+    type Pick = fn(&PolicyFigures) -> &crate::eval::Spread;
+    let xs: [(&str, Pick); 2] = [
+        ("path length since fission (m)", |f| &f.path_length_m),
+        ("sub-swarm energy", |f| &f.energy),
+    ];
+    let palette = [RED, BLUE, GREEN, MAGENTA, CYAN, BLACK, RGBColor(230, 140, 0)];
+    let range = |v: &mut dyn Iterator<Item = [f64; 2]>| {
+        let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| {
+            (a.min(r[0]), b.max(r[1]))
+        });
+        let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 1.0) };
+        let pad = ((hi - lo) * 0.12).max(1e-6);
+        (lo - pad, hi + pad)
+    };
+    for (panel, (xlabel, pick)) in panels.iter().zip(xs) {
+        let (x0, x1) = range(&mut points.iter().map(|(_, f)| pick(f).ci95));
+        let (y0, y1) = range(&mut points.iter().map(|(_, f)| f.risk.ci95));
+        let mut chart = ChartBuilder::on(panel)
+            .caption(
+                format!("risk vs {}", xlabel.split(' ').next().unwrap_or(xlabel)),
+                ("sans-serif", 20),
+            )
+            .margin(14)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc(xlabel)
+            .y_desc("parent risk (time mean), 95 % CI")
+            .draw()
+            .map_err(|e| err(path, e))?;
+        for (k, (label, f)) in points.iter().enumerate() {
+            let c = palette[k % palette.len()];
+            let (x, y) = (pick(f), &f.risk);
+            chart
+                .draw_series([
+                    PathElement::new(vec![(x.ci95[0], y.mean), (x.ci95[1], y.mean)], c.stroke_width(2)),
+                    PathElement::new(vec![(x.mean, y.ci95[0]), (x.mean, y.ci95[1])], c.stroke_width(2)),
+                ])
+                .map_err(|e| err(path, e))?;
+            chart
+                .draw_series([Circle::new((x.mean, y.mean), 6, c.filled())])
+                .map_err(|e| err(path, e))?
+                .label(format!("{label} ({} breaches)", f.breaches))
+                .legend(move |(px, py)| Circle::new((px + 8, py), 5, c.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| err(path, e))?;
+    }
+    root.present().map_err(|e| err(path, e))
+}

@@ -15,7 +15,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::adam::Adam;
-use crate::env::{Env, episode_seed};
+use crate::constraint::Constraint;
+use crate::env::{Env, EnvConfig, episode_seed};
 use crate::error::PolicyError;
 use crate::gae::gae;
 use crate::nets::{ActorCritic, entropy, log_prob};
@@ -69,6 +70,13 @@ pub struct PpoConfig {
     pub adam_eps: f64,
     /// Seed of the initial weights, the action noise, the minibatch order and every episode.
     pub seed: u64,
+    /// Learn under a constraint on one reward term (Lagrangian PPO) instead of its fixed weight alone: none by
+    /// default (CleanRL); see [`Constraint`].
+    pub constraint: Option<Constraint>,
+    /// Initial log standard deviation of the action noise (CleanRL: 0, i.e. std 1 in action units).
+    pub init_log_std: f64,
+    /// The confrontation environment's settings (start pool, training autopilot step); unused by the pendulum.
+    pub env: EnvConfig,
 }
 
 impl Default for PpoConfig {
@@ -97,6 +105,9 @@ impl Default for PpoConfig {
             reward_clip: 10.0,
             adam_eps: 1e-5,
             seed: 1,
+            constraint: None,
+            init_log_std: 0.0,
+            env: EnvConfig::default(),
         }
     }
 }
@@ -137,6 +148,10 @@ impl PpoConfig {
     }
 
     pub fn validate(&self) -> Result<(), PolicyError> {
+        self.env.validate()?;
+        if let Some(c) = &self.constraint {
+            c.validate()?;
+        }
         let bad = |field: &'static str, value: String, allowed: &'static str| {
             Err(PolicyError::Config {
                 field,
@@ -213,6 +228,8 @@ pub struct IterationLog {
     /// Mean per step of each reward component.
     pub reward_terms: Vec<(String, f64)>,
     pub learning_rate: f64,
+    /// The constraint's multiplier this rollout learned with (0 without a constraint).
+    pub lambda: f64,
     pub pg_loss: f64,
     pub v_loss: f64,
     pub entropy: f64,
@@ -228,6 +245,8 @@ pub struct Trainer {
     pub adam: Adam,
     pub obs_rms: RunningMeanStd,
     pub rewards: RewardScaler,
+    /// The constraint's multiplier λ (0 without a constraint).
+    pub lambda: f64,
     /// Iterations done.
     pub iteration: usize,
     pub global_step: u64,
@@ -286,6 +305,10 @@ impl Trainer {
         }
         let (od, ad) = (envs[0].obs_dim(), envs[0].act_dim());
         let net = ActorCritic::new(od, ad, &cfg.hidden, cfg.seed)?;
+        if cfg.init_log_std != 0.0 {
+            net.log_std
+                .set(&(net.log_std.as_tensor().ones_like()? * cfg.init_log_std)?)?;
+        }
         let vars = net.named_vars().into_iter().map(|(_, v)| v).collect();
         let adam = Adam::new(vars, cfg.learning_rate, cfg.adam_eps)?;
         let n = envs.len();
@@ -295,6 +318,7 @@ impl Trainer {
             rewards: RewardScaler::new(n, cfg.gamma),
             net,
             adam,
+            lambda: cfg.constraint.as_ref().map_or(0.0, |c| c.init),
             iteration: 0,
             global_step: 0,
             obs_dim: od,
@@ -404,6 +428,7 @@ impl Trainer {
         let mut b_done = Vec::with_capacity(b);
         let mut finished: Vec<(f64, usize)> = Vec::new();
         let mut term_sums: Vec<(String, f64)> = Vec::new();
+        let mut cost_sum = 0.0;
         let high = self.action_high;
         // --- Rollout.
         for _ in 0..steps {
@@ -430,7 +455,15 @@ impl Trainer {
             let mut next_raw: Vec<Vec<f32>> = Vec::with_capacity(n);
             let mut resets = Vec::new();
             for (e, s) in results.into_iter().enumerate() {
-                raw_rewards.push(s.reward);
+                let learned = match &self.cfg.constraint {
+                    Some(c) => {
+                        let cost = c.cost(&s.terms);
+                        cost_sum += cost;
+                        Constraint::shaped(s.reward, cost, self.lambda)
+                    }
+                    None => s.reward,
+                };
+                raw_rewards.push(learned);
                 for (k, (name, v)) in s.terms.iter().enumerate() {
                     if term_sums.len() <= k {
                         term_sums.push((name.to_string(), 0.0));
@@ -501,6 +534,11 @@ impl Trainer {
             self.cfg.gae_lambda as f32,
         );
         let collect_seconds = start.elapsed().as_secs_f64();
+        // The multiplier's step on this rollout's mean cost per step (used from the next rollout on).
+        let lambda = self.lambda;
+        if let Some(c) = &self.cfg.constraint {
+            self.lambda = c.update(self.lambda, cost_sum / b as f64);
+        }
         // --- Update.
         let t_update = Instant::now();
         let batch = Batch {
@@ -540,6 +578,7 @@ impl Trainer {
                 .map(|(k, v)| (k, v / b as f64))
                 .collect(),
             learning_rate: lr,
+            lambda,
             pg_loss: stats.pg_loss,
             v_loss: stats.v_loss,
             entropy: stats.entropy,

@@ -419,8 +419,16 @@ pub struct FissionConfig {
     /// (0 = straight across, 1 = 45° back, −1 = 45° forward).
     pub lure_rearward: f64,
     pub r_trap: f64,
+    /// A threat is detected (and starts a fission) this far beyond R_c from c_parent: 0 is the paper's rule
+    /// (detected inside R_c). More gives a sub-swarm room to lure a threat that tail-chases the parent just
+    /// outside R_c until the parent slows down (sea_reconnaissance's enemies do).
+    pub detect_margin: f64,
     /// Disengage when every disturbance is this far beyond R_c from c_parent (and no parent UAV within R_p)...
     pub disengage_margin: f64,
+    /// A threat disarmed by its group's fusion is armed again once it is `R_c + disengage_margin` from c_parent,
+    /// or, when set, this long after the fusion (s) wherever it is: a threat that followed its sub-swarm home
+    /// is then detected again and lured off by a new sub-swarm instead of reaching the parent unopposed.
+    pub rearm_after_s: Option<f64>,
     /// ...and, when set, no sub-swarm UAV within R_p of them either (the threats lost it, so they do not follow
     /// it home)...
     pub disengage_requires_sub_clear: bool,
@@ -454,6 +462,8 @@ impl Default for FissionConfig {
             lure_distance: 0.8,
             lure_rearward: 0.5,
             r_trap: 2.0,
+            detect_margin: 0.0,
+            rearm_after_s: None,
             disengage_margin: 5.0,
             disengage_requires_sub_clear: false,
             t_confront_max: 60.0,
@@ -744,6 +754,15 @@ impl SimConfig {
             "> 0 s",
         )?;
         check("fission.d_join", f.d_join, f.d_join > 0.0, "> 0")?;
+        if let Some(t) = f.rearm_after_s {
+            check("fission.rearm_after_s", t, t >= 0.0, ">= 0 (or leave it out)")?;
+        }
+        check(
+            "fission.detect_margin",
+            f.detect_margin,
+            f.detect_margin >= 0.0,
+            ">= 0",
+        )?;
         check(
             "fission.parent_nav_scale_fuse",
             f.parent_nav_scale_fuse,
@@ -980,6 +999,7 @@ impl SimConfig {
         for v in [
             &mut f.group_radius,
             &mut f.r_trap,
+            &mut f.detect_margin,
             &mut f.disengage_margin,
             &mut f.d_join,
         ] {

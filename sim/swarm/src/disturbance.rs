@@ -9,6 +9,7 @@ use crate::config::{AutopilotConfig, DisturbanceConfig, DisturbanceKinematics, F
 use crate::controller::{V3, add, norm, scale, sub, unit};
 use crate::threats::Threat;
 
+#[derive(Debug, Clone)]
 pub struct Disturbance {
     pub id: usize,
     pub state: AirState,
@@ -44,6 +45,7 @@ impl Disturbance {
 }
 
 /// Moves disturbances one swarm step. `nearest_uav(p)` returns the nearest UAV inside R_p.
+#[derive(Debug, Clone)]
 pub struct DisturbanceModel {
     pub cfg: DisturbanceConfig,
     autopilot: Autopilot,

@@ -29,6 +29,9 @@ pub trait Scenario: Send + Sync {
     }
     /// The same scenario with another config.
     fn with_config(&self, cfg: SimConfig) -> Box<dyn Scenario>;
+    /// A copy of this scenario with its per-episode state as it is now (coverage bookkeeping and the like), to go
+    /// with a [`World::snapshot`] of its world.
+    fn snapshot(&self) -> Box<dyn Scenario>;
     /// The heuristic policy the tests run (sub-swarm guidance).
     fn heuristic_policy(&self) -> Box<dyn SubswarmGuidance> {
         Box::new(LureHeuristic {

@@ -22,6 +22,7 @@ use crate::links::UavLinks;
 use crate::perception::{CameraPerception, Sensor};
 use crate::threats::{Threat, ThreatSource};
 
+#[derive(Debug, Clone)]
 pub struct Uav {
     pub id: usize,
     pub s: AirState,
@@ -58,7 +59,7 @@ pub struct World {
     pub subswarms: Vec<Subswarm>,
     pub events: Vec<Event>,
     pub obstacles: Arc<dyn Obstacles>,
-    pub guidance: Box<dyn SubswarmGuidance>,
+    pub guidance: Arc<dyn SubswarmGuidance>,
     /// Extra navigation per sub-swarm id (a [`crate::ConfrontPolicy`]'s action, §7: added to the sub-swarm's
     /// `u_nav`), set before a step and cleared by it.
     pub policy_actions: Vec<(usize, V3)>,
@@ -162,7 +163,7 @@ impl World {
             subswarms: Vec::new(),
             events: Vec::new(),
             obstacles,
-            guidance,
+            guidance: Arc::from(guidance),
             policy_actions: Vec::new(),
             uav_actions: Vec::new(),
             links: Vec::new(),
@@ -177,6 +178,42 @@ impl World {
             step_energy: 0.0,
             camera: None,
         }
+    }
+
+    /// A copy of this world as it is now, to fly on from the same state (the confrontation environment stores
+    /// the world at fission and starts episodes from the copy instead of re-flying the approach). The copy flies
+    /// exactly as the original would: every UAV's and disturbance's RNG stream is copied with its position in the
+    /// stream; guidance and obstacles are shared (they hold no per-run state). `None` for a world with a camera
+    /// attached (its sensor holds a renderer, which is not copied).
+    pub fn snapshot(&self) -> Option<World> {
+        if self.camera.is_some() {
+            return None;
+        }
+        Some(World {
+            cfg: self.cfg.clone(),
+            t: self.t,
+            steps: self.steps,
+            uavs: self.uavs.clone(),
+            disturbances: self.disturbances.clone(),
+            threats: self.threats.clone(),
+            subswarms: self.subswarms.clone(),
+            events: self.events.clone(),
+            obstacles: self.obstacles.clone(),
+            guidance: self.guidance.clone(),
+            policy_actions: self.policy_actions.clone(),
+            uav_actions: self.uav_actions.clone(),
+            links: self.links.clone(),
+            autopilot: self.autopilot,
+            dmodel: self.dmodel.clone(),
+            contacts: self.contacts.clone(),
+            hits_now: self.hits_now.clone(),
+            site_contact: self.site_contact.clone(),
+            uav_collisions: self.uav_collisions,
+            site_collisions: self.site_collisions,
+            hits: self.hits,
+            step_energy: self.step_energy,
+            camera: None,
+        })
     }
 
     /// Where the threat picture comes from: a sensor once one is attached, else the disturbances' true states.

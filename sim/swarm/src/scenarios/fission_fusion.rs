@@ -78,6 +78,11 @@ impl Scenario for FissionFusion {
         })
     }
 
+    /// No per-episode state: the same scenario.
+    fn snapshot(&self) -> Box<dyn Scenario> {
+        self.with_config(self.cfg.clone())
+    }
+
     fn make_world(&self, obstacles: Arc<dyn Obstacles>) -> World {
         let scaled = self.cfg.scaled();
         let c = &scaled;

@@ -31,6 +31,15 @@ impl SeaReconnaissance {
         c.fission.group_radius = 5.0;
         c.fission.lure_direction = LureDirection::Lateral;
         c.fission.parent_nav_scale_split = 0.6;
+        // The heuristic's fix (measured over 100 seeds: enemies kept outside r_safe in 16 of 100 with the
+        // paper's rules, 98 with these; README, sea reconnaissance). An enemy tail-chasing the parent just
+        // outside R_c is only detected when the parent slows down over the target, too late to lure: detect
+        // it 3 units earlier. A sub-swarm that disengaged as soon as its enemy was R_c + 5 away led the enemy
+        // home and fusion disarmed it by the parent: disengage only once the enemy has lost the sub-swarm, or
+        // after 40 s, late enough to lure it far and early enough to rejoin within the run.
+        c.fission.detect_margin = 3.0;
+        c.fission.disengage_requires_sub_clear = true;
+        c.fission.t_confront_max = 40.0;
         c.swarm.nav = NavKind::Goal;
         c.swarm.goal = [
             80.0 / std::f64::consts::SQRT_2,
@@ -119,6 +128,16 @@ impl Scenario for SeaReconnaissance {
 
     fn with_config(&self, cfg: SimConfig) -> Box<dyn Scenario> {
         Box::new(Self::new(Some(cfg)))
+    }
+
+    /// With the cells seen so far and the time of full coverage.
+    fn snapshot(&self) -> Box<dyn Scenario> {
+        Box::new(Self {
+            cfg: self.cfg.clone(),
+            target_distance: self.target_distance,
+            target_radius: self.target_radius,
+            seen: Mutex::new(self.seen.lock().expect("not poisoned").clone()),
+        })
     }
 
     fn make_world(&self, obstacles: Arc<dyn Obstacles>) -> World {

@@ -127,10 +127,21 @@ impl World {
             }
         }
         // Re-arm threats that have left the confrontation range.
-        for d in self.threats.iter_mut() {
+        let t = self.t;
+        let events = &self.events;
+        // How long ago threat `o`'s last group fused (its disarming).
+        let since_fusion = |o: usize| {
+            events
+                .iter()
+                .rev()
+                .find(|e| e.kind == "fusion" && e.disturbances.contains(&o))
+                .map_or(f64::INFINITY, |e| t - e.t)
+        };
+        for (o, d) in self.threats.iter_mut().enumerate() {
             if !d.armed
                 && d.group.is_none()
-                && norm(sub(d.position, c_parent)) >= r_c + fc.disengage_margin
+                && (norm(sub(d.position, c_parent)) >= r_c + fc.disengage_margin
+                    || fc.rearm_after_s.is_some_and(|after| since_fusion(o) >= after))
             {
                 d.armed = true;
             }
@@ -142,7 +153,8 @@ impl World {
                 d.group.is_none() && d.armed && d.alive
             })
             .collect();
-        let detected = |o: usize, w: &World| norm(sub(w.threats[o].position, c_parent)) < r_c;
+        let r_detect = r_c + fc.detect_margin;
+        let detected = |o: usize, w: &World| norm(sub(w.threats[o].position, c_parent)) < r_detect;
         if !free.iter().any(|&o| detected(o, self)) {
             return;
         }
