@@ -15,7 +15,7 @@ SB3_VENV := .venv-sb3
 PEER_OUT ?= out/sb3_peer
 COSYS_VENV := .venv-cosys
 
-.PHONY: sb3-peer setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim clients clean runtime-dir
+.PHONY: policy sb3-peer setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim clients clean runtime-dir
 
 setup: apt venv build package
 
@@ -72,14 +72,21 @@ $(COSYS_VENV)/.installed:
 	$(COSYS_VENV)/bin/pip install -q cosysairsim==3.5.0 "numpy<2" pytest==8.4.2
 	touch $@
 
+# A small confrontation policy for fission_fusion (`train-policy` at its defaults but 400 000 steps: about 90 s
+# here), trained once into $(POLICY): the demo's validation flies it beside the heuristic.
+POLICY ?= out/policy
+$(POLICY)/policy.json: | build
+	$(BIN) train-policy fission_fusion -o $(POLICY) --steps 400000
+policy: $(POLICY)/policy.json
+
 # The whole job, then the main one: `run` (site, splats, mesh, fly-through, a swarm run), then `validate` on the same
-# site (ground-truth vs camera perception, clear and fog, the realistic channel) -> $(DEMO_OUT)/report.html.
-# validate exits 1 when an acceptance check fails: the demo shows that verdict (report.html opens with it) and
-# still succeeds; bad input (exit 2) fails it.
-demo: setup runtime-dir
+# site (ground-truth vs camera perception, clear and fog, the realistic channel, and the ground-truth run again with
+# the trained policy) -> $(DEMO_OUT)/report.html. validate exits 1 when an acceptance check fails: the demo shows
+# that verdict (report.html opens with it) and still succeeds; bad input (exit 2) fails it.
+demo: setup runtime-dir policy
 	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT)
 	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
-	  --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
+	  --policy $(POLICY) --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
 
 # The main job with sensor-in-the-loop: the demo's site (reused when `make demo` built it), then the swarm with
 # ground-truth perception, camera perception (clear and fog) and the realistic channel -> $(DEMO_OUT)/report.html.
@@ -87,9 +94,9 @@ demo: setup runtime-dir
 # step), rendered by the native CPU renderer where there is no GPU (`--renderer auto`). Smaller or sparser, e.g.
 # VALIDATE_CAMERA="--camera-size 128x72 --perception-hz 0.25", for a quick look.
 VALIDATE_CAMERA ?=
-validate: setup runtime-dir
+validate: setup runtime-dir policy
 	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
-	  --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
+	  --policy $(POLICY) --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
 
 # The peer learner (not part of `make test`: CPU torch is large): Stable-Baselines3 PPO with its defaults on
 # swarmtwin/Confrontation-v0 through the package's wheel, beside `train-policy` at its defaults, both evaluated on

@@ -244,7 +244,8 @@ fn bench_ppo(a: &Args) -> Result<()> {
                     "{:<32}      start pool {pool} (filled in {:.1} s), autopilot step {}",
                     "",
                     b.pool_fill_seconds.unwrap_or(0.0),
-                    b.dt_autopilot.map_or("the scenario's".into(), |d| format!("{d} s"))
+                    b.dt_autopilot
+                        .map_or("the scenario's".into(), |d| format!("{d} s"))
                 );
             }
         }
@@ -260,6 +261,7 @@ fn bench_ppo(a: &Args) -> Result<()> {
                     let env = policy::env::EnvConfig {
                         start_pool: pool,
                         dt_autopilot: dt,
+                        ..policy::PpoConfig::confrontation().env
                     };
                     print(&policy::bench::confrontation(s, n, a.iterations, env)?)?;
                 }

@@ -81,6 +81,18 @@ fn make_envs(scenario: &str, cfg: &PpoConfig) -> Result<Vec<Box<dyn Env>>> {
         .collect()
 }
 
+/// `over`'s values into `base`, tables key by key (a file's `[env]` with one key keeps the preset's others).
+fn merge_tables(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
 /// The resolved PPO config: the environment's preset, then the file, then the flags given.
 fn resolve_config(a: &TrainArgs) -> Result<PpoConfig> {
     let mut cfg = if a.scenario == "pendulum" {
@@ -94,9 +106,7 @@ fn resolve_config(a: &TrainArgs) -> Result<PpoConfig> {
         let over: toml::Table = toml::from_str(&text)
             .with_context(|| format!("{} is not valid TOML", path.display()))?;
         let mut base = toml::Table::try_from(&cfg)?;
-        for (k, v) in over {
-            base.insert(k, v);
-        }
+        merge_tables(&mut base, over);
         cfg = base.try_into().with_context(|| {
             format!(
                 "{}: not a PPO config (fields: total_steps, num_envs, num_steps, learning_rate, ...)",
@@ -307,10 +317,14 @@ pub struct EvalArgs {
 
 /// A policy's label for tables and figures: its folder name, with its constraint budget or risk weight.
 fn policy_label(dir: &Path) -> String {
-    let name = dir
-        .file_name()
-        .map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned());
-    match policy::checkpoint::load_meta(dir).ok().and_then(|m| m.ppo.constraint) {
+    let name = dir.file_name().map_or_else(
+        || dir.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    match policy::checkpoint::load_meta(dir)
+        .ok()
+        .and_then(|m| m.ppo.constraint)
+    {
         Some(c) => format!("{name} (budget {})", c.budget),
         None => name,
     }
@@ -348,7 +362,11 @@ pub fn eval(a: EvalArgs) -> Result<serde_json::Value> {
             Some(&q),
             &seeds,
         );
-        others.push((policy_label(dir), policy::eval::PolicyFigures::of(&runs), runs));
+        others.push((
+            policy_label(dir),
+            policy::eval::PolicyFigures::of(&runs),
+            runs,
+        ));
     }
     let mut rows = Vec::new();
     let mut points = vec![
@@ -371,7 +389,10 @@ pub fn eval(a: EvalArgs) -> Result<serde_json::Value> {
     let mut csv = String::from(
         "policy,seed,counterpoint_accuracy,min_parent_distance_m,mean_parent_sinr,energy,path_length_m,risk,breach,fission_time_s,fusion_time_s\n",
     );
-    let mut labelled = vec![("ppo".to_string(), &ppo_runs), ("heuristic".to_string(), &heur_runs)];
+    let mut labelled = vec![
+        ("ppo".to_string(), &ppo_runs),
+        ("heuristic".to_string(), &heur_runs),
+    ];
     labelled.extend(others.iter().map(|(l, _, r)| (l.clone(), r)));
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.1}"));
     for (label, runs) in labelled {
@@ -397,7 +418,12 @@ pub fn eval(a: EvalArgs) -> Result<serde_json::Value> {
     for (label, f, _) in &others {
         println!(
             "{label}: risk {:.4} [{:.4}, {:.4}], path {:.1} m, breaches {}, median fusion {:.1} s",
-            f.risk.mean, f.risk.ci95[0], f.risk.ci95[1], f.path_length_m.mean, f.breaches, f.fusion_time_s.median
+            f.risk.mean,
+            f.risk.ci95[0],
+            f.risk.ci95[1],
+            f.path_length_m.mean,
+            f.breaches,
+            f.fusion_time_s.median
         );
     }
     println!(

@@ -64,6 +64,11 @@ pub struct Args {
     /// Fly the runs again even when finished runs with the same configuration exist.
     #[arg(long)]
     pub rerun: bool,
+    /// A trained confrontation policy (`swarmtwin train-policy`): the ground-truth run is flown a second time
+    /// with it (`ground_truth_policy`), so the report compares the learned policy with the heuristic on the same
+    /// seeds and checks.
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
 }
 
 /// A finished validation: its report (`report.json`) and whether every check passed.
@@ -81,6 +86,8 @@ struct RunSpec {
     detector: Option<String>,
     channel: Option<ChannelArg>,
     record: bool,
+    /// The run flies this trained policy on top of the heuristic.
+    policy: Option<PathBuf>,
 }
 
 /// The summary metrics compared across runs (SINR in dB: the linear mean is dominated by the nearest links and
@@ -214,6 +221,12 @@ fn check_args(a: &Args) -> Result<verdict::Checks> {
         crate::simulate::parse_camera_size(size)?;
     }
     crate::simulate::check_perception_hz(a.perception_hz)?;
+    if let Some(p) = &a.policy {
+        // Read it now: a folder without a policy, or one trained on another scenario, fails before any work.
+        let scenario = swarm::load(&a.scenario, None)?;
+        crate::ppo::load_policy(p, scenario.name())
+            .with_context(|| format!("--policy {}", p.display()))?;
+    }
     if a.seeds == 0 {
         bail!("--seeds 0: fly at least one seed (--seeds 1 or more)");
     }
@@ -277,7 +290,19 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         detector: None,
         channel: None,
         record: false,
+        policy: None,
     }];
+    if let Some(p) = &a.policy {
+        specs.push(RunSpec {
+            name: "ground_truth_policy".into(),
+            perception: PerceptionMode::GroundTruth,
+            conditions: None,
+            detector: None,
+            channel: None,
+            record: false,
+            policy: Some(p.clone()),
+        });
+    }
     for (j, d) in a.detectors.iter().enumerate() {
         for (k, c) in a.conditions.iter().enumerate() {
             specs.push(RunSpec {
@@ -287,6 +312,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
                 detector: Some(d.clone()),
                 channel: None,
                 record: a.record_frames && k == 0 && j == 0,
+                policy: None,
             });
         }
     }
@@ -297,6 +323,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         detector: None,
         channel: Some(ChannelArg::Realistic),
         record: false,
+        policy: None,
     });
     let runs = a.output.join("runs");
     let mut groups: Vec<verdict::RunGroup> = Vec::new();
@@ -323,6 +350,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
                 perception_hz: a.perception_hz.filter(|_| camera),
                 renderer: a.renderer,
                 detector: s.detector.clone(),
+                policy: s.policy.clone(),
                 ..crate::simulate::Args::defaults(&a.scenario, Some(site.clone()), dir.clone())
             };
             let key = crate::simulate::run_key(&sim, crate::simulate::resolve(&sim)?.as_ref())?;

@@ -237,6 +237,49 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
     let (code, stdout, stderr) = status(&mut validate("48x28"));
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     assert!(stdout.contains("verdict: PASS"), "{stdout}");
+
+    // With a trained policy (a tiny one: this checks the plumbing, not the learning) the ground-truth run is
+    // flown again with it beside the heuristic's; nothing else is flown again.
+    let pol = d.path().join("policy");
+    let cfg = d.path().join("ppo.toml");
+    std::fs::write(
+        &cfg,
+        "num_steps = 32\nnum_minibatches = 4\nupdate_epochs = 1\n[env]\nstart_pool = 8\n",
+    )
+    .unwrap();
+    common::run_ok(
+        swarmtwin()
+            .args([
+                "train-policy",
+                "fission_fusion",
+                "--envs",
+                "4",
+                "--steps",
+                "128",
+            ])
+            .arg("--config")
+            .arg(&cfg)
+            .arg("-o")
+            .arg(&pol),
+    );
+    let (code, stdout, stderr) = status(validate("48x28").arg("--policy").arg(&pol));
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["flown"], serde_json::json!(["ground_truth_policy"]));
+    assert_eq!(report["comparison"]["runs"][1], "ground_truth_policy");
+    let m: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("runs/ground_truth_policy/metrics.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(m["policy"], "ppo", "{m}");
+    // A folder without a policy is refused before any work, naming the flag.
+    let (code, _, err) = status(validate("48x28").arg("--policy").arg(d.path().join("nope")));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--policy") && err.contains("train-policy"),
+        "{err}"
+    );
 }
 
 #[test]

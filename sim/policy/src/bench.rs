@@ -118,12 +118,7 @@ pub fn confrontation(
         )?;
     }
     let pool_fill_seconds = (env.start_pool > 0).then(|| fill.elapsed().as_secs_f64());
-    let mut b = time_training(
-        &format!("confrontation/{scenario}"),
-        cfg,
-        list,
-        iterations,
-    );
+    let mut b = time_training(&format!("confrontation/{scenario}"), cfg, list, iterations);
     b.start_pool = Some(env.start_pool);
     b.dt_autopilot = env.dt_autopilot;
     b.pool_fill_seconds = pool_fill_seconds;

@@ -21,7 +21,6 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-
 use site::{GroundPlane, Obstacles};
 use swarm::fission::Phase;
 use swarm::{Scenario, World};
@@ -216,7 +215,13 @@ impl Env for Confrontation {
         let start = if self.env.start_pool == 0 {
             self.fly_to_fission(s)
         } else {
-            let stored = self.starts.stored.lock().expect("not poisoned").get(&s).cloned();
+            let stored = self
+                .starts
+                .stored
+                .lock()
+                .expect("not poisoned")
+                .get(&s)
+                .cloned();
             let start = match stored {
                 Some(st) => {
                     self.starts.hits.fetch_add(1, Ordering::Relaxed);
@@ -237,7 +242,10 @@ impl Env for Confrontation {
             };
             Start {
                 scenario: start.scenario.snapshot(),
-                world: start.world.snapshot().expect("training worlds have no camera"),
+                world: start
+                    .world
+                    .snapshot()
+                    .expect("training worlds have no camera"),
                 agent: start.agent,
             }
         };
@@ -262,14 +270,23 @@ impl Env for Confrontation {
                 .find(|s| s.id == self.agent)
                 .map_or(Phase::Done, |s| s.phase)
         };
-        // Disengaged: the heuristic flies the sub-swarm home; its steps' rewards are this step's.
-        while phase(w) == Phase::Fuse && w.steps < max {
+        // Disengaged: the heuristic flies the sub-swarm home; its steps' rewards are this step's (unless the agent
+        // flies the return itself, a step at a time).
+        while !self.env.act_while_fusing && phase(w) == Phase::Fuse && w.steps < max {
             w.step();
             self.scenario.after_step(w);
             r += self.scenario.reward(w, self.agent);
         }
         let terminated = phase(w) == Phase::Done;
         let truncated = !terminated && w.steps >= max;
+        if terminated && self.env.risk_after_fusion_s > 0.0 {
+            r += after_fusion_risk(
+                self.scenario.as_ref(),
+                w,
+                self.agent,
+                self.env.risk_after_fusion_s,
+            );
+        }
         Step {
             obs: self.observe(),
             reward: r.total,
@@ -277,6 +294,49 @@ impl Env for Confrontation {
             terminated,
             truncated,
         }
+    }
+}
+
+/// Fly `w` on for `seconds` (at most to the end of the run) with the heuristic, and return the risk that the
+/// threats of sub-swarm `agent` (fused, so its own reward is zero now) pose to the parent over those steps, as
+/// reward terms: `risk` summed and `total = −w_risk · risk`.
+fn after_fusion_risk(
+    scenario: &dyn Scenario,
+    w: &mut World,
+    agent: usize,
+    seconds: f64,
+) -> swarm::RewardTerms {
+    let threats: Vec<usize> = w
+        .subswarms
+        .iter()
+        .find(|s| s.id == agent)
+        .map(|s| s.disturbances.clone())
+        .unwrap_or_default();
+    let (dt, end) = (w.cfg.time.dt_swarm, w.cfg.time.duration);
+    let steps = (seconds / dt).round() as u64;
+    let max = (end / dt).round() as u64;
+    let mut risk = 0.0;
+    for _ in 0..steps {
+        if w.steps >= max {
+            break;
+        }
+        w.policy_actions.clear();
+        w.step();
+        scenario.after_step(w);
+        let parent = w.group_stats()[0].centroid;
+        risk += threats
+            .iter()
+            .map(|&o| {
+                let d =
+                    swarm::controller::norm(swarm::controller::sub(w.threats[o].position, parent));
+                swarm::scenario::risk(d, w.cfg.reward.y_max)
+            })
+            .sum::<f64>();
+    }
+    swarm::RewardTerms {
+        risk,
+        total: -w.cfg.reward.w_risk * risk,
+        ..Default::default()
     }
 }
 
@@ -330,6 +390,7 @@ mod tests {
         let pooled = EnvConfig {
             start_pool: 4,
             dt_autopilot: None,
+            ..EnvConfig::default()
         };
         let starts = Starts::new();
         let mut a = Confrontation::configured(sc(), ground.clone(), pooled.clone(), starts.clone());
@@ -339,7 +400,10 @@ mod tests {
             let mut exact = Confrontation::new(sc());
             let reference = episode(&mut exact, a.start_seed(seed));
             let flown = episode(&mut a, seed);
-            assert_eq!(flown, reference, "first reset of seed {seed} (flies and stores)");
+            assert_eq!(
+                flown, reference,
+                "first reset of seed {seed} (flies and stores)"
+            );
             let before = starts.warmup_steps.load(Ordering::Relaxed);
             // Another environment sharing the pool: served from it, nothing flown, the same episode.
             let served = episode(&mut b, seed);
@@ -359,6 +423,7 @@ mod tests {
         let env = EnvConfig {
             start_pool: 0,
             dt_autopilot: Some(0.1),
+            ..EnvConfig::default()
         };
         let mut c = Confrontation::configured(
             swarm::builtin("fission_fusion", None).unwrap(),
@@ -371,10 +436,63 @@ mod tests {
         assert!(
             EnvConfig {
                 start_pool: 0,
-                dt_autopilot: Some(-1.0)
+                dt_autopilot: Some(-1.0),
+                ..EnvConfig::default()
             }
             .validate()
             .is_err()
         );
+    }
+
+    #[test]
+    fn acting_while_fusing_steps_the_return_one_swarm_step_at_a_time() {
+        let ground: Arc<dyn Obstacles> = Arc::new(GroundPlane::default());
+        let env = EnvConfig {
+            start_pool: 0,
+            act_while_fusing: true,
+            ..EnvConfig::default()
+        };
+        let mut c = Confrontation::configured(
+            swarm::builtin("fission_fusion", None).unwrap(),
+            ground,
+            env,
+            Starts::new(),
+        );
+        c.reset(7);
+        let t0 = c.world().unwrap().steps;
+        let (mut steps, mut fusing) = (0u64, 0u64);
+        loop {
+            let s = c.step(&[0.0, 0.0, 0.0]);
+            steps += 1;
+            assert_eq!(
+                c.world().unwrap().steps,
+                t0 + steps,
+                "one swarm step per env step"
+            );
+            if s.obs[swarm::OBS_DIM - 1] == 1.0 {
+                fusing += 1;
+            }
+            if s.terminated || s.truncated {
+                assert!(s.terminated, "it fuses within the run");
+                break;
+            }
+        }
+        assert!(
+            fusing > 3,
+            "the return is the agent's: {fusing} of {steps} steps"
+        );
+        // With zero actions it is the heuristic's run: the same fusion time as the heuristic flying the return.
+        let mut h = Confrontation::new(swarm::builtin("fission_fusion", None).unwrap());
+        h.reset(7);
+        while !h.step(&[0.0; 3]).terminated {}
+        let t = |c: &Confrontation| {
+            let w = c.world().unwrap();
+            w.subswarms
+                .iter()
+                .find(|s| s.id == c.agent)
+                .unwrap()
+                .t_fusion
+        };
+        assert_eq!(t(&c), t(&h));
     }
 }

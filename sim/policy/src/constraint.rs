@@ -26,10 +26,10 @@ impl Default for Constraint {
     fn default() -> Self {
         Self {
             term: "risk".into(),
-            budget: 0.1,
-            lr: 5.0,
+            budget: 0.25,
+            lr: 2.0,
             init: 0.0,
-            max: 50.0,
+            max: 20.0,
         }
     }
 }

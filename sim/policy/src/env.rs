@@ -18,6 +18,17 @@ pub struct EnvConfig {
     /// swarm step integrates `dt_swarm / dt_autopilot` autopilot steps) but flies slightly different
     /// trajectories: `swarmtwin bench ppo` reports how far apart the heuristic's figures are.
     pub dt_autopilot: Option<f64>,
+    /// The agent also flies its sub-swarm home after disengaging (its action added to the return's navigation,
+    /// one step at a time, until fusion) instead of the heuristic flying the whole return as one step. About
+    /// half of the heuristic's parent risk accrues on the return (the threats follow the sub-swarm back to the
+    /// waiting parent), out of reach of a policy that only confronts. The trained policy keeps this
+    /// ([`swarm::ConfrontPolicy::acts_while_fusing`]). False: CleanRL-era behaviour, the heuristic returns.
+    pub act_while_fusing: bool,
+    /// After the fusion that ends an episode, fly on this long (s) with the heuristic and charge the risk the
+    /// sub-swarm's former threats still pose to the parent to the last step (term `risk`, weight `w_risk`). The
+    /// threats that followed a sub-swarm home reach the waiting parent after the fusion: with the heuristic,
+    /// half of a fission_fusion run's parent risk comes after it. 0: the episode's reward ends at the fusion.
+    pub risk_after_fusion_s: f64,
 }
 
 impl Default for EnvConfig {
@@ -25,6 +36,8 @@ impl Default for EnvConfig {
         Self {
             start_pool: 1024,
             dt_autopilot: None,
+            act_while_fusing: false,
+            risk_after_fusion_s: 0.0,
         }
     }
 }
@@ -35,11 +48,18 @@ impl EnvConfig {
     pub fn exact() -> Self {
         Self {
             start_pool: 0,
-            dt_autopilot: None,
+            ..Self::default()
         }
     }
 
     pub fn validate(&self) -> Result<(), crate::PolicyError> {
+        if !(self.risk_after_fusion_s >= 0.0 && self.risk_after_fusion_s.is_finite()) {
+            return Err(crate::PolicyError::Config {
+                field: "env.risk_after_fusion_s",
+                value: self.risk_after_fusion_s.to_string(),
+                allowed: ">= 0 s",
+            });
+        }
         if let Some(dt) = self.dt_autopilot
             && !(dt > 0.0 && dt.is_finite())
         {

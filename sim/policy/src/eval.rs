@@ -298,7 +298,7 @@ mod tests {
             breach,
             fission: true,
             fission_time_s: Some(34.0),
-            fusion_time_s: (seed % 2 == 0).then_some(60.0 + seed as f64),
+            fusion_time_s: seed.is_multiple_of(2).then_some(60.0 + seed as f64),
         }
     }
 
@@ -336,6 +336,11 @@ mod tests {
                 neither: 7
             }
         );
+        // Fusion times over the runs that fused (the even seeds: 60, 62, ..., 68), the others counted apart.
+        let pf = PolicyFigures::of(&ppo);
+        assert_eq!(pf.fusion_time_s.n, 5);
+        assert_eq!(pf.fusion_time_s.median, 64.0);
+        assert_eq!(pf.runs_without_fusion, 5);
         let t = table(&PolicyFigures::of(&ppo), &PolicyFigures::of(&heur), &c);
         assert!(
             t.contains("10/0/0") && t.contains("only heuristic 2"),

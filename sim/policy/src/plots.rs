@@ -113,11 +113,21 @@ pub fn pareto(path: &Path, points: &[(String, &PolicyFigures)]) -> Result<(), Po
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let panels = root.split_evenly((1, 2));
     type Pick = fn(&PolicyFigures) -> &crate::eval::Spread;
-    let xs: [(&str, Pick); 2] = [
-        ("path length since fission (m)", |f| &f.path_length_m),
-        ("sub-swarm energy", |f| &f.energy),
+    let xs: [(&str, &str, Pick); 2] = [
+        ("risk vs path", "path length since fission (m)", |f| {
+            &f.path_length_m
+        }),
+        ("risk vs energy", "sub-swarm control energy", |f| &f.energy),
     ];
-    let palette = [RED, BLUE, GREEN, MAGENTA, CYAN, BLACK, RGBColor(230, 140, 0)];
+    let palette = [
+        RED,
+        BLUE,
+        GREEN,
+        MAGENTA,
+        CYAN,
+        BLACK,
+        RGBColor(230, 140, 0),
+    ];
     let range = |v: &mut dyn Iterator<Item = [f64; 2]>| {
         let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| {
             (a.min(r[0]), b.max(r[1]))
@@ -126,14 +136,11 @@ pub fn pareto(path: &Path, points: &[(String, &PolicyFigures)]) -> Result<(), Po
         let pad = ((hi - lo) * 0.12).max(1e-6);
         (lo - pad, hi + pad)
     };
-    for (panel, (xlabel, pick)) in panels.iter().zip(xs) {
+    for (panel, (title, xlabel, pick)) in panels.iter().zip(xs) {
         let (x0, x1) = range(&mut points.iter().map(|(_, f)| pick(f).ci95));
         let (y0, y1) = range(&mut points.iter().map(|(_, f)| f.risk.ci95));
         let mut chart = ChartBuilder::on(panel)
-            .caption(
-                format!("risk vs {}", xlabel.split(' ').next().unwrap_or(xlabel)),
-                ("sans-serif", 20),
-            )
+            .caption(title, ("sans-serif", 20))
             .margin(14)
             .x_label_area_size(40)
             .y_label_area_size(70)
@@ -150,8 +157,14 @@ pub fn pareto(path: &Path, points: &[(String, &PolicyFigures)]) -> Result<(), Po
             let (x, y) = (pick(f), &f.risk);
             chart
                 .draw_series([
-                    PathElement::new(vec![(x.ci95[0], y.mean), (x.ci95[1], y.mean)], c.stroke_width(2)),
-                    PathElement::new(vec![(x.mean, y.ci95[0]), (x.mean, y.ci95[1])], c.stroke_width(2)),
+                    PathElement::new(
+                        vec![(x.ci95[0], y.mean), (x.ci95[1], y.mean)],
+                        c.stroke_width(2),
+                    ),
+                    PathElement::new(
+                        vec![(x.mean, y.ci95[0]), (x.mean, y.ci95[1])],
+                        c.stroke_width(2),
+                    ),
                 ])
                 .map_err(|e| err(path, e))?;
             chart

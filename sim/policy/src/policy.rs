@@ -69,6 +69,10 @@ impl swarm::ConfrontPolicy for Policy {
         "ppo"
     }
 
+    fn acts_while_fusing(&self) -> bool {
+        self.meta.ppo.env.act_while_fusing
+    }
+
     fn act(&self, observation: &[f64]) -> [f64; 3] {
         // A shape error cannot happen past `check`; a failed tensor op falls back to action 0 (the heuristic).
         match self.action(observation) {

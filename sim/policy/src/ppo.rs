@@ -127,10 +127,27 @@ impl PpoConfig {
         }
     }
 
-    /// The confrontation's settings: CleanRL's, with 16 environments.
+    /// The confrontation's settings: CleanRL's, with 16 environments, and what made the policy beat the
+    /// heuristic's risk (README, the confrontation policy): action noise starting at std 0.37 (log −1) so early
+    /// policies stay near the heuristic they add to; the risk as a constraint (mean per step <= 0.25) instead of
+    /// its weight alone; the agent flying the return too, charged with the risk its threats pose for 40 s after
+    /// the fusion; episodes from a pool of 1024 stored fission states, at a 0.1 s autopilot step.
     pub fn confrontation() -> Self {
         Self {
             total_steps: 200_000,
+            init_log_std: -1.0,
+            constraint: Some(Constraint {
+                budget: 0.25,
+                lr: 2.0,
+                max: 20.0,
+                ..Constraint::default()
+            }),
+            env: EnvConfig {
+                start_pool: 1024,
+                dt_autopilot: Some(0.1),
+                act_while_fusing: true,
+                risk_after_fusion_s: 40.0,
+            },
             ..Self::default()
         }
     }

@@ -5,7 +5,9 @@ beside `swarmtwin train-policy`'s PPO and the heuristic, evaluated the same way 
 
 Both trained policies act deterministically on the same held-out episodes (`reset(seed=100000 + k)`, seeds no
 training run draws: training episodes are seeded `episode_seed(seed, env, k)`), through the same Gymnasium env;
-the heuristic is the zero action. Writes OUT/sb3_peer.json (one object per learner, with every episode's return
+the heuristic is the zero action. SB3 trains on the environment settings ours trained with (`--ours`' policy.json
+`ppo.env`: start pool, training autopilot step, acting through the return, the risk after fusion); every learner
+is evaluated with the scenario's own autopilot step and no pool. Writes OUT/sb3_peer.json (one object per learner, with every episode's return
 and the paired difference to SB3 on the same episodes), OUT/sb3_ppo.zip (the SB3 model) and prints the rows.
 """
 
@@ -25,8 +27,19 @@ import swarmtwin
 EVAL_SEED = 100_000
 
 
-def evaluate(act, episodes: int, scenario: str) -> dict:
-    env = gymnasium.make("swarmtwin/Confrontation-v0", scenario=scenario)
+def env_settings(ours: pathlib.Path | None) -> dict:
+    """The environment keywords of `ours`' training (`ppo.env` in its policy.json); the package's defaults without."""
+    if ours is None:
+        return {}
+    env = json.loads((ours / "policy.json").read_text())["ppo"].get("env", {})
+    keys = ["start_pool", "dt_autopilot", "act_while_fusing", "risk_after_fusion_s"]
+    return {k: env[k] for k in keys if k in env and env[k] is not None}
+
+
+def evaluate(act, episodes: int, scenario: str, settings: dict) -> dict:
+    # Held-out episodes flown exactly: no start pool, the scenario's own autopilot step.
+    exact = {k: v for k, v in settings.items() if k in ("act_while_fusing", "risk_after_fusion_s")}
+    env = gymnasium.make("swarmtwin/Confrontation-v0", scenario=scenario, **exact)
     returns, risk, fusion = [], [], []
     for k in range(episodes):
         obs, _ = env.reset(seed=EVAL_SEED + k)
@@ -69,7 +82,8 @@ def main() -> None:
     a.output.mkdir(parents=True, exist_ok=True)
     # The network is small: one torch thread, as train-policy runs its network on one thread.
     torch.set_num_threads(1)
-    env = Monitor(gymnasium.make("swarmtwin/Confrontation-v0", scenario=a.scenario))
+    settings = env_settings(a.ours)
+    env = Monitor(gymnasium.make("swarmtwin/Confrontation-v0", scenario=a.scenario, **settings))
     model = PPO("MlpPolicy", env, seed=a.seed, device="cpu", verbose=0)
     t = time.perf_counter()
     model.learn(total_timesteps=a.steps)
@@ -83,7 +97,7 @@ def main() -> None:
         "seconds": seconds,
         "steps_per_second": a.steps / seconds,
         "final_train_return": float(tail.mean()),
-        **evaluate(lambda o: model.predict(o, deterministic=True)[0], a.episodes, a.scenario),
+        **evaluate(lambda o: model.predict(o, deterministic=True)[0], a.episodes, a.scenario, settings),
     }]
     if a.ours is not None:
         report = json.loads((a.ours / "report.json").read_text())
@@ -94,10 +108,10 @@ def main() -> None:
             "seconds": report.get("seconds"),
             "steps_per_second": report.get("env_steps_per_second"),
             "final_train_return": report.get("final_mean_return"),
-            **evaluate(ours.act, a.episodes, a.scenario),
+            **evaluate(ours.act, a.episodes, a.scenario, settings),
         })
     rows.append({"learner": "heuristic (zero action)",
-                 **evaluate(lambda o: np.zeros(3, np.float32), a.episodes, a.scenario)})
+                 **evaluate(lambda o: np.zeros(3, np.float32), a.episodes, a.scenario, settings)})
     # Paired on the same episodes: each learner's return minus SB3's, with a 95 % interval.
     base = np.asarray(rows[0]["eval_returns"])
     for r in rows[1:]:

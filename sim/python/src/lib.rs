@@ -175,11 +175,29 @@ struct Confrontation {
 #[pymethods]
 impl Confrontation {
     #[new]
-    #[pyo3(signature = (scenario, config=None, site=None))]
-    fn new(scenario: &str, config: Option<&str>, site: Option<PathBuf>) -> PyResult<Self> {
+    #[pyo3(signature = (scenario, config=None, site=None, start_pool=0, dt_autopilot=None, act_while_fusing=false, risk_after_fusion_s=0.0))]
+    fn new(
+        scenario: &str,
+        config: Option<&str>,
+        site: Option<PathBuf>,
+        start_pool: u64,
+        dt_autopilot: Option<f64>,
+        act_while_fusing: bool,
+        risk_after_fusion_s: f64,
+    ) -> PyResult<Self> {
         let s = confronting_scenario(scenario, config)?;
         Ok(Self {
-            env: policy::Confrontation::with_obstacles(s, obstacles(site)?),
+            env: policy::Confrontation::configured(
+                s,
+                obstacles(site)?,
+                env_config(
+                    start_pool,
+                    dt_autopilot,
+                    act_while_fusing,
+                    risk_after_fusion_s,
+                )?,
+                policy::confront::Starts::new(),
+            ),
             episode: Episode::default(),
         })
     }
@@ -275,6 +293,23 @@ fn top_view<'py>(
     PyArray1::from_vec(py, rgb).reshape([height as usize, width as usize, 3])
 }
 
+/// The environment settings of `train-policy`'s `[env]` table (`policy::env::EnvConfig`), checked there.
+fn env_config(
+    start_pool: u64,
+    dt_autopilot: Option<f64>,
+    act_while_fusing: bool,
+    risk_after_fusion_s: f64,
+) -> PyResult<policy::env::EnvConfig> {
+    let env = policy::env::EnvConfig {
+        start_pool,
+        dt_autopilot,
+        act_while_fusing,
+        risk_after_fusion_s,
+    };
+    env.validate().map_err(value_error)?;
+    Ok(env)
+}
+
 /// `num_envs` confrontation environments stepped as one batch in Rust threads (`policy::VecConfrontation`),
 /// Gymnasium's next-step autoreset.
 #[pyclass(module = "swarmtwin._native")]
@@ -285,23 +320,38 @@ struct VecConfrontation {
 #[pymethods]
 impl VecConfrontation {
     #[new]
-    #[pyo3(signature = (scenario, num_envs, config=None, site=None))]
+    // Python keyword arguments, one per setting of train-policy's [env] table.
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (scenario, num_envs, config=None, site=None, start_pool=0, dt_autopilot=None, act_while_fusing=false, risk_after_fusion_s=0.0))]
     fn new(
         scenario: &str,
         num_envs: usize,
         config: Option<&str>,
         site: Option<PathBuf>,
+        start_pool: u64,
+        dt_autopilot: Option<f64>,
+        act_while_fusing: bool,
+        risk_after_fusion_s: f64,
     ) -> PyResult<Self> {
         if num_envs == 0 {
             return Err(value_error("num_envs must be at least 1"));
         }
         let s = confronting_scenario(scenario, config)?;
         let obstacles = obstacles(site)?;
+        let env = env_config(
+            start_pool,
+            dt_autopilot,
+            act_while_fusing,
+            risk_after_fusion_s,
+        )?;
+        let starts = policy::confront::Starts::new();
         let envs = (0..num_envs)
             .map(|_| {
-                policy::Confrontation::with_obstacles(
+                policy::Confrontation::configured(
                     s.with_config(s.config().clone()),
                     obstacles.clone(),
+                    env.clone(),
+                    starts.clone(),
                 )
             })
             .collect();

@@ -25,7 +25,7 @@ def test_make_by_id_registers_on_import():
         "o, _ = e.reset(seed=1); print(o.shape)"
     )
     assert r.returncode == 0, r.stderr
-    assert r.stdout.strip() == "(20,)"
+    assert r.stdout.strip() == f"({swarmtwin.OBS_DIM},)"
 
 
 def rollout(env, seed, steps=200):
@@ -168,3 +168,35 @@ def test_import_gives_mesa_a_runtime_folder():
     )
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["True", "0o700"]
+
+
+def test_a_start_pool_serves_the_re_flown_episode_and_the_policy_can_fly_the_return():
+    # With a pool, a reset starts from a stored fission state: the same episode as flying there afresh, and
+    # seeds that draw the same start share their first observation.
+    pooled = ConfrontationEnv(start_pool=3, dt_autopilot=0.1)
+    a, _ = rollout(pooled, 5)
+    b, _ = rollout(pooled, 5)
+    assert np.array_equal(a, b)
+    # The agent flies the return too: the last observation feature turns 1 once it has disengaged, and the
+    # episode has more steps than when the heuristic flies the return as one step.
+    env = ConfrontationEnv(act_while_fusing=True)
+    obs, _ = env.reset(seed=4)
+    flags, steps = [obs[-1]], 0
+    while True:
+        obs, _, te, tr, _ = env.step(np.zeros(3, np.float32))
+        flags.append(obs[-1])
+        steps += 1
+        if te or tr:
+            break
+    assert flags[0] == 0.0 and 1.0 in flags
+    short = ConfrontationEnv()
+    short.reset(seed=4)
+    n = 0
+    while True:
+        _, _, te, tr, _ = short.step(np.zeros(3, np.float32))
+        n += 1
+        if te or tr:
+            break
+    assert steps > n
+    with pytest.raises(ValueError, match="env.dt_autopilot"):
+        ConfrontationEnv(dt_autopilot=-1.0)

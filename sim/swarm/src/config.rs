@@ -755,7 +755,12 @@ impl SimConfig {
         )?;
         check("fission.d_join", f.d_join, f.d_join > 0.0, "> 0")?;
         if let Some(t) = f.rearm_after_s {
-            check("fission.rearm_after_s", t, t >= 0.0, ">= 0 (or leave it out)")?;
+            check(
+                "fission.rearm_after_s",
+                t,
+                t >= 0.0,
+                ">= 0 (or leave it out)",
+            )?;
         }
         check(
             "fission.detect_margin",

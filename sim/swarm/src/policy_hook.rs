@@ -13,14 +13,20 @@ pub trait ConfrontPolicy: Send + Sync {
     fn name(&self) -> &str;
     /// The action of sub-swarm `agent` for its observation (`Scenario::observation`).
     fn act(&self, observation: &[f64]) -> V3;
+    /// Whether it also acts while its sub-swarm flies home after disengaging (the fuse phase), not only while it
+    /// confronts (a policy trained with the confrontation environment's `act_while_fusing`).
+    fn acts_while_fusing(&self) -> bool {
+        false
+    }
 }
 
-/// Set `world.policy_actions` from `policy` for every sub-swarm in its confront phase (scene units: the action
-/// times `v_max`). The one place where a policy's action enters the world (training and `simulate --policy`).
+/// Set `world.policy_actions` from `policy` for every sub-swarm in its confront phase (and its fuse phase when the
+/// policy [acts while fusing](ConfrontPolicy::acts_while_fusing)), in scene units: the action times `v_max`. The
+/// one place where a policy's action enters the world (training and `simulate --policy`).
 pub fn apply_policy(policy: &dyn ConfrontPolicy, scenario: &dyn Scenario, world: &mut World) {
     let agents: Vec<usize> = world
         .active_subswarms()
-        .filter(|s| s.phase == Phase::Confront)
+        .filter(|s| acts_in(policy.acts_while_fusing(), s.phase))
         .map(|s| s.id)
         .collect();
     world.policy_actions.clear();
@@ -28,6 +34,11 @@ pub fn apply_policy(policy: &dyn ConfrontPolicy, scenario: &dyn Scenario, world:
         let a = policy.act(&scenario.observation(world, g));
         set_action(world, g, a);
     }
+}
+
+/// Whether a policy acts on a sub-swarm in `phase`: while it confronts, and while it flies home if `fusing`.
+pub fn acts_in(fusing: bool, phase: Phase) -> bool {
+    phase == Phase::Confront || (fusing && phase == Phase::Fuse)
 }
 
 /// Queue action `a` (in `[-1, 1]³`, clipped) for sub-swarm `agent` in the next step.

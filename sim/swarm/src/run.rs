@@ -143,6 +143,11 @@ pub fn run_scenario_until(
     let summary = Summary::from_run(&world, &timeline);
     let mut extra = scenario.extra_summary(&world);
     extra.insert("perception".into(), perception_summary(&world));
+    // Who steered the confrontations: a learned policy on top of the guidance, or the guidance alone.
+    extra.insert(
+        "policy".into(),
+        policy.map_or("heuristic", |p| p.name()).into(),
+    );
     Some(RunResult {
         world,
         timeline,

@@ -61,12 +61,13 @@ pub trait Scenario: Send + Sync {
 }
 
 /// Length of [`default_observation`].
-pub const OBS_DIM: usize = 20;
+pub const OBS_DIM: usize = 21;
 
 /// The observation of sub-swarm `agent` (§7), lengths over `R_c`, speeds over `v_max`:
 /// the two nearest assigned disturbances relative to `c_sub` (position, then velocity relative to the sub-swarm's;
-/// zero-padded), `c_parent − c_sub`, the sub-swarm's mean velocity, the parent's mean linear SINR, and the time
-/// since fission over `t_confront_max`. All zeros for an unknown or finished sub-swarm.
+/// zero-padded), `c_parent − c_sub`, the sub-swarm's mean velocity, the parent's mean linear SINR, the time
+/// since fission over `t_confront_max`, and 1 once the sub-swarm has disengaged and flies home (else 0). All zeros
+/// for an unknown or finished sub-swarm.
 pub fn default_observation(w: &World, agent: usize) -> Vec<f64> {
     let stats = w.group_stats();
     let (rc, vmax) = (w.cfg.swarm.r_c, w.cfg.autopilot.v_max.max(1e-9));
@@ -97,6 +98,7 @@ pub fn default_observation(w: &World, agent: usize) -> Vec<f64> {
     obs.extend(scale(v_sub, 1.0 / vmax));
     obs.push(w.mean_parent_sinr());
     obs.push((w.t - s.t_fission) / w.cfg.fission.t_confront_max);
+    obs.push(if s.phase == Phase::Fuse { 1.0 } else { 0.0 });
     debug_assert_eq!(obs.len(), OBS_DIM);
     obs
 }

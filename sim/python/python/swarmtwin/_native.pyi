@@ -12,7 +12,16 @@ REWARD_TERMS: list[str]
 __version__: str
 
 class Confrontation:
-    def __init__(self, scenario: str, config: str | None = None, site: str | PathLike | None = None) -> None: ...
+    def __init__(
+        self,
+        scenario: str,
+        config: str | None = None,
+        site: str | PathLike | None = None,
+        start_pool: int = 0,
+        dt_autopilot: float | None = None,
+        act_while_fusing: bool = False,
+        risk_after_fusion_s: float = 0.0,
+    ) -> None: ...
     def reset(self, seed: int) -> npt.NDArray[np.float32]: ...
     def step(
         self, action: npt.NDArray[np.float32]
@@ -25,7 +34,15 @@ class Confrontation:
 
 class VecConfrontation:
     def __init__(
-        self, scenario: str, num_envs: int, config: str | None = None, site: str | PathLike | None = None
+        self,
+        scenario: str,
+        num_envs: int,
+        config: str | None = None,
+        site: str | PathLike | None = None,
+        start_pool: int = 0,
+        dt_autopilot: float | None = None,
+        act_while_fusing: bool = False,
+        risk_after_fusion_s: float = 0.0,
     ) -> None: ...
     def reset(self, seed: int) -> npt.NDArray[np.float32]: ...
     def step(

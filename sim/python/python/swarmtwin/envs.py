@@ -1,9 +1,9 @@
 """Gymnasium environments: the confrontation phase ``train-policy`` trains on, one at a time or as a vector.
 
-Observation (``OBS_DIM`` = 20 float32, §7 of the swarm model; lengths over ``R_c``, speeds over ``v_max``): the two
+Observation (``OBS_DIM`` = 21 float32, §7 of the swarm model; lengths over ``R_c``, speeds over ``v_max``): the two
 nearest disturbances the sub-swarm confronts (position, then velocity relative to the sub-swarm), the parent's
 centroid relative to the sub-swarm's, the sub-swarm's velocity, the parent's mean linear SINR, the time since
-fission over ``t_confront_max``. Action: 3 float32 in [-1, 1], times ``v_max``, added to the sub-swarm's
+fission over ``t_confront_max``, and 1 once the sub-swarm flies home (``act_while_fusing``), else 0. Action: 3 float32 in [-1, 1], times ``v_max``, added to the sub-swarm's
 navigation on top of the lure heuristic (zero: the heuristic alone). Reward: the §7 reward
 ``w_sinr·sinr − w_energy·energy − w_comm·comm − w_risk·risk − w_cost·cost``, its terms in ``info["reward_terms"]``.
 An episode runs from a fission until the sub-swarm fuses again (``terminated``); it is ``truncated`` when the
@@ -76,6 +76,13 @@ class ConfrontationEnv(gymnasium.Env):
         config: config overrides (``{"disturbance.count": 2}``).
         render_mode: ``"rgb_array"``: the world from above (``render_size``), or with a site that has splats the
             view of the sub-swarm's first UAV (a camera 20° below its heading).
+        start_pool: episodes start from this many stored fission states (``train-policy``'s ``[env]
+            start_pool``; 0, the default here: every reset flies its own approach).
+        dt_autopilot: a coarser autopilot step (s) for training, instead of the scenario's.
+        act_while_fusing: the agent also flies the return after disengaging, a step at a time (default: the
+            heuristic flies it as one step).
+        risk_after_fusion_s: after the fusion that ends an episode, fly on this long and charge the risk the
+            sub-swarm's former threats still pose to the parent to the last step (``train-policy``'s ``[env]``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
@@ -87,10 +94,22 @@ class ConfrontationEnv(gymnasium.Env):
         config: dict | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (256, 256),
+        start_pool: int = 0,
+        dt_autopilot: float | None = None,
+        act_while_fusing: bool = False,
+        risk_after_fusion_s: float = 0.0,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         site_path = None if site is None else os.fspath(site)
-        self._env = _native.Confrontation(os.fspath(scenario), config_json(config), site_path)
+        self._env = _native.Confrontation(
+            os.fspath(scenario),
+            config_json(config),
+            site_path,
+            int(start_pool),
+            dt_autopilot,
+            bool(act_while_fusing),
+            float(risk_after_fusion_s),
+        )
         self.scenario = os.fspath(scenario)
         self.render_mode = render_mode
         self.render_size = render_size
@@ -166,9 +185,20 @@ class ConfrontationVectorEnv(VectorEnv):
         site: str | os.PathLike | None = None,
         config: dict | None = None,
         render_mode: str | None = None,
+        start_pool: int = 0,
+        dt_autopilot: float | None = None,
+        act_while_fusing: bool = False,
+        risk_after_fusion_s: float = 0.0,
     ) -> None:
         self._vec = _native.VecConfrontation(
-            os.fspath(scenario), int(num_envs), config_json(config), None if site is None else os.fspath(site)
+            os.fspath(scenario),
+            int(num_envs),
+            config_json(config),
+            None if site is None else os.fspath(site),
+            int(start_pool),
+            dt_autopilot,
+            bool(act_while_fusing),
+            float(risk_after_fusion_s),
         )
         self.num_envs = int(num_envs)
         self.render_mode = render_mode

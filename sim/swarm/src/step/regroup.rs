@@ -141,7 +141,9 @@ impl World {
             if !d.armed
                 && d.group.is_none()
                 && (norm(sub(d.position, c_parent)) >= r_c + fc.disengage_margin
-                    || fc.rearm_after_s.is_some_and(|after| since_fusion(o) >= after))
+                    || fc
+                        .rearm_after_s
+                        .is_some_and(|after| since_fusion(o) >= after))
             {
                 d.armed = true;
             }
