@@ -90,7 +90,7 @@ def test_a_trained_policy_acts_from_python_as_the_cli_flies_it(tmp_path, swarmtw
     assert a.shape == (3,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
     batch, _ = pol.predict(np.stack([obs, obs + 0.5]))
     assert batch.shape == (2, 3) and np.array_equal(batch[0], a)
-    with pytest.raises(ValueError, match="expected 20 values"):
+    with pytest.raises(ValueError, match=f"expected {swarmtwin.OBS_DIM} values"):
         pol.act(np.zeros(5, np.float32))
     with pytest.raises(ValueError, match="policy.json"):
         swarmtwin.Policy(tmp_path)
