@@ -417,20 +417,23 @@ mod tests {
         assert!(starts.stored.lock().unwrap().len() <= 4);
     }
 
+    /// fission_fusion's confrontation over the ground plane with `env`'s settings and a pool of its own.
+    fn fission_fusion(env: EnvConfig) -> Confrontation {
+        Confrontation::configured(
+            swarm::builtin("fission_fusion", None).unwrap(),
+            Arc::new(GroundPlane::default()),
+            env,
+            Starts::new(),
+        )
+    }
+
     #[test]
     fn a_coarser_autopilot_step_changes_only_the_training_world() {
-        let ground: Arc<dyn Obstacles> = Arc::new(GroundPlane::default());
-        let env = EnvConfig {
+        let mut c = fission_fusion(EnvConfig {
             start_pool: 0,
             dt_autopilot: Some(0.1),
             ..EnvConfig::default()
-        };
-        let mut c = Confrontation::configured(
-            swarm::builtin("fission_fusion", None).unwrap(),
-            ground,
-            env,
-            Starts::new(),
-        );
+        });
         c.reset(2);
         assert_eq!(c.world().unwrap().cfg.time.dt_autopilot, 0.1);
         assert!(
@@ -446,18 +449,11 @@ mod tests {
 
     #[test]
     fn acting_while_fusing_steps_the_return_one_swarm_step_at_a_time() {
-        let ground: Arc<dyn Obstacles> = Arc::new(GroundPlane::default());
-        let env = EnvConfig {
+        let mut c = fission_fusion(EnvConfig {
             start_pool: 0,
             act_while_fusing: true,
             ..EnvConfig::default()
-        };
-        let mut c = Confrontation::configured(
-            swarm::builtin("fission_fusion", None).unwrap(),
-            ground,
-            env,
-            Starts::new(),
-        );
+        });
         c.reset(7);
         let t0 = c.world().unwrap().steps;
         let (mut steps, mut fusing) = (0u64, 0u64);
