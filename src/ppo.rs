@@ -315,7 +315,7 @@ pub struct EvalArgs {
     pub also: Vec<PathBuf>,
 }
 
-/// A policy's label for tables and figures: its folder name, with its constraint budget or risk weight.
+/// A policy's label for tables and figures: its folder name, with its risk budget when it was trained under one.
 fn policy_label(dir: &Path) -> String {
     let name = dir.file_name().map_or_else(
         || dir.display().to_string(),
@@ -335,6 +335,12 @@ pub fn eval(a: EvalArgs) -> Result<serde_json::Value> {
     let name = a.scenario.clone().unwrap_or(meta.env.clone());
     let scenario = swarm::load(&name, None)?;
     let p = load_policy(&a.policy, scenario.name())?;
+    // Every --also folder is read before any run: a bad one fails before the evaluation's work.
+    let also = a
+        .also
+        .iter()
+        .map(|dir| load_policy(dir, scenario.name()))
+        .collect::<Result<Vec<_>>>()?;
     let seeds: Vec<u64> = (0..a.seeds).collect();
     let ground: Arc<dyn site::Obstacles> = Arc::new(site::GroundPlane::default());
     let bar = ProgressBar::new_spinner();
@@ -354,12 +360,11 @@ pub fn eval(a: EvalArgs) -> Result<serde_json::Value> {
     std::fs::create_dir_all(&a.output)?;
     let mut json = policy::eval::eval_json(&pf, &hf, &paired);
     let mut others = Vec::new();
-    for dir in &a.also {
-        let q = load_policy(dir, scenario.name())?;
+    for (dir, q) in a.also.iter().zip(&also) {
         let runs = policy::eval::run_seeds(
             scenario.as_ref(),
             Arc::new(site::GroundPlane::default()),
-            Some(&q),
+            Some(q),
             &seeds,
         );
         others.push((

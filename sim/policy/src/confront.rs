@@ -323,15 +323,7 @@ fn after_fusion_risk(
         w.policy_actions.clear();
         w.step();
         scenario.after_step(w);
-        let parent = w.group_stats()[0].centroid;
-        risk += threats
-            .iter()
-            .map(|&o| {
-                let d =
-                    swarm::controller::norm(swarm::controller::sub(w.threats[o].position, parent));
-                swarm::scenario::risk(d, w.cfg.reward.y_max)
-            })
-            .sum::<f64>();
+        risk += swarm::scenario::threats_risk(w, &threats, w.group_stats()[0].centroid);
     }
     swarm::RewardTerms {
         risk,

@@ -150,6 +150,15 @@ pub fn risk(y: f64, y_max: f64) -> f64 {
     (1.0 - y / y_max).max(0.0)
 }
 
+/// The §7 risk term of the threats `threats` (indices into the threat picture) to a parent centroid at `parent`:
+/// `Σ_o max(0, 1 − ‖p_o − c_parent‖ / y_max)`.
+pub fn threats_risk(w: &World, threats: &[usize], parent: V3) -> f64 {
+    threats
+        .iter()
+        .map(|&o| risk(norm(sub(w.threats[o].position, parent)), w.cfg.reward.y_max))
+        .sum()
+}
+
 /// The §7 reward of sub-swarm `agent` for the last step (all zero once it is done or unknown).
 pub fn default_reward(w: &World, agent: usize) -> RewardTerms {
     let Some(s) = w
@@ -165,11 +174,7 @@ pub fn default_reward(w: &World, agent: usize) -> RewardTerms {
         sinr: w.mean_parent_sinr(),
         energy: s.members.iter().map(|&i| w.uavs[i].step_energy).sum(),
         comm: s.members.len() as f64 / w.uavs.len().max(1) as f64,
-        risk: s
-            .disturbances
-            .iter()
-            .map(|&o| risk(norm(sub(w.threats[o].position, parent)), rc.y_max))
-            .sum(),
+        risk: threats_risk(w, &s.disturbances, parent),
         cost: s.centroid_path.min(rc.x_max) / rc.x_max,
         total: 0.0,
     };
