@@ -66,7 +66,9 @@ fn make_envs(scenario: &str, cfg: &PpoConfig) -> Result<Vec<Box<dyn Env>>> {
             .map(|_| Box::new(Pendulum::default()) as Box<dyn Env>)
             .collect());
     }
-    Confrontation::check_scenario(swarm::load(scenario, None)?.as_ref())?;
+    let sc = swarm::load(scenario, None)?;
+    Confrontation::check_scenario(sc.as_ref())?;
+    cfg.env.validate_for(sc.config().time.dt_swarm)?;
     let starts = policy::confront::Starts::new();
     let ground: Arc<dyn site::Obstacles> = Arc::new(site::GroundPlane::default());
     (0..n)

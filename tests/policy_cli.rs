@@ -37,6 +37,19 @@ fn train_resume_eval_and_simulate_with_a_policy() {
         "num_steps = 32\nnum_minibatches = 4\nupdate_epochs = 2\n",
     )
     .unwrap();
+    // A training autopilot step that does not divide the swarm step is refused, naming the field.
+    let bad = d.path().join("bad_dt.toml");
+    std::fs::write(&bad, "[env]\ndt_autopilot = 0.3\n").unwrap();
+    let err = run_err(&mut train(&[
+        "--steps",
+        "256",
+        "--config",
+        bad.to_str().unwrap(),
+    ]));
+    assert!(
+        err.contains("env.dt_autopilot") && err.contains("divisor"),
+        "{err}"
+    );
     run_ok(
         train(&["--steps", "256", "--config", cfg.to_str().unwrap()])
             .args(["--checkpoint-every", "1"]),

@@ -71,6 +71,23 @@ impl EnvConfig {
         }
         Ok(())
     }
+
+    /// [`EnvConfig::validate`], and the training step against the scenario's swarm step `dt_swarm`: it must
+    /// divide it (a swarm step integrates a whole number of autopilot steps).
+    pub fn validate_for(&self, dt_swarm: f64) -> Result<(), crate::PolicyError> {
+        self.validate()?;
+        if let Some(dt) = self.dt_autopilot {
+            let ratio = dt_swarm / dt;
+            if (ratio - ratio.round()).abs() > 1e-6 || ratio < 1.0 {
+                return Err(crate::PolicyError::Config {
+                    field: "env.dt_autopilot",
+                    value: format!("{dt} (the scenario's time.dt_swarm is {dt_swarm})"),
+                    allowed: "an integer divisor of time.dt_swarm, e.g. 0.1 for a 1 s swarm step",
+                });
+            }
+        }
+        Ok(())
+    }
 }
 
 /// What one step returns.

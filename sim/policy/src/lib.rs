@@ -4,7 +4,7 @@
 //! running normalisation, the actor and critic, Adam, the training loop, safetensors checkpoints, the trained
 //! policy as a [`swarm::ConfrontPolicy`], and the policy-versus-heuristic evaluation.
 //!
-//! Dependencies point one way: `env` <- `pendulum`, `confront`; `nets` <- `adam` <- `ppo` -> `checkpoint`;
+//! Dependencies point one way: `env` <- `pendulum`, `confront`; `tanh` <- `nets` <- `adam` <- `ppo` -> `checkpoint`;
 //! `policy` reads checkpoints; `eval` runs scenarios with a policy; `vec_env` batches `confront` environments.
 
 pub mod adam;
@@ -22,6 +22,7 @@ pub mod pendulum;
 pub mod plots;
 pub mod policy;
 pub mod ppo;
+pub mod tanh;
 pub mod vec_env;
 
 pub use confront::Confrontation;

@@ -1,4 +1,4 @@
-//! The actor and the critic (CleanRL): separate MLPs with tanh hidden layers, orthogonal initialisation
+//! The actor and the critic (CleanRL): separate MLPs with tanh hidden layers ([`crate::tanh`]), orthogonal initialisation
 //! (gain √2, actor head 0.01, critic head 1.0, biases 0), and a state-independent log standard deviation
 //! (initialised at 0). Layers are candle's `Linear` over our `Var`s, so the autodiff sees every parameter.
 
@@ -78,7 +78,7 @@ impl Mlp {
         for (k, l) in self.layers.iter().enumerate() {
             h = l.forward(&h)?;
             if k + 1 < self.layers.len() {
-                h = h.tanh()?;
+                h = crate::tanh::tanh(&h)?;
             }
         }
         Ok(h)

@@ -186,16 +186,18 @@ impl Confrontation {
         risk_after_fusion_s: f64,
     ) -> PyResult<Self> {
         let s = confronting_scenario(scenario, config)?;
+        let env = env_config(
+            s.config().time.dt_swarm,
+            start_pool,
+            dt_autopilot,
+            act_while_fusing,
+            risk_after_fusion_s,
+        )?;
         Ok(Self {
             env: policy::Confrontation::configured(
                 s,
                 obstacles(site)?,
-                env_config(
-                    start_pool,
-                    dt_autopilot,
-                    act_while_fusing,
-                    risk_after_fusion_s,
-                )?,
+                env,
                 policy::confront::Starts::new(),
             ),
             episode: Episode::default(),
@@ -295,6 +297,7 @@ fn top_view<'py>(
 
 /// The environment settings of `train-policy`'s `[env]` table (`policy::env::EnvConfig`), checked there.
 fn env_config(
+    dt_swarm: f64,
     start_pool: u64,
     dt_autopilot: Option<f64>,
     act_while_fusing: bool,
@@ -306,7 +309,7 @@ fn env_config(
         act_while_fusing,
         risk_after_fusion_s,
     };
-    env.validate().map_err(value_error)?;
+    env.validate_for(dt_swarm).map_err(value_error)?;
     Ok(env)
 }
 
@@ -339,6 +342,7 @@ impl VecConfrontation {
         let s = confronting_scenario(scenario, config)?;
         let obstacles = obstacles(site)?;
         let env = env_config(
+            s.config().time.dt_swarm,
             start_pool,
             dt_autopilot,
             act_while_fusing,

@@ -198,5 +198,6 @@ def test_a_start_pool_serves_the_re_flown_episode_and_the_policy_can_fly_the_ret
         if te or tr:
             break
     assert steps > n
-    with pytest.raises(ValueError, match="env.dt_autopilot"):
-        ConfrontationEnv(dt_autopilot=-1.0)
+    for dt in (-1.0, 0.3):
+        with pytest.raises(ValueError, match="env.dt_autopilot"):
+            ConfrontationEnv(dt_autopilot=dt)

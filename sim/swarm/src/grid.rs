@@ -1,5 +1,7 @@
 //! A uniform 2-D cell grid over (x, y) for neighbour queries (k nearest, within a radius). Never all pairs:
-//! building is O(n log n), a query visits only the cells around the point. Distances are 3-D.
+//! building is O(n log n), a query visits only the cells around the point. Distances are 3-D. A group of at most
+//! [`SCAN_MAX`] points is scanned instead (one pass beats the cell lookups there: the 20-UAV confrontation that
+//! PPO trains on spent a fifth of its time in them), with the same answers in the same order.
 
 use std::collections::HashMap;
 
@@ -15,7 +17,12 @@ pub struct Grid {
     /// The occupied cells' bounding box `(min_ix, max_ix, min_iy, max_iy)`: queries never look outside it
     /// (a k-nearest query in a group smaller than k would otherwise walk every ring up to its radius).
     bbox: (i64, i64, i64, i64),
+    /// Queries scan every point instead of visiting cells (a group of at most [`SCAN_MAX`]).
+    scan: bool,
 }
+
+/// Up to this many points a query scans them all instead of visiting cells.
+pub const SCAN_MAX: usize = 48;
 
 #[inline]
 fn key(ix: i64, iy: i64) -> u64 {
@@ -29,6 +36,11 @@ pub fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 
 impl Grid {
     pub fn new(points: Vec<[f64; 3]>, cell: f64) -> Self {
+        let scan = points.len() <= SCAN_MAX;
+        Self::build(points, cell, scan)
+    }
+
+    fn build(points: Vec<[f64; 3]>, cell: f64, scan: bool) -> Self {
         let cell = cell.max(1e-6);
         let mut order: Vec<(u64, u32)> = points
             .iter()
@@ -65,6 +77,7 @@ impl Grid {
             ranges,
             points,
             bbox,
+            scan,
         }
     }
 
@@ -105,6 +118,15 @@ impl Grid {
     pub fn within(&self, p: &[f64; 3], radius: f64, skip: Option<usize>, out: &mut Vec<usize>) {
         out.clear();
         let r2 = radius * radius;
+        if self.scan {
+            // The cell walk's order: by cell (x, then y), by index within a cell.
+            out.extend(
+                (0..self.points.len())
+                    .filter(|&i| Some(i) != skip && dist2(&self.points[i], p) <= r2),
+            );
+            out.sort_by_key(|&i| self.cell_of(&self.points[i]));
+            return;
+        }
         let (cx, cy) = self.cell_of(p);
         let n = (radius / self.cell).ceil() as i64;
         let (x0, x1, y0, y1) = self.bbox;
@@ -131,6 +153,17 @@ impl Grid {
         out.clear();
         if k == 0 || self.points.is_empty() {
             return;
+        }
+        if self.scan {
+            let r2max = max_radius * max_radius;
+            out.extend(
+                self.points
+                    .iter()
+                    .enumerate()
+                    .filter(|&(i, q)| Some(i) != skip && dist2(q, p) <= r2max)
+                    .map(|(i, q)| (dist2(q, p), i)),
+            );
+            return finish_knn(out, k);
         }
         let (cx, cy) = self.cell_of(p);
         let (x0, x1, y0, y1) = self.bbox;
@@ -171,11 +204,16 @@ impl Grid {
                 }
             }
         }
-        out.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        out.truncate(k);
-        for e in out.iter_mut() {
-            e.0 = e.0.sqrt();
-        }
+        finish_knn(out, k);
+    }
+}
+
+/// Candidates `(squared distance, index)` -> the `k` nearest, sorted by (distance, index), distances rooted.
+fn finish_knn(out: &mut Vec<(f64, usize)>, k: usize) {
+    out.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    out.truncate(k);
+    for e in out.iter_mut() {
+        e.0 = e.0.sqrt();
     }
 }
 
@@ -245,6 +283,22 @@ mod tests {
             brute.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             let want: Vec<usize> = brute[..7].iter().map(|e| e.1).collect();
             assert_eq!(out.iter().map(|e| e.1).collect::<Vec<_>>(), want);
+            // A small group is scanned: the same answers as the cell walk, in its order.
+            let small = &pts[..SCAN_MAX];
+            let (walk, scan) = (
+                Grid::build(small.to_vec(), 0.7, false),
+                Grid::build(small.to_vec(), 0.7, true),
+            );
+            assert!(scan.scan && Grid::new(small.to_vec(), 0.7).scan);
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            walk.within(&p, 8.0, Some(1), &mut a);
+            scan.within(&p, 8.0, Some(1), &mut b);
+            assert!(a.len() > 2);
+            assert_eq!(a, b);
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            walk.knn(&p, 5, 10.0, Some(q % SCAN_MAX), &mut a);
+            scan.knn(&p, 5, 10.0, Some(q % SCAN_MAX), &mut b);
+            assert_eq!(a, b);
             g.within(&p, 1.3, Some(q), &mut w);
             w.sort();
             let mut wb: Vec<usize> = brute.iter().filter(|e| e.0 <= 1.69).map(|e| e.1).collect();
