@@ -72,7 +72,7 @@ $(COSYS_VENV)/.installed:
 	$(COSYS_VENV)/bin/pip install -q cosysairsim==3.5.0 "numpy<2" pytest==8.4.2
 	touch $@
 
-# A small confrontation policy for fission_fusion (`train-policy` at its defaults but 400 000 steps: about 90 s
+# A small confrontation policy for fission_fusion (`train-policy` at its defaults but 400 000 steps: about 50 s
 # here), trained once into $(POLICY): the demo's validation flies it beside the heuristic.
 POLICY ?= out/policy
 $(POLICY)/policy.json: | build

@@ -110,10 +110,27 @@ fn obstacles(site: Option<PathBuf>) -> PyResult<Arc<dyn Obstacles>> {
         .obstacles)
 }
 
-fn confronting_scenario(name: &str, config: Option<&str>) -> PyResult<Box<dyn swarm::Scenario>> {
+/// A scenario with a confrontation and the environment settings of `train-policy`'s `[env]` table
+/// (`policy::env::EnvConfig`), both checked there (the training step against the scenario's swarm step).
+fn confronting(
+    name: &str,
+    config: Option<&str>,
+    start_pool: u64,
+    dt_autopilot: Option<f64>,
+    act_while_fusing: bool,
+    risk_after_fusion_s: f64,
+) -> PyResult<(Box<dyn swarm::Scenario>, policy::env::EnvConfig)> {
     let s = scenario(name, config)?;
     policy::Confrontation::check_scenario(s.as_ref()).map_err(value_error)?;
-    Ok(s)
+    let env = policy::env::EnvConfig {
+        start_pool,
+        dt_autopilot,
+        act_while_fusing,
+        risk_after_fusion_s,
+    };
+    env.validate_for(s.config().time.dt_swarm)
+        .map_err(value_error)?;
+    Ok((s, env))
 }
 
 /// Check an action batch: `rows x 3`, finite.
@@ -185,9 +202,9 @@ impl Confrontation {
         act_while_fusing: bool,
         risk_after_fusion_s: f64,
     ) -> PyResult<Self> {
-        let s = confronting_scenario(scenario, config)?;
-        let env = env_config(
-            s.config().time.dt_swarm,
+        let (s, env) = confronting(
+            scenario,
+            config,
             start_pool,
             dt_autopilot,
             act_while_fusing,
@@ -295,24 +312,6 @@ fn top_view<'py>(
     PyArray1::from_vec(py, rgb).reshape([height as usize, width as usize, 3])
 }
 
-/// The environment settings of `train-policy`'s `[env]` table (`policy::env::EnvConfig`), checked there.
-fn env_config(
-    dt_swarm: f64,
-    start_pool: u64,
-    dt_autopilot: Option<f64>,
-    act_while_fusing: bool,
-    risk_after_fusion_s: f64,
-) -> PyResult<policy::env::EnvConfig> {
-    let env = policy::env::EnvConfig {
-        start_pool,
-        dt_autopilot,
-        act_while_fusing,
-        risk_after_fusion_s,
-    };
-    env.validate_for(dt_swarm).map_err(value_error)?;
-    Ok(env)
-}
-
 /// `num_envs` confrontation environments stepped as one batch in Rust threads (`policy::VecConfrontation`),
 /// Gymnasium's next-step autoreset.
 #[pyclass(module = "swarmtwin._native")]
@@ -339,15 +338,15 @@ impl VecConfrontation {
         if num_envs == 0 {
             return Err(value_error("num_envs must be at least 1"));
         }
-        let s = confronting_scenario(scenario, config)?;
-        let obstacles = obstacles(site)?;
-        let env = env_config(
-            s.config().time.dt_swarm,
+        let (s, env) = confronting(
+            scenario,
+            config,
             start_pool,
             dt_autopilot,
             act_while_fusing,
             risk_after_fusion_s,
         )?;
+        let obstacles = obstacles(site)?;
         let starts = policy::confront::Starts::new();
         let envs = (0..num_envs)
             .map(|_| {
