@@ -67,8 +67,7 @@ fn make_envs(scenario: &str, cfg: &PpoConfig) -> Result<Vec<Box<dyn Env>>> {
             .collect());
     }
     let sc = swarm::load(scenario, None)?;
-    Confrontation::check_scenario(sc.as_ref())?;
-    cfg.env.validate_for(sc.config().time.dt_swarm)?;
+    Confrontation::check(sc.as_ref(), &cfg.env)?;
     let starts = policy::confront::Starts::new();
     let ground: Arc<dyn site::Obstacles> = Arc::new(site::GroundPlane::default());
     (0..n)

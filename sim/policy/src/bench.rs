@@ -83,7 +83,7 @@ pub fn confrontation(
     iterations: usize,
     env: EnvConfig,
 ) -> Result<PpoBench, crate::PolicyError> {
-    env.validate_for(swarm::builtin(scenario, None)?.config().time.dt_swarm)?;
+    Confrontation::check(swarm::builtin(scenario, None)?.as_ref(), &env)?;
     let cfg = PpoConfig {
         num_envs: envs,
         env: env.clone(),

@@ -64,8 +64,9 @@ pub struct Confrontation {
 }
 
 impl Confrontation {
-    /// Refuse a scenario without fission or disturbances: it has no confrontation phase to learn or step.
-    pub fn check_scenario(scenario: &dyn Scenario) -> Result<(), crate::PolicyError> {
+    /// Refuse a scenario without fission or disturbances (it has no confrontation phase to learn or step), then
+    /// environment settings `env` it cannot run with ([`EnvConfig::validate_for`] its swarm step).
+    pub fn check(scenario: &dyn Scenario, env: &EnvConfig) -> Result<(), crate::PolicyError> {
         let c = scenario.config();
         if !c.fission.enabled || c.disturbance.count == 0 {
             return Err(crate::PolicyError::NoConfrontation {
@@ -74,7 +75,7 @@ impl Confrontation {
                 disturbances: c.disturbance.count,
             });
         }
-        Ok(())
+        env.validate_for(c.time.dt_swarm)
     }
 
     /// Over the open world (the ground plane), where policies are trained.

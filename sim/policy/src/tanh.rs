@@ -5,7 +5,7 @@
 //! `grad (1 − tanh²)`, from the forward's output.
 
 use candle_core::backend::BackendStorage;
-use candle_core::{CpuStorage, CustomOp1, DType, Layout, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp1, Layout, Shape, Tensor};
 
 /// `tanh(x)` of an f32 tensor, differentiable.
 pub fn tanh(x: &Tensor) -> candle_core::Result<Tensor> {
@@ -15,7 +15,7 @@ pub fn tanh(x: &Tensor) -> candle_core::Result<Tensor> {
 /// The kernel: odd, saturates to ±1 without overflow (`e^{−2|x|}` ≤ 1), NaN in, NaN out. Below |x| = 1/8,
 /// where `1 − e^{−2|x|}` would cancel, its Taylor series to x⁹ (the next term is under 1e-12).
 #[inline]
-pub fn tanh_f32(x: f32) -> f32 {
+fn tanh_f32(x: f32) -> f32 {
     let a = x.abs();
     if a < 0.125 {
         let x2 = x * x;
@@ -51,7 +51,6 @@ impl CustomOp1 for Tanh {
     }
 
     fn bwd(&self, _: &Tensor, res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
-        debug_assert_eq!(res.dtype(), DType::F32);
         Ok(Some(grad.mul(&res.sqr()?.affine(-1.0, 1.0)?)?))
     }
 }

@@ -121,15 +121,13 @@ fn confronting(
     risk_after_fusion_s: f64,
 ) -> PyResult<(Box<dyn swarm::Scenario>, policy::env::EnvConfig)> {
     let s = scenario(name, config)?;
-    policy::Confrontation::check_scenario(s.as_ref()).map_err(value_error)?;
     let env = policy::env::EnvConfig {
         start_pool,
         dt_autopilot,
         act_while_fusing,
         risk_after_fusion_s,
     };
-    env.validate_for(s.config().time.dt_swarm)
-        .map_err(value_error)?;
+    policy::Confrontation::check(s.as_ref(), &env).map_err(value_error)?;
     Ok((s, env))
 }
 

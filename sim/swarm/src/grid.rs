@@ -40,9 +40,11 @@ impl Grid {
         Self::build(points, cell, scan)
     }
 
+    /// `scan`: the queries scan `points`, so the cells are not built (`order` and `ranges` stay empty).
     fn build(points: Vec<[f64; 3]>, cell: f64, scan: bool) -> Self {
         let cell = cell.max(1e-6);
-        let mut order: Vec<(u64, u32)> = points
+        let indexed = if scan { &[][..] } else { &points[..] };
+        let mut order: Vec<(u64, u32)> = indexed
             .iter()
             .enumerate()
             .map(|(i, p)| {
@@ -160,8 +162,9 @@ impl Grid {
                 self.points
                     .iter()
                     .enumerate()
-                    .filter(|&(i, q)| Some(i) != skip && dist2(q, p) <= r2max)
-                    .map(|(i, q)| (dist2(q, p), i)),
+                    .filter(|&(i, _)| Some(i) != skip)
+                    .map(|(i, q)| (dist2(q, p), i))
+                    .filter(|&(d, _)| d <= r2max),
             );
             return finish_knn(out, k);
         }
