@@ -99,19 +99,27 @@ validate: setup runtime-dir policy
 	  --policy $(POLICY) --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
 
 # The peer learner (not part of `make test`: CPU torch is large): Stable-Baselines3 PPO with its defaults on
-# swarmtwin/Confrontation-v0 through the package's wheel, beside `train-policy` at its defaults, both evaluated on
-# the same 100 held-out episodes -> $(PEER_OUT)/sb3_peer.json.
+# swarmtwin/Confrontation-v0 through the package's wheel, beside `train-policy` at its defaults and at the return
+# objective alone (no risk budget), each trained once per seed in $(PEER_SEEDS), all evaluated on the same 100
+# held-out episodes -> $(PEER_OUT)/sb3_peer.json (SB3's runs are kept per seed: an interrupted run resumes).
+PEER_SEEDS ?= 1 2 3
 $(SB3_VENV)/.installed:
 	test -x $(SB3_VENV)/bin/python || $(PYTHON) -m venv $(SB3_VENV)
 	$(SB3_VENV)/bin/pip install -q --upgrade pip
 	$(SB3_VENV)/bin/pip install -q torch==2.15.0 stable-baselines3==2.9.2
 	touch $@
 
+comma := ,
 sb3-peer: build wheel $(SB3_VENV)/.installed runtime-dir
 	$(SB3_VENV)/bin/pip install -q --force-reinstall target/wheels/swarmtwin-0.1.0-cp311-abi3-*.whl
-	rm -rf $(PEER_OUT)/ours   # both learners train in the same hour: ours again too
-	$(BIN) train-policy fission_fusion -o $(PEER_OUT)/ours
-	$(SB3_VENV)/bin/python sim/python/benchmarks/sb3_peer.py -o $(PEER_OUT) --ours $(PEER_OUT)/ours
+	rm -rf $(PEER_OUT)/ours_*   # the learners train in the same hour: ours again too
+	for s in $(PEER_SEEDS); do \
+	  $(BIN) train-policy fission_fusion --seed $$s -o $(PEER_OUT)/ours_defaults_$$s && \
+	  $(BIN) train-policy fission_fusion --seed $$s --config sim/policy/configs/return_only.toml -o $(PEER_OUT)/ours_return_$$s || exit 1; \
+	done
+	$(SB3_VENV)/bin/python sim/python/benchmarks/sb3_peer.py -o $(PEER_OUT) --seeds $(subst $() ,$(comma),$(strip $(PEER_SEEDS))) \
+	  --ours "defaults=$(subst $() ,$(comma),$(foreach s,$(PEER_SEEDS),$(PEER_OUT)/ours_defaults_$(s)))" \
+	  --ours "return only=$(subst $() ,$(comma),$(foreach s,$(PEER_SEEDS),$(PEER_OUT)/ours_return_$(s)))"
 
 lint:
 	cargo fmt --all --check
