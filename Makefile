@@ -101,7 +101,8 @@ validate: setup runtime-dir policy
 # The peer learner (not part of `make test`: CPU torch is large): Stable-Baselines3 PPO with its defaults on
 # swarmtwin/Confrontation-v0 through the package's wheel, beside `train-policy` at its defaults and at the return
 # objective alone (no risk budget), each trained once per seed in $(PEER_SEEDS), all evaluated on the same 100
-# held-out episodes -> $(PEER_OUT)/sb3_peer.json (SB3's runs are kept per seed: an interrupted run resumes).
+# held-out episodes -> $(PEER_OUT)/sb3_peer.json. SB3's runs are kept per seed, so an interrupted run resumes; for
+# a fresh comparison in one hour, `rm -rf $(PEER_OUT)` first.
 PEER_SEEDS ?= 1 2 3
 $(SB3_VENV)/.installed:
 	test -x $(SB3_VENV)/bin/python || $(PYTHON) -m venv $(SB3_VENV)

@@ -25,6 +25,7 @@ import argparse
 import json
 import os
 import pathlib
+import sys
 import time
 
 import gymnasium
@@ -88,6 +89,8 @@ def sb3_run(out: pathlib.Path, seed: int, a, settings: dict) -> dict:
     if path.exists():
         done = json.loads(path.read_text())
         if done.get("key") == key:
+            when = done["run"].get("finished", "at an unknown time")
+            print(f"SB3 seed {seed}: reusing {path} (trained {when}; delete it to train again)", file=sys.stderr)
             return done["run"]
     import torch
     from stable_baselines3 import PPO
@@ -105,6 +108,7 @@ def sb3_run(out: pathlib.Path, seed: int, a, settings: dict) -> dict:
     tail = ep[-max(1, len(ep) // 10):]
     run = {
         "seed": seed,
+        "finished": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
         "torch": torch.__version__,
         "steps": a.steps,
         "seconds": seconds,
