@@ -49,9 +49,9 @@ def env_settings(folder: pathlib.Path) -> dict:
     return {k: env[k] for k in ENV_KEYS if k in env and env[k] is not None}
 
 
-def ci95(x: np.ndarray) -> list[float]:
-    half = 1.96 * x.std(ddof=1) / np.sqrt(len(x)) if len(x) > 1 else float("nan")
-    return [float(x.mean() - half), float(x.mean() + half)]
+def ci95(x) -> list[float]:
+    """The 95 % interval of the mean (Student t), as `eval-policy` computes it (`swarm::stats::Spread`)."""
+    return json.loads(swarmtwin._native.spread([float(v) for v in x]))["ci95"]
 
 
 def evaluate(act, episodes: int, scenario: str, settings: dict) -> dict:
@@ -140,7 +140,7 @@ def learner(name: str, runs: list[dict]) -> dict:
     row = {
         "learner": name,
         "seeds": [r.get("seed") for r in runs],
-        "eval_mean_return": float(np.mean([r["eval_mean_return"] for r in runs])),
+        "eval_mean_return": float(returns.mean()),
         "eval_seed_returns": [r["eval_mean_return"] for r in runs],
         "eval_return_ci95": ci95(returns),
         "eval_returns": [float(x) for x in returns],
@@ -175,7 +175,10 @@ def main() -> None:
     ap.add_argument("--ours", action="append", default=[], metavar="LABEL=DIR[,DIR...]",
                     help="a train-policy learner: one folder per seed (repeatable)")
     a = ap.parse_args()
-    seeds = [int(s) for s in a.seeds.split(",")]
+    try:
+        seeds = [int(s) for s in a.seeds.split(",")]
+    except ValueError:
+        raise SystemExit(f"--seeds {a.seeds!r}: expected integers separated by commas, e.g. 1,2,3") from None
     ours = [parse_ours(s) for s in a.ours]
     all_settings = {str(f): env_settings(f) for _, fs in ours for f in fs}
     settings = next(iter(all_settings.values()), {})

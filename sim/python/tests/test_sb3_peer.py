@@ -3,6 +3,7 @@ refusals. Stable-Baselines3 itself is not installed here (`make sb3-peer` has it
 
 import importlib.util
 import json
+import sys
 import types
 
 import numpy as np
@@ -33,19 +34,25 @@ def test_a_learner_is_the_mean_of_its_seeds(peer):
     assert row["eval_returns"] == [-2.0, -4.0]
     assert row["eval_mean_risk"] == 3.0
     assert row["steps_per_second"] == 20.0
+    # Student t over the 2 episodes' seed-averaged returns (-2, -4): 12.706 * sqrt(2) / sqrt(2).
     lo, hi = row["eval_return_ci95"]
-    assert lo < -3.0 < hi
+    assert lo == pytest.approx(-3.0 - 12.7062, abs=1e-3) and hi == pytest.approx(-3.0 + 12.7062, abs=1e-3)
     assert all("eval_returns" not in r for r in row["runs"])
 
 
-def test_a_finished_sb3_run_is_read_back_not_retrained(peer, tmp_path):
+def test_a_finished_sb3_run_is_read_back_not_retrained(peer, tmp_path, monkeypatch):
     a = types.SimpleNamespace(steps=1000, scenario="fission_fusion", episodes=3)
     settings = {"start_pool": 8}
     key = {"seed": 2, "steps": 1000, "scenario": "fission_fusion", "episodes": 3, "env": settings}
     stored = run(2, [-1.0, -2.0, -3.0])
     (tmp_path / "sb3_seed2.json").write_text(json.dumps({"key": key, "run": stored}))
-    # Stable-Baselines3 is not importable here: a retrain would raise.
+    # Training would import torch and Stable-Baselines3: make both unimportable, so a retrain raises.
+    monkeypatch.setitem(sys.modules, "torch", None)
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
     assert peer.sb3_run(tmp_path, 2, a, settings) == stored
+    # Other inputs (here the step count) are another run: not served from the file.
+    with pytest.raises(ImportError):
+        peer.sb3_run(tmp_path, 2, types.SimpleNamespace(steps=2000, scenario="fission_fusion", episodes=3), settings)
 
 
 def test_ours_must_name_a_policy_folder(peer, tmp_path):
@@ -53,3 +60,10 @@ def test_ours_must_name_a_policy_folder(peer, tmp_path):
         peer.parse_ours(str(tmp_path))
     with pytest.raises(SystemExit, match="has no policy.json"):
         peer.parse_ours(f"mine={tmp_path}")
+
+
+def test_seeds_must_be_integers(peer, tmp_path, monkeypatch):
+    monkeypatch.setattr(sys, "argv", ["sb3_peer.py", "-o", str(tmp_path), "--seeds", "1,two"])
+    with pytest.raises(SystemExit, match="--seeds '1,two': expected integers"):
+        peer.main()
+    assert not any(tmp_path.iterdir())
