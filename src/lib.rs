@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod dataset;
+pub mod eval_tracks;
 pub mod fit_channel;
 pub mod mesh;
 pub mod ppo;

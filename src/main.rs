@@ -3,8 +3,8 @@
 //! package calls too.
 
 use swarmtwin::{
-    bench, dataset, fit_channel, mesh, ppo, reconstruct, render, run, serve, simulate, sweep,
-    train, validate,
+    bench, dataset, eval_tracks, fit_channel, mesh, ppo, reconstruct, render, run, serve, simulate,
+    sweep, train, validate,
 };
 
 use anyhow::Result;
@@ -53,6 +53,9 @@ enum Command {
     TrainPolicy(ppo::TrainArgs),
     /// Compare a trained policy with the heuristic on the same seeds -> EVAL_DIR/eval.json and box plots.
     EvalPolicy(ppo::EvalArgs),
+    /// Tracking metrics (HOTA, MOTA, IDF1, ID switches; TrackEval's definitions) of a run's tracks.json, or of
+    /// your own tracker's output in that format, as one JSON object.
+    EvalTracks(eval_tracks::Args),
     /// Fit a realistic radio-channel preset (log-distance + Rician K) from measured link data.
     FitChannel(fit_channel::Args),
     /// Benchmarks: one JSON object per measurement with --json.
@@ -95,6 +98,7 @@ fn main() {
         Command::Serve(a) => serve::run(a),
         Command::TrainPolicy(a) => ppo::train(a).map(|_| ()),
         Command::EvalPolicy(a) => ppo::eval(a).map(|_| ()),
+        Command::EvalTracks(a) => eval_tracks::run(a),
         Command::FitChannel(a) => fit_channel::run(a),
         Command::Bench(a) => bench::run(a),
     };

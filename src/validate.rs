@@ -64,6 +64,12 @@ pub struct Args {
     /// Fly the runs again even when finished runs with the same configuration exist.
     #[arg(long)]
     pub rerun: bool,
+    /// Also fly the negative control: the first condition's camera run with the main detector made worse on purpose
+    /// (`perception.detection.degrade`: half the aircraft missed, two false alarms per frame), as
+    /// `camera_<condition>_negative_control`. It is left out of the verdict; the report says whether its checks
+    /// failed as they should, so that a passing verdict is known to depend on perception.
+    #[arg(long)]
+    pub negative_control: bool,
     /// A trained confrontation policy (`swarmtwin train-policy`): the ground-truth run is flown a second time
     /// with it (`ground_truth_policy`), so the report compares the learned policy with the heuristic on the same
     /// seeds and checks.
@@ -88,11 +94,28 @@ struct RunSpec {
     record: bool,
     /// The run flies this trained policy on top of the heuristic.
     policy: Option<PathBuf>,
+    /// Config overrides (the negative control's degraded detector).
+    overrides: toml::Table,
+}
+
+/// The negative control's config overrides: `Degrade::negative_control()` as `perception.detection.degrade`.
+fn negative_control_overrides() -> toml::Table {
+    let d = swarm::perception::Degrade::negative_control();
+    let mut t = toml::Table::new();
+    t.insert(
+        "perception.detection.degrade.miss_rate".into(),
+        d.miss_rate.into(),
+    );
+    t.insert(
+        "perception.detection.degrade.false_alarms_per_frame".into(),
+        d.false_alarms_per_frame.into(),
+    );
+    t
 }
 
 /// The summary metrics compared across runs (SINR in dB: the linear mean is dominated by the nearest links and
 /// is not comparable between the channel models).
-const COMPARED: [&str; 13] = [
+const COMPARED: [&str; 19] = [
     "fission_time_s",
     "fusion_time_s",
     "n_subswarms",
@@ -106,6 +129,12 @@ const COMPARED: [&str; 13] = [
     "mean_parent_sinr_db",
     "p5_parent_sinr_db",
     "detection.recall",
+    "false_fissions",
+    "missed_detections",
+    "hota",
+    "mota",
+    "idf1",
+    "id_switches",
 ];
 
 /// Whether `x` differs from the ground truth's `gt` beyond `tol` (relative, with an absolute floor of `tol` for
@@ -291,6 +320,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         channel: None,
         record: false,
         policy: None,
+        overrides: toml::Table::new(),
     }];
     if let Some(p) = &a.policy {
         specs.push(RunSpec {
@@ -301,6 +331,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
             channel: None,
             record: false,
             policy: Some(p.clone()),
+            overrides: toml::Table::new(),
         });
     }
     for (j, d) in a.detectors.iter().enumerate() {
@@ -313,8 +344,22 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
                 channel: None,
                 record: a.record_frames && k == 0 && j == 0,
                 policy: None,
+                overrides: toml::Table::new(),
             });
         }
+    }
+    let control_name = format!("camera_{}_negative_control", a.conditions[0]);
+    if a.negative_control {
+        specs.push(RunSpec {
+            name: control_name.clone(),
+            perception: PerceptionMode::Camera,
+            conditions: Some(a.conditions[0].clone()),
+            detector: Some(a.detectors[0].clone()),
+            channel: None,
+            record: false,
+            policy: None,
+            overrides: negative_control_overrides(),
+        });
     }
     specs.push(RunSpec {
         name: "ground_truth_realistic_channel".into(),
@@ -324,6 +369,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         channel: Some(ChannelArg::Realistic),
         record: false,
         policy: None,
+        overrides: toml::Table::new(),
     });
     let runs = a.output.join("runs");
     let mut groups: Vec<verdict::RunGroup> = Vec::new();
@@ -351,6 +397,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
                 renderer: a.renderer,
                 detector: s.detector.clone(),
                 policy: s.policy.clone(),
+                overrides: s.overrides.clone(),
                 ..crate::simulate::Args::defaults(&a.scenario, Some(site.clone()), dir.clone())
             };
             let key = crate::simulate::run_key(&sim, crate::simulate::resolve(&sim)?.as_ref())?;
@@ -374,7 +421,33 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         seconds.push((format!("simulate_{}", s.name), t.elapsed().as_secs_f64()));
         groups.push(group);
     }
+    // The negative control stands apart: its checks should fail, and it is no part of the verdict.
+    let (control, groups): (Vec<_>, Vec<_>) =
+        groups.into_iter().partition(|g| g.name == control_name);
     let verdict = verdict::Verdict::evaluate(&checks, &groups);
+    let control = control.first().map(|g| {
+        let v = verdict::Verdict::evaluate(&checks, std::slice::from_ref(g));
+        let seeds_failing = g
+            .seeds
+            .iter()
+            .filter(|(seed, m)| {
+                let one = verdict::RunGroup {
+                    name: g.name.clone(),
+                    seeds: vec![(*seed, m.clone())],
+                };
+                !verdict::Verdict::evaluate(&checks, &[one]).passed
+            })
+            .count();
+        let d = swarm::perception::Degrade::negative_control();
+        json!({
+            "run": g.name,
+            "setting": {"miss_rate": d.miss_rate, "false_alarms_per_frame": d.false_alarms_per_frame},
+            "failed_as_it_should": !v.passed,
+            "seeds_failing": seeds_failing,
+            "seeds": g.seeds.len(),
+            "verdict": v,
+        })
+    });
     let get = |name: &str| {
         groups
             .iter()
@@ -443,6 +516,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         "seeds": seeds,
         "comparison": comparison(&groups, &spreads, a.tolerance),
         "monte_carlo": spreads,
+        "negative_control": control,
         "detection": {
             "conditions": a.conditions[0],
             "precision": main.get("precision"),
@@ -501,6 +575,24 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         }
     }
     println!("\n{}", verdict.table());
+    if let Some(c) = &report["negative_control"].as_object() {
+        println!(
+            "  negative control ({}: half the aircraft missed, 2 false alarms per frame): {} on {} of {} seeds{}",
+            cell_str(&c["run"]),
+            if c["failed_as_it_should"] == true {
+                "FAIL"
+            } else {
+                "PASS"
+            },
+            c["seeds_failing"],
+            c["seeds"],
+            if c["failed_as_it_should"] == true {
+                ", as it should: the verdict depends on perception"
+            } else {
+                ": the checks do not notice a degraded detector"
+            }
+        );
+    }
     println!("  report  {}", html_path.display());
     println!("  json    {}", json_path.display());
     if let Some(p) = &a.junit {

@@ -2,13 +2,14 @@
 //! against the prior map exceeds the threshold; changed pixels form blobs (4-connected components); blobs too
 //! small (noise) or too large (a friend filling the view) are dropped; each blob gives a bearing (the ray through
 //! its centroid) and a range (the median ray distance of its pixels in the depth buffer), with noise, hence a
-//! position in the scene. [`friend_or_foe`] then drops blobs where the UAV knows a friend is.
+//! position in the scene. [`friend_or_foe`] then tells the sightings of friends (where the UAV knows a friend is,
+//! within both uncertainties) from the foes.
 
 use glam::Vec3;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use splat_render::Camera;
-use swarm::perception::DetectionConfig;
+use swarm::perception::{Detection, DetectionConfig, Friend};
 
 /// A blob of changed pixels.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,6 +19,8 @@ pub struct Blob {
     pub centroid: (f32, f32),
     /// Median ray distance of its pixels (metres; 0 when none had a depth).
     pub range: f32,
+    /// Its pixel bounds `[x0, y0, x1, y1]` (pixel `i` covers `[i, i + 1)`).
+    pub bbox: [f32; 4],
 }
 
 /// The changed-pixel mask.
@@ -58,6 +61,7 @@ pub fn regions(
         seen[start] = true;
         stack.push(start);
         let (mut n, mut sx, mut sy, mut seeds) = (0usize, 0f64, 0f64, 0usize);
+        let mut bbox = [f32::INFINITY, f32::INFINITY, 0f32, 0f32];
         let mut ds = Vec::new();
         while let Some(k) = stack.pop() {
             let (x, y) = (k % width, k / width);
@@ -65,6 +69,12 @@ pub fn regions(
             seeds += mask[k] as usize;
             sx += x as f64 + 0.5;
             sy += y as f64 + 0.5;
+            bbox = [
+                bbox[0].min(x as f32),
+                bbox[1].min(y as f32),
+                bbox[2].max(x as f32 + 1.0),
+                bbox[3].max(y as f32 + 1.0),
+            ];
             if dist[k] > 0.0 {
                 ds.push(dist[k]);
             }
@@ -87,6 +97,7 @@ pub fn regions(
                 pixels: n,
                 centroid: ((sx / n as f64) as f32, (sy / n as f64) as f32),
                 range: ds.get(ds.len() / 2).copied().unwrap_or(0.0),
+                bbox,
             },
             seeds,
         ));
@@ -99,9 +110,34 @@ pub fn regions(
 pub struct Sighting {
     pub position: Vec3,
     pub range: f32,
-    /// Standard deviation of the position per axis (metres).
+    /// Standard deviation of the position per axis (metres): the mean of the covariance `σ_r² r̂r̂ᵀ + σ_⊥² (I − r̂r̂ᵀ)`
+    /// of the fields below.
     pub sigma: f32,
     pub pixels: usize,
+    /// The unit ray from the camera centre (scene ENU), and the standard deviations along it (range) and across it
+    /// (bearing times range).
+    pub ray: Vec3,
+    pub sigma_range: f32,
+    pub sigma_across: f32,
+    /// The blob's pixel bounds.
+    pub bbox: [f32; 4],
+}
+
+impl Sighting {
+    /// As the swarm's [`Detection`] by UAV `observer` (the one friend-or-foe distance lives there).
+    pub fn detection(&self, observer: usize, friend: bool) -> Detection {
+        let v = |p: Vec3| [p.x as f64, p.y as f64, p.z as f64];
+        Detection {
+            observer,
+            position: v(self.position),
+            range: self.range as f64,
+            sigma: self.sigma as f64,
+            ray: v(self.ray),
+            sigma_range: self.sigma_range as f64,
+            sigma_across: self.sigma_across as f64,
+            friend,
+        }
+    }
 }
 
 /// The blobs that pass the size checks, as noisy position estimates: bearing noise on both image axes, range noise
@@ -136,18 +172,54 @@ pub fn sightings<R: Rng + ?Sized>(
                 range,
                 sigma: (sigma_r * sigma_r + 2.0 * across * across).sqrt() / 3f32.sqrt(),
                 pixels: b.pixels,
+                ray,
+                sigma_range: sigma_r,
+                sigma_across: across,
+                bbox: b.bbox,
             }
         })
         .collect()
 }
 
-/// Whether a sighting is a friend: within `max(friend_gate_m, 3σ)` of a friend the UAV knows over its links
-/// (`observer` itself excluded by the caller).
-pub fn friend_or_foe(s: &Sighting, friends: &[[f64; 3]], gate: f64) -> bool {
-    let g = gate.max(3.0 * s.sigma as f64);
+/// Whether a sighting is a friend, given the friends the UAV knows over its links (itself excluded by the
+/// caller), each with its own uncertainty. Either test makes it a friend:
+/// - **position**: the squared Mahalanobis distance between the sighting and the friend, under the sum of both
+///   covariances (the sighting's along and across its ray, the friend's from the age of its news), is within
+///   `friend_gate_chi2`;
+/// - **image**: the friend projects into the blob's pixel box grown by the friend's projected half-span and
+///   uncertainty, at a depth the blob's range agrees with. This is the case of two friends whose blobs merge into
+///   one (the centroid lies between them, each projects into the box) and of a friend cut by the frame's edge (its
+///   centroid is pulled inward; it projects just outside the frame, within its half-span of the box).
+pub fn friend_or_foe(
+    s: &Sighting,
+    cam: &Camera,
+    friends: &[Friend],
+    cfg: &DetectionConfig,
+    friend_span: f64,
+) -> bool {
+    let half_span = 0.5 * friend_span as f32;
+    let as_detection = s.detection(0, false);
     friends.iter().any(|f| {
-        let d = s.position - Vec3::new(f[0] as f32, f[1] as f32, f[2] as f32);
-        (d.length() as f64) <= g
+        if as_detection.friend_distance2(f, half_span as f64) <= cfg.friend_gate_chi2 {
+            return true;
+        }
+        let fp = Vec3::new(
+            f.position[0] as f32,
+            f.position[1] as f32,
+            f.position[2] as f32,
+        );
+        let var = (f.sigma as f32).powi(2);
+        let q = cam.to_camera(fp);
+        if q.z <= 0.05 {
+            return false;
+        }
+        let (u, v) = cam.project(q);
+        let grow = (half_span + 3.0 * f.sigma as f32) * cam.fx / q.z + 1.0;
+        let [x0, y0, x1, y1] = s.bbox;
+        let inside = u >= x0 - grow && u <= x1 + grow && v >= y0 - grow && v <= y1 + grow;
+        let depth = fp.distance(cam.centre());
+        let tol = 3.0 * (s.sigma_range.powi(2) + var).sqrt() + half_span;
+        inside && (s.range - depth).abs() <= tol
     })
 }
 
@@ -191,6 +263,7 @@ mod tests {
             pixels: 12,
             centroid: (u, v),
             range: target.length(),
+            bbox: [u - 2.0, v - 2.0, u + 2.0, v + 2.0],
         };
         let cfg = DetectionConfig::default();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
@@ -212,19 +285,102 @@ mod tests {
         assert!(sightings(&[tiny, far], &cam, &cfg, &mut rng).is_empty());
     }
 
+    fn camera() -> Camera {
+        Camera::look_at(
+            Vec3::ZERO,
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::Z,
+            Intrinsics::from_fov(256, 144, 90.0),
+        )
+        .expect("camera")
+    }
+
+    /// The blob a point target of `span` metres at `p` makes in `cam`.
+    fn blob_at(cam: &Camera, p: Vec3, span: f32) -> Blob {
+        let q = cam.to_camera(p);
+        let (u, v) = cam.project(q);
+        let r = 0.5 * span * cam.fx / q.z;
+        Blob {
+            pixels: ((2.0 * r).powi(2).round() as usize).max(1),
+            centroid: (u, v),
+            range: p.distance(cam.centre()),
+            bbox: [u - r, v - r, u + r, v + r],
+        }
+    }
+
+    fn friend(x: f32, y: f32, z: f32, sigma: f64) -> Friend {
+        Friend {
+            position: [x as f64, y as f64, z as f64],
+            sigma,
+        }
+    }
+
     #[test]
-    fn friends_are_told_apart_only_where_they_are_known() {
-        let s = Sighting {
-            position: Vec3::new(10.0, 0.0, 5.0),
-            range: 10.0,
-            sigma: 0.2,
-            pixels: 9,
-        };
-        assert!(friend_or_foe(&s, &[[10.3, 0.0, 5.0]], 1.0));
-        assert!(!friend_or_foe(&s, &[[14.0, 0.0, 5.0]], 1.0));
+    fn friends_are_told_apart_within_both_uncertainties() {
+        let cam = camera();
+        let cfg = DetectionConfig::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let p = Vec3::new(10.0, 0.0, 0.0);
+        let s = sightings(&[blob_at(&cam, p, 0.1)], &cam, &cfg, &mut rng)[0];
+        let fof = |fs: &[Friend]| friend_or_foe(&s, &cam, fs, &cfg, 0.1);
+        assert!(fof(&[friend(10.2, 0.0, 0.0, 0.05)]), "where the friend is");
+        assert!(!fof(&[friend(14.0, 0.0, 0.0, 0.05)]), "4 m behind it");
+        assert!(!fof(&[friend(10.0, 3.0, 0.0, 0.05)]), "3 m beside it");
         assert!(
-            !friend_or_foe(&s, &[], 1.0),
-            "no link, no friend: a false alarm"
+            fof(&[friend(10.0, 3.0, 0.0, 1.5)]),
+            "news old enough that 3 m is within its uncertainty"
         );
+        assert!(!fof(&[]), "no link, no friend: a foe");
+    }
+
+    #[test]
+    fn merged_and_edge_cut_friends_are_friends() {
+        let cam = camera();
+        let cfg = DetectionConfig::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        // Two friends side by side at 2 m merge into one blob whose centroid lies between them.
+        let (a, b) = (Vec3::new(2.0, 0.2, 0.0), Vec3::new(2.0, -0.2, 0.0));
+        let (ba, bb) = (blob_at(&cam, a, 0.1), blob_at(&cam, b, 0.1));
+        let merged = Blob {
+            pixels: ba.pixels + bb.pixels,
+            centroid: (0.5 * (ba.centroid.0 + bb.centroid.0), ba.centroid.1),
+            range: 2.0,
+            bbox: [
+                ba.bbox[0].min(bb.bbox[0]),
+                ba.bbox[1],
+                ba.bbox[2].max(bb.bbox[2]),
+                ba.bbox[3],
+            ],
+        };
+        let s = sightings(&[merged], &cam, &cfg, &mut rng)[0];
+        let fs = [friend(a.x, a.y, a.z, 0.05), friend(b.x, b.y, b.z, 0.05)];
+        assert!(friend_or_foe(&s, &cam, &fs, &cfg, 0.1));
+        // A friend at 1.5 m whose centre is just outside the left edge: the blob is the sliver inside.
+        let edge = Vec3::new(1.5, 1.55, 0.0);
+        let (u, v) = cam.project(cam.to_camera(edge));
+        assert!(u < 0.0, "{u}");
+        let sliver = Blob {
+            pixels: 12,
+            centroid: (1.0, v),
+            range: edge.length(),
+            bbox: [0.0, v - 3.0, 2.0, v + 3.0],
+        };
+        let s = sightings(&[sliver], &cam, &cfg, &mut rng)[0];
+        assert!(friend_or_foe(
+            &s,
+            &cam,
+            &[friend(edge.x, edge.y, edge.z, 0.05)],
+            &cfg,
+            0.1
+        ));
+        // The same sliver with the friend 3 m farther: not it.
+        let far = edge + Vec3::new(3.0, 3.0, 0.0);
+        assert!(!friend_or_foe(
+            &s,
+            &cam,
+            &[friend(far.x, far.y, far.z, 0.05)],
+            &cfg,
+            0.1
+        ));
     }
 }

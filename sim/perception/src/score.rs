@@ -1,7 +1,7 @@
 //! Scoring detections against the truth (for the reports only; the swarm never sees this). Per distance band:
 //! recall over the disturbances a camera could see (inside its image, within `max_range_m`, line of sight clear of
 //! the site), precision over the foe sightings it made, and the range error of the sightings that match a
-//! disturbance (within `max(1 m, 3σ)`).
+//! disturbance (within `max(1 m, 3σ)` of its body).
 
 use glam::Vec3;
 use serde::Serialize;
@@ -64,6 +64,9 @@ pub struct Scorer {
     bands: [Counts; 4],
     /// Sightings dropped as friends, and ticks scored.
     pub friend_rejections: u64,
+    /// Foe sightings that matched no disturbance but lie within the match gate of one of the swarm's own UAVs:
+    /// friends that friend-or-foe did not recognise (the rest of the false foes are clutter).
+    pub foes_of_friends: u64,
     pub frames: u64,
 }
 
@@ -72,11 +75,20 @@ fn band(r: f64) -> usize {
 }
 
 impl Scorer {
-    /// Score one camera's foe sightings against the disturbances it could see (`visible`, true positions).
-    pub fn score(&mut self, cam: &Camera, foes: &[Sighting], visible: &[Vec3]) {
+    /// Score one camera's foe sightings against the disturbances it could see (`visible`, true centres of bodies
+    /// of `radius` metres: a sighting of a body's edge is up to `radius` off its centre); `friends`: the other UAVs'
+    /// true positions (to tell why a false foe is false).
+    pub fn score(
+        &mut self,
+        cam: &Camera,
+        foes: &[Sighting],
+        visible: &[Vec3],
+        radius: f32,
+        friends: &[Vec3],
+    ) {
         self.frames += 1;
         let c = cam.centre();
-        let gate = |s: &Sighting| (3.0 * s.sigma).max(1.0);
+        let gate = |s: &Sighting| (3.0 * s.sigma).max(1.0) + radius;
         for t in visible {
             let r = t.distance(c) as f64;
             let b = &mut self.bands[band(r)];
@@ -98,7 +110,15 @@ impl Scorer {
                     b.matched += 1;
                     b.range_error_sum += (s.range as f64 - r).abs();
                 }
-                None => self.bands[band(s.range as f64)].sightings += 1,
+                None => {
+                    self.bands[band(s.range as f64)].sightings += 1;
+                    if friends
+                        .iter()
+                        .any(|f| s.position.distance(*f) <= gate(s) - radius)
+                    {
+                        self.foes_of_friends += 1;
+                    }
+                }
             }
         }
     }
@@ -124,14 +144,22 @@ impl Scorer {
     }
 }
 
-/// Whether a camera could see a point: in front, inside the image, within `max_range`, and `clear` (line of sight).
-pub fn in_view(cam: &Camera, p: Vec3, max_range: f64) -> bool {
+/// Whether a camera could see (part of) a body of `radius` metres centred at `p`: within `max_range`, and its
+/// sphere reaches into the image (the centre in front and inside the image grown by the projected radius, or the
+/// sphere straddling the lens plane within the field of view). `clear` (line of sight) is the caller's.
+pub fn in_view(cam: &Camera, p: Vec3, max_range: f64, radius: f32) -> bool {
     let q = cam.to_camera(p);
-    if q.z <= 0.1 || (p.distance(cam.centre()) as f64) > max_range {
+    if (p.distance(cam.centre()) as f64) > max_range + radius as f64 || q.z <= -radius {
         return false;
     }
+    if q.z <= radius.max(0.1) {
+        // Next to the lens: visible when it lies within the field of view's cone grown by its radius.
+        let half = (0.5 * cam.width as f32 / cam.fx).max(0.5 * cam.height as f32 / cam.fy);
+        return q.x.hypot(q.y) <= radius + q.z.max(0.0) * half;
+    }
     let (u, v) = cam.project(q);
-    u >= 0.0 && v >= 0.0 && u < cam.width as f32 && v < cam.height as f32
+    let grow = radius * cam.fx / q.z;
+    u >= -grow && v >= -grow && u < cam.width as f32 + grow && v < cam.height as f32 + grow
 }
 
 #[cfg(test)]
@@ -155,6 +183,10 @@ mod tests {
             range: p.length(),
             sigma: 0.2,
             pixels: 5,
+            ray: p.normalize(),
+            sigma_range: 0.2,
+            sigma_across: 0.2,
+            bbox: [0.0; 4],
         }
     }
 
@@ -171,6 +203,8 @@ mod tests {
                 sighting(Vec3::new(15.0, 5.0, 0.0)),
             ],
             &[near, far],
+            0.0,
+            &[Vec3::new(15.0, 5.5, 0.0)],
         );
         let b = s.bands();
         assert_eq!(b[0].recall, Some(1.0));
@@ -181,17 +215,28 @@ mod tests {
         let t = s.total();
         assert_eq!(t.precision, Some(0.5));
         assert_eq!(t.recall, Some(0.5));
+        assert_eq!(s.foes_of_friends, 1, "the false alarm was a friend");
     }
 
     #[test]
     fn view_test() {
         let c = cam();
-        assert!(in_view(&c, Vec3::new(10.0, 1.0, 0.0), 60.0));
-        assert!(!in_view(&c, Vec3::new(-10.0, 0.0, 0.0), 60.0), "behind");
+        assert!(in_view(&c, Vec3::new(10.0, 1.0, 0.0), 60.0, 0.0));
         assert!(
-            !in_view(&c, Vec3::new(10.0, 20.0, 0.0), 60.0),
+            !in_view(&c, Vec3::new(-10.0, 0.0, 0.0), 60.0, 0.4),
+            "behind"
+        );
+        // Just outside the left edge, its body reaching in; beside the lens, partly in front of it.
+        assert!(!in_view(&c, Vec3::new(5.0, 5.3, 0.0), 60.0, 0.0));
+        assert!(in_view(&c, Vec3::new(5.0, 5.3, 0.0), 60.0, 0.4));
+        assert!(in_view(&c, Vec3::new(0.05, 0.2, 0.0), 60.0, 0.4));
+        assert!(
+            !in_view(&c, Vec3::new(10.0, 20.0, 0.0), 60.0, 0.4),
             "outside the image"
         );
-        assert!(!in_view(&c, Vec3::new(100.0, 0.0, 0.0), 60.0), "too far");
+        assert!(
+            !in_view(&c, Vec3::new(100.0, 0.0, 0.0), 60.0, 0.4),
+            "too far"
+        );
     }
 }

@@ -69,6 +69,8 @@ pub struct CameraSensor {
     /// does not reorder the draws.
     rng: ChaCha8Rng,
     sight_rng: ChaCha8Rng,
+    /// The negative control's draws (`detection.degrade`), a stream of their own.
+    degrade_rng: ChaCha8Rng,
     obstacles: Arc<dyn Obstacles>,
     record: Option<PathBuf>,
     scorer: Scorer,
@@ -99,6 +101,7 @@ impl CameraSensor {
             cfg: opts.perception,
             rng: ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5e75_0a11),
             sight_rng: ChaCha8Rng::seed_from_u64(opts.seed ^ 0x0b5e_77ed),
+            degrade_rng: ChaCha8Rng::seed_from_u64(opts.seed ^ 0xde9a_ade0),
             obstacles: opts.obstacles,
             record: opts.record,
             scorer: Scorer::default(),
@@ -159,7 +162,8 @@ impl CameraSensor {
         }
     }
 
-    /// Sightings from one camera's blobs, told friend or foe, scored against the truth.
+    /// Sightings from one camera's blobs (degraded first when the negative control asks), told friend or foe,
+    /// scored against the truth.
     fn view(
         &mut self,
         input: &SensorInput,
@@ -169,33 +173,39 @@ impl CameraSensor {
         found: &[Blob],
     ) -> CameraView {
         let det = &self.cfg.detection;
-        let seen = sightings(found, cam, det, &mut self.sight_rng);
-        let me = input.uavs[i].position;
-        let friends: Vec<[f64; 3]> = input.friends[i]
-            .iter()
-            .copied()
-            .filter(|f| *f != me)
-            .collect();
+        let found = degrade(
+            found,
+            &sensed.distance,
+            cam,
+            &det.degrade,
+            &mut self.degrade_rng,
+        );
+        let seen = sightings(&found, cam, det, &mut self.sight_rng);
+        let span = self.cfg.bodies.uav_span;
         let (friends_seen, foes): (Vec<Sighting>, Vec<Sighting>) = seen
             .into_iter()
-            .partition(|s| friend_or_foe(s, &friends, det.friend_gate_m));
+            .partition(|s| friend_or_foe(s, cam, &input.friends[i], det, span));
         self.scorer.friend_rejections += friends_seen.len() as u64;
         let centre = cam.centre();
+        let v3 = |p: [f64; 3]| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32);
+        let radius = 0.5 * self.cfg.bodies.disturbance_span as f32;
         let visible: Vec<Vec3> = input
             .disturbances
             .iter()
-            .map(|d| {
-                Vec3::new(
-                    d.position[0] as f32,
-                    d.position[1] as f32,
-                    d.position[2] as f32,
-                )
-            })
+            .map(|d| v3(d.position))
             .filter(|p| {
-                in_view(cam, *p, det.max_range_m) && self.obstacles.line_of_sight(centre, *p)
+                in_view(cam, *p, det.max_range_m, radius)
+                    && self.obstacles.line_of_sight(centre, *p)
             })
             .collect();
-        self.scorer.score(cam, &foes, &visible);
+        let others: Vec<Vec3> = input
+            .uavs
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, u)| v3(u.position))
+            .collect();
+        self.scorer.score(cam, &foes, &visible, radius, &others);
         CameraView {
             rgb: sensed.rgb,
             foes,
@@ -291,11 +301,12 @@ fn draw_box(img: &mut image::RgbImage, cx: i64, cy: i64, r: i64, c: [u8; 3]) {
 
 /// The numeric keys of camera perception's `detection` summary (`metrics.json` → `detection`), which acceptance
 /// checks name as `detection.<key>`.
-pub const DETECTION_METRICS: [&str; 7] = [
+pub const DETECTION_METRICS: [&str; 8] = [
     "precision",
     "recall",
     "range_error_m",
     "friend_rejections",
+    "foe_sightings_of_friends",
     "ticks",
     "frames_rendered",
     "frames_per_second",
@@ -378,16 +389,10 @@ impl Sensor for CameraSensor {
             .iter()
             .enumerate()
             .flat_map(|(i, v)| {
-                v.foes.iter().map(move |s| Detection {
-                    observer: i,
-                    position: [
-                        s.position.x as f64,
-                        s.position.y as f64,
-                        s.position.z as f64,
-                    ],
-                    range: s.range as f64,
-                    sigma: s.sigma as f64,
-                })
+                let foes = v.foes.iter().map(|s| (s, false));
+                let friends = v.friends.iter().map(|s| (s, true));
+                foes.chain(friends)
+                    .map(move |(s, friend)| s.detection(i, friend))
             })
             .collect())
     }
@@ -413,6 +418,7 @@ impl Sensor for CameraSensor {
             "range_error_m": total.range_error_m,
             "by_distance": self.scorer.bands(),
             "friend_rejections": self.scorer.friend_rejections,
+            "foe_sightings_of_friends": self.scorer.foes_of_friends,
             "ticks": self.ticks,
             "frames_rendered": self.frames,
             "seconds": self.seconds,
@@ -420,4 +426,50 @@ impl Sensor for CameraSensor {
             "mosaic": mosaic_file,
         }))
     }
+}
+
+/// The negative control (`detection.degrade`): each blob kept with probability `1 − miss_rate`, and a Poisson
+/// number (mean `false_alarms_per_frame`) of false blobs of `false_alarm_pixels` pixels at uniform pixels, at the
+/// depth there (the sky's: a uniform range up to `max_range_m`).
+pub fn degrade<R: rand::Rng + ?Sized>(
+    found: &[Blob],
+    distance: &[f32],
+    cam: &Camera,
+    d: &swarm::perception::Degrade,
+    rng: &mut R,
+) -> Vec<Blob> {
+    if d.miss_rate <= 0.0 && d.false_alarms_per_frame <= 0.0 {
+        return found.to_vec();
+    }
+    let mut out: Vec<Blob> = found
+        .iter()
+        .filter(|_| rng.random::<f64>() >= d.miss_rate)
+        .cloned()
+        .collect();
+    let n = if d.false_alarms_per_frame > 0.0 {
+        rand_distr::Poisson::new(d.false_alarms_per_frame)
+            .map(|p| rand_distr::Distribution::<f64>::sample(&p, rng) as usize)
+            .unwrap_or(0)
+    } else {
+        0
+    };
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    for _ in 0..n {
+        let (x, y) = (rng.random_range(0..w), rng.random_range(0..h));
+        let depth = distance[y * w + x];
+        let range = if depth > 0.0 {
+            depth
+        } else {
+            rng.random_range(1.0..d.sky_range_m.max(1.5) as f32)
+        };
+        let r = 0.5 * (d.false_alarm_pixels as f32).sqrt();
+        let (u, v) = (x as f32 + 0.5, y as f32 + 0.5);
+        out.push(Blob {
+            pixels: d.false_alarm_pixels,
+            centroid: (u, v),
+            range,
+            bbox: [u - r, v - r, u + r, v + r],
+        });
+    }
+    out
 }

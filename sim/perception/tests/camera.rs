@@ -5,7 +5,9 @@
 use std::sync::Arc;
 
 use perception::{CameraSensor, SensorOptions};
-use swarm::perception::{Body, Conditions, Detection, PerceptionConfig, Sensor, SensorInput};
+use swarm::perception::{
+    Body, Conditions, Detection, Friend, PerceptionConfig, Sensor, SensorInput,
+};
 
 fn sensor(conditions: &str) -> CameraSensor {
     sensor_on(conditions, splat_render::RendererKind::Auto)
@@ -38,7 +40,8 @@ fn quad(p: [f64; 3]) -> Body {
     }
 }
 
-/// One UAV at (0, 0, 10) looking east; `others` are friendly UAVs, `threats` disturbances.
+/// One UAV at (0, 0, 10) looking east; `others` are friendly UAVs, `threats` disturbances. Its foe sightings (those
+/// it told friend come back too, labelled, for the tracker's friend identity).
 fn observe(
     s: &mut CameraSensor,
     others: &[[f64; 3]],
@@ -48,11 +51,17 @@ fn observe(
     let mut uavs = vec![quad([0.0, 0.0, 10.0])];
     uavs.extend(others.iter().map(|&p| quad(p)));
     let disturbances: Vec<Body> = threats.iter().map(|&p| quad(p)).collect();
-    let friends: Vec<Vec<[f64; 3]>> = uavs
-        .iter()
-        .map(|_| {
+    // Fresh news of every other UAV over the links.
+    let friends: Vec<Vec<Friend>> = (0..uavs.len())
+        .map(|i| {
             if linked {
-                uavs.iter().map(|u| u.position).collect()
+                (0..uavs.len())
+                    .filter(|&j| j != i)
+                    .map(|j| Friend {
+                        position: uavs[j].position,
+                        sigma: 0.02,
+                    })
+                    .collect()
             } else {
                 Vec::new()
             }
@@ -66,7 +75,9 @@ fn observe(
             friends: &friends,
         })
         .expect("render");
-    all.into_iter().filter(|d| d.observer == 0).collect()
+    all.into_iter()
+        .filter(|d| d.observer == 0 && !d.friend)
+        .collect()
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -126,6 +137,12 @@ fn friends_are_told_apart_only_over_links() {
     assert!(
         observe(&mut s, &[friend], &[], true).is_empty(),
         "a linked friend is no threat"
+    );
+    // Two linked friends side by side, their blobs merged into one; and one at the frame's edge.
+    let pair = [[2.0, 0.06, 10.0], [2.0, -0.06, 10.0]];
+    assert!(
+        observe(&mut s, &pair, &[], true).is_empty(),
+        "merged friends are friends"
     );
     let unlinked = observe(&mut s, &[friend], &[], false);
     assert_eq!(

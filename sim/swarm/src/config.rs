@@ -237,6 +237,11 @@ pub enum Potential {
 pub struct SwarmConfig {
     /// Topological neighbours per UAV.
     pub k: usize,
+    /// With the channel in the loop, a neighbour whose link fails is kept in the UAV's neighbourhood from its last
+    /// news for this long (s; 0: forgotten at once), at the position its news predicts, brought nearer by twice
+    /// its uncertainty `neighbour_sigma_per_s · age` (paper units × `units.length_scale` per second).
+    pub neighbour_memory_s: f64,
+    pub neighbour_sigma_per_s: f64,
     /// Probability of keeping each of the k neighbours (probabilistic topological interaction).
     pub p_keep: f64,
     pub neighbourhood: Neighbourhood,
@@ -287,6 +292,8 @@ impl Default for SwarmConfig {
     fn default() -> Self {
         Self {
             k: 7,
+            neighbour_memory_s: 3.0,
+            neighbour_sigma_per_s: 0.1,
             p_keep: 1.0,
             neighbourhood: Neighbourhood::Topological,
             r_neighbour: 2.0,
@@ -566,6 +573,12 @@ pub struct MetricsConfig {
     pub r_coll: f64,
     /// Trajectory rows are written every this many swarm steps.
     pub trajectory_every: usize,
+    /// A disturbance inside R_c of the parent that no confirmed track stood for within this long is a missed
+    /// (or late) detection (s).
+    pub late_detection_s: f64,
+    /// The tracking metrics' `d_max`: a true position and an estimate this far apart have similarity 0, half
+    /// as far 0.5, the CLEAR and IDF1 match threshold (paper units × `units.length_scale`).
+    pub track_match_m: f64,
 }
 
 impl Default for MetricsConfig {
@@ -577,6 +590,8 @@ impl Default for MetricsConfig {
             r_cluster: 5.0,
             r_coll: 0.15,
             trajectory_every: 1,
+            late_detection_s: 5.0,
+            track_match_m: 2.0,
         }
     }
 }
@@ -956,6 +971,100 @@ impl SimConfig {
             t.max_coast_s > 0.0,
             "> 0",
         )?;
+        check(
+            "perception.tracker.confirm_n",
+            t.confirm_n as f64,
+            (1..=32).contains(&t.confirm_n),
+            "1..=32 ticks",
+        )?;
+        check(
+            "perception.tracker.confirm_m",
+            t.confirm_m as f64,
+            t.confirm_m >= 1 && t.confirm_m <= t.confirm_n,
+            "1..=confirm_n (M of N)",
+        )?;
+        check(
+            "perception.tracker.friend_fraction",
+            t.friend_fraction,
+            t.friend_fraction > 0.0 && t.friend_fraction <= 1.0,
+            "0 < fraction <= 1",
+        )?;
+        check(
+            "perception.tracker.extent",
+            t.extent,
+            t.extent >= 0.0,
+            ">= 0",
+        )?;
+        let sw = &self.swarm;
+        check(
+            "swarm.neighbour_memory_s",
+            sw.neighbour_memory_s,
+            sw.neighbour_memory_s >= 0.0,
+            ">= 0 s",
+        )?;
+        check(
+            "swarm.neighbour_sigma_per_s",
+            sw.neighbour_sigma_per_s,
+            sw.neighbour_sigma_per_s >= 0.0,
+            ">= 0",
+        )?;
+        let ri = &t.reid;
+        check(
+            "perception.tracker.reid.memory_s",
+            ri.memory_s,
+            ri.memory_s >= 0.0,
+            ">= 0 s",
+        )?;
+        check(
+            "perception.tracker.reid.max_speed",
+            ri.max_speed,
+            ri.max_speed >= 0.0,
+            ">= 0",
+        )?;
+        check(
+            "perception.tracker.reid.gate",
+            ri.gate,
+            ri.gate >= 0.0,
+            ">= 0",
+        )?;
+        check(
+            "perception.ground_truth_sigma",
+            p.ground_truth_sigma,
+            p.ground_truth_sigma >= 0.0,
+            ">= 0",
+        )?;
+        let d = &p.detection;
+        check(
+            "perception.detection.friend_gate_chi2",
+            d.friend_gate_chi2,
+            d.friend_gate_chi2 > 0.0,
+            "> 0",
+        )?;
+        check(
+            "perception.detection.friend_sigma",
+            d.friend_sigma,
+            d.friend_sigma >= 0.0,
+            ">= 0",
+        )?;
+        check(
+            "perception.detection.friend_sigma_per_s",
+            d.friend_sigma_per_s,
+            d.friend_sigma_per_s >= 0.0,
+            ">= 0",
+        )?;
+        let g = &d.degrade;
+        check(
+            "perception.detection.degrade.miss_rate",
+            g.miss_rate,
+            (0.0..=1.0).contains(&g.miss_rate),
+            "0..=1",
+        )?;
+        check(
+            "perception.detection.degrade.false_alarms_per_frame",
+            g.false_alarms_per_frame,
+            g.false_alarms_per_frame >= 0.0 && g.false_alarms_per_frame <= 100.0,
+            "0..=100",
+        )?;
         check("reward.y_max", r.y_max, r.y_max > 0.0, "> 0")?;
         check("reward.x_max", r.x_max, r.x_max > 0.0, "> 0")?;
         Ok(())
@@ -983,6 +1092,7 @@ impl SimConfig {
             &mut w.r_c,
             &mut w.noise,
             &mut w.separation_radius,
+            &mut w.neighbour_sigma_per_s,
         ] {
             *v *= s;
         }
@@ -1020,7 +1130,12 @@ impl SimConfig {
             *v *= s;
         }
         let m = &mut c.metrics;
-        for v in [&mut m.r_safe, &mut m.r_cluster, &mut m.r_coll] {
+        for v in [
+            &mut m.r_safe,
+            &mut m.r_cluster,
+            &mut m.r_coll,
+            &mut m.track_match_m,
+        ] {
             *v *= s;
         }
         c.channel.paper.d_floor *= s;
@@ -1031,7 +1146,14 @@ impl SimConfig {
         for v in [&mut b.uav_span, &mut b.disturbance_span] {
             *v *= s;
         }
-        c.perception.detection.friend_gate_m *= s;
+        let d = &mut c.perception.detection;
+        d.friend_sigma *= s;
+        d.friend_sigma_per_s *= s;
+        let r = &mut c.perception.tracker.reid;
+        r.max_speed *= s;
+        r.gate *= s;
+        c.perception.tracker.extent *= s;
+        c.perception.ground_truth_sigma *= s;
         c
     }
 

@@ -7,7 +7,6 @@ use rand_chacha::ChaCha8Rng;
 use crate::autopilot::{AirState, Autopilot, Command};
 use crate::config::{AutopilotConfig, DisturbanceConfig, DisturbanceKinematics, Fallback};
 use crate::controller::{V3, add, norm, scale, sub, unit};
-use crate::threats::Threat;
 
 #[derive(Debug, Clone)]
 pub struct Disturbance {
@@ -21,26 +20,15 @@ pub struct Disturbance {
     /// Whether a sub-swarm was ever assigned to it.
     pub ever_assigned: bool,
     pub target: V3,
-    /// Whether it can be detected: cleared when its group fuses, set again once it is beyond R_c of the parent
-    /// (so a threat that trails a fusing sub-swarm does not trigger a new fission at once).
-    pub armed: bool,
+    /// For the decision metrics only (the swarm never reads them): when it first came within R_c of the parent
+    /// centroid, and when, from then on, a confirmed track first stood for it.
+    pub rc_entered_at: Option<f64>,
+    pub tracked_at: Option<f64>,
 }
 
 impl Disturbance {
     pub fn position(&self) -> V3 {
         self.state.position()
-    }
-
-    /// This disturbance as a threat known exactly (ground-truth perception).
-    pub fn as_threat(&self) -> Threat {
-        Threat {
-            position: self.position(),
-            velocity: self.state.velocity(),
-            group: self.group,
-            armed: self.armed,
-            ever_assigned: self.ever_assigned,
-            alive: true,
-        }
     }
 }
 

@@ -39,6 +39,10 @@ pub struct Event {
     pub group: usize,
     pub members: Vec<usize>,
     pub disturbances: Vec<usize>,
+    /// A fission's: whether no disturbance was within `R_c + detect_margin` (+ R_c / 4 for the estimate's error) of
+    /// the parent centroid when it happened (for the metrics only; the swarm cannot know).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub false_alarm: Option<bool>,
 }
 
 /// Single-linkage grouping of points within `radius`; groups are returned as index lists, each sorted.

@@ -13,4 +13,7 @@ pub struct UavLinks {
     pub nearest: Option<u32>,
     /// The jamming it suffers.
     pub jamming: Jamming,
+    /// Neighbours whose link failed this step but whose news is recent ([`crate::news::Heard::predict`]): the
+    /// expected position and velocity, and the position's standard deviation.
+    pub stale: Vec<([f64; 3], [f64; 3], f64)>,
 }

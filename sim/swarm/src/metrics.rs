@@ -300,6 +300,23 @@ pub struct Summary {
     pub disturbance_hits: u64,
     pub duration_s: f64,
     pub energy: f64,
+    /// The decision metrics. Fissions with no disturbance within `R_c + detect_margin` of the parent centroid.
+    pub false_fissions: u64,
+    /// Disturbances that came within R_c of the parent and had no confirmed track within
+    /// `metrics.late_detection_s` of it (missed or late).
+    pub missed_detections: u64,
+    /// The longest time from a disturbance entering R_c of the parent to a confirmed track standing for it (0 when
+    /// it was tracked before; unset when none came within R_c, or one never was tracked).
+    pub detection_latency_s: Option<f64>,
+    /// Tracking metrics of the threat picture against the disturbances ([`crate::track_metrics`], TrackEval's
+    /// definitions): HOTA with DetA and AssA, MOTA, IDF1, ID switches and fragmentations.
+    pub hota: f64,
+    pub deta: f64,
+    pub assa: f64,
+    pub mota: f64,
+    pub idf1: f64,
+    pub id_switches: u64,
+    pub fragmentations: u64,
     pub final_polarization: f64,
     pub fission_time_s: Option<f64>,
     pub fusion_time_s: Option<f64>,
@@ -360,7 +377,37 @@ impl Summary {
                 .map(|m| m.polarization_all)
                 .reduce(f64::min)
         });
+        let entered: Vec<_> = w
+            .disturbances
+            .iter()
+            .filter_map(|d| d.rc_entered_at.map(|t0| d.tracked_at.map(|t1| t1 - t0)))
+            .collect();
+        let late = w.cfg.metrics.late_detection_s;
+        let tracking = crate::track_metrics::score(&w.track_sequence());
         Summary {
+            hota: tracking.hota,
+            deta: tracking.deta,
+            assa: tracking.assa,
+            mota: tracking.mota,
+            idf1: tracking.idf1,
+            id_switches: tracking.id_switches,
+            fragmentations: tracking.fragmentations,
+            false_fissions: w
+                .events
+                .iter()
+                .filter(|e| e.false_alarm == Some(true))
+                .count() as u64,
+            missed_detections: entered
+                .iter()
+                .filter(|l| l.is_none_or(|l| l > late))
+                .count() as u64,
+            detection_latency_s: entered
+                .iter()
+                .copied()
+                .try_fold(None, |m: Option<f64>, l| {
+                    l.map(|l| Some(m.map_or(l, |m| m.max(l))))
+                })
+                .flatten(),
             collisions: w.uav_collisions + w.site_collisions,
             counterpoint_accuracy: last.map_or(0.0, |m| m.counterpoint_accuracy),
             disturbance_hits: w.hits,

@@ -1,5 +1,6 @@
 //! Writing a run folder: `metrics.json` (summary, sorted keys), `timeline.csv`, `trajectories.csv`,
-//! `events.json`, `config.toml` (the resolved config). Each file is written to a temporary name and renamed.
+//! `events.json`, `tracks.json` (the tracking metrics' sequence: per step the disturbances and the threat picture
+//! within perception range, [`crate::track_metrics::Sequence`]), `config.toml` (the resolved config). Each file is written to a temporary name and renamed.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -87,6 +88,8 @@ pub fn write_run(dir: &Path, scenario: &dyn Scenario, r: &RunResult) -> Result<(
         );
     }
     write_atomic(&dir.join("trajectories.csv"), tr.as_bytes())?;
+    let tracks = serde_json::to_string(&r.world.track_sequence()).expect("serialisable");
+    write_atomic(&dir.join("tracks.json"), tracks.as_bytes())?;
     let events = serde_json::to_string_pretty(&r.world.events).expect("serialisable");
     write_atomic(&dir.join("events.json"), events.as_bytes())?;
     let cfg = toml::to_string(scenario.config()).expect("serialisable");

@@ -9,8 +9,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::threats::{Threat, ThreatSource};
-use crate::tracking::{Measurement, Tracker, TrackerConfig};
+use crate::threats::ThreatSource;
+use crate::tracking::{Measurement, TrackerConfig};
 use crate::vec3::V3;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -25,6 +25,8 @@ pub struct PerceptionConfig {
     pub conditions: Conditions,
     pub bodies: Bodies,
     pub tracker: TrackerConfig,
+    /// Ground truth's perfect detector: the standard deviation of its fixes (0: exact).
+    pub ground_truth_sigma: f64,
 }
 
 impl Default for PerceptionConfig {
@@ -37,6 +39,7 @@ impl Default for PerceptionConfig {
             conditions: Conditions::default(),
             bodies: Bodies::default(),
             tracker: TrackerConfig::default(),
+            ground_truth_sigma: 0.0,
         }
     }
 }
@@ -82,9 +85,21 @@ pub struct DetectionConfig {
     pub range_sigma_per_m: f64,
     /// Bearing noise (degrees, each image axis).
     pub bearing_sigma_deg: f64,
-    /// A detection within this distance of a position heard over the links (a friend) is dropped (paper units ×
+    /// Friend-or-foe: a sighting is a friend when its squared Mahalanobis distance from a friend the UAV knows,
+    /// under both covariances (the sighting's along and across its ray, the friend's from the age of its news),
+    /// is within this (χ², 3 degrees of freedom: 11.34 is the 99 % gate), or when the friend projects into its
+    /// blob at a depth the blob's range agrees with (merged blobs, friends cut by the frame's edge).
+    pub friend_gate_chi2: f64,
+    /// The standard deviation of a friend's own broadcast position (its navigation error; paper units ×
     /// `units.length_scale`).
-    pub friend_gate_m: f64,
+    pub friend_sigma: f64,
+    /// How fast a friend's position uncertainty grows with the age of the news (paper units × `units.length_scale`
+    /// per second: its speed may have changed by this much since).
+    pub friend_sigma_per_s: f64,
+    /// News of a friend older than this is forgotten (s).
+    pub friend_max_age_s: f64,
+    /// The negative control: a degraded detector ([`Degrade`]); off by default.
+    pub degrade: Degrade,
     /// Detections farther than this are discarded (metres).
     pub max_range_m: f64,
     /// Which detector finds the aircraft in each frame ([`DetectorSpec`]): `change` (differencing against the
@@ -96,6 +111,43 @@ pub struct DetectionConfig {
     pub egomotion: EgoMotionConfig,
     /// The `onnx:` detector's settings.
     pub onnx: OnnxConfig,
+}
+
+/// A detector made worse on purpose, so that a verdict can be shown to depend on perception (the negative control
+/// of `validate`): each blob the detector finds is missed with probability `miss_rate`, and each frame gets a
+/// Poisson number of false blobs (mean `false_alarms_per_frame`, `false_alarm_pixels` pixels each, at uniform
+/// pixels and the depth there). Zero: the detector as it is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Degrade {
+    pub miss_rate: f64,
+    pub false_alarms_per_frame: f64,
+    pub false_alarm_pixels: usize,
+    /// A false blob on the sky gets a uniform range up to this (metres).
+    pub sky_range_m: f64,
+}
+
+impl Default for Degrade {
+    fn default() -> Self {
+        Self {
+            miss_rate: 0.0,
+            false_alarms_per_frame: 0.0,
+            false_alarm_pixels: 6,
+            sky_range_m: 40.0,
+        }
+    }
+}
+
+impl Degrade {
+    /// The negative control's stated setting (`validate --negative-control`): half the aircraft missed and two
+    /// false alarms per frame.
+    pub fn negative_control() -> Self {
+        Self {
+            miss_rate: 0.5,
+            false_alarms_per_frame: 2.0,
+            ..Self::default()
+        }
+    }
 }
 
 /// The ego-motion baseline: a pixel has changed when it differs from the UAV's previous frame, warped into the
@@ -264,7 +316,11 @@ impl Default for DetectionConfig {
             range_sigma_m: 0.2,
             range_sigma_per_m: 0.02,
             bearing_sigma_deg: 0.3,
-            friend_gate_m: 1.0,
+            friend_gate_chi2: 11.34,
+            friend_sigma: 0.02,
+            friend_sigma_per_s: 0.15,
+            friend_max_age_s: 30.0,
+            degrade: Degrade::default(),
             max_range_m: 60.0,
             detector: "change".into(),
             egomotion: EgoMotionConfig::default(),
@@ -368,17 +424,47 @@ pub struct SensorInput<'a> {
     /// The swarm's UAVs (camera carriers and friendly bodies), by id.
     pub uavs: &'a [Body],
     pub disturbances: &'a [Body],
-    /// Per UAV, the positions of the friends it knows from its links (its connected part of the swarm).
-    pub friends: &'a [Vec<V3>],
+    /// Per UAV, the friends it knows from its links (the others' broadcasts, relayed hop by hop, with their age).
+    pub friends: &'a [Vec<Friend>],
 }
 
-/// One detection by one UAV: the target's estimated position (scene ENU) from bearing and range.
+/// One sighting by one UAV: the aircraft's estimated position (scene ENU) from bearing and range, and whether it
+/// matched a friend the UAV knows over its links.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection {
     pub observer: usize,
     pub position: V3,
     pub range: f64,
-    /// Position standard deviation per axis (metres).
+    /// Position standard deviation per axis (metres): the mean of the covariance below.
+    pub sigma: f64,
+    /// The unit ray from the camera (scene ENU) and the standard deviations along it (range) and across it
+    /// (bearing times range): the position covariance is `σ_r² r̂r̂ᵀ + σ_⊥² (I − r̂r̂ᵀ)`.
+    pub ray: V3,
+    pub sigma_range: f64,
+    pub sigma_across: f64,
+    pub friend: bool,
+}
+
+impl Detection {
+    /// Squared Mahalanobis distance to a friend under both covariances, the friend's `half_span` counted as
+    /// uncertainty (a sighting of its edge is up to that far off its centre). With the friend's isotropic
+    /// variance `v`, the sum's eigenvalues are `σ_r² + v` along the ray and `σ_⊥² + v` across it, so no matrix
+    /// is inverted. The one friend-or-foe distance, for each UAV's sightings and for the shared picture.
+    pub fn friend_distance2(&self, f: &Friend, half_span: f64) -> f64 {
+        let v = f.sigma * f.sigma + half_span * half_span;
+        let d = crate::vec3::sub(self.position, f.position);
+        let along = d[0] * self.ray[0] + d[1] * self.ray[1] + d[2] * self.ray[2];
+        let all = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        along * along / (self.sigma_range.powi(2) + v).max(1e-18)
+            + (all - along * along).max(0.0) / (self.sigma_across.powi(2) + v).max(1e-18)
+    }
+}
+
+/// A friend as one UAV knows it: the position last heard from it over the links, carried forward by its broadcast
+/// velocity to now, with the standard deviation per axis that the age of the news allows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Friend {
+    pub position: V3,
     pub sigma: f64,
 }
 
@@ -392,75 +478,45 @@ pub trait Sensor: Send + Sync {
     }
 }
 
-/// The running state of camera perception in a world.
+/// The running state of camera perception in a world (the tracks are the world's [`crate::picture`], shared
+/// with every perception mode).
 pub struct CameraPerception {
     pub sensor: Box<dyn Sensor>,
-    pub tracker: Tracker,
     pub next_tick: f64,
-    /// Track id -> index in the world's threat picture (once confirmed).
-    pub threat_of_track: Vec<Option<usize>>,
-    /// Detections made / delivered over working links, over the run.
+    /// Sightings made / delivered over working links, over the run (friends included), and the delivered ones
+    /// told foe.
     pub detections: u64,
     pub delivered: u64,
+    pub delivered_foes: u64,
     /// The first sensor failure (the run stops perceiving; the caller reports it).
     pub error: Option<String>,
 }
 
 impl CameraPerception {
-    /// `tick_s`: the time between perception ticks (the effective rate's period). A track may coast for at least
-    /// 2.5 ticks whatever `tracker.max_coast_s` says, so sparse ticks do not drop every track between them.
-    pub fn new(sensor: Box<dyn Sensor>, cfg: &PerceptionConfig, tick_s: f64) -> Self {
-        let mut tracker = cfg.tracker.clone();
-        tracker.max_coast_s = tracker.max_coast_s.max(2.5 * tick_s);
+    pub fn new(sensor: Box<dyn Sensor>) -> Self {
         Self {
             sensor,
-            tracker: Tracker::new(tracker),
             next_tick: 0.0,
-            threat_of_track: Vec::new(),
             detections: 0,
             delivered: 0,
+            delivered_foes: 0,
             error: None,
         }
     }
+}
 
-    /// Fuse the delivered detections of a tick at `t`, then refresh `threats` from the tracks: a confirmed track
-    /// gets (and keeps) one entry; a dropped track's entry is marked dead.
-    pub fn fuse(&mut self, t: f64, delivered: &[Detection], threats: &mut Vec<Threat>) {
-        let m: Vec<Measurement> = delivered
-            .iter()
-            .map(|d| Measurement {
-                position: d.position,
-                sigma: d.sigma,
-            })
-            .collect();
-        self.tracker.update(t, &m);
-        self.refresh(threats);
+/// The delivered sightings of a tick as the tracker's scans: one per observer, in observer order, each sighting's
+/// standard deviation grown by the target's half `extent` (in quadrature).
+pub fn scans(delivered: &[Detection], extent: f64) -> Vec<Vec<Measurement>> {
+    let mut by: std::collections::BTreeMap<usize, Vec<Measurement>> = Default::default();
+    for d in delivered {
+        by.entry(d.observer).or_default().push(Measurement {
+            position: d.position,
+            sigma: (d.sigma * d.sigma + extent * extent).sqrt(),
+            friend: d.friend,
+        });
     }
-
-    /// Predict the tracks to `t` (no detections) and refresh `threats`.
-    pub fn coast(&mut self, t: f64, threats: &mut Vec<Threat>) {
-        self.tracker.predict(t);
-        self.refresh(threats);
-    }
-
-    fn refresh(&mut self, threats: &mut Vec<Threat>) {
-        self.threat_of_track.resize(self.tracker.tracks.len(), None);
-        for tr in &self.tracker.tracks {
-            match self.threat_of_track[tr.id] {
-                Some(o) => {
-                    let th = &mut threats[o];
-                    th.position = tr.position;
-                    th.velocity = tr.velocity;
-                    th.alive = tr.alive;
-                }
-                None if tr.alive && tr.confirmed => {
-                    self.threat_of_track[tr.id] = Some(threats.len());
-                    threats.push(Threat::seen(tr.position, tr.velocity));
-                }
-                None => {}
-            }
-        }
-    }
+    by.into_values().collect()
 }
 
 #[cfg(test)]
@@ -482,31 +538,33 @@ mod tests {
         assert!(dusk.brightness < clear.brightness);
     }
 
-    struct Fixed(Vec<Detection>);
-    impl Sensor for Fixed {
-        fn observe(&mut self, _: &SensorInput) -> Result<Vec<Detection>, String> {
-            Ok(self.0.clone())
-        }
-    }
-
     #[test]
-    fn confirmed_tracks_become_threats_and_dropped_ones_die() {
-        let cfg = PerceptionConfig::default();
-        let d = Detection {
-            observer: 0,
-            position: [5.0, 0.0, 10.0],
+    fn scans_are_per_observer() {
+        let d = |observer, x| Detection {
+            observer,
+            position: [x, 0.0, 10.0],
             range: 5.0,
             sigma: 0.3,
+            ray: [1.0, 0.0, 0.0],
+            sigma_range: 0.4,
+            sigma_across: 0.2,
+            friend: false,
         };
-        let mut p = CameraPerception::new(Box::new(Fixed(vec![d])), &cfg, 0.5);
-        let mut threats = Vec::new();
-        p.fuse(0.0, &[d], &mut threats);
-        assert!(threats.is_empty(), "one sighting is not a track yet");
-        p.fuse(0.5, &[d], &mut threats);
-        assert_eq!(threats.len(), 1);
-        assert!(threats[0].alive);
-        p.coast(0.5 + cfg.tracker.max_coast_s + 0.1, &mut threats);
-        assert_eq!(threats.len(), 1);
-        assert!(!threats[0].alive);
+        let s = scans(&[d(3, 1.0), d(0, 2.0), d(3, 4.0)], 0.4);
+        assert!(
+            (s[0][0].sigma - 0.5).abs() < 1e-12,
+            "0.3 and 0.4 in quadrature"
+        );
+        // Along the ray the sighting is less sure than across it.
+        let f = |p| Friend {
+            position: p,
+            sigma: 0.0,
+        };
+        let x = d(0, 0.0);
+        assert!((x.friend_distance2(&f([0.8, 0.0, 10.0]), 0.0) - 4.0).abs() < 1e-12);
+        assert!((x.friend_distance2(&f([0.0, 0.8, 10.0]), 0.0) - 16.0).abs() < 1e-12);
+        assert_eq!(s.len(), 2);
+        assert_eq!(s[0].len(), 1);
+        assert_eq!(s[1].len(), 2);
     }
 }

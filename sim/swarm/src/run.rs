@@ -66,19 +66,26 @@ fn record(w: &World, out: &mut Vec<TrajectoryRow>) {
     }
 }
 
-/// How the run perceived threats: the mode, and with cameras the detection and track counts.
+/// How the run perceived threats: the mode, the tracks and threats of its picture, and with cameras the
+/// sighting counts.
 fn perception_summary(w: &World) -> serde_json::Value {
-    match &w.camera {
-        None => serde_json::json!({ "mode": "ground_truth" }),
-        Some(c) => serde_json::json!({
-            "mode": "camera",
-            "detections": c.detections,
-            "delivered_over_links": c.delivered,
-            "tracks": c.tracker.tracks.len(),
-            "confirmed_tracks": c.tracker.tracks.iter().filter(|t| t.confirmed).count(),
-            "error": c.error,
-        }),
+    let tracks = &w.picture.tracker.tracks;
+    let friend = w.picture.tracker.cfg.friend_fraction;
+    let mut out = serde_json::json!({
+        "mode": match w.camera { None => "ground_truth", Some(_) => "camera" },
+        "tracks": tracks.len(),
+        "confirmed_tracks": tracks.iter().filter(|t| t.confirmed).count(),
+        "friend_tracks": tracks.iter().filter(|t| t.confirmed && t.is_friend(friend)).count(),
+        "threats": w.threats.len(),
+        "reidentified": w.picture.reidentified,
+    });
+    if let Some(c) = &w.camera {
+        out["detections"] = c.detections.into();
+        out["delivered_over_links"] = c.delivered.into();
+        out["delivered_foes"] = c.delivered_foes.into();
+        out["error"] = serde_json::json!(c.error);
     }
+    out
 }
 
 /// Run `scenario` for its configured duration, with `policy` (if any) acting on top of the heuristic guidance in
@@ -143,6 +150,11 @@ pub fn run_scenario_until(
     let summary = Summary::from_run(&world, &timeline);
     let mut extra = scenario.extra_summary(&world);
     extra.insert("perception".into(), perception_summary(&world));
+    extra.insert(
+        "tracking".into(),
+        serde_json::to_value(crate::track_metrics::score(&world.track_sequence()))
+            .expect("serialisable"),
+    );
     // Who steered the confrontations: a learned policy on top of the guidance, or the guidance alone.
     extra.insert(
         "policy".into(),

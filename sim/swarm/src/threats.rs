@@ -1,7 +1,8 @@
-//! The threat picture: what the swarm knows of the disturbances. With ground-truth perception entry `o` is
-//! disturbance `o` itself; with camera perception the entries are the tracker's tracks (detections in the UAVs'
-//! rendered frames, fused). The fission–fusion logic and the controllers read only this picture; the
-//! disturbances' true states act on the world (jamming, homing, hits) and on the metrics.
+//! The threat picture: what the swarm knows of the disturbances. Its entries are the threats that the swarm's
+//! confirmed tracks ([`crate::picture`]) stand for, whatever the perception: ground truth is a perfect detector
+//! feeding the same tracker as the cameras, so no rule ever reads a disturbance's identity. The fission–fusion
+//! logic and the controllers read only this picture; the disturbances' true states act on the world (jamming,
+//! homing, hits) and on the metrics.
 
 use serde::{Deserialize, Serialize};
 
@@ -11,7 +12,8 @@ use crate::vec3::V3;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ThreatSource {
-    /// The disturbances' true states (the paper's assumption).
+    /// A perfect detector: every disturbance's true position, each tick (the paper's assumption), through the
+    /// same tracker as the cameras.
     #[default]
     GroundTruth,
     /// Tracks fused from detections in the UAVs' camera frames.
@@ -32,9 +34,27 @@ pub struct Threat {
     pub ever_assigned: bool,
     /// False once its track is dropped (the last estimate is kept, and ignored).
     pub alive: bool,
+    /// When its track was lost (it is remembered for re-identification, [`crate::tracking::ReidConfig`]).
+    pub lost_at: Option<f64>,
 }
 
 impl Threat {
+    /// Where the swarm believes it is at `t`: its estimate while tracked; once lost, its last fix carried on by
+    /// its last velocity for at most `memory_s` (then `None`: forgotten).
+    pub fn estimate(&self, t: f64, memory_s: f64) -> Option<V3> {
+        match self.lost_at {
+            _ if self.alive => Some(self.position),
+            Some(lost) if t - lost <= memory_s => {
+                let dt = (t - lost).max(0.0);
+                Some(crate::vec3::add(
+                    self.position,
+                    crate::vec3::scale(self.velocity, dt),
+                ))
+            }
+            _ => None,
+        }
+    }
+
     /// A new threat first seen at `position` moving at `velocity` (a new track).
     pub fn seen(position: V3, velocity: V3) -> Self {
         Self {
@@ -44,6 +64,7 @@ impl Threat {
             armed: true,
             ever_assigned: false,
             alive: true,
+            lost_at: None,
         }
     }
 }

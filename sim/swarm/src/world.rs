@@ -19,7 +19,9 @@ use crate::fission::{Event, Phase, Subswarm};
 use crate::grid::dist2;
 use crate::guidance::{GuidanceView, SubswarmGuidance};
 use crate::links::UavLinks;
+use crate::news::News;
 use crate::perception::{CameraPerception, Sensor};
+use crate::picture::ThreatPicture;
 use crate::threats::{Threat, ThreatSource};
 
 #[derive(Debug, Clone)]
@@ -37,6 +39,9 @@ pub struct Uav {
     pub sinr: f64,
     /// Neighbours heard at the last step (communication in the loop).
     pub heard: u32,
+    /// The last news of each neighbour it heard over a working link, kept `swarm.neighbour_memory_s` (with the
+    /// channel in the loop): a neighbour whose link fails is still kept apart from where it should be.
+    pub neighbour_news: Vec<(u32, crate::news::Heard)>,
 }
 
 /// Per-group centroid, mean velocity and size.
@@ -80,6 +85,13 @@ pub struct World {
     pub step_energy: f64,
     /// Camera perception, when the threat picture comes from a sensor ([`World::attach_sensor`]).
     pub camera: Option<CameraPerception>,
+    /// The tracks behind `threats`, whatever the perception.
+    pub picture: ThreatPicture,
+    /// What the UAVs know of each other over the links (kept from the first camera tick on).
+    pub news: Option<News>,
+    /// Per step, the disturbances and the live threats within perception range of the swarm: the sequence the
+    /// tracking metrics score ([`crate::track_metrics`]).
+    pub track_log: Vec<crate::track_metrics::Frame>,
 }
 
 /// A per-entity RNG stream: same seed and id -> same stream, whatever the thread count.
@@ -128,6 +140,7 @@ impl World {
                 step_energy: 0.0,
                 sinr: 0.0,
                 heard: 0,
+                neighbour_news: Vec::new(),
             })
             .collect::<Vec<_>>();
         let disturbances = threats
@@ -148,18 +161,19 @@ impl World {
                 min_parent_distance: f64::INFINITY,
                 ever_assigned: false,
                 target: *p,
-                armed: true,
+                rc_entered_at: None,
+                tracked_at: None,
             })
             .collect::<Vec<Disturbance>>();
-        let threats = disturbances.iter().map(Disturbance::as_threat).collect();
         let n = uavs.len();
+        let picture = ThreatPicture::new(&cfg.perception.tracker, cfg.time.dt_swarm);
         Self {
             cfg,
             t: 0.0,
             steps: 0,
             uavs,
             disturbances,
-            threats,
+            threats: Vec::new(),
             subswarms: Vec::new(),
             events: Vec::new(),
             obstacles,
@@ -177,6 +191,9 @@ impl World {
             hits: 0,
             step_energy: 0.0,
             camera: None,
+            picture,
+            news: None,
+            track_log: Vec::new(),
         }
     }
 
@@ -213,6 +230,9 @@ impl World {
             hits: self.hits,
             step_energy: self.step_energy,
             camera: None,
+            picture: self.picture.clone(),
+            news: self.news.clone(),
+            track_log: self.track_log.clone(),
         })
     }
 
@@ -229,11 +249,21 @@ impl World {
     /// picture starts empty and is built from fused detections (`perception` in the config: rate, tracker).
     pub fn attach_sensor(&mut self, sensor: Box<dyn Sensor>) {
         let tick_s = (1.0 / self.cfg.perception.rate_hz).max(self.cfg.time.dt_swarm);
-        self.camera = Some(CameraPerception::new(sensor, &self.cfg.perception, tick_s));
+        self.camera = Some(CameraPerception::new(sensor));
+        self.picture = ThreatPicture::new(&self.cfg.perception.tracker, tick_s);
         self.threats.clear();
         for d in self.disturbances.iter_mut() {
             d.group = None;
             d.ever_assigned = false;
+        }
+    }
+
+    /// The run's tracking sequence so far ([`World::track_log`] with its match distance,
+    /// `metrics.track_match_m`).
+    pub fn track_sequence(&self) -> crate::track_metrics::Sequence {
+        crate::track_metrics::Sequence {
+            match_distance_m: self.cfg.metrics.track_match_m,
+            frames: self.track_log.clone(),
         }
     }
 

@@ -97,6 +97,7 @@ pub fn blob_of_box(b: &PixelBox, width: u32, height: u32, distance: &[f32]) -> O
         pixels: (c.area().round() as usize).max(1),
         centroid: (0.5 * (c.x0 + c.x1), 0.5 * (c.y0 + c.y1)),
         range: ds.get(ds.len() / 4).copied().unwrap_or(0.0),
+        bbox: [c.x0, c.y0, c.x1, c.y1],
     })
 }
 

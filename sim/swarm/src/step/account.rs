@@ -1,6 +1,7 @@
 //! Account: the step's bookkeeping after the world moved: control energy, time, UAV–UAV contacts, UAV–site
 //! contacts (swept against the obstacles), disturbance hits, each disturbance's closest approach to the parent,
-//! and the sub-swarms' centroid paths.
+//! the sub-swarms' centroid paths, and for the outputs the disturbances' labels from the threat picture (which
+//! sub-swarm confronts each, when a confirmed track first stood for it after it came within R_c).
 
 use std::collections::BTreeSet;
 
@@ -36,6 +37,34 @@ pub fn account(w: &mut World, sensed: &Sensed, controls: &[Control]) {
             s.centroid_path += norm(sub(c, l));
         }
         s.last_centroid = Some(c);
+    }
+    label_disturbances(w, stats[0].centroid);
+}
+
+/// For the outputs only (trajectory colours, the counterpoint and decision metrics; the swarm never reads this):
+/// a disturbance takes the group of the nearest live threat within `R_c / 4` of it, and once it has come within
+/// R_c of the parent centroid, the first time such a threat stands for it is its `tracked_at`.
+pub fn label_disturbances(w: &mut World, c_parent: [f64; 3]) {
+    let gate = w.cfg.swarm.r_c / 4.0;
+    let r_c = w.cfg.swarm.r_c;
+    let t = w.t;
+    for d in w.disturbances.iter_mut() {
+        let p = d.position();
+        let nearest = w
+            .threats
+            .iter()
+            .filter(|t| t.alive)
+            .map(|t| (norm(sub(t.position, p)), t.group))
+            .filter(|&(r, _)| r <= gate)
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        d.group = nearest.and_then(|(_, g)| g);
+        d.ever_assigned |= d.group.is_some();
+        if d.rc_entered_at.is_none() && norm(sub(p, c_parent)) < r_c {
+            d.rc_entered_at = Some(t);
+        }
+        if d.rc_entered_at.is_some() && d.tracked_at.is_none() && nearest.is_some() {
+            d.tracked_at = Some(t);
+        }
     }
 }
 

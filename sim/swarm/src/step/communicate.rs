@@ -43,6 +43,12 @@ pub fn communicate(
                 let jamming = channel.jamming(p, jammers, &mut u.rng);
                 neighbour_candidates(cfg, &plan.grids[g], &plan.members[g], u.id, p, candidates);
                 let mut heard = Vec::with_capacity(candidates.len());
+                let mut stale = Vec::new();
+                let t = sensed.t;
+                let memory = sc.neighbour_memory_s;
+                if cfg.channel.in_the_loop {
+                    u.neighbour_news.retain(|(_, h)| t - h.t <= memory);
+                }
                 for &(_, i) in candidates.iter() {
                     if sc.p_keep < 1.0 && u.rng.random::<f64>() >= sc.p_keep {
                         continue;
@@ -50,8 +56,26 @@ pub fn communicate(
                     let j = plan.members[g][i];
                     if cfg.channel.in_the_loop {
                         let sinr = channel.sinr(sensed.positions[j], p, jamming, &mut u.rng);
+                        let news = u.neighbour_news.iter().position(|(k, _)| *k == j as u32);
                         if !channel.delivers(sinr, &mut u.rng) {
+                            // Lost this step: kept apart from where its last news says it is.
+                            if let Some(k) = news {
+                                let f =
+                                    u.neighbour_news[k]
+                                        .1
+                                        .predict(t, 0.0, sc.neighbour_sigma_per_s);
+                                stale.push((f.position, u.neighbour_news[k].1.velocity, f.sigma));
+                            }
                             continue;
+                        }
+                        let h = crate::news::Heard {
+                            position: sensed.positions[j],
+                            velocity: sensed.velocities[j],
+                            t,
+                        };
+                        match news {
+                            Some(k) => u.neighbour_news[k].1 = h,
+                            None => u.neighbour_news.push((j as u32, h)),
                         }
                     }
                     heard.push(j as u32);
@@ -69,6 +93,7 @@ pub fn communicate(
                     heard,
                     nearest,
                     jamming,
+                    stale,
                 }
             },
         )

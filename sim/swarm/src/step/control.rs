@@ -44,6 +44,13 @@ pub fn control(
                         .iter()
                         .map(|&j| (sensed.positions[j as usize], sensed.velocities[j as usize])),
                 );
+                // A neighbour known only from old news: where it should be, brought nearer by twice its
+                // uncertainty (at most halfway), so the UAV keeps apart from wherever it may be.
+                neighbours.extend(links[u.id].stale.iter().map(|&(q, vq, sigma)| {
+                    let r = norm(sub(q, p)).max(1e-9);
+                    let shrink = (r - 2.0 * sigma).max(0.5 * r) / r;
+                    (add(p, scale(sub(q, p), shrink)), vq)
+                }));
                 plan.threat_grid.within(&p, sc.r_c, None, near);
                 for k in near.iter_mut() {
                     *k = plan.threat_ids[*k];

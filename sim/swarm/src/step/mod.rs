@@ -84,8 +84,21 @@ pub(crate) mod tests {
     use crate::guidance::LureHeuristic;
     use crate::world::{World, grid_positions};
 
-    /// `n` UAVs at rest on a 4-column grid (spacing d0) around (0, 0, 10); `m` disturbances 8 units ahead in x.
+    /// `n` UAVs at rest on a 4-column grid (spacing d0) around (0, 0, 10); `m` disturbances 8 units ahead in x,
+    /// already in the threat picture (two ground-truth ticks before t = 0 confirmed their tracks).
     pub fn world(n: usize, m: usize) -> World {
+        let mut w = fresh_world(n, m);
+        let dt = w.cfg.time.dt_swarm;
+        for k in [2.0, 1.0] {
+            w.t = -k * dt;
+            super::sense::sense(&mut w);
+        }
+        w.t = 0.0;
+        w
+    }
+
+    /// [`world`] as `World::new` makes it: nothing perceived yet.
+    pub fn fresh_world(n: usize, m: usize) -> World {
         let cfg = SimConfig::default();
         let positions = grid_positions(n, 4, cfg.swarm.d0, [0.0, 0.0, 10.0]);
         let threats = (0..m).map(|k| [8.0, k as f64, 10.0]).collect();

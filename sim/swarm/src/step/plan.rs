@@ -103,9 +103,11 @@ pub fn navigation(w: &mut World, stats: &[GroupStats]) -> (Vec<V3>, Vec<bool>) {
         && w.active_subswarms()
             .filter(|s| s.phase == Phase::Fuse)
             .any(|s| {
-                s.disturbances
-                    .iter()
-                    .any(|&o| norm(sub(w.threats[o].position, stats[0].centroid)) < sc.r_c)
+                s.disturbances.iter().any(|&o| {
+                    w.threats[o]
+                        .estimate(w.t, w.cfg.perception.tracker.reid.memory_s)
+                        .is_some_and(|p| norm(sub(p, stats[0].centroid)) < sc.r_c)
+                })
             });
     let parent_scale = if fusing && threatened {
         1.0

@@ -6,42 +6,13 @@ use crate::controller::{V3, norm, sub};
 use crate::fission::{Event, Phase, Subswarm, agglomerate, closest, may_disengage, single_linkage};
 use crate::grid::dist2;
 use crate::guidance::centroid;
-use crate::threats::ThreatSource;
 use crate::world::{GroupStats, World};
 
 /// Algorithm 1 on the threat picture: phase changes of existing sub-swarms, then detection and fission of new threat
-/// groups. With ground truth the fission bookkeeping is mirrored onto the disturbances (their `group` colours the
-/// trajectories; `ever_assigned` feeds the counterpoint metric).
+/// groups. Whatever the perception, it reads the picture alone (the outputs' labels on the disturbances are the
+/// account stage's, [`super::account::label_disturbances`]).
 pub fn regroup(w: &mut World, stats: &[GroupStats]) {
     w.regroup(stats);
-    match w.threat_source() {
-        ThreatSource::GroundTruth => {
-            for (d, t) in w.disturbances.iter_mut().zip(&w.threats) {
-                d.group = t.group;
-                d.armed = t.armed;
-                d.ever_assigned = t.ever_assigned;
-            }
-        }
-        ThreatSource::Camera => label_disturbances(w),
-    }
-}
-
-/// For the outputs only (trajectory colours, the counterpoint metric): a disturbance takes the group of the nearest
-/// live track within `R_c / 4` of it, if that track is assigned. The swarm never reads this.
-fn label_disturbances(w: &mut World) {
-    let gate = w.cfg.swarm.r_c / 4.0;
-    for d in w.disturbances.iter_mut() {
-        let p = d.position();
-        let nearest = w
-            .threats
-            .iter()
-            .filter(|t| t.alive)
-            .map(|t| (norm(sub(t.position, p)), t.group))
-            .filter(|&(r, _)| r <= gate)
-            .min_by(|a, b| a.0.total_cmp(&b.0));
-        d.group = nearest.and_then(|(_, g)| g);
-        d.ever_assigned |= d.group.is_some();
-    }
 }
 
 impl World {
@@ -49,6 +20,7 @@ impl World {
         let fc = self.cfg.fission.clone();
         let r_c = self.cfg.swarm.r_c;
         let r_p = self.cfg.disturbance.r_p;
+        let memory_s = self.cfg.perception.tracker.reid.memory_s;
         let c_parent = stats[0].centroid;
         let parent_pos: Vec<V3> = self
             .uavs
@@ -61,24 +33,19 @@ impl World {
             let s = &self.subswarms[k];
             match s.phase {
                 Phase::Confront => {
-                    // Dropped tracks are no longer a reason to stay.
-                    let live: Vec<usize> = s
+                    // The group's threats where the swarm believes they are: tracked, or lost and still
+                    // remembered (carried on from the last fix); forgotten ones are no reason to stay.
+                    let known: Vec<V3> = s
                         .disturbances
                         .iter()
-                        .copied()
-                        .filter(|&o| self.threats[o].alive)
+                        .filter_map(|&o| self.threats[o].estimate(self.t, memory_s))
                         .collect();
-                    let d: Vec<f64> = live
-                        .iter()
-                        .map(|&o| norm(sub(self.threats[o].position, c_parent)))
-                        .collect();
+                    let d: Vec<f64> = known.iter().map(|p| norm(sub(*p, c_parent))).collect();
                     // For each of the group's threats: is any of `uavs` within R_p of it?
                     let within_rp = |uavs: &[V3]| -> Vec<bool> {
-                        live.iter()
-                            .map(|&o| {
-                                let p = self.threats[o].position;
-                                uavs.iter().any(|q| dist2(q, &p) < r_p * r_p)
-                            })
+                        known
+                            .iter()
+                            .map(|p| uavs.iter().any(|q| dist2(q, p) < r_p * r_p))
                             .collect()
                     };
                     let sub_pos: Vec<V3> = s
@@ -98,6 +65,7 @@ impl World {
                             group: s.id,
                             members: s.members.clone(),
                             disturbances: s.disturbances.clone(),
+                            false_alarm: None,
                         });
                     }
                 }
@@ -120,6 +88,7 @@ impl World {
                             group: s.id,
                             members: s.members.clone(),
                             disturbances: s.disturbances.clone(),
+                            false_alarm: None,
                         });
                     }
                 }
@@ -254,12 +223,19 @@ impl World {
                 self.threats[o].group = Some(id);
                 self.threats[o].ever_assigned = true;
             }
+            // For the decision metrics only: was a disturbance really there (within the detection range, give or
+            // take the outputs' labelling gate R_c / 4 for the estimate's error)?
+            let genuine = self
+                .disturbances
+                .iter()
+                .any(|d| norm(sub(d.position(), c_parent)) < r_detect + r_c / 4.0);
             self.events.push(Event {
                 t: self.t,
                 kind: "fission",
                 group: id,
                 members: members.clone(),
                 disturbances: g.clone(),
+                false_alarm: Some(!genuine),
             });
             self.subswarms.push(Subswarm {
                 id,

@@ -3,49 +3,65 @@
 //! perceives.
 
 use crate::config::DisturbanceKinematics;
-use crate::controller::V3;
-use crate::perception::{Body, SensorInput};
+use crate::controller::{V3, norm, sub};
+use crate::news::News;
+use crate::perception::{Body, Friend, SensorInput, scans};
 use crate::threats::ThreatSource;
+use crate::tracking::Measurement;
 use crate::world::World;
 
 /// The state at step k.
 #[derive(Debug, Clone)]
 pub struct Sensed {
+    /// The time of step k (s).
+    pub t: f64,
     pub positions: Vec<V3>,
     pub velocities: Vec<V3>,
     /// The disturbances' true positions (jammers).
     pub jammers: Vec<V3>,
 }
 
-/// Snapshot the UAVs and refresh the threat picture: with ground truth every threat takes its disturbance's true
-/// state (the fission bookkeeping on it is kept); with camera perception a tick renders and detects ([`perceive`]),
-/// other steps predict the tracks.
+/// Snapshot the UAVs and refresh the threat picture, one path for both sources: with ground truth a perfect
+/// detector reports every disturbance at every step (one scan); with camera perception a tick renders and detects
+/// ([`perceive`]), other steps predict the tracks. Either way the scans go through the swarm's tracker
+/// ([`crate::picture`]).
 pub fn sense(w: &mut World) -> Sensed {
     match w.threat_source() {
         ThreatSource::GroundTruth => {
-            for (t, d) in w.threats.iter_mut().zip(&w.disturbances) {
-                t.position = d.position();
-                t.velocity = d.state.velocity();
-            }
+            let sigma = w.cfg.perception.ground_truth_sigma;
+            let scan: Vec<Measurement> = w
+                .disturbances
+                .iter()
+                .map(|d| Measurement {
+                    position: d.position(),
+                    sigma,
+                    friend: false,
+                })
+                .collect();
+            w.picture.fuse(w.t, &[scan], &[], &mut w.threats);
         }
         ThreatSource::Camera => perceive(w),
     }
+    log_tracks(w);
     Sensed {
+        t: w.t,
         positions: w.uavs.iter().map(|u| u.s.position()).collect(),
         velocities: w.uavs.iter().map(|u| u.s.velocity()).collect(),
         jammers: w.disturbances.iter().map(|d| d.position()).collect(),
     }
 }
 
-/// One step of camera perception: at a tick, the sensor's detections from every UAV; those of UAVs with a working
-/// link (or of a lone UAV) reach the shared picture and are fused into tracks; between ticks the tracks coast.
+/// One step of camera perception: at a tick, a broadcast round ([`News`]: who hears whom under the jamming now),
+/// then the sensor's sightings from every UAV, told friend or foe against the friends each UAV knows; those of
+/// UAVs whose broadcast somebody hears (or of a lone UAV) reach the shared picture, one scan per UAV; between
+/// ticks the tracks coast.
 pub fn perceive(w: &mut World) {
     let Some(cam) = w.camera.as_mut() else {
         return;
     };
     let tick = w.t + 1e-9 >= cam.next_tick && cam.error.is_none();
     if !tick {
-        cam.coast(w.t, &mut w.threats);
+        w.picture.coast(w.t, &mut w.threats);
         return;
     }
     cam.next_tick = cam.next_tick.max(w.t) + 1.0 / w.cfg.perception.rate_hz;
@@ -69,10 +85,24 @@ pub fn perceive(w: &mut World) {
         })
         .collect();
     let positions: Vec<V3> = uavs.iter().map(|b| b.position).collect();
+    let velocities: Vec<V3> = w.uavs.iter().map(|u| u.s.velocity()).collect();
     let jammers: Vec<V3> = w.disturbances.iter().map(|d| d.position()).collect();
     let mut rng = crate::world::stream(w.cfg.seed, 3, w.steps as usize);
     let links = broadcast_links(&w.cfg, w.obstacles.as_ref(), &positions, &jammers, &mut rng);
-    let friends = known_friends(&links, &positions);
+    let news = w.news.get_or_insert_with(|| News::new(positions.len()));
+    news.exchange(w.t, &links, &positions, &velocities);
+    let det = &w.cfg.perception.detection;
+    let friends: Vec<Vec<Friend>> = (0..positions.len())
+        .map(|i| {
+            news.friends(
+                i,
+                w.t,
+                det.friend_sigma,
+                det.friend_sigma_per_s,
+                det.friend_max_age_s,
+            )
+        })
+        .collect();
     let input = SensorInput {
         t: w.t,
         uavs: &uavs,
@@ -81,7 +111,7 @@ pub fn perceive(w: &mut World) {
     };
     match cam.sensor.observe(&input) {
         Ok(detections) => {
-            // A detection reaches the shared picture when its UAV's broadcast is heard by another UAV.
+            // A sighting reaches the shared picture when its UAV's broadcast is heard by another UAV.
             let alone = w.uavs.len() == 1;
             let mut heard_by_someone = vec![false; positions.len()];
             for l in &links {
@@ -89,21 +119,93 @@ pub fn perceive(w: &mut World) {
                     heard_by_someone[j as usize] = true;
                 }
             }
-            let delivered: Vec<_> = detections
+            let mut delivered: Vec<_> = detections
                 .iter()
                 .copied()
                 .filter(|d| alone || heard_by_someone[d.observer])
                 .collect();
+            // The shared picture knows more friends than any one UAV: every UAV whose broadcast somebody heard
+            // now, and the freshest news anybody holds of the others. A delivered foe sighting that is one of
+            // them is a friend after all.
+            let known = shared_friends(news, w.t, &heard_by_someone, &positions, det);
+            let half = 0.5 * w.cfg.perception.bodies.uav_span;
+            for d in delivered.iter_mut().filter(|d| !d.friend) {
+                d.friend = known.iter().enumerate().any(|(j, f)| {
+                    j != d.observer
+                        && f.is_some_and(|f| d.friend_distance2(&f, half) <= det.friend_gate_chi2)
+                });
+            }
             cam.detections += detections.len() as u64;
             cam.delivered += delivered.len() as u64;
-            cam.fuse(w.t, &delivered, &mut w.threats);
+            cam.delivered_foes += delivered.iter().filter(|d| !d.friend).count() as u64;
+            let extent = w.cfg.perception.tracker.extent;
+            let on_friends: Vec<crate::perception::Friend> = known
+                .iter()
+                .flatten()
+                .map(|f| crate::perception::Friend {
+                    sigma: (f.sigma * f.sigma + half * half).sqrt(),
+                    ..*f
+                })
+                .collect();
+            w.picture
+                .fuse(w.t, &scans(&delivered, extent), &on_friends, &mut w.threats);
         }
         Err(e) => {
             tracing::error!("camera perception failed at t = {:.1} s: {e}", w.t);
             cam.error = Some(format!("at t = {:.1} s: {e}", w.t));
-            cam.coast(w.t, &mut w.threats);
+            w.picture.coast(w.t, &mut w.threats);
         }
     }
+}
+
+/// The step's frame of the tracking metrics, the picture and the truth at the same instant (for the outputs
+/// only): the disturbances within `perception.detection.max_range_m` of the
+/// nearest UAV, and the live threats within the same range (their ids the threat entries).
+pub fn log_tracks(w: &mut World) {
+    let range = w.cfg.perception.detection.max_range_m;
+    let pos = w.positions();
+    let near = |p: [f64; 3]| pos.iter().any(|q| norm(sub(*q, p)) <= range);
+    let gt = w
+        .disturbances
+        .iter()
+        .filter(|d| near(d.position()))
+        .map(|d| (d.id, d.position()))
+        .collect();
+    let tracks = w
+        .threats
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| t.alive && near(t.position))
+        .map(|(o, t)| (o, t.position))
+        .collect();
+    w.track_log
+        .push(crate::track_metrics::Frame { t: w.t, gt, tracks });
+}
+
+/// What the shared picture knows of each UAV `j` at `t`: its position now when somebody heard its broadcast
+/// this tick, else the freshest news of it any UAV holds ([`News`], aged), else nothing.
+fn shared_friends(
+    news: &News,
+    t: f64,
+    heard_now: &[bool],
+    positions: &[V3],
+    det: &crate::perception::DetectionConfig,
+) -> Vec<Option<Friend>> {
+    (0..positions.len())
+        .map(|j| {
+            if heard_now[j] {
+                return Some(Friend {
+                    position: positions[j],
+                    sigma: det.friend_sigma,
+                });
+            }
+            (0..positions.len())
+                .filter_map(|i| news.get(i, j))
+                .filter(|h| t - h.t <= det.friend_max_age_s)
+                .max_by(|a, b| a.t.total_cmp(&b.t))
+                .map(|h| h.predict(t, det.friend_sigma, det.friend_sigma_per_s))
+        })
+        .collect()
 }
 
 /// Per UAV, whose position broadcast it receives this step: every other UAV whose link to it delivers under the
@@ -143,60 +245,33 @@ pub fn broadcast_links<R: rand::Rng + ?Sized>(
         .collect()
 }
 
-/// Per UAV, the positions of the UAVs it knows over its links: its connected part of the `heard` graph
-/// (positions are relayed hop by hop), itself included.
-pub fn known_friends(heard: &[Vec<u32>], positions: &[V3]) -> Vec<Vec<V3>> {
-    let n = positions.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn root(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
-    }
-    for (i, from) in heard.iter().enumerate().take(n) {
-        for &j in from {
-            let (a, b) = (root(&mut parent, i), root(&mut parent, j as usize));
-            if a != b {
-                parent[a.max(b)] = a.min(b);
-            }
-        }
-    }
-    let roots: Vec<usize> = (0..n).map(|i| root(&mut parent, i)).collect();
-    let mut parts: std::collections::BTreeMap<usize, Vec<V3>> = Default::default();
-    for (i, &r) in roots.iter().enumerate() {
-        parts.entry(r).or_default().push(positions[i]);
-    }
-    roots.iter().map(|r| parts[r].clone()).collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::step::tests::world;
 
     #[test]
-    fn ground_truth_threats_follow_the_disturbances() {
-        let mut w = world(6, 2);
-        w.disturbances[1].state.x += 5.0;
-        w.threats[1].group = Some(3);
+    fn ground_truth_threats_follow_the_disturbances_through_the_tracker() {
+        let mut w = crate::step::tests::fresh_world(6, 2);
+        sense(&mut w);
+        assert!(w.threats.is_empty(), "confirmed on the second tick");
+        w.t = 1.0;
+        w.disturbances[1].state.x += 0.5;
         let s = sense(&mut w);
         assert_eq!(s.positions.len(), 6);
         assert_eq!(s.jammers[1], w.disturbances[1].position());
+        assert_eq!(w.threats.len(), 2);
+        assert_eq!(
+            w.threats[1].position,
+            w.disturbances[1].position(),
+            "a perfect fix"
+        );
+        w.threats[1].group = Some(3);
+        w.disturbances[1].state.x += 0.5;
+        w.t = 2.0;
+        sense(&mut w);
         assert_eq!(w.threats[1].position, w.disturbances[1].position());
         assert_eq!(w.threats[1].group, Some(3), "bookkeeping is kept");
-    }
-
-    #[test]
-    fn friends_are_known_through_relayed_links_only() {
-        let pos = [[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [9.0, 0.0, 0.0]];
-        // 0 hears 1, 1 hears 2: 0 knows 2 through 1; 3 hears nobody and nobody hears 3.
-        let heard = vec![vec![1], vec![2], vec![], vec![]];
-        let f = known_friends(&heard, &pos);
-        assert_eq!(f[0].len(), 3);
-        assert_eq!(f[2], f[0]);
-        assert_eq!(f[3], vec![pos[3]]);
     }
 
     #[test]
