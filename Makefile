@@ -86,7 +86,7 @@ policy: $(POLICY)/policy.json
 demo: setup runtime-dir policy
 	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT)
 	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
-	  --policy $(POLICY) --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
+	  --policy $(POLICY) --negative-control --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
 
 # The main job with sensor-in-the-loop: the demo's site (reused when `make demo` built it), then the swarm with
 # ground-truth perception, camera perception (clear and fog) and the realistic channel -> $(DEMO_OUT)/report.html.
@@ -96,7 +96,7 @@ demo: setup runtime-dir policy
 VALIDATE_CAMERA ?=
 validate: setup runtime-dir policy
 	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
-	  --policy $(POLICY) --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
+	  --policy $(POLICY) --negative-control --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
 
 # The peer learner (not part of `make test`: CPU torch is large): Stable-Baselines3 PPO with its defaults on
 # swarmtwin/Confrontation-v0 through the package's wheel, beside `train-policy` at its defaults and at the return

@@ -105,7 +105,8 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
                 "64",
             ])
             .args(["--camera-size", size, "--perception-hz", "0.5", "--junit"])
-            .arg(&junit);
+            .arg(&junit)
+            .arg("--negative-control");
         c
     };
     let (code, stdout, stderr) = status(&mut validate("32x18"));
@@ -138,6 +139,17 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
         failed.iter().all(|c| *c == "fusion_time_s <= 1"),
         "{failed:?}"
     );
+    // The negative control is flown, kept out of the verdict, and reported with its own.
+    let nc = &report["negative_control"];
+    assert_eq!(nc["run"], "camera_clear_negative_control", "{nc}");
+    assert_eq!(nc["failed_as_it_should"], true, "{nc}");
+    assert_eq!(nc["setting"]["miss_rate"], 0.5);
+    assert!(
+        out.join("runs/camera_clear_negative_control/metrics.json")
+            .is_file(),
+        "its run folder"
+    );
+    assert!(stdout.contains("negative control"), "{stdout}");
     let xml = std::fs::read_to_string(&junit).unwrap();
     assert_eq!(xml.matches("<testcase ").count(), 8, "{xml}");
     assert_eq!(xml.matches("<failure ").count(), 4, "{xml}");

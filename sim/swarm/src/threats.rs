@@ -39,18 +39,14 @@ pub struct Threat {
 }
 
 impl Threat {
-    /// Where the swarm believes it is at `t`: its estimate while tracked; once lost, its last fix carried on by
-    /// its last velocity for at most `memory_s` (then `None`: forgotten).
-    pub fn estimate(&self, t: f64, memory_s: f64) -> Option<V3> {
+    /// Where the swarm believes it is at `t`, given the centroid of the sub-swarm luring it (if one does): its
+    /// estimate while tracked; once lost, with its lure (a lured threat homes on the sub-swarm that draws it off;
+    /// lost from sight, it is taken to be where its lure is), else at its last fix, for at most `memory_s`; then
+    /// `None` (forgotten).
+    pub fn estimate(&self, t: f64, memory_s: f64, lure: Option<V3>) -> Option<V3> {
         match self.lost_at {
             _ if self.alive => Some(self.position),
-            Some(lost) if t - lost <= memory_s => {
-                let dt = (t - lost).max(0.0);
-                Some(crate::vec3::add(
-                    self.position,
-                    crate::vec3::scale(self.velocity, dt),
-                ))
-            }
+            Some(lost) if t - lost <= memory_s => Some(lure.unwrap_or(self.position)),
             _ => None,
         }
     }
@@ -66,5 +62,35 @@ impl Threat {
             alive: true,
             lost_at: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_lost_threat_is_with_its_lure_or_at_its_last_fix_until_forgotten() {
+        let mut t = Threat::seen([1.0, 2.0, 3.0], [1.0, 0.0, 0.0]);
+        assert_eq!(
+            t.estimate(5.0, 90.0, Some([9.0; 3])),
+            Some([1.0, 2.0, 3.0]),
+            "tracked"
+        );
+        t.alive = false;
+        t.lost_at = Some(10.0);
+        assert_eq!(
+            t.estimate(20.0, 90.0, Some([9.0; 3])),
+            Some([9.0; 3]),
+            "with its lure"
+        );
+        assert_eq!(
+            t.estimate(20.0, 90.0, None),
+            Some([1.0, 2.0, 3.0]),
+            "at its last fix"
+        );
+        assert_eq!(t.estimate(101.0, 90.0, None), None, "forgotten");
+        t.lost_at = None;
+        assert_eq!(t.estimate(11.0, 90.0, None), None, "a friend all along");
     }
 }

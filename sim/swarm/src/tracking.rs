@@ -6,7 +6,8 @@
 //! tentative track. A track is *confirmed* once it was updated at `confirm_m` of its last `confirm_n` ticks (M of N),
 //! so one false sighting, or the same false sighting from two UAVs in one tick, confirms nothing. A track not
 //! updated for `max_coast_s` is dropped. Every measurement says whether it matched a friend's broadcast position;
-//! a track most of whose updates did is a friend (identity at the track level).
+//! a track most of whose updates did is a friend (identity at the track level). A friend's sighting that falls in
+//! a confirmed threat's gate counts as evidence only: it does not move the threat's estimate.
 //!
 //! Model: state `(p, v)` per axis with white-acceleration process noise of spectral density `q` (m²/s³);
 //! measurement `z = p + n`, `n ~ N(0, σ² I)` with σ from the detection. With isotropic measurement noise the
@@ -253,8 +254,16 @@ impl Tracker {
             }
             used[k] = true;
             claimed[id] = true;
+            let tr = &mut self.tracks[id];
+            if scan[k].friend && tr.confirmed && !tr.is_friend(self.cfg.friend_fraction) {
+                // A friend's sighting in a threat's gate: evidence that the track may be a friend, but no update,
+                // so the friends flying by do not carry a threat's estimate off with them.
+                tr.updates += 1;
+                tr.friend_updates += 1;
+                continue;
+            }
             updated[id] = true;
-            self.tracks[id].update(&scan[k]);
+            tr.update(&scan[k]);
         }
         for (m, _) in scan.iter().zip(&used).filter(|(_, u)| !**u) {
             let id = self.tracks.len();
@@ -409,6 +418,25 @@ mod tests {
         assert_eq!(tr.confirmed().count(), 1);
         tr.predict(5.0 + cfg.max_coast_s + 0.1);
         assert_eq!(tr.confirmed().count(), 0, "lost");
+    }
+
+    #[test]
+    fn friends_flying_by_do_not_carry_a_threat_off() {
+        let mut tr = Tracker::new(TrackerConfig::default());
+        for k in 0..3 {
+            tr.tick(k as f64, &[vec![m(0.0, 0.0)]]);
+        }
+        assert_eq!(tr.confirmed().count(), 1);
+        let friend = Measurement {
+            friend: true,
+            ..m(1.0, 0.0)
+        };
+        tr.tick(3.0, &[vec![friend]]);
+        let t = &tr.tracks[0];
+        assert!(t.position[0].abs() < 1e-9, "not moved: {:?}", t.position);
+        assert_eq!(t.last_update, 2.0);
+        assert_eq!(t.friend_updates, 1);
+        assert_eq!(tr.tracks.len(), 1, "and no new track from it");
     }
 
     #[test]

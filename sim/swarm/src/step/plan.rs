@@ -105,7 +105,11 @@ pub fn navigation(w: &mut World, stats: &[GroupStats]) -> (Vec<V3>, Vec<bool>) {
             .any(|s| {
                 s.disturbances.iter().any(|&o| {
                     w.threats[o]
-                        .estimate(w.t, w.cfg.perception.tracker.reid.memory_s)
+                        .estimate(
+                            w.t,
+                            w.cfg.perception.tracker.reid.memory_s,
+                            Some(stats[s.id].centroid),
+                        )
                         .is_some_and(|p| norm(sub(p, stats[0].centroid)) < sc.r_c)
                 })
             });

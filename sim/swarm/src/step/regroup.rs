@@ -34,11 +34,13 @@ impl World {
             match s.phase {
                 Phase::Confront => {
                     // The group's threats where the swarm believes they are: tracked, or lost and still
-                    // remembered (carried on from the last fix); forgotten ones are no reason to stay.
+                    // remembered (with their lure, this sub-swarm); forgotten ones are no reason to stay.
                     let known: Vec<V3> = s
                         .disturbances
                         .iter()
-                        .filter_map(|&o| self.threats[o].estimate(self.t, memory_s))
+                        .filter_map(|&o| {
+                            self.threats[o].estimate(self.t, memory_s, Some(stats[s.id].centroid))
+                        })
                         .collect();
                     let d: Vec<f64> = known.iter().map(|p| norm(sub(*p, c_parent))).collect();
                     // For each of the group's threats: is any of `uavs` within R_p of it?
@@ -95,7 +97,7 @@ impl World {
                 Phase::Done => {}
             }
         }
-        // Re-arm threats that have left the confrontation range.
+        // Re-arm threats that have left the confrontation range (tracked ones: a lost one is where nobody knows).
         let t = self.t;
         let events = &self.events;
         // How long ago threat `o`'s last group fused (its disarming).
@@ -107,7 +109,9 @@ impl World {
                 .map_or(f64::INFINITY, |e| t - e.t)
         };
         for (o, d) in self.threats.iter_mut().enumerate() {
+            // A lost threat keeps its state: where it is now is not known.
             if !d.armed
+                && d.alive
                 && d.group.is_none()
                 && (norm(sub(d.position, c_parent)) >= r_c + fc.disengage_margin
                     || fc
