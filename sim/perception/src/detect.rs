@@ -187,8 +187,8 @@ pub fn sightings<R: Rng + ?Sized>(
 ///   covariances (the sighting's along and across its ray, the friend's from the age of its news), is within
 ///   `friend_gate_chi2`;
 /// - **image**: the friend projects into the blob's pixel box grown by the friend's projected half-span and
-///   uncertainty, and the blob's range is not beyond the friend's depth (within the uncertainty; nearer is
-///   fine: translucent splats in front of a friend pull the range in). This is the case of two friends whose blobs merge into
+///   uncertainty, and the blob's range agrees with the friend's depth within the uncertainty (or is nearer, for
+///   a friend within `friend_nearer_within_m`: translucent splats in front of it pull the range in). This is the case of two friends whose blobs merge into
 ///   one (the centroid lies between them, each projects into the box) and of a friend cut by the frame's edge (its
 ///   centroid is pulled inward; it projects just outside the frame, within its half-span of the box).
 pub fn friend_or_foe(
@@ -220,9 +220,10 @@ pub fn friend_or_foe(
         let inside = u >= x0 - grow && u <= x1 + grow && v >= y0 - grow && v <= y1 + grow;
         let depth = fp.distance(cam.centre());
         let tol = 3.0 * (s.sigma_range.powi(2) + var).sqrt() + half_span;
-        // Nearer is allowed: translucent splats in front of a friend (a tree it flies by) pull the blob's range
-        // in, never out.
-        inside && s.range <= depth + tol
+        // Nearer is allowed for a friend close by: translucent splats in front of it (a tree it flies by) pull the
+        // blob's range in, never out. Farther off, a blob well in front of a friend is something else.
+        let nearer_ok = (depth as f64) <= cfg.friend_nearer_within_m;
+        inside && s.range <= depth + tol && (nearer_ok || s.range >= depth - tol)
     })
 }
 

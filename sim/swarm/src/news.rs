@@ -67,23 +67,6 @@ impl News {
     pub fn get(&self, i: usize, j: usize) -> Option<&Heard> {
         self.table.get(i)?.get(j)?.as_ref()
     }
-
-    /// The friends UAV `i` knows at `t`, no older than `max_age` (s), predicted to `t` ([`Heard::predict`]).
-    pub fn friends(
-        &self,
-        i: usize,
-        t: f64,
-        sigma: f64,
-        sigma_per_s: f64,
-        max_age: f64,
-    ) -> Vec<Friend> {
-        self.table[i]
-            .iter()
-            .flatten()
-            .filter(|h| t - h.t <= max_age)
-            .map(|h| h.predict(t, sigma, sigma_per_s))
-            .collect()
-    }
 }
 
 #[cfg(test)]
@@ -111,7 +94,5 @@ mod tests {
             "carried forward by its velocity"
         );
         assert!((f.sigma - 1.1).abs() < 1e-12);
-        assert_eq!(n.friends(0, 1.0, 0.1, 0.5, 10.0).len(), 2);
-        assert_eq!(n.friends(0, 1.0, 0.1, 0.5, 0.5).len(), 1, "too old");
     }
 }

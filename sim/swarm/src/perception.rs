@@ -96,6 +96,9 @@ pub struct DetectionConfig {
     /// How fast a friend's position uncertainty grows with the age of the news (paper units × `units.length_scale`
     /// per second: its speed may have changed by this much since).
     pub friend_sigma_per_s: f64,
+    /// A blob that covers a friend this close (metres) may be nearer than the friend: the splats in front of a
+    /// friend close by (a tree it flies by) pull the blob's range in.
+    pub friend_nearer_within_m: f64,
     /// News of a friend older than this is forgotten (s).
     pub friend_max_age_s: f64,
     /// The negative control: a degraded detector ([`Degrade`]); off by default.
@@ -320,6 +323,7 @@ impl Default for DetectionConfig {
             friend_sigma: 0.02,
             friend_sigma_per_s: 0.15,
             friend_max_age_s: 30.0,
+            friend_nearer_within_m: 3.0,
             degrade: Degrade::default(),
             max_range_m: 60.0,
             detector: "change".into(),
@@ -424,7 +428,8 @@ pub struct SensorInput<'a> {
     /// The swarm's UAVs (camera carriers and friendly bodies), by id.
     pub uavs: &'a [Body],
     pub disturbances: &'a [Body],
-    /// Per UAV, the friends it knows from its links (the others' broadcasts, relayed hop by hop, with their age).
+    /// Per UAV, the friends its sightings are told apart from: what the shared picture knows of every other UAV
+    /// (its broadcast now where somebody heard it, else the freshest news relayed hop by hop, with its age).
     pub friends: &'a [Vec<Friend>],
 }
 

@@ -68,8 +68,8 @@ impl Default for TrackerConfig {
 pub struct ReidConfig {
     /// How long a lost threat is remembered (s); 0: never (every new track is a new threat).
     pub memory_s: f64,
-    /// The fastest a threat is taken to fly (paper units × `units.length_scale` per second): the disturbances'
-    /// speed 0.7 with a margin.
+    /// The fastest a target is taken to fly (paper units × `units.length_scale` per second): the disturbances'
+    /// speed 0.7 and the UAVs' 0.86 with a margin. It bounds a lost threat's reach and every track's velocity.
     pub max_speed: f64,
     /// The reach at the moment of loss (paper units × `units.length_scale`).
     pub gate: f64,
@@ -156,7 +156,7 @@ impl Track {
         self.cov[0][0].max(0.0).sqrt()
     }
 
-    fn update(&mut self, m: &Measurement) {
+    fn update(&mut self, m: &Measurement, max_speed: f64) {
         let s = self.cov[0][0] + m.sigma * m.sigma;
         let (kp, kv) = if s > 0.0 {
             (self.cov[0][0] / s, self.cov[1][0] / s)
@@ -166,6 +166,12 @@ impl Track {
         let r = sub(m.position, self.position);
         self.position = add(self.position, scale(r, kp));
         self.velocity = add(self.velocity, scale(r, kv));
+        // No target flies faster than `max_speed`: a velocity beyond it is the filter fooled by a stray sighting,
+        // and would carry the estimate off while it coasts.
+        let v = crate::vec3::norm(self.velocity);
+        if max_speed > 0.0 && v > max_speed {
+            self.velocity = scale(self.velocity, max_speed / v);
+        }
         let [[a, b], [_, d]] = self.cov;
         self.cov = [
             [(1.0 - kp) * a, (1.0 - kp) * b],
@@ -263,7 +269,7 @@ impl Tracker {
                 continue;
             }
             updated[id] = true;
-            tr.update(&scan[k]);
+            tr.update(&scan[k], self.cfg.reid.max_speed);
         }
         for (m, _) in scan.iter().zip(&used).filter(|(_, u)| !**u) {
             let id = self.tracks.len();
@@ -344,7 +350,7 @@ mod tests {
         });
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let noise = Normal::new(0.0, 0.5).expect("sigma > 0");
-        let truth = |t: f64| [10.0 + 2.0 * t, -3.0 + 1.0 * t, 20.0];
+        let truth = |t: f64| [10.0 + 0.6 * t, -3.0 + 0.3 * t, 20.0];
         for k in 0..40 {
             let t = k as f64 * 0.5;
             let p = truth(t);
@@ -418,6 +424,15 @@ mod tests {
         assert_eq!(tr.confirmed().count(), 1);
         tr.predict(5.0 + cfg.max_coast_s + 0.1);
         assert_eq!(tr.confirmed().count(), 0, "lost");
+    }
+
+    #[test]
+    fn a_stray_sighting_cannot_make_a_track_fly_faster_than_a_target() {
+        let mut tr = Tracker::new(TrackerConfig::default());
+        tr.tick(0.0, &[vec![m(0.0, 0.0)]]);
+        tr.tick(1.0, &[vec![m(2.5, 0.0)]]);
+        let v = norm(tr.tracks[0].velocity);
+        assert!(v <= TrackerConfig::default().reid.max_speed + 1e-12, "{v}");
     }
 
     #[test]

@@ -52,8 +52,8 @@ pub fn sense(w: &mut World) -> Sensed {
 }
 
 /// One step of camera perception: at a tick, a broadcast round ([`News`]: who hears whom under the jamming now),
-/// then the sensor's sightings from every UAV, told friend or foe against the friends each UAV knows; those of
-/// UAVs whose broadcast somebody hears (or of a lone UAV) reach the shared picture, one scan per UAV; between
+/// then the sensor's sightings from every UAV, told friend or foe against the friends the shared picture knows;
+/// those of UAVs whose broadcast somebody hears (or of a lone UAV) reach the picture, one scan per UAV; between
 /// ticks the tracks coast.
 pub fn perceive(w: &mut World) {
     let Some(cam) = w.camera.as_mut() else {
@@ -92,15 +92,25 @@ pub fn perceive(w: &mut World) {
     let news = w.news.get_or_insert_with(|| News::new(positions.len()));
     news.exchange(w.t, &links, &positions, &velocities);
     let det = &w.cfg.perception.detection;
+    // A UAV's sightings reach the shared picture when its broadcast is heard by another UAV.
+    let alone = w.uavs.len() == 1;
+    let mut heard_by_someone = vec![false; positions.len()];
+    for l in &links {
+        for &j in l {
+            heard_by_someone[j as usize] = true;
+        }
+    }
+    // Friend-or-foe is the shared picture's, where the sightings are fused: it knows every UAV whose broadcast
+    // somebody heard now, and the freshest news anybody holds of the others.
+    let known = shared_friends(news, w.t, &heard_by_someone, &positions, det);
     let friends: Vec<Vec<Friend>> = (0..positions.len())
         .map(|i| {
-            news.friends(
-                i,
-                w.t,
-                det.friend_sigma,
-                det.friend_sigma_per_s,
-                det.friend_max_age_s,
-            )
+            known
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .filter_map(|(_, f)| *f)
+                .collect()
         })
         .collect();
     let input = SensorInput {
@@ -111,30 +121,12 @@ pub fn perceive(w: &mut World) {
     };
     match cam.sensor.observe(&input) {
         Ok(detections) => {
-            // A sighting reaches the shared picture when its UAV's broadcast is heard by another UAV.
-            let alone = w.uavs.len() == 1;
-            let mut heard_by_someone = vec![false; positions.len()];
-            for l in &links {
-                for &j in l {
-                    heard_by_someone[j as usize] = true;
-                }
-            }
-            let mut delivered: Vec<_> = detections
+            let delivered: Vec<_> = detections
                 .iter()
                 .copied()
                 .filter(|d| alone || heard_by_someone[d.observer])
                 .collect();
-            // The shared picture knows more friends than any one UAV: every UAV whose broadcast somebody heard
-            // now, and the freshest news anybody holds of the others. A delivered foe sighting that is one of
-            // them is a friend after all.
-            let known = shared_friends(news, w.t, &heard_by_someone, &positions, det);
             let half = 0.5 * w.cfg.perception.bodies.uav_span;
-            for d in delivered.iter_mut().filter(|d| !d.friend) {
-                d.friend = known.iter().enumerate().any(|(j, f)| {
-                    j != d.observer
-                        && f.is_some_and(|f| d.friend_distance2(&f, half) <= det.friend_gate_chi2)
-                });
-            }
             cam.detections += detections.len() as u64;
             cam.delivered += delivered.len() as u64;
             cam.delivered_foes += delivered.iter().filter(|d| !d.friend).count() as u64;
