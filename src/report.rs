@@ -104,6 +104,37 @@ fn comparison(c: &Value) -> String {
     s
 }
 
+/// What a camera run's verdict means, and the negative control's outcome when it was flown.
+fn negative_control_section(nc: &Value) -> String {
+    let mut s = String::from(
+        "<p>A camera run's decisions come from the swarm's own tracks: every perception mode feeds one tracker \
+         (ground truth as a perfect detector), threats are declared on confirmed tracks, and friend-or-foe uses the \
+         friends' broadcast positions with their uncertainty. So a camera run's verdict measures the swarm \
+         algorithm flying its own perception; the tracking (HOTA, MOTA, IDF1, ID switches) and decision metrics \
+         (false fissions, missed detections) in the comparison say how good that perception was.</p>\n",
+    );
+    if nc.is_object() {
+        let failed = nc["failed_as_it_should"] == true;
+        let _ = writeln!(
+            s,
+            "<p class=\"{}\">Negative control ({}: miss rate {}, {} false alarms per frame): its checks {} on {} of {} seeds{}</p>",
+            if failed { "pass" } else { "fail" },
+            cell(&nc["run"]),
+            cell(&nc["setting"]["miss_rate"]),
+            cell(&nc["setting"]["false_alarms_per_frame"]),
+            if failed { "failed" } else { "passed" },
+            cell(&nc["seeds_failing"]),
+            cell(&nc["seeds"]),
+            if failed {
+                ", as they should: the verdict depends on perception."
+            } else {
+                ": a degraded detector went unnoticed, so the checks cannot tell good perception from bad."
+            }
+        );
+    }
+    s
+}
+
 /// The verdict: PASS/FAIL in large, then one row per run and check.
 fn verdict_section(v: &Value) -> String {
     let passed = v["passed"].as_bool() == Some(true);
@@ -191,6 +222,7 @@ pub fn html(report: &Value, site: &Path, gt_run: &Path, camera_run: &Path) -> Re
         }
     );
     s.push_str(&verdict_section(&report["verdict"]));
+    s.push_str(&negative_control_section(&report["negative_control"]));
     let c = &report["comparison"];
     let _ = writeln!(
         s,

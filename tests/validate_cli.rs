@@ -230,7 +230,11 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
     );
     assert_eq!(
         report["flown"],
-        serde_json::json!(["camera_clear", "camera_clear_egomotion"])
+        serde_json::json!([
+            "camera_clear",
+            "camera_clear_egomotion",
+            "camera_clear_negative_control"
+        ])
     );
     let cfg = std::fs::read_to_string(out.join("runs/camera_clear/config.toml")).unwrap();
     assert!(

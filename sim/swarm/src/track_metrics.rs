@@ -115,29 +115,47 @@ pub fn score(seq: &Sequence) -> TrackingScores {
                 .collect(),
         })
         .collect();
-    let (ng, nt) = (gmap.len(), tmap.len());
-    let n_gt_dets: usize = frames.iter().map(|f| f.gt.len()).sum();
-    let n_tr_dets: usize = frames.iter().map(|f| f.tr.len()).sum();
+    let mut c = Counts {
+        ng: gmap.len(),
+        nt: tmap.len(),
+        n_gt: frames.iter().map(|f| f.gt.len()).sum(),
+        n_tr: frames.iter().map(|f| f.tr.len()).sum(),
+        gt_count: vec![0.0; gmap.len()],
+        tr_count: vec![0.0; tmap.len()],
+    };
+    for f in &frames {
+        for &g in &f.gt {
+            c.gt_count[g] += 1.0;
+        }
+        for &t in &f.tr {
+            c.tr_count[t] += 1.0;
+        }
+    }
     let mut out = TrackingScores {
         frames: frames.len(),
-        gt_ids: ng,
-        tracker_ids: nt,
+        gt_ids: c.ng,
+        tracker_ids: c.nt,
         ..Default::default()
     };
-    hota(&frames, ng, nt, n_gt_dets, n_tr_dets, &mut out);
-    clear(&frames, ng, n_gt_dets, n_tr_dets, &mut out);
-    identity(&frames, ng, nt, n_gt_dets, n_tr_dets, &mut out);
+    hota(&frames, &c, &mut out);
+    clear(&frames, &c, &mut out);
+    identity(&frames, &c, &mut out);
     out
 }
 
-fn hota(
-    frames: &[Dense],
+/// The sequence's sizes: ids, detections, and detections per id.
+struct Counts {
     ng: usize,
     nt: usize,
     n_gt: usize,
     n_tr: usize,
-    out: &mut TrackingScores,
-) {
+    gt_count: Vec<f64>,
+    tr_count: Vec<f64>,
+}
+
+fn hota(frames: &[Dense], c: &Counts, out: &mut TrackingScores) {
+    let (ng, nt, gt_count, tr_count) = (c.ng, c.nt, &c.gt_count, &c.tr_count);
+    let (n_gt, n_tr) = (c.n_gt, c.n_tr);
     let alphas: Vec<f64> = (1..=19).map(|k| 0.05 * k as f64).collect();
     let na = alphas.len();
     let (mut tp, mut fn_, mut fp, mut loca) =
@@ -149,8 +167,6 @@ fn hota(
         return;
     }
     let mut potential = vec![0.0; ng * nt];
-    let mut gt_count = vec![0.0; ng];
-    let mut tr_count = vec![0.0; nt];
     for f in frames {
         let (r, c) = (f.gt.len(), f.tr.len());
         let row: Vec<f64> = (0..r).map(|i| (0..c).map(|j| f.at(i, j)).sum()).collect();
@@ -163,12 +179,6 @@ fn hota(
                     potential[f.gt[i] * nt + f.tr[j]] += s / denom;
                 }
             }
-        }
-        for &g in &f.gt {
-            gt_count[g] += 1.0;
-        }
-        for &t in &f.tr {
-            tr_count[t] += 1.0;
         }
     }
     let align: Vec<f64> = (0..ng * nt)
@@ -225,7 +235,8 @@ fn hota(
     out.loca = l / n;
 }
 
-fn clear(frames: &[Dense], ng: usize, n_gt: usize, n_tr: usize, out: &mut TrackingScores) {
+fn clear(frames: &[Dense], c: &Counts, out: &mut TrackingScores) {
+    let (ng, n_gt, n_tr) = (c.ng, c.n_gt, c.n_tr);
     const THRESHOLD: f64 = 0.5;
     if n_tr == 0 {
         out.false_negatives = n_gt as u64;
@@ -233,8 +244,8 @@ fn clear(frames: &[Dense], ng: usize, n_gt: usize, n_tr: usize, out: &mut Tracki
         return;
     }
     if n_gt == 0 {
+        // TrackEval returns before its final fields: MOTA stays 0.
         out.false_positives = n_tr as u64;
-        out.mota = -(n_tr as f64);
         return;
     }
     let mut gt_count = vec![0u64; ng];
@@ -315,14 +326,9 @@ fn clear(frames: &[Dense], ng: usize, n_gt: usize, n_tr: usize, out: &mut Tracki
     out.mota = (tp as f64 - fp as f64 - idsw as f64) / ((tp + fn_) as f64).max(1.0);
 }
 
-fn identity(
-    frames: &[Dense],
-    ng: usize,
-    nt: usize,
-    n_gt: usize,
-    n_tr: usize,
-    out: &mut TrackingScores,
-) {
+fn identity(frames: &[Dense], c: &Counts, out: &mut TrackingScores) {
+    let (ng, nt, gt_count, tr_count) = (c.ng, c.nt, &c.gt_count, &c.tr_count);
+    let (n_gt, n_tr) = (c.n_gt, c.n_tr);
     const THRESHOLD: f64 = 0.5;
     let (idtp, idfn, idfp) = if n_tr == 0 {
         (0, n_gt as u64, 0)
@@ -330,8 +336,6 @@ fn identity(
         (0, 0, n_tr as u64)
     } else {
         let mut potential = vec![0.0; ng * nt];
-        let mut gt_count = vec![0.0; ng];
-        let mut tr_count = vec![0.0; nt];
         for f in frames {
             for (i, &g) in f.gt.iter().enumerate() {
                 for (j, &t) in f.tr.iter().enumerate() {
@@ -339,12 +343,6 @@ fn identity(
                         potential[g * nt + t] += 1.0;
                     }
                 }
-            }
-            for &g in &f.gt {
-                gt_count[g] += 1.0;
-            }
-            for &t in &f.tr {
-                tr_count[t] += 1.0;
             }
         }
         // The (gt + dummy) × (tracker + dummy) cost of TrackEval's Identity metric.
