@@ -46,9 +46,11 @@ build:
 
 # The Python package `swarmtwin` (sim/python: the pyo3 extension, abi3 for CPython >= 3.11, and its Gymnasium /
 # PettingZoo wrappers), built in release and installed editable into .venv with its pinned dependencies. Cargo
-# rebuilds only what changed; the extension shares `make build`'s compiled dependencies.
+# rebuilds only what changed; the extension shares `make build`'s compiled dependencies. TrackEval, the tracking
+# metrics' reference in the package's tests, without its dependencies (see sim/python/pyproject.toml).
 package: venv
 	cd sim/python && VIRTUAL_ENV=$(abspath $(VENV)) ../../$(VENV)/bin/maturin develop --release --locked --extras test,sweep -q
+	$(PY) -m pip install -q --no-deps trackeval==1.3.0
 
 # A wheel for another environment: `pip install target/wheels/swarmtwin-*.whl`.
 wheel: venv
@@ -84,9 +86,11 @@ policy: $(POLICY)/policy.json
 # the trained policy) -> $(DEMO_OUT)/report.html. validate exits 1 when an acceptance check fails: the demo shows
 # that verdict (report.html opens with it) and still succeeds; bad input (exit 2) fails it.
 demo: setup runtime-dir policy
-	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT)
-	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
-	  --policy $(POLICY) --negative-control --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
+	@start=$$(date +%s); \
+	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT) && \
+	{ $(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
+	  --policy $(POLICY) --negative-control --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1; } && \
+	echo "make demo: the site and its validation took $$(( $$(date +%s) - start )) s (after the build and the policy)"
 
 # The main job with sensor-in-the-loop: the demo's site (reused when `make demo` built it), then the swarm with
 # ground-truth perception, camera perception (clear and fog) and the realistic channel -> $(DEMO_OUT)/report.html.
