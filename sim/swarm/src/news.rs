@@ -5,8 +5,15 @@
 //! its standard deviation with the age, the one formula for friend-or-foe and for keeping apart from a neighbour
 //! whose link failed.
 
-use crate::perception::Friend;
 use crate::vec3::{V3, add, scale};
+
+/// A friend as the swarm knows it: the position last heard from it over the links, carried forward by its broadcast
+/// velocity to now, with the standard deviation per axis that the age of the news allows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Friend {
+    pub position: V3,
+    pub sigma: f64,
+}
 
 /// One piece of news of a UAV: its broadcast state and the time it was sent.
 #[derive(Debug, Clone, Copy, PartialEq)]

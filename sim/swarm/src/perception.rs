@@ -465,13 +465,7 @@ impl Detection {
     }
 }
 
-/// A friend as one UAV knows it: the position last heard from it over the links, carried forward by its broadcast
-/// velocity to now, with the standard deviation per axis that the age of the news allows.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Friend {
-    pub position: V3,
-    pub sigma: f64,
-}
+pub use crate::news::Friend;
 
 /// A camera sensor: detections from every UAV's frames at one tick.
 pub trait Sensor: Send + Sync {

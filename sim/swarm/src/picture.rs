@@ -49,7 +49,7 @@ impl ThreatPicture {
         &mut self,
         t: f64,
         scans: &[Vec<Measurement>],
-        friends: &[crate::perception::Friend],
+        friends: &[crate::news::Friend],
         threats: &mut Vec<Threat>,
     ) {
         self.tracker.tick(t, scans);

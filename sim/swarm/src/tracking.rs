@@ -300,7 +300,7 @@ impl Tracker {
     /// of a known friend (squared Mahalanobis distance under the track's and the friend's variances) gains a
     /// friend tick. A track fuses many sightings, so it can lie on a friend where single sightings, their range
     /// spoilt (a friend seen through a tree's translucent splats), did not.
-    pub fn mark_friends(&mut self, friends: &[crate::perception::Friend]) {
+    pub fn mark_friends(&mut self, friends: &[crate::news::Friend]) {
         if friends.is_empty() {
             return;
         }
@@ -481,7 +481,7 @@ mod tests {
         assert_eq!(tr.confirmed().count(), 0, "a friend is no threat");
         // Foe-labelled sightings of a target that lies on a known friend, tick after tick.
         let mut tr = Tracker::new(TrackerConfig::default());
-        let f = crate::perception::Friend {
+        let f = crate::news::Friend {
             position: [3.2, 3.0, 10.0],
             sigma: 0.1,
         };

@@ -131,10 +131,10 @@ pub fn perceive(w: &mut World) {
             cam.delivered += delivered.len() as u64;
             cam.delivered_foes += delivered.iter().filter(|d| !d.friend).count() as u64;
             let extent = w.cfg.perception.tracker.extent;
-            let on_friends: Vec<crate::perception::Friend> = known
+            let on_friends: Vec<Friend> = known
                 .iter()
                 .flatten()
-                .map(|f| crate::perception::Friend {
+                .map(|f| Friend {
                     sigma: (f.sigma * f.sigma + half * half).sqrt(),
                     ..*f
                 })
