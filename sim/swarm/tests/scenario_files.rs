@@ -62,6 +62,19 @@ fn out_of_range_names_field_and_range() {
     );
     let e = err("base = \"fission_fusion\"\n[fission]\nn_sub = 25\n");
     assert!(e.contains("fission.n_sub"), "{e}");
+    // The threat picture's settings: M of N, the negative control's knobs, the neighbours' memory.
+    let e = err("base = \"fission_fusion\"\n[perception.tracker]\nconfirm_m = 4\nconfirm_n = 3\n");
+    assert!(
+        e.contains("perception.tracker.confirm_m") && e.contains("M of N"),
+        "{e}"
+    );
+    let e = err("base = \"fission_fusion\"\n[perception.detection.degrade]\nmiss_rate = 1.5\n");
+    assert!(
+        e.contains("perception.detection.degrade.miss_rate") && e.contains("0..=1"),
+        "{e}"
+    );
+    let e = err("base = \"fission_fusion\"\n[swarm]\nneighbour_memory_s = -1\n");
+    assert!(e.contains("swarm.neighbour_memory_s"), "{e}");
 }
 
 #[test]
