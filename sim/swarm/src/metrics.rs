@@ -317,6 +317,9 @@ pub struct Summary {
     pub idf1: f64,
     pub id_switches: u64,
     pub fragmentations: u64,
+    /// Every tracking count (`metrics.json` → `tracking`, written by the run beside the summary).
+    #[serde(skip)]
+    pub tracking: crate::track_metrics::TrackingScores,
     pub final_polarization: f64,
     pub fission_time_s: Option<f64>,
     pub fusion_time_s: Option<f64>,
@@ -383,7 +386,8 @@ impl Summary {
             .filter_map(|d| d.rc_entered_at.map(|t0| d.tracked_at.map(|t1| t1 - t0)))
             .collect();
         let late = w.cfg.metrics.late_detection_s;
-        let tracking = crate::track_metrics::score(&w.track_sequence());
+        let tracking =
+            crate::track_metrics::score_frames(w.cfg.metrics.track_match_m, &w.track_log);
         Summary {
             hota: tracking.hota,
             deta: tracking.deta,
@@ -392,6 +396,7 @@ impl Summary {
             idf1: tracking.idf1,
             id_switches: tracking.id_switches,
             fragmentations: tracking.fragmentations,
+            tracking,
             false_fissions: w
                 .events
                 .iter()

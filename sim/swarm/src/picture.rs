@@ -84,7 +84,7 @@ impl ThreatPicture {
                         th.lost_at = Some(tr.last_update.min(t));
                     }
                 }
-                None if tr.alive && tr.confirmed && !tr.is_friend(friend) => {
+                None if tr.is_threat(friend) => {
                     let (id, p, v) = (tr.id, tr.position, tr.velocity);
                     let o = match self.remembered(t, p, threats) {
                         Some(o) => {

@@ -152,8 +152,7 @@ pub fn run_scenario_until(
     extra.insert("perception".into(), perception_summary(&world));
     extra.insert(
         "tracking".into(),
-        serde_json::to_value(crate::track_metrics::score(&world.track_sequence()))
-            .expect("serialisable"),
+        serde_json::to_value(&summary.tracking).expect("serialisable"),
     );
     // Who steered the confrontations: a learned policy on top of the guidance, or the guidance alone.
     extra.insert(

@@ -91,15 +91,15 @@ fn assign(nr: usize, nc: usize, cost: &[f64], maximize: bool) -> Vec<(usize, usi
 
 /// Score a sequence.
 pub fn score(seq: &Sequence) -> TrackingScores {
-    let d_max = seq.match_distance_m.max(1e-9);
-    let gmap = relabel(seq.frames.iter().flat_map(|f| f.gt.iter().map(|(i, _)| i)));
-    let tmap = relabel(
-        seq.frames
-            .iter()
-            .flat_map(|f| f.tracks.iter().map(|(i, _)| i)),
-    );
-    let frames: Vec<Dense> = seq
-        .frames
+    score_frames(seq.match_distance_m, &seq.frames)
+}
+
+/// Score `frames` at similarity `d_max` = `match_distance` (a run's log, without copying it into a [`Sequence`]).
+pub fn score_frames(match_distance: f64, frames: &[Frame]) -> TrackingScores {
+    let d_max = match_distance.max(1e-9);
+    let gmap = relabel(frames.iter().flat_map(|f| f.gt.iter().map(|(i, _)| i)));
+    let tmap = relabel(frames.iter().flat_map(|f| f.tracks.iter().map(|(i, _)| i)));
+    let frames: Vec<Dense> = frames
         .iter()
         .map(|f| Dense {
             gt: f.gt.iter().map(|(i, _)| gmap[i]).collect(),

@@ -185,6 +185,11 @@ impl Track {
         self.friend_updates += m.friend as u32;
     }
 
+    /// Whether it stands for a threat: alive, confirmed, and not a friend.
+    pub fn is_threat(&self, friend_fraction: f64) -> bool {
+        self.alive && self.confirmed && !self.is_friend(friend_fraction)
+    }
+
     /// Whether it is a friend: at least `fraction` of its updates matched a friend, or at least `fraction` of the
     /// ticks it was seen at its estimate lay on a friend the swarm knows.
     pub fn is_friend(&self, fraction: f64) -> bool {
@@ -322,9 +327,7 @@ impl Tracker {
     /// The confirmed live tracks that are not friends.
     pub fn confirmed(&self) -> impl Iterator<Item = &Track> {
         let f = self.cfg.friend_fraction;
-        self.tracks
-            .iter()
-            .filter(move |t| t.alive && t.confirmed && !t.is_friend(f))
+        self.tracks.iter().filter(move |t| t.is_threat(f))
     }
 }
 
