@@ -50,7 +50,7 @@ build:
 # metrics' reference in the package's tests, without its dependencies (see sim/python/pyproject.toml).
 package: venv
 	cd sim/python && VIRTUAL_ENV=$(abspath $(VENV)) ../../$(VENV)/bin/maturin develop --release --locked --extras test,sweep -q
-	$(PY) -m pip install -q --no-deps trackeval==1.3.0
+	$(PY) -m pip install -q --no-deps trackeval==1.3.0 rotorpy==3.0.0
 
 # A wheel for another environment: `pip install target/wheels/swarmtwin-*.whl`.
 wheel: venv

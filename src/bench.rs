@@ -477,21 +477,37 @@ print(json.dumps(dict(vec=vec, swarm=k / (time.perf_counter() - t), agents=len(p
     Ok(())
 }
 
+fn print_sim(a: &Args, b: &swarm::bench::SimBench) -> Result<()> {
+    if a.json {
+        println!("{}", serde_json::to_string(b)?);
+    } else {
+        println!(
+            "{:>9} {:>8} UAVs  {:>12.0} UAV-steps/s of {} ms  ({:>10.0} control steps/s, {} threads)",
+            b.vehicle,
+            b.uavs,
+            b.uav_steps_per_second,
+            b.dt_physics * 1e3,
+            b.uav_control_steps_per_second,
+            b.threads
+        );
+    }
+    Ok(())
+}
+
 fn bench_sim(a: &Args) -> Result<()> {
     let mut points = Vec::new();
     for &n in &a.sizes {
         // Enough swarm steps for a stable figure, bounded in time.
         let steps = (2_000_000 / n.max(1)).clamp(3, 500);
-        let b = swarm::bench::bench_world(n, steps);
-        if a.json {
-            println!("{}", serde_json::to_string(&b)?);
-        } else {
-            println!(
-                "{:>8} UAVs  {:>12.0} UAV-steps/s  ({:>10.0} control steps/s, {} threads)",
-                b.uavs, b.uav_steps_per_second, b.uav_control_steps_per_second, b.threads
-            );
-        }
+        let b = swarm::bench::bench_world(n, steps, swarm::vehicle::VehicleModel::Autopilot);
+        print_sim(a, &b)?;
         points.push((n as f64, b.seconds / (b.swarm_steps as f64)));
+    }
+    // The rigid-body quadrotor: 1 ms physics steps with the cascaded controller, 1,000 per swarm step.
+    for &n in &a.sizes {
+        let steps = (5_000 / n.max(1)).clamp(2, 50);
+        let b = swarm::bench::bench_world(n, steps, swarm::vehicle::VehicleModel::Quadrotor);
+        print_sim(a, &b)?;
     }
     // Scaling exponent: least-squares slope of log(time per step) on log(N) over N >= 1000.
     let big: Vec<(f64, f64)> = points

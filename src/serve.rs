@@ -31,6 +31,28 @@ pub struct Args {
     /// adapter such as lavapipe or without one), gpu, cpu.
     #[arg(long, default_value_t = splat_render::RendererKind::Auto)]
     pub renderer: splat_render::RendererKind,
+    /// The vehicle model: `autopilot` (swarmtwin's kinematic multirotor) or `quadrotor` (a 6-DoF rigid body with
+    /// four rotors under a simple_flight-style cascaded controller; needed by the angle, rate, throttle and PWM
+    /// calls and `getRotorStates`).
+    #[arg(long, value_enum, default_value_t = VehicleArg::Autopilot)]
+    pub vehicle: VehicleArg,
+    /// The quadrotor's parameters and gains.
+    #[arg(long, value_enum, default_value_t = PresetArg::AirsimGeneric)]
+    pub vehicle_preset: PresetArg,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VehicleArg {
+    Autopilot,
+    Quadrotor,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PresetArg {
+    /// AirSim's generic quad (1 kg, 0.2275 m arms).
+    AirsimGeneric,
+    /// A Crazyflie 2.x (30 g).
+    Crazyflie,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -68,11 +90,17 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!("serve: images on {}", src.adapter());
         Some(Arc::new(src))
     };
-    let world = airsim::World::new(
-        &settings,
-        airsim::WorldConfig::default(),
-        site.obstacles.clone(),
-    );
+    let mut cfg = airsim::WorldConfig::default();
+    cfg.vehicle.model = match a.vehicle {
+        VehicleArg::Autopilot => swarm::vehicle::VehicleModel::Autopilot,
+        VehicleArg::Quadrotor => swarm::vehicle::VehicleModel::Quadrotor,
+    };
+    cfg.vehicle.preset = match a.vehicle_preset {
+        PresetArg::AirsimGeneric => quadrotor::Preset::AirsimGeneric,
+        PresetArg::Crazyflie => quadrotor::Preset::Crazyflie,
+    };
+    cfg.validate().map_err(anyhow::Error::msg)?;
+    let world = airsim::World::new(&settings, cfg, site.obstacles.clone());
     let port = a.port.or(settings.port).unwrap_or(41451);
     let addr: SocketAddr = format!("{}:{port}", a.bind)
         .parse()
@@ -98,10 +126,15 @@ pub fn run(a: Args) -> Result<()> {
             .map(|v| v.name.clone())
             .collect();
         println!(
-            "listening on {} ({} vehicles: {}); AirSim clients can connect",
+            "listening on {} ({} vehicles: {}; {} model); AirSim clients can connect",
             server.local_addr()?,
             names.len(),
-            names.join(", ")
+            names.join(", "),
+            if a.vehicle == VehicleArg::Quadrotor {
+                "quadrotor"
+            } else {
+                "autopilot"
+            }
         );
         use std::io::Write;
         std::io::stdout().flush().ok();

@@ -98,6 +98,57 @@ fn bad_scenario_file_fails_naming_the_field() {
 }
 
 #[test]
+fn bad_vehicle_configs_exit_2_naming_the_field_and_the_fix() {
+    let d = tempfile::tempdir().unwrap();
+    // `[vehicle.params]` replaces the preset's table whole: the preset's own, with one field changed.
+    let params = |key: &str, value: toml::Value| {
+        let mut t = toml::Table::try_from(quadrotor::QuadParams::airsim_generic()).unwrap();
+        t.insert(key.into(), value);
+        format!("[vehicle.params]\n{}", toml::to_string(&t).unwrap())
+    };
+    let inertia =
+        toml::Value::try_from([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]).unwrap();
+    let cases = [
+        (params("mass", 0.0.into()), "vehicle.params.mass", "> 0"),
+        // Hover needs more than the rotors' maximum thrust.
+        (
+            params("mass", 2.0.into()),
+            "vehicle.params.mass",
+            "maximum thrust",
+        ),
+        (
+            params("inertia", inertia),
+            "vehicle.params.inertia",
+            "positive-definite",
+        ),
+        // A physics step that does not divide the step it runs in (time.dt_autopilot, 0.01 s).
+        (String::new(), "vehicle.dt_physics", "divide"),
+    ];
+    for (k, (table, field, fix)) in cases.iter().enumerate() {
+        let step = if table.is_empty() {
+            "dt_physics = 0.003\n"
+        } else {
+            ""
+        };
+        let text =
+            format!("base = \"fission_fusion\"\n[vehicle]\nmodel = \"quadrotor\"\n{step}{table}");
+        let f = d.path().join(format!("bad{k}.toml"));
+        std::fs::write(&f, &text).unwrap();
+        let out = swarmtwin()
+            .arg("simulate")
+            .arg(&f)
+            .arg("-o")
+            .arg(d.path().join("r"))
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{text}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(field) && err.contains(fix), "{text}\n{err}");
+        assert!(!d.path().join("r/metrics.json").exists());
+    }
+}
+
+#[test]
 fn missing_site_is_a_clear_error() {
     let d = tempfile::tempdir().unwrap();
     let err = run_err(
@@ -121,11 +172,22 @@ fn bench_sim_prints_one_json_object_per_size() {
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    let sizes: Vec<u64> = lines
+    let sizes = |vehicle: &str| -> Vec<u64> {
+        lines
+            .iter()
+            .filter(|l| l.get("vehicle").and_then(|v| v.as_str()) == Some(vehicle))
+            .filter_map(|l| l.get("uavs").and_then(|v| v.as_u64()))
+            .collect()
+    };
+    assert_eq!(sizes("autopilot"), vec![20, 300, 1000]);
+    // The rigid-body quadrotor's rows: 1 ms physics steps.
+    assert_eq!(sizes("quadrotor"), vec![20, 300, 1000]);
+    for l in lines
         .iter()
-        .filter_map(|l| l.get("uavs").and_then(|v| v.as_u64()))
-        .collect();
-    assert_eq!(sizes, vec![20, 300, 1000]);
+        .filter(|l| l.get("vehicle").and_then(|v| v.as_str()) == Some("quadrotor"))
+    {
+        assert_eq!(l["dt_physics"].as_f64().unwrap(), 0.001);
+    }
     for l in lines.iter().filter(|l| l.get("uavs").is_some()) {
         assert!(l["uav_steps_per_second"].as_f64().unwrap() > 0.0);
         assert!(l["threads"].as_u64().unwrap() >= 1);

@@ -24,6 +24,7 @@ fn arity(method: &str) -> Option<&'static [usize]> {
         | "reset"
         | "getSettingsString" => &[0],
         "isApiControlEnabled"
+        | "getRotorStates"
         | "getMultirotorState"
         | "simGetGroundTruthKinematics"
         | "simGetVehiclePose"
@@ -55,13 +56,27 @@ fn arity(method: &str) -> Option<&'static [usize]> {
         | "moveByVelocityZBodyFrame"
         | "moveToZ" => &[7],
         "moveOnPath" => &[8],
+        "moveByMotorPWMs"
+        | "moveByAngleRatesThrottle"
+        | "moveByAngleRatesZ"
+        | "moveByRollPitchYawThrottle"
+        | "moveByRollPitchYawZ"
+        | "moveByRollPitchYawrateThrottle"
+        | "moveByRollPitchYawrateZ" => &[6],
         "moveToPosition" => &[10],
         _ => return None,
     })
 }
 
 /// The calls that run as motion tasks (and preempt each other per vehicle).
-const MOTION: [&str; 12] = [
+const MOTION: [&str; 19] = [
+    "moveByMotorPWMs",
+    "moveByAngleRatesThrottle",
+    "moveByAngleRatesZ",
+    "moveByRollPitchYawThrottle",
+    "moveByRollPitchYawZ",
+    "moveByRollPitchYawrateThrottle",
+    "moveByRollPitchYawrateZ",
     "takeoff",
     "land",
     "hover",
@@ -131,16 +146,34 @@ fn controllable(w: &World, i: usize) -> ArgResult<()> {
     Ok(())
 }
 
+/// The vehicle's kinematics in its local NED frame; with the quadrotor, the rigid body's attitude and body rates
+/// (the autopilot model is level, without rates).
 fn kinematics(w: &World, i: usize) -> t::Kinematics {
     let v = &w.vehicles[i];
     let f = w.frame();
+    let (q_enu, w_flu) = match &w.fleet {
+        Some(fl) => (fl.q[i], fl.w[i]),
+        None => (ned::level_attitude_enu(v.state.psi), DVec3::ZERO),
+    };
     t::Kinematics {
         position: f.global_ned(v.position()) - v.spawn_ned,
-        orientation: ned::attitude_enu_to_ned(ned::level_attitude_enu(v.state.psi)),
+        orientation: ned::attitude_enu_to_ned(q_enu),
         linear_velocity: ned::enu_to_ned(v.velocity()),
-        angular_velocity: DVec3::ZERO,
+        angular_velocity: ned::rates_flu_to_frd(w_flu),
         linear_acceleration: ned::enu_to_ned(v.accel),
         angular_acceleration: DVec3::ZERO,
+    }
+}
+
+/// The low-level calls need the rigid body: an error saying so on the autopilot model.
+fn needs_quadrotor(w: &World, method: &str) -> ArgResult<()> {
+    if w.is_quadrotor() {
+        Ok(())
+    } else {
+        Err(format!(
+            "{method}: the autopilot vehicle model has no attitude or rotors to command; start the server with \
+             `swarmtwin serve --vehicle quadrotor`"
+        ))
     }
 }
 
@@ -222,6 +255,13 @@ async fn handle(
                 v.landed_state,
             ))
         }
+        "getRotorStates" => {
+            let w = shared.world();
+            let i = vehicle(&w, &p[0])?;
+            needs_quadrotor(&w, method)?;
+            let rotors = w.rotor_states(i).unwrap_or_default();
+            Ok(t::rotor_states(w.time_ns(), &rotors))
+        }
         "simGetGroundTruthKinematics" => {
             let w = shared.world();
             let i = vehicle(&w, &p[0])?;
@@ -241,16 +281,19 @@ async fn handle(
             controllable(&w, i)?;
             let f = w.frame();
             let spawn = w.vehicles[i].spawn_ned;
+            let here = w.vehicles[i].position();
+            let to = if pos.is_finite() {
+                f.enu(pos + spawn)
+            } else {
+                here
+            };
+            let psi = if q.is_finite() {
+                ned::yaw_ned_to_enu(ned::yaw_of_ned(q))
+            } else {
+                w.vehicles[i].state.psi
+            };
+            w.teleport(i, to, psi);
             let v = &mut w.vehicles[i];
-            if pos.is_finite() {
-                let e = f.enu(pos + spawn);
-                (v.state.x, v.state.y, v.state.h) = (e.x, e.y, e.z);
-            }
-            if q.is_finite() {
-                v.state.psi = ned::yaw_ned_to_enu(ned::yaw_of_ned(q));
-            }
-            v.state.v = 0.0;
-            v.state.hdot = 0.0;
             v.setpoint = Setpoint::Hold {
                 position: v.position(),
                 heading: v.state.psi,
@@ -373,7 +416,11 @@ async fn handle(
             Ok(Value::Nil)
         }
         "simSetWind" => {
-            t::arg_vector3r(&p[0], "wind")?;
+            // NED m/s; the rigid-body quadrotor flies in it (the autopilot model has no drag to feel it).
+            let wind = ned::ned_to_enu(t::arg_vector3r(&p[0], "wind")?);
+            if let Some(f) = shared.world().fleet.as_mut() {
+                f.wind.constant = wind.to_array();
+            }
             Ok(Value::Nil)
         }
         "getImuData"
@@ -484,6 +531,100 @@ async fn run_task(
     }
 }
 
+/// A low-level motion call's setpoint in the scene frame, and its duration. The wire carries AirSim's frames: roll
+/// and pitch (and their rates) in FRD, yaw in NED, z in the vehicle's local NED; throttle and PWMs in [0, 1].
+fn low_level(
+    shared: &Arc<Shared>,
+    method: &str,
+    p: &[Value],
+    i: usize,
+) -> ArgResult<(quadrotor::Setpoint, f64)> {
+    use quadrotor::{Setpoint as Q, YawMode};
+    let w = shared.world();
+    needs_quadrotor(&w, method)?;
+    let n = |k: usize, what: &str| t::number(&p[k], what);
+    let unit = |k: usize, what: &str| -> ArgResult<f64> {
+        let x = n(k, what)?;
+        if (0.0..=1.0).contains(&x) {
+            Ok(x)
+        } else {
+            Err(format!("{what}: must be in [0, 1], got {x}"))
+        }
+    };
+    let z_enu = |z: f64| {
+        w.frame()
+            .enu(DVec3::new(0.0, 0.0, z) + w.vehicles[i].spawn_ned)
+            .z
+    };
+    let duration = n(4, "duration")?;
+    let sp = match method {
+        "moveByMotorPWMs" => {
+            let pwm = [
+                unit(0, "front_right_pwm")?,
+                unit(1, "rear_left_pwm")?,
+                unit(2, "front_left_pwm")?,
+                unit(3, "rear_right_pwm")?,
+            ];
+            let slots = w.rotor_slots().unwrap_or([0, 1, 2, 3]);
+            let mut by_rotor = [0.0; 4];
+            for (slot, &k) in slots.iter().enumerate() {
+                by_rotor[k] = pwm[slot];
+            }
+            Q::Motors(by_rotor)
+        }
+        "moveByAngleRatesThrottle" | "moveByAngleRatesZ" => {
+            let rates = ned::rates_frd_to_flu(DVec3::new(
+                n(0, "roll_rate")?,
+                n(1, "pitch_rate")?,
+                n(2, "yaw_rate")?,
+            ));
+            if method.ends_with('Z') {
+                Q::RatesZ {
+                    rates,
+                    z: z_enu(n(3, "z")?),
+                }
+            } else {
+                Q::Rates {
+                    rates,
+                    throttle: unit(3, "throttle")?,
+                }
+            }
+        }
+        _ => {
+            let rate = method.contains("Yawrate");
+            let (roll, pitch, third) = (
+                n(0, "roll")?,
+                n(1, "pitch")?,
+                n(2, if rate { "yaw_rate" } else { "yaw" })?,
+            );
+            let (roll, pitch, yaw_enu) =
+                ned::euler_ned_to_enu(roll, pitch, if rate { 0.0 } else { third });
+            let yaw = if rate {
+                // Clockwise in NED is negative about ENU z.
+                YawMode::Rate(-third)
+            } else {
+                YawMode::Angle(yaw_enu)
+            };
+            if method.ends_with('Z') {
+                Q::AttitudeZ {
+                    roll,
+                    pitch,
+                    yaw,
+                    z: z_enu(n(3, "z")?),
+                }
+            } else {
+                Q::Attitude {
+                    roll,
+                    pitch,
+                    yaw,
+                    throttle: unit(3, "throttle")?,
+                }
+            }
+        }
+    };
+    Ok((sp, duration))
+}
+
 /// Local NED target of vehicle `i` -> scene ENU.
 fn local_to_enu(w: &World, i: usize, p: DVec3) -> DVec3 {
     w.frame().enu(p + w.vehicles[i].spawn_ned)
@@ -588,11 +729,24 @@ async fn motion(
             let b = t::number(&p[1], "vy")?;
             let c = t::number(&p[2], if method.contains('Z') { "z" } else { "vz" })?;
             let duration = t::number(&p[3], "duration")?;
-            let _drivetrain = t::integer(&p[4], "drivetrain")?;
-            let _yaw = t::arg_yaw_mode(&p[5], "yaw_mode")?;
+            let drivetrain = t::integer(&p[4], "drivetrain")?;
+            let (is_rate, yaw_or_rate) = t::arg_yaw_mode(&p[5], "yaw_mode")?;
             if duration <= 0.0 {
                 return Ok(Value::Boolean(!method.contains('Z')));
             }
+            // The rigid body honours the yaw mode (degrees; NED: clockwise from north, a rate clockwise seen from
+            // above) and ForwardOnly (drivetrain 1: face the direction of flight); the autopilot model always does
+            // the latter.
+            let quad_yaw = shared.world().is_quadrotor().then(|| {
+                use quadrotor::YawMode;
+                if drivetrain == 1 {
+                    YawMode::FaceVelocity
+                } else if is_rate {
+                    YawMode::Rate(-yaw_or_rate.to_radians())
+                } else {
+                    YawMode::Angle(ned::yaw_ned_to_enu(yaw_or_rate.to_radians()))
+                }
+            });
             let body = method.ends_with("BodyFrame");
             run_task(shared, i, reserved, f64::INFINITY, move |w, i, elapsed| {
                 let spawn = w.vehicles[i].spawn_ned;
@@ -607,13 +761,22 @@ async fn motion(
                 };
                 let vel =
                     ned::ned_to_enu(DVec3::new(n, e, if method.contains('Z') { 0.0 } else { c }));
-                v.setpoint = if method.contains('Z') {
-                    Setpoint::VelocityZ {
-                        vxy: [vel.x, vel.y],
-                        z: f.enu(DVec3::new(0.0, 0.0, c) + spawn).z,
+                let z = f.enu(DVec3::new(0.0, 0.0, c) + spawn).z;
+                v.setpoint = match (quad_yaw, method.contains('Z')) {
+                    (Some(yaw), true) => Setpoint::Low(quadrotor::Setpoint::VelocityZ {
+                        vx: vel.x,
+                        vy: vel.y,
+                        z,
+                        yaw,
+                    }),
+                    (Some(yaw), false) => {
+                        Setpoint::Low(quadrotor::Setpoint::Velocity { v: vel, yaw })
                     }
-                } else {
-                    Setpoint::Velocity(vel)
+                    (None, true) => Setpoint::VelocityZ {
+                        vxy: [vel.x, vel.y],
+                        z,
+                    },
+                    (None, false) => Setpoint::Velocity(vel),
                 };
                 if v.api_control {
                     v.landed_state = 1;
@@ -691,6 +854,24 @@ async fn motion(
                     v.landed_state = 1;
                 }
                 None
+            })
+            .await
+        }
+        "moveByMotorPWMs"
+        | "moveByAngleRatesThrottle"
+        | "moveByAngleRatesZ"
+        | "moveByRollPitchYawThrottle"
+        | "moveByRollPitchYawZ"
+        | "moveByRollPitchYawrateThrottle"
+        | "moveByRollPitchYawrateZ" => {
+            let (sp, duration) = low_level(shared, method, p, i)?;
+            run_task(shared, i, reserved, f64::INFINITY, move |w, i, elapsed| {
+                let v = &mut w.vehicles[i];
+                v.setpoint = Setpoint::Low(sp);
+                if v.api_control {
+                    v.landed_state = 1;
+                }
+                (elapsed >= duration).then_some(true)
             })
             .await
         }

@@ -57,6 +57,19 @@ pub fn rates_flu_to_frd(w: DVec3) -> DVec3 {
     DVec3::new(w.x, -w.y, -w.z)
 }
 
+/// Body rates: `(ωx, ωy, ωz)_flu = (p, −q, −r)_frd` (the same swap, its own inverse).
+pub fn rates_frd_to_flu(w: DVec3) -> DVec3 {
+    DVec3::new(w.x, -w.y, -w.z)
+}
+
+/// AirSim's roll, pitch (FRD) and yaw (NED) Euler angles (ZYX, radians) -> the scene's roll, pitch (FLU) and yaw
+/// (ENU), through the attitude they describe.
+pub fn euler_ned_to_enu(roll: f64, pitch: f64, yaw: f64) -> (f64, f64, f64) {
+    let q_ned = DQuat::from_euler(glam::EulerRot::ZYX, yaw, pitch, roll);
+    let (y, p, r) = attitude_ned_to_enu(q_ned).to_euler(glam::EulerRot::ZYX);
+    (r, p, y)
+}
+
 /// The FLU->ENU attitude of a level body heading `psi_enu`.
 pub fn level_attitude_enu(psi_enu: f64) -> DQuat {
     DQuat::from_rotation_z(psi_enu)
@@ -115,6 +128,18 @@ mod tests {
                 (q_ned * DVec3::Z - DVec3::Z).length() < 1e-9,
                 "FRD z is down = NED z"
             );
+        }
+    }
+
+    #[test]
+    fn euler_angles_keep_roll_and_flip_pitch() {
+        // A pure roll is the same rotation in both bodies; a pitch flips sign (FRD y is FLU −y); yaw maps as
+        // headings do.
+        for (r, p, y) in [(0.2, 0.0, 0.0), (0.0, 0.3, 0.0), (0.1, -0.2, 1.0)] {
+            let (re, pe, ye) = euler_ned_to_enu(r, p, y);
+            assert!((re - r).abs() < 1e-9, "{re} {r}");
+            assert!((pe + p).abs() < 1e-9, "{pe} {p}");
+            assert!((ye - yaw_ned_to_enu(y)).abs() < 1e-9, "{ye}");
         }
     }
 

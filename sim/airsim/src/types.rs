@@ -124,6 +124,29 @@ pub fn rc_data() -> Value {
     ])
 }
 
+/// One rotor of `getRotorStates`: speed (rad/s), thrust (N), and `torque_scaler`, the reaction torque (N·m, positive
+/// clockwise seen from above as NED counts it).
+pub fn rotor_states(timestamp: u64, rotors: &[(f64, f64, f64)]) -> Value {
+    map(vec![
+        ("timestamp", Value::from(timestamp)),
+        (
+            "rotors",
+            Value::Array(
+                rotors
+                    .iter()
+                    .map(|&(speed, thrust, torque)| {
+                        map(vec![
+                            ("speed", f32v(speed)),
+                            ("thrust", f32v(thrust)),
+                            ("torque_scaler", f32v(torque)),
+                        ])
+                    })
+                    .collect(),
+            ),
+        ),
+    ])
+}
+
 /// MultirotorState: exactly its six keys (an extra nested map breaks the Python clients, §3).
 pub fn multirotor_state(
     collision: &Collision,

@@ -1,10 +1,16 @@
 //! The simulated world behind the server: vehicles flying swarmtwin's autopilot model (multirotor parameters,
-//! configurable), disturbances, the site's obstacles, and the sim clock (paused, stepped, `ClockSpeed`).
+//! configurable) or the rigid-body quadrotor (`quadrotor` crate), disturbances, the site's obstacles, and the sim
+//! clock (paused, stepped, `ClockSpeed`).
 //!
-//! Everything here is in the scene frame (ENU); `ned.rs` converts at the API boundary. One physics tick advances
-//! every vehicle by `dt` seconds of sim time: its current setpoint becomes a desired velocity, the autopilot command
-//! follows from it ([`swarm::autopilot::command_from_velocity`]) and the autopilot steps; then collisions with the
-//! site (capsule sweep) and between vehicles are recorded.
+//! Everything here is in the scene frame (ENU, bodies FLU); `ned.rs` converts at the API boundary. One physics tick
+//! advances every vehicle by `dt` seconds of sim time:
+//! - autopilot model: its setpoint becomes a desired velocity, the autopilot command follows from it
+//!   ([`swarm::autopilot::command_from_velocity`]) and the autopilot steps;
+//! - quadrotor: its setpoint goes to the cascaded controller at its level (positions and velocities at the top,
+//!   angles, rates and throttle in the middle, motor PWMs at the rotors) and the rigid body flies `dt /
+//!   vehicle.dt_physics` RK4 steps, with ground contact;
+//!
+//! then collisions with the site (capsule sweep) and between vehicles are recorded.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -27,6 +33,9 @@ pub enum Setpoint {
     VelocityZ { vxy: [f64; 2], z: f64 },
     /// Resting on the ground (motors idle).
     Idle,
+    /// A command below the velocity level (angles, rates, throttle, motor PWMs), in the scene frame: only the
+    /// quadrotor flies it.
+    Low(quadrotor::Setpoint),
 }
 
 #[derive(Debug, Clone)]
@@ -105,6 +114,25 @@ pub struct WorldConfig {
     pub hold_gain: f64,
     /// Vehicle body radius for collisions (m).
     pub radius: f64,
+    /// The vehicle model: `model = "autopilot"` (default) or `"quadrotor"` with its preset, parameters, gains, wind
+    /// and physics step (which must divide `dt`).
+    pub vehicle: swarm::vehicle::VehicleConfig,
+}
+
+/// The rigid bodies of a world whose vehicles are quadrotors (empty; vehicles join as they are added).
+fn quadrotor_fleet(cfg: &WorldConfig) -> Option<quadrotor::Fleet> {
+    let v = &cfg.vehicle;
+    (v.model == swarm::vehicle::VehicleModel::Quadrotor)
+        .then(|| quadrotor::Fleet::new(v.quad_params(), v.quad_gains(), v.wind.clone()))
+}
+
+impl WorldConfig {
+    /// The vehicle model's fields in range, and its physics step dividing the tick.
+    pub fn validate(&self) -> Result<(), String> {
+        self.vehicle
+            .validate(self.dt, self.dt)
+            .map_err(|e| e.to_string())
+    }
 }
 
 impl Default for WorldConfig {
@@ -121,6 +149,7 @@ impl Default for WorldConfig {
             },
             hold_gain: 1.0,
             radius: 0.3,
+            vehicle: swarm::vehicle::VehicleConfig::default(),
         }
     }
 }
@@ -129,6 +158,8 @@ pub struct World {
     pub cfg: WorldConfig,
     autopilot: Autopilot,
     pub vehicles: Vec<Vehicle>,
+    /// The rigid bodies, one per vehicle in the same order, with `vehicle.model = "quadrotor"`.
+    pub fleet: Option<quadrotor::Fleet>,
     pub disturbances: Vec<Disturbance>,
     pub obstacles: Arc<dyn Obstacles>,
     /// PlayerStart in the scene.
@@ -156,10 +187,12 @@ impl World {
         let epoch_ns = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos() as u64);
+        let fleet = quadrotor_fleet(&cfg);
         let mut w = Self {
             autopilot: Autopilot::new(&cfg.autopilot, cfg.dt),
             cfg,
             vehicles: Vec::new(),
+            fleet,
             disturbances: Vec::new(),
             obstacles,
             origin_enu,
@@ -202,6 +235,45 @@ impl World {
         w
     }
 
+    /// The rotor index behind each of AirSim's rotor slots (front-right, rear-left, front-left, rear-right: the
+    /// order of `moveByMotorPWMs` and `getRotorStates`), by each hub's quadrant in the body (FLU: y is left).
+    pub fn rotor_slots(&self) -> Option<[usize; 4]> {
+        let f = self.fleet.as_ref()?;
+        let r = f.params.rotor_positions;
+        let find = |front: bool, left: bool| {
+            (0..4)
+                .find(|&k| (r[k][0] > 0.0) == front && (r[k][1] > 0.0) == left)
+                .unwrap_or(0)
+        };
+        Some([
+            find(true, false),
+            find(false, true),
+            find(true, true),
+            find(false, false),
+        ])
+    }
+
+    /// Vehicle `i`'s rotors in AirSim's slot order: speed (rad/s), thrust (N), reaction torque (N·m, NED sense).
+    pub fn rotor_states(&self, i: usize) -> Option<Vec<(f64, f64, f64)>> {
+        let f = self.fleet.as_ref()?;
+        let p = &f.params;
+        Some(
+            self.rotor_slots()?
+                .iter()
+                .map(|&k| {
+                    let om = f.rotors[i][k];
+                    let torque_up = p.rotor_directions[k] * p.k_m * om * om;
+                    (om, p.k_eta * om * om, -torque_up)
+                })
+                .collect(),
+        )
+    }
+
+    /// Whether the vehicles are rigid-body quadrotors.
+    pub fn is_quadrotor(&self) -> bool {
+        self.fleet.is_some()
+    }
+
     pub fn frame(&self) -> crate::ned::NedFrame {
         crate::ned::NedFrame {
             origin_enu: self.origin_enu,
@@ -227,6 +299,7 @@ impl World {
             }
         };
         let mut cfg = scenario.config().scaled();
+        cfg.vehicle = self.cfg.vehicle.clone();
         cfg.world.n_uavs = names.len();
         cfg.disturbance.count = self.disturbances.len();
         cfg.fission.n_sub = cfg.fission.n_sub.min((names.len() / 3).max(1));
@@ -268,12 +341,21 @@ impl World {
         a.swarm.step();
         a.next_t += a.swarm.cfg.time.dt_swarm;
         for (k, name) in a.vehicles.iter().enumerate() {
-            if let (Some(u), Some(v)) = (
-                a.swarm.uavs.get(k),
-                self.vehicles.iter_mut().find(|v| &v.name == name),
-            ) {
+            let Some(i) = self.vehicles.iter().position(|v| &v.name == name) else {
+                continue;
+            };
+            if let Some(u) = a.swarm.uavs.get(k) {
+                let v = &mut self.vehicles[i];
                 v.state = u.s;
                 v.landed_state = 1;
+                // The swarm's rigid body is the vehicle's: it holds there until the next swarm step.
+                if let (Some(f), Some(sf)) = (self.fleet.as_mut(), a.swarm.fleet.as_ref()) {
+                    f.set_state(i, &sf.state(k));
+                    f.setpoints[i] = quadrotor::Setpoint::Position {
+                        p: sf.p[k],
+                        yaw: quadrotor::YawMode::Rate(0.0),
+                    };
+                }
             }
         }
         for (d, sd) in self.disturbances.iter_mut().zip(&a.swarm.disturbances) {
@@ -286,6 +368,7 @@ impl World {
     pub fn reset(&mut self) {
         let spawn = self.spawn.clone();
         self.vehicles.clear();
+        self.fleet = quadrotor_fleet(&self.cfg);
         for (name, ned, yaw, cams, autonomous) in spawn {
             self.add_vehicle(&name, ned, yaw, cams);
             if autonomous && let Some(v) = self.vehicles.last_mut() {
@@ -334,6 +417,29 @@ impl World {
             cameras: cams,
             autonomous: false,
         });
+        let id = self.vehicles.len() - 1;
+        if let Some(f) = self.fleet.as_mut() {
+            // Resting on the ground (or where it was placed), motors stopped; its own gust stream.
+            f.push(p, psi, false, swarm::world::stream(0x4152, 8, id));
+            f.ground[id] = ground;
+        }
+    }
+
+    /// Place vehicle `i` at `p` (ENU) with heading `psi`, at rest (`simSetVehiclePose`).
+    pub fn teleport(&mut self, i: usize, p: DVec3, psi: f64) {
+        let v = &mut self.vehicles[i];
+        (v.state.x, v.state.y, v.state.h) = (p.x, p.y, p.z);
+        v.state.psi = psi;
+        v.state.v = 0.0;
+        v.state.hdot = 0.0;
+        if let Some(f) = self.fleet.as_mut() {
+            let om = if v.landed_state == 1 {
+                f.params.hover_rotor_speed()
+            } else {
+                0.0
+            };
+            f.set_state(i, &quadrotor::BodyState::at_rest(p, psi, om));
+        }
     }
 
     pub fn vehicle(&self, name: &str) -> Option<usize> {
@@ -344,12 +450,12 @@ impl World {
         self.epoch_ns + (self.t * 1e9) as u64
     }
 
-    /// The desired velocity for a setpoint.
+    /// The desired velocity for a setpoint (the autopilot model).
     fn desired(&self, v: &Vehicle) -> Option<(DVec3, Option<f64>)> {
         let p = v.position();
         let k = self.cfg.hold_gain;
         match v.setpoint {
-            Setpoint::Idle => None,
+            Setpoint::Idle | Setpoint::Low(_) => None,
             Setpoint::Hold { position, heading } => Some(((position - p) * k, Some(heading))),
             Setpoint::Velocity(vel) => Some((vel, None)),
             Setpoint::VelocityZ { vxy, z } => {
@@ -358,12 +464,72 @@ impl World {
         }
     }
 
+    /// The quadrotor's setpoint for vehicle `v`'s: the same meaning at the cascade's level.
+    fn quad_setpoint(&self, v: &Vehicle) -> quadrotor::Setpoint {
+        use quadrotor::{Setpoint as Q, YawMode};
+        match v.setpoint {
+            Setpoint::Idle => Q::Idle,
+            Setpoint::Hold { position, heading } => Q::Position {
+                p: position,
+                yaw: YawMode::Angle(heading),
+            },
+            Setpoint::Velocity(vel) => Q::Velocity {
+                v: vel,
+                yaw: YawMode::FaceVelocity,
+            },
+            Setpoint::VelocityZ { vxy, z } => Q::VelocityZ {
+                vx: vxy[0],
+                vy: vxy[1],
+                z,
+                yaw: YawMode::FaceVelocity,
+            },
+            Setpoint::Low(q) => q,
+        }
+    }
+
+    /// One physics tick of the rigid bodies: every vehicle's setpoint to its controller, `dt / dt_physics` steps.
+    fn step_quadrotors(&mut self) {
+        let sps: Vec<quadrotor::Setpoint> = self
+            .vehicles
+            .iter()
+            .map(|v| self.quad_setpoint(v))
+            .collect();
+        let grounds: Vec<f64> = self
+            .vehicles
+            .iter()
+            .map(|v| {
+                let p = v.position();
+                self.obstacles.ground_z(p.x as f32, p.y as f32) as f64
+            })
+            .collect();
+        let dt_physics = self.cfg.vehicle.dt_physics;
+        let n = (self.cfg.dt / dt_physics).round().max(1.0) as usize;
+        let Some(f) = self.fleet.as_mut() else {
+            return;
+        };
+        for (i, sp) in sps.into_iter().enumerate() {
+            // Autonomous vehicles hold where the swarm put them (set at each swarm step).
+            if !self.vehicles[i].autonomous {
+                f.setpoints[i] = sp;
+            }
+            f.ground[i] = grounds[i];
+        }
+        f.step(dt_physics, n);
+        for (i, v) in self.vehicles.iter_mut().enumerate() {
+            v.state = swarm::flight::air_state(f, i);
+            v.accel = f.accel[i];
+        }
+    }
+
     /// One physics tick of `dt` sim seconds.
     pub fn step(&mut self) {
         let dt = self.cfg.dt;
         let t_ns = self.time_ns();
         let before: Vec<DVec3> = self.vehicles.iter().map(Vehicle::position).collect();
-        for i in 0..self.vehicles.len() {
+        if self.is_quadrotor() {
+            self.step_quadrotors();
+        }
+        for i in (0..self.vehicles.len()).filter(|_| self.fleet.is_none()) {
             let Some((vd, heading)) = self.desired(&self.vehicles[i]) else {
                 continue;
             };

@@ -23,8 +23,9 @@ use pyo3::prelude::*;
 use site::Obstacles;
 
 mod detector;
+mod quadrotor;
 
-fn value_error(e: impl std::fmt::Display) -> PyErr {
+pub(crate) fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
@@ -1117,6 +1118,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(metric_names, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_checks, m)?)?;
     m.add_function(wrap_pyfunction!(spread, m)?)?;
+    m.add_function(wrap_pyfunction!(quadrotor::quadrotor_preset, m)?)?;
+    m.add_function(wrap_pyfunction!(quadrotor::quadrotor_open_loop, m)?)?;
+    m.add_function(wrap_pyfunction!(quadrotor::quadrotor_closed_loop, m)?)?;
     m.add("OBS_DIM", swarm::OBS_DIM)?;
     m.add("UAV_OBS_DIM", swarm::agents::UAV_OBS_DIM)?;
     m.add("REWARD_TERMS", ["sinr", "energy", "comm", "risk", "cost"])?;

@@ -83,8 +83,9 @@ impl Autopilot {
         }
     }
 
-    /// One autopilot step.
-    #[inline]
+    /// One autopilot step. Always inlined: the hot loop of [`Autopilot::run`] (and the quadrotor's reference) must
+    /// not pay a call per step.
+    #[inline(always)]
     pub fn step(&self, s: &mut AirState, c: &Command) {
         s.v = (c.v_c + (s.v - c.v_c) * self.ev).clamp(self.cfg_v_min, self.cfg_v_max);
         let target = c.psi_c + wrap_pi(s.psi - c.psi_c) * self.epsi;

@@ -1,5 +1,6 @@
 //! `swarmtwin bench sim`: UAV-steps per second in an open world with flocking and disturbances.
-//! One UAV-step is one autopilot (physics) step of one UAV; the controller runs every `dt_swarm`.
+//! One UAV-step is one physics step of one UAV (the autopilot's `dt_autopilot`, or the quadrotor's 1 ms rigid-body
+//! step with its controller); the swarm controller runs every `dt_swarm`.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -8,10 +9,15 @@ use serde::Serialize;
 
 use crate::config::SimConfig;
 use crate::guidance::LureHeuristic;
+use crate::vehicle::VehicleModel;
 use crate::world::{World, grid_positions, stream};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct SimBench {
+    /// `autopilot` or `quadrotor`.
+    pub vehicle: &'static str,
+    /// The physics step (s).
+    pub dt_physics: f64,
     pub uavs: usize,
     pub disturbances: usize,
     pub threads: usize,
@@ -23,9 +29,11 @@ pub struct SimBench {
     pub stage_fractions: std::collections::BTreeMap<String, f64>,
 }
 
-/// Time `swarm_steps` steps of `n` UAVs in a grid with `n / 100 + 1` disturbances (flocking + disturbances).
-pub fn bench_world(n: usize, swarm_steps: usize) -> SimBench {
+/// Time `swarm_steps` steps of `n` UAVs in a grid with `n / 100 + 1` disturbances (flocking + disturbances),
+/// flown by `model`.
+pub fn bench_world(n: usize, swarm_steps: usize, model: VehicleModel) -> SimBench {
     let mut cfg = SimConfig::default();
+    cfg.vehicle.model = model;
     cfg.world.n_uavs = n;
     cfg.fission.enabled = false; // pure flocking + disturbances, like the target
     let cols = (n as f64).sqrt().ceil() as usize;
@@ -71,12 +79,18 @@ pub fn bench_world(n: usize, swarm_steps: usize) -> SimBench {
         .map(|(name, v)| (name.to_string(), (v / total * 1000.0).round() / 1000.0))
         .collect();
     let control = (n * swarm_steps) as f64 / s;
+    let (vehicle, dt_physics) = match model {
+        VehicleModel::Autopilot => ("autopilot", cfg.time.dt_autopilot),
+        VehicleModel::Quadrotor => ("quadrotor", cfg.vehicle.dt_physics),
+    };
     SimBench {
+        vehicle,
+        dt_physics,
         uavs: n,
         disturbances: m,
         threads: rayon::current_num_threads(),
         swarm_steps,
-        uav_steps_per_second: control * cfg.substeps() as f64,
+        uav_steps_per_second: control * (cfg.time.dt_swarm / dt_physics).round(),
         uav_control_steps_per_second: control,
         seconds: s,
         stage_fractions,

@@ -22,6 +22,8 @@ pub struct SimConfig {
     pub metrics: MetricsConfig,
     pub reward: RewardConfig,
     pub perception: crate::perception::PerceptionConfig,
+    /// The model that flies the UAVs: the paper's autopilot (default) or a rigid-body quadrotor.
+    pub vehicle: crate::vehicle::VehicleConfig,
 }
 
 /// The confrontation reward (§7): the paper's terms, unit weights by default (model choice, configurable).
@@ -600,6 +602,7 @@ impl SimConfig {
     /// Check every field against its allowed range; the error names the field.
     pub fn validate(&self) -> Result<(), SimError> {
         let t = &self.time;
+        self.vehicle.validate(t.dt_swarm, t.dt_autopilot)?;
         check(
             "time.dt_swarm",
             t.dt_swarm,

@@ -14,6 +14,7 @@ pub mod controller;
 pub mod disturbance;
 mod error;
 pub mod fission;
+pub mod flight;
 pub mod grid;
 pub mod guidance;
 pub mod links;
@@ -33,6 +34,7 @@ pub mod threats;
 pub mod track_metrics;
 pub mod tracking;
 pub mod vec3;
+pub mod vehicle;
 pub mod world;
 
 pub use config::SimConfig;

@@ -336,6 +336,9 @@ pub struct Summary {
     /// Lowest height of any UAV above the ground (the site's top surface) over the run.
     pub min_height_above_ground_m: f64,
     pub min_parent_distance_m: f64,
+    /// The smallest thrust margin of any UAV over the run, 1 − demanded / maximum collective thrust (0: a UAV
+    /// asked for all its rotors give). Only with `vehicle.model = "quadrotor"`.
+    pub min_thrust_margin: Option<f64>,
     pub parent_size: usize,
     pub path_length_m: f64,
     pub polarization_before_fission: Option<f64>,
@@ -436,6 +439,10 @@ impl Summary {
                 .map(|m| m.min_height_above_ground)
                 .fold(f64::INFINITY, f64::min),
             min_parent_distance_m: w.min_parent_distance(),
+            min_thrust_margin: w
+                .fleet
+                .as_ref()
+                .map(|f| f.min_margin.iter().copied().fold(f64::INFINITY, f64::min)),
             parent_size,
             path_length_m: last.map_or(0.0, |m| m.path_length),
             polarization_before_fission,

@@ -92,6 +92,8 @@ pub struct World {
     /// Per step, the disturbances and the live threats within perception range of the swarm: the sequence the
     /// tracking metrics score ([`crate::track_metrics`]).
     pub track_log: Vec<crate::track_metrics::Frame>,
+    /// The rigid bodies flying the UAVs when `vehicle.model = "quadrotor"` (index = UAV id); `None`: the autopilot.
+    pub fleet: Option<quadrotor::Fleet>,
 }
 
 /// A per-entity RNG stream: same seed and id -> same stream, whatever the thread count.
@@ -166,6 +168,8 @@ impl World {
             })
             .collect::<Vec<Disturbance>>();
         let n = uavs.len();
+        let starts: Vec<AirState> = uavs.iter().map(|u| u.s).collect();
+        let fleet = crate::flight::fleet(&cfg, &starts, |id| stream(cfg.seed, 7, id));
         let picture = ThreatPicture::new(&cfg.perception.tracker, cfg.time.dt_swarm);
         Self {
             cfg,
@@ -194,6 +198,7 @@ impl World {
             picture,
             news: None,
             track_log: Vec::new(),
+            fleet,
         }
     }
 
@@ -233,6 +238,7 @@ impl World {
             picture: self.picture.clone(),
             news: self.news.clone(),
             track_log: self.track_log.clone(),
+            fleet: self.fleet.clone(),
         })
     }
 

@@ -86,6 +86,82 @@ fn sea_reconnaissance_splits_into_two_lures_and_covers_the_target() {
     assert!(s.fusion_time_s.is_some(), "both lures rejoin: {s:?}");
 }
 
+/// fission_fusion with the rigid-body quadrotor (AirSim's generic quad, the autopilot's guidance, 1 ms physics).
+fn quadrotor_scenario(seed: u64, wind: bool) -> Box<dyn swarm::Scenario> {
+    let s = swarm::load("fission_fusion", Some(seed)).unwrap();
+    let mut cfg = s.config().clone();
+    cfg.vehicle.model = swarm::vehicle::VehicleModel::Quadrotor;
+    if wind {
+        cfg.vehicle.wind.constant = [1.0, -0.5, 0.0];
+        cfg.vehicle.wind.gust_sigma = 0.5;
+    }
+    s.with_config(cfg)
+}
+
+#[test]
+fn fission_fusion_on_the_quadrotor_passes_its_checks_over_the_seed_set() {
+    for seed in SEEDS {
+        let s = quadrotor_scenario(seed, false);
+        let r = run_scenario(
+            s.as_ref(),
+            Arc::new(site::GroundPlane::default()),
+            None,
+            |_, _, _| {},
+        );
+        let m = &r.summary;
+        let ctx = format!("seed {seed}: {m:?}");
+        assert_eq!(m.collisions, 0, "{ctx}");
+        assert!(m.min_parent_distance_m >= m.protected_radius_m, "{ctx}");
+        assert!(m.fission_time_s.is_some(), "{ctx}");
+        assert!(m.fusion_time_s.is_some_and(|t| t <= 120.0), "{ctx}");
+        assert!(m.final_polarization >= 0.9, "{ctx}");
+        assert!(m.counterpoint_accuracy >= 0.9, "{ctx}");
+        // The rigid bodies report how much thrust they had left: AirSim's quad hovers at 59 % of its maximum.
+        let margin = m
+            .min_thrust_margin
+            .expect("a thrust margin with the quadrotor");
+        assert!(margin > 0.2 && margin < 0.42, "{ctx}");
+        // They fly the swarm's path within the autopilot model's envelope, in the air.
+        assert!(m.min_height_above_ground_m > 5.0, "{ctx}");
+    }
+    // The autopilot model reports none.
+    assert!(run("fission_fusion", 0).summary.min_thrust_margin.is_none());
+}
+
+#[test]
+fn the_quadrotor_in_wind_is_deterministic_whatever_the_thread_count() {
+    let s = quadrotor_scenario(5, true);
+    let metrics = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let r = pool.install(|| {
+            run_scenario(
+                s.as_ref(),
+                Arc::new(site::GroundPlane::default()),
+                None,
+                |_, _, _| {},
+            )
+        });
+        serde_json::to_string(&r.summary).unwrap()
+    };
+    let (a, b) = (metrics(1), metrics(2));
+    assert_eq!(a, b);
+    // Wind costs thrust: the margin is below the calm run's.
+    let calm = run_scenario(
+        quadrotor_scenario(5, false).as_ref(),
+        Arc::new(site::GroundPlane::default()),
+        None,
+        |_, _, _| {},
+    );
+    let windy: serde_json::Value = serde_json::from_str(&a).unwrap();
+    assert!(
+        windy["min_thrust_margin"].as_f64().unwrap() < calm.summary.min_thrust_margin.unwrap(),
+        "{windy}"
+    );
+}
+
 #[test]
 fn same_seed_same_bytes_whatever_the_thread_count() {
     let s = swarm::load("fission_fusion", Some(3)).unwrap();

@@ -55,19 +55,27 @@ class Server:
         self.proc.wait()
 
 
+@pytest.fixture(params=["autopilot", "quadrotor"])
+def vehicle(request):
+    """Every client test runs on both vehicle models: the kinematic autopilot and the rigid-body quadrotor."""
+    return request.param
+
+
 @pytest.fixture
-def swarm_server(tmp_path):
-    s = Server(tmp_path, SWARM)
+def swarm_server(tmp_path, vehicle):
+    s = Server(tmp_path, SWARM, "--vehicle", vehicle)
+    s.vehicle = vehicle
     yield s
     s.stop()
 
 
 @pytest.fixture
-def server_factory(tmp_path):
+def server_factory(tmp_path, vehicle):
     servers = []
 
     def make(settings, *extra):
-        s = Server(tmp_path, settings, *extra)
+        s = Server(tmp_path, settings, "--vehicle", vehicle, *extra)
+        s.vehicle = vehicle
         servers.append(s)
         return s
 

@@ -15,6 +15,15 @@ def _pos(p):
     return np.array([p.x_val, p.y_val, p.z_val])
 
 
+def _euler(q):
+    """(pitch, roll, yaw) of a FRD->NED quaternion, ZYX, as airsim.to_eularian_angles (cosysairsim has none)."""
+    w, x, y, z = q.w_val, q.x_val, q.y_val, q.z_val
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return pitch, roll, yaw
+
+
 def test_connect_and_versions(swarm_server):
     c = swarm_server.client()
     assert c.ping()
@@ -207,3 +216,92 @@ def test_collision_with_a_site_wall(server_factory, tmp_path):
     c.hoverAsync(vehicle_name="A").join()
     again = c.simGetCollisionInfo(vehicle_name="A")
     assert not again.has_collided and again.object_id == -1
+
+
+def test_box_and_orbit(swarm_server):
+    """box.py and orbit.py: a square of moveByVelocityZ legs, then a circle of velocity commands around a centre,
+    with the state read between commands."""
+    c = swarm_server.client()
+    c.enableApiControl(True, "Drone1")
+    c.armDisarm(True, "Drone1")
+    c.takeoffAsync(vehicle_name="Drone1").join()
+    c.moveToZAsync(-6, 3, vehicle_name="Drone1").join()
+    start = _pos(c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated.position)
+    for vx, vy in [(2, 0), (0, 2), (-2, 0), (0, -2)]:
+        c.moveByVelocityZAsync(vx, vy, -6, 3, vehicle_name="Drone1").join()
+    c.hoverAsync(vehicle_name="Drone1").join()
+    time.sleep(1.0)
+    end = _pos(c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated.position)
+    assert np.linalg.norm(end[:2] - start[:2]) < 1.5, (start, end)
+    assert abs(end[2] + 6) < 0.5, end
+    # Orbit: radius 4 about a centre 4 m south, 2 m/s, a quarter turn in 16 steps.
+    centre = start[:2] + np.array([-4.0, 0.0])
+    for _ in range(16):
+        p = _pos(c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated.position)
+        r = p[:2] - centre
+        tangent = np.array([-r[1], r[0]]) / max(np.linalg.norm(r), 1e-6)
+        radial = (4.0 - np.linalg.norm(r)) * r / max(np.linalg.norm(r), 1e-6)
+        v = 2.0 * tangent + radial
+        c.moveByVelocityZAsync(float(v[0]), float(v[1]), -6, 0.4, vehicle_name="Drone1").join()
+    p = _pos(c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated.position)
+    assert abs(np.linalg.norm(p[:2] - centre) - 4.0) < 1.0, p
+    assert not c.simGetCollisionInfo(vehicle_name="Drone1").has_collided
+
+
+def test_low_level_calls_act_on_the_rigid_body(swarm_server):
+    """Angles, rates, throttle, motor PWMs and getRotorStates: physics on the quadrotor; a clear error on the
+    autopilot model, which has none."""
+    c = swarm_server.client()
+    c.enableApiControl(True, "Drone1")
+    c.armDisarm(True, "Drone1")
+    if swarm_server.vehicle == "autopilot":
+        with pytest.raises(Exception) as e:
+            c.getRotorStates(vehicle_name="Drone1")
+        assert "--vehicle quadrotor" in str(e.value)
+        with pytest.raises(Exception) as e:
+            c.client.call("moveByAngleRatesThrottle", 0, 0, 0, 0.6, 1, "Drone1")
+        assert "--vehicle quadrotor" in str(e.value)
+        return
+    r = c.getRotorStates(vehicle_name="Drone1")
+    assert len(r.rotors) == 4 and all(x["speed"] == 0 for x in r.rotors), r.rotors
+    c.takeoffAsync(vehicle_name="Drone1").join()
+    c.moveToZAsync(-8, 3, vehicle_name="Drone1").join()
+    time.sleep(0.5)
+    r = c.getRotorStates(vehicle_name="Drone1")
+    thrust = sum(x["thrust"] for x in r.rotors)
+    assert abs(thrust - 9.81) < 1.0, thrust  # AirSim's generic quad: 1 kg
+    assert all(x["speed"] > 300 for x in r.rotors)
+    # Diagonal rotors turn the same way: reaction torques cancel in hover, opposite in sign across the diagonals.
+    tq = [x["torque_scaler"] for x in r.rotors]
+    assert tq[0] * tq[2] < 0 and abs(sum(tq)) < 0.02, tq
+    # Motor PWMs above the hover signal (mg / T_max = 0.587) climb.
+    z0 = c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated.position.z_val
+    c.moveByMotorPWMsAsync(0.7, 0.7, 0.7, 0.7, 1.0, vehicle_name="Drone1").join()
+    s = c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated
+    assert s.position.z_val < z0 - 0.5 and s.linear_velocity.z_val < -0.5, (z0, s.position, s.linear_velocity)
+    c.moveToZAsync(-8, 3, vehicle_name="Drone1").join()
+    # Pitch forward at a held height: it leans nose down and flies north (Drone1 faces north).
+    x0 = c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated.position.x_val
+    c.moveByRollPitchYawZAsync(0, 0.2, 0, -8, 2, vehicle_name="Drone1").join()
+    k = c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated
+    pitch, roll, _ = _euler(k.orientation)
+    assert abs(pitch + 0.2) < 0.05 and abs(roll) < 0.05, (pitch, roll)
+    assert k.position.x_val > x0 + 1.0 and abs(k.position.z_val + 8) < 0.5, k.position
+    c.hoverAsync(vehicle_name="Drone1").join()
+    time.sleep(1.0)
+    # A yaw rate at a held height: turning left (anticlockwise from above) is a negative NED yaw rate.
+    c.moveByAngleRatesZAsync(0, 0, 0.5, -8, 1.5, vehicle_name="Drone1").join()
+    k = c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated
+    assert abs(k.angular_velocity.z_val + 0.5) < 0.1, k.angular_velocity
+    _, _, yaw = _euler(k.orientation)
+    assert -1.0 < yaw < -0.3, yaw
+    # The yaw mode of a velocity command: face east (NED yaw 90 deg) while flying north.
+    c.moveByVelocityZAsync(1, 0, -8, 4, yaw_mode=airsim.YawMode(False, 90), vehicle_name="Drone1").join()
+    _, _, yaw = _euler(c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated.orientation)
+    assert abs(yaw - math.pi / 2) < 0.1, yaw
+    # Throttle: roll-pitch-yawrate at the hover throttle holds its height for a moment.
+    c.moveByRollPitchYawrateThrottleAsync(0, 0, 0, 0.587, 0.5, vehicle_name="Drone1").join()
+    assert abs(c.getMultirotorState(vehicle_name="Drone1").kinematics_estimated.position.z_val + 8) < 1.0
+    c.hoverAsync(vehicle_name="Drone1").join()
+    c.landAsync(vehicle_name="Drone1").join()
+    assert c.getMultirotorState(vehicle_name="Drone1").landed_state == 0

@@ -128,3 +128,30 @@ class Policy:
     def scenario(self) -> str: ...
     def act(self, observation: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]: ...
 def private_runtime_dir() -> str | PathLike[str] | None: ...
+
+_State = tuple[
+    tuple[float, float, float],
+    tuple[float, float, float],
+    tuple[float, float, float, float],
+    tuple[float, float, float],
+    tuple[float, float, float, float],
+]
+
+def quadrotor_preset(name: str) -> str: ...
+def quadrotor_open_loop(
+    params_json: str,
+    initial: _State,
+    commands: list[tuple[float, float, float, float]],
+    dt_cmd: float,
+    dt_physics: float = 0.001,
+) -> list[_State]: ...
+def quadrotor_closed_loop(
+    params_json: str,
+    gains_json: str,
+    initial: _State,
+    points: list[
+        tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float], float]
+    ],
+    dt_cmd: float,
+    dt_physics: float = 0.001,
+) -> list[_State]: ...
