@@ -735,6 +735,8 @@ fn train_row(
         "ssim_eval",
         "psnr_eval_interior",
         "ssim_eval_interior",
+        "kept_step",
+        "psnr_eval_last",
         "adapter",
         "seconds",
         "train_views",

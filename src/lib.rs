@@ -17,6 +17,7 @@ pub mod serve;
 pub mod simulate;
 pub mod sweep;
 pub mod train;
+pub mod train_plot;
 pub mod validate;
 
 use std::path::PathBuf;

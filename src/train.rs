@@ -149,15 +149,28 @@ pub fn run(a: Args) -> Result<serde_json::Value> {
             .as_f64()
             .map_or("-".to_string(), |v| format!("{v:.3}"))
     };
+    let figure = crate::train_plot::write_for_site(&a.site, &report);
+    let kept = match (
+        report["kept_step"].as_u64(),
+        report["psnr_eval_last"].as_f64(),
+    ) {
+        (Some(k), Some(last)) if k < cfg.steps as u64 => {
+            format!(
+                " (the step-{k} model, kept by the held-out guard; the last step's: {last:.2} dB)"
+            )
+        }
+        _ => String::new(),
+    };
     eprintln!(
-        "{} steps, {} splats, held-out PSNR {} dB / SSIM {} (interior views: {} dB / {}) -> {}",
+        "{} steps, {} splats, held-out PSNR {} dB / SSIM {} (interior views: {} dB / {}){kept} -> {}{}",
         report["steps"],
         report["splats"],
         f("psnr_eval"),
         g("ssim_eval"),
         f("psnr_eval_interior"),
         g("ssim_eval_interior"),
-        a.site.join("splats.ply").display()
+        a.site.join("splats.ply").display(),
+        figure.map_or(String::new(), |p| format!(", curve {}", p.display()))
     );
     Ok(report)
 }

@@ -60,7 +60,7 @@ fn main() {
     let cpu_loss = args.next().is_some_and(|s| s == "cpu");
     let degree: Option<u32> = args.next().map(|s| s.parse().expect("DEGREE"));
     let model = sparse_model::SparseModel::read(&site.join("sparse/0")).expect("model");
-    let data = splat_train::data::load(&site.join("images"), &model, px, 8).expect("images");
+    let data = splat_train::data::load(&site.join("images"), &model, px, 8, 0).expect("images");
     let g = gaussians::read_ply(&site.join("splats.ply")).expect("splats.ply");
     let mut model = Model::new(g);
     let cfg = TrainConfig::default();

@@ -100,6 +100,13 @@ impl Preset {
     /// regularisers, 19.45 dB with this.
     pub fn apply(self, cfg: &mut TrainConfig) {
         (cfg.steps, cfg.max_resolution) = self.budget();
+        cfg.eval_max_resolution = 320;
+        // A held-out curve of about ten points (six for the short demo run).
+        cfg.eval_every = match self {
+            Preset::Demo => 100,
+            Preset::Default => 250,
+            Preset::Quality => 1_000,
+        };
         if self == Preset::Demo {
             cfg.strategy = StrategyKind::Mcmc;
             cfg.mcmc.refine_start = 100;
@@ -130,8 +137,19 @@ pub struct TrainConfig {
     /// Every `holdout_every`-th image (by name, index mod n = 0) is held out for evaluation; 0 keeps all for
     /// training.
     pub holdout_every: usize,
-    /// Evaluate on the held-out views every this many steps (0: only at the end).
+    /// Evaluate on the held-out views every this many steps (0: only at the end): the held-out curve in
+    /// `train.json` (`evaluations`) and `train/heldout.png`. The presets set it (demo 100, default 250, quality
+    /// 1 000).
     pub eval_every: u32,
+    /// Longest side (px) of the held-out views the evaluations score, 0: the training resolution. The presets
+    /// score at 320 px, the UAV cameras' scale, so that their held-out figures compare (a blur costs more PSNR at
+    /// 640 px than at 320, so scores at each preset's own resolution would rank a sharper site lower).
+    pub eval_max_resolution: u32,
+    /// The held-out guard: when the best evaluation beats the last by more than `keep_best_margin_db`, the run
+    /// keeps the best model as `splats.ply` (the last goes to `train/splats_last.ply`), says so, and reports both.
+    pub keep_best: bool,
+    /// How much better (dB of held-out PSNR) the best evaluation must be than the last to be kept instead.
+    pub keep_best_margin_db: f32,
     /// Write a resumable checkpoint every this many steps.
     pub checkpoint_every: u32,
     /// Highest SH degree; the active degree grows by one every `sh_degree_interval` steps.
@@ -252,6 +270,9 @@ impl Default for TrainConfig {
             seed: 0,
             holdout_every: 8,
             eval_every: 0,
+            eval_max_resolution: 0,
+            keep_best: true,
+            keep_best_margin_db: 0.05,
             checkpoint_every: 500,
             sh_degree: 3,
             sh_degree_interval: 1000,
@@ -321,6 +342,21 @@ impl TrainConfig {
         }
         if !(0.0..1.0).contains(&self.adam_beta1) || !(0.0..1.0).contains(&self.adam_beta2) {
             return bad("adam_beta1/adam_beta2", "must be in [0, 1)".into());
+        }
+        if self.eval_max_resolution != 0 && !(8..=16_384).contains(&self.eval_max_resolution) {
+            return bad(
+                "eval_max_resolution",
+                format!(
+                    "{} is outside 8..=16384 pixels (0: the training resolution)",
+                    self.eval_max_resolution
+                ),
+            );
+        }
+        if !(self.keep_best_margin_db.is_finite() && self.keep_best_margin_db >= 0.0) {
+            return bad(
+                "keep_best_margin_db",
+                format!("{} must be >= 0 dB", self.keep_best_margin_db),
+            );
         }
         if self.checkpoint_every == 0 {
             return bad("checkpoint_every", "must be at least 1".into());

@@ -140,11 +140,14 @@ fn load_view(
 /// Load every registered image of `model` that it supports from `images_dir` (in parallel), split into train and
 /// eval. The split is by position in the name order of all the model's images, so ignoring a camera does not move
 /// the others between the sets.
+/// Load the views: training views at `max_resolution`, held-out views at `eval_max_resolution` (0: the same), so
+/// that runs at different training resolutions are scored on the same images.
 pub fn load(
     images_dir: &Path,
     model: &SparseModel,
     max_resolution: u32,
     holdout_every: usize,
+    eval_max_resolution: u32,
 ) -> Result<Dataset, TrainError> {
     for cam in model.cameras.values() {
         if !matches!(
@@ -192,15 +195,28 @@ pub fn load(
     if kept.len() < 2 {
         return Err(TrainError::TooFewImages { count: kept.len() });
     }
+    let held_out = |i: usize| holdout_every > 0 && i.is_multiple_of(holdout_every);
+    let eval_res = if eval_max_resolution == 0 {
+        max_resolution
+    } else {
+        eval_max_resolution
+    };
     let views: Vec<(usize, View)> = kept
         .par_iter()
-        .map(|&i| load_view(images_dir, model, images[i], max_resolution).map(|v| (i, v)))
+        .map(|&i| {
+            let res = if held_out(i) {
+                eval_res
+            } else {
+                max_resolution
+            };
+            load_view(images_dir, model, images[i], res).map(|v| (i, v))
+        })
         .collect::<Result<_, _>>()?;
     let kept_centres: Vec<Vec3> = kept.iter().map(|&i| centres[i]).collect();
     let scene_scale = robust::scene_scale(&kept_centres);
     let (mut train, mut eval) = (Vec::new(), Vec::new());
     for (i, v) in views {
-        if holdout_every > 0 && i % holdout_every == 0 {
+        if held_out(i) {
             eval.push(v);
         } else {
             train.push(v);

@@ -51,6 +51,18 @@ fn write_side_by_side(path: &Path, view: &View, render: &[Vec3]) -> Result<(), T
 }
 
 /// Train `site` and write its outputs; returns the `train.json` report.
+/// The held-out guard's choice: the evaluation at `best_step` when its PSNR beats the last evaluation's by more than
+/// `margin_db`, else `None` (keep the last).
+pub fn guard_keeps(
+    best_step: u32,
+    evaluations: &[crate::trainer::Evaluation],
+    margin_db: f32,
+) -> Option<&crate::trainer::Evaluation> {
+    let last = evaluations.last()?;
+    let best = evaluations.iter().find(|e| e.step == best_step)?;
+    (best.step != last.step && best.held_out.psnr > last.held_out.psnr + margin_db).then_some(best)
+}
+
 pub fn train_site(
     device: crate::trainer::Device<'_>,
     site: &Path,
@@ -75,6 +87,7 @@ pub fn train_site(
         &model,
         cfg.max_resolution,
         cfg.holdout_every,
+        cfg.eval_max_resolution,
     )?;
     let (all_points, all_colours) = model.point_cloud();
     let keep = crate::robust::screen_points(&all_points);
@@ -150,33 +163,83 @@ pub fn train_site(
         _ => "frame: the site's sparse/0 frame (arbitrary scale)".to_string(),
     };
     let degree_comment = format!("sh_degree {}", result.model.splats.sh_degree);
-    gaussians::write_ply(
-        &ply,
-        &result.model.splats,
-        &[
-            &frame_comment,
-            &degree_comment,
-            "trained by swarmtwin train",
-        ],
-    )?;
+    let write = |path: &Path, splats: &gaussians::Gaussians, which: &str| {
+        gaussians::write_ply(
+            path,
+            splats,
+            &[
+                &frame_comment,
+                &degree_comment,
+                "trained by swarmtwin train",
+                which,
+            ],
+        )
+    };
+    // The held-out guard: the best evaluation, when it beats the last by more than the margin.
+    let last = result.evaluations.last();
+    let kept = result.best.as_ref().and_then(|b| {
+        guard_keeps(b.step, &result.evaluations, cfg.keep_best_margin_db).map(|e| (b, e))
+    });
+    let last_ply = train_dir.join("splats_last.ply");
+    let (kept_eval, renders) = match kept {
+        Some((b, e)) => {
+            tracing::warn!(
+                "held-out PSNR peaked at step {} ({:.2} dB) and ended at {:.2} dB at step {}: {} is the step-{} \
+                 model, the last one is {}",
+                b.step,
+                b.psnr,
+                last.map_or(f32::NAN, |l| l.held_out.psnr),
+                cfg.steps,
+                ply.display(),
+                b.step,
+                last_ply.display()
+            );
+            write(&ply, &b.splats, &format!("held-out best, step {}", b.step))?;
+            write(
+                &last_ply,
+                &result.model.splats,
+                &format!("last step {}", cfg.steps),
+            )?;
+            (Some(e), &b.renders)
+        }
+        None => {
+            write(
+                &ply,
+                &result.model.splats,
+                &format!("last step {}", cfg.steps),
+            )?;
+            if last_ply.is_file() {
+                std::fs::remove_file(&last_ply).map_err(|e| TrainError::io(&last_ply, e))?;
+            }
+            (last, &result.eval_renders)
+        }
+    };
     if run.save_eval_renders {
         let dir = train_dir.join("eval");
         std::fs::create_dir_all(&dir).map_err(|e| TrainError::io(&dir, e))?;
-        for (v, r) in data.eval.iter().zip(&result.eval_renders) {
+        for (v, r) in data.eval.iter().zip(renders) {
             let stem = Path::new(&v.name)
                 .file_stem()
                 .map_or(v.name.clone(), |s| s.to_string_lossy().into_owned());
             write_side_by_side(&dir.join(format!("{stem}.png")), v, r)?;
         }
     }
-    let last = result.evaluations.last();
+    let splats_kept = kept.map_or(result.model.len(), |(b, _)| b.splats.len());
     let report = json!({
         "steps": cfg.steps,
-        "splats": result.model.len(),
-        "psnr_eval": last.map(|e| e.held_out.psnr),
-        "ssim_eval": last.map(|e| e.held_out.ssim),
-        "psnr_eval_interior": last.and_then(|e| e.held_out.interior()).map(|i| i.0),
-        "ssim_eval_interior": last.and_then(|e| e.held_out.interior()).map(|i| i.1),
+        "splats": splats_kept,
+        // The kept model's held-out scores (the best evaluation's when the guard kept it, else the last's).
+        "psnr_eval": kept_eval.map(|e| e.held_out.psnr),
+        "ssim_eval": kept_eval.map(|e| e.held_out.ssim),
+        "psnr_eval_interior": kept_eval.and_then(|e| e.held_out.interior()).map(|i| i.0),
+        "ssim_eval_interior": kept_eval.and_then(|e| e.held_out.interior()).map(|i| i.1),
+        "kept_step": kept_eval.map(|e| e.step),
+        // The last step's, always.
+        "psnr_eval_last": last.map(|e| e.held_out.psnr),
+        "ssim_eval_last": last.map(|e| e.held_out.ssim),
+        "psnr_eval_interior_last": last.and_then(|e| e.held_out.interior()).map(|i| i.0),
+        "splats_last": result.model.len(),
+        "splats_last_ply": kept.map(|_| last_ply.display().to_string()),
         "eval_views_interior": data.eval_interior.iter().filter(|i| **i).count(),
         "steps_per_second": result.steps_run as f64 / result.seconds.max(1e-9),
         "seconds": result.seconds,
@@ -187,6 +250,8 @@ pub fn train_site(
         "eval_views": data.eval.len(),
         "width": data.train[0].camera.width,
         "height": data.train[0].camera.height,
+        "eval_width": data.eval.first().map(|v| v.camera.width),
+        "eval_height": data.eval.first().map(|v| v.camera.height),
         "scene_scale": data.scene_scale,
         "ignored_cameras": data.ignored_cameras,
         "init_points": points.len(),

@@ -96,6 +96,16 @@ pub struct TrainResult {
     pub final_loss: f32,
     /// The held-out renders of the last evaluation (same order as the dataset's eval views).
     pub eval_renders: Vec<Vec<Vec3>>,
+    /// The model at the evaluation with the best held-out PSNR, when `keep_best` is on and it is not the last.
+    pub best: Option<Best>,
+}
+
+/// The model at the best held-out evaluation, and its renders.
+pub struct Best {
+    pub step: u32,
+    pub psnr: f32,
+    pub splats: gaussians::Gaussians,
+    pub renders: Vec<Vec<Vec3>>,
 }
 
 /// Where the loop saves checkpoints, and what it resumes from.
@@ -408,8 +418,9 @@ pub fn train(
     };
     let settings = settings(cfg);
     let n_train = data.train.len();
-    let mut evaluations = Vec::new();
+    let mut evaluations: Vec<Evaluation> = Vec::new();
     let mut eval_renders = Vec::new();
+    let mut best: Option<Best> = None;
     let t0 = Instant::now();
     let mut final_loss = f32::NAN;
     let mut last_good = files
@@ -610,6 +621,17 @@ pub fn train(
                 splats = model.len(),
                 "held-out evaluation"
             );
+            if cfg.keep_best
+                && step < cfg.steps
+                && best.as_ref().is_none_or(|b| held_out.psnr > b.psnr)
+            {
+                best = Some(Best {
+                    step,
+                    psnr: held_out.psnr,
+                    splats: model.splats.clone(),
+                    renders: renders.clone(),
+                });
+            }
             evaluations.push(Evaluation {
                 step,
                 splats: model.len(),
@@ -659,5 +681,6 @@ pub fn train(
         adapter: device.description(),
         final_loss,
         eval_renders,
+        best,
     })
 }

@@ -90,6 +90,48 @@ fn training_improves_held_out_psnr_and_densifies() {
 }
 
 #[test]
+fn the_held_out_curve_is_recorded_and_the_best_model_kept() {
+    let ctx = gpu();
+    let (data, init) = synthetic::dataset(Device::Gpu(&ctx), 16, 48, 8, 800, 2, 1).unwrap();
+    let mut cfg = small_config(120);
+    cfg.eval_every = 30;
+    let out = train(
+        Device::Gpu(&ctx),
+        &cfg,
+        &data,
+        init.clone(),
+        none(),
+        &mut |_| {},
+    )
+    .unwrap();
+    let steps: Vec<u32> = out.evaluations.iter().map(|e| e.step).collect();
+    assert_eq!(steps, vec![30, 60, 90, 120]);
+    // The best evaluation before the last is held, with the model as it was then.
+    let best = out
+        .best
+        .as_ref()
+        .expect("a best model before the last step");
+    let earlier = &out.evaluations[..3];
+    let top = earlier
+        .iter()
+        .map(|e| e.held_out.psnr)
+        .fold(f32::MIN, f32::max);
+    assert_eq!(best.psnr, top);
+    let at = earlier.iter().find(|e| e.step == best.step).unwrap();
+    assert_eq!(best.splats.len(), at.splats);
+    assert_eq!(best.renders.len(), data.eval.len());
+    // The guard keeps it only when it beats the last by more than the margin.
+    let last = out.evaluations.last().unwrap().held_out.psnr;
+    let kept = splat_train::site::guard_keeps(best.step, &out.evaluations, 0.05);
+    assert_eq!(kept.is_some(), best.psnr > last + 0.05);
+    assert!(splat_train::site::guard_keeps(best.step, &out.evaluations, f32::INFINITY).is_none());
+    // Off: nothing is held.
+    cfg.keep_best = false;
+    let off = train(Device::Gpu(&ctx), &cfg, &data, init, none(), &mut |_| {}).unwrap();
+    assert!(off.best.is_none());
+}
+
+#[test]
 fn training_with_the_gpu_loss_follows_training_with_the_cpu_loss() {
     // Same loss, computed on the GPU (the gradient image never leaves it) or on the CPU (uploaded): reruns of
     // each are bit-identical, and the two runs end at the same quality with the same splats.
