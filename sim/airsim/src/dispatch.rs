@@ -56,20 +56,14 @@ fn arity(method: &str) -> Option<&'static [usize]> {
         | "moveByVelocityZBodyFrame"
         | "moveToZ" => &[7],
         "moveOnPath" => &[8],
-        "moveByMotorPWMs"
-        | "moveByAngleRatesThrottle"
-        | "moveByAngleRatesZ"
-        | "moveByRollPitchYawThrottle"
-        | "moveByRollPitchYawZ"
-        | "moveByRollPitchYawrateThrottle"
-        | "moveByRollPitchYawrateZ" => &[6],
         "moveToPosition" => &[10],
+        m if LOW_LEVEL.contains(&m) => &[6],
         _ => return None,
     })
 }
 
-/// The calls that run as motion tasks (and preempt each other per vehicle).
-const MOTION: [&str; 19] = [
+/// The motion calls below the velocity level (six arguments each): only the rigid-body quadrotor flies them.
+const LOW_LEVEL: [&str; 7] = [
     "moveByMotorPWMs",
     "moveByAngleRatesThrottle",
     "moveByAngleRatesZ",
@@ -77,6 +71,10 @@ const MOTION: [&str; 19] = [
     "moveByRollPitchYawZ",
     "moveByRollPitchYawrateThrottle",
     "moveByRollPitchYawrateZ",
+];
+
+/// The calls that run as motion tasks (and preempt each other per vehicle): these and [`LOW_LEVEL`].
+const MOTION: [&str; 12] = [
     "takeoff",
     "land",
     "hover",
@@ -95,7 +93,8 @@ const MOTION: [&str; 19] = [
 /// task starts, so that of two motion calls that arrive together the later one always wins. Returns the task number
 /// reserved on the vehicle (motion calls only).
 pub fn reserve(shared: &Shared, method: &str, params: &[Value]) -> Option<u64> {
-    if !MOTION.contains(&method) || !arity(method)?.contains(&params.len()) {
+    let motion = MOTION.contains(&method) || LOW_LEVEL.contains(&method);
+    if !motion || !arity(method)?.contains(&params.len()) {
         return None;
     }
     let mut w = shared.world();
@@ -857,13 +856,7 @@ async fn motion(
             })
             .await
         }
-        "moveByMotorPWMs"
-        | "moveByAngleRatesThrottle"
-        | "moveByAngleRatesZ"
-        | "moveByRollPitchYawThrottle"
-        | "moveByRollPitchYawZ"
-        | "moveByRollPitchYawrateThrottle"
-        | "moveByRollPitchYawrateZ" => {
+        m if LOW_LEVEL.contains(&m) => {
             let (sp, duration) = low_level(shared, method, p, i)?;
             run_task(shared, i, reserved, f64::INFINITY, move |w, i, elapsed| {
                 let v = &mut w.vehicles[i];

@@ -9,9 +9,13 @@ use swarm::{RunResult, run_scenario};
 const SEEDS: std::ops::Range<u64> = 0..20;
 
 fn run(name: &str, seed: u64) -> RunResult {
-    let s = swarm::load(name, Some(seed)).unwrap();
+    fly(swarm::load(name, Some(seed)).unwrap().as_ref())
+}
+
+/// A scenario flown over the open ground plane, without a policy or progress callback.
+fn fly(s: &dyn swarm::Scenario) -> RunResult {
     run_scenario(
-        s.as_ref(),
+        s,
         Arc::new(site::GroundPlane::default()),
         None,
         |_, _, _| {},
@@ -136,25 +140,13 @@ fn the_quadrotor_in_wind_is_deterministic_whatever_the_thread_count() {
             .num_threads(threads)
             .build()
             .unwrap();
-        let r = pool.install(|| {
-            run_scenario(
-                s.as_ref(),
-                Arc::new(site::GroundPlane::default()),
-                None,
-                |_, _, _| {},
-            )
-        });
+        let r = pool.install(|| fly(s.as_ref()));
         serde_json::to_string(&r.summary).unwrap()
     };
     let (a, b) = (metrics(1), metrics(2));
     assert_eq!(a, b);
     // Wind costs thrust: the margin is below the calm run's.
-    let calm = run_scenario(
-        quadrotor_scenario(5, false).as_ref(),
-        Arc::new(site::GroundPlane::default()),
-        None,
-        |_, _, _| {},
-    );
+    let calm = fly(quadrotor_scenario(5, false).as_ref());
     let windy: serde_json::Value = serde_json::from_str(&a).unwrap();
     assert!(
         windy["min_thrust_margin"].as_f64().unwrap() < calm.summary.min_thrust_margin.unwrap(),
@@ -170,14 +162,7 @@ fn same_seed_same_bytes_whatever_the_thread_count() {
             .num_threads(threads)
             .build()
             .unwrap();
-        let r = pool.install(|| {
-            run_scenario(
-                s.as_ref(),
-                Arc::new(site::GroundPlane::default()),
-                None,
-                |_, _, _| {},
-            )
-        });
+        let r = pool.install(|| fly(s.as_ref()));
         let d = tempfile::tempdir().unwrap();
         swarm::output::write_run(d.path(), s.as_ref(), &r).unwrap();
         let read = |f: &str| std::fs::read(d.path().join(f)).unwrap();
