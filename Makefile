@@ -15,7 +15,7 @@ SB3_VENV := .venv-sb3
 PEER_OUT ?= out/sb3_peer
 COSYS_VENV := .venv-cosys
 
-.PHONY: policy sb3-peer setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim clients clean runtime-dir
+.PHONY: docs reference policy sb3-peer setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim clients clean runtime-dir
 
 setup: apt venv build package
 
@@ -32,7 +32,7 @@ venv: $(VENV)/.installed
 
 # Both Python stages in one environment: recon/ (stage 1, pycolmap) and sim/site_mesh/ (stage 4, open3d, trimesh),
 # and maturin for the package (`make package`).
-$(VENV)/.installed: recon/pyproject.toml sim/site_mesh/pyproject.toml sim/python/pyproject.toml
+$(VENV)/.installed: recon/pyproject.toml sim/site_mesh/pyproject.toml python/pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e "recon[test]" -e "sim/site_mesh[test]" maturin==1.16.0
@@ -44,17 +44,17 @@ $(VENV)/.installed: recon/pyproject.toml sim/site_mesh/pyproject.toml sim/python
 build:
 	cargo build --release --locked -p swarmtwin -p swarmtwin-python
 
-# The Python package `swarmtwin` (sim/python: the pyo3 extension, abi3 for CPython >= 3.11, and its Gymnasium /
+# The Python package `swarmtwin` (python: the pyo3 extension, abi3 for CPython >= 3.11, and its Gymnasium /
 # PettingZoo wrappers), built in release and installed editable into .venv with its pinned dependencies. Cargo
 # rebuilds only what changed; the extension shares `make build`'s compiled dependencies. TrackEval, the tracking
-# metrics' reference in the package's tests, without its dependencies (see sim/python/pyproject.toml).
+# metrics' reference in the package's tests, without its dependencies (see python/pyproject.toml).
 package: venv
-	cd sim/python && VIRTUAL_ENV=$(abspath $(VENV)) ../../$(VENV)/bin/maturin develop --release --locked --extras test,sweep -q
+	cd python && VIRTUAL_ENV=$(abspath $(VENV)) ../$(VENV)/bin/maturin develop --release --locked --extras test,sweep -q
 	$(PY) -m pip install -q --no-deps trackeval==1.3.0 rotorpy==3.0.0
 
 # A wheel for another environment: `pip install target/wheels/swarmtwin-*.whl`.
 wheel: venv
-	cd sim/python && ../../$(VENV)/bin/maturin build --release --locked
+	cd python && ../$(VENV)/bin/maturin build --release --locked
 
 # The stock AirSim Python clients the server is tested with, each in its own venv (both need numpy < 2).
 # airsim 1.8.1 ships only an sdist whose setup.py imports numpy and msgpackrpc: install those first, then build it
@@ -122,7 +122,7 @@ sb3-peer: build wheel $(SB3_VENV)/.installed runtime-dir
 	  $(BIN) train-policy fission_fusion --seed $$s -o $(PEER_OUT)/ours_defaults_$$s && \
 	  $(BIN) train-policy fission_fusion --seed $$s --config sim/policy/configs/return_only.toml -o $(PEER_OUT)/ours_return_$$s || exit 1; \
 	done
-	$(SB3_VENV)/bin/python sim/python/benchmarks/sb3_peer.py -o $(PEER_OUT) --seeds $(subst $() ,$(comma),$(strip $(PEER_SEEDS))) \
+	$(SB3_VENV)/bin/python python/benchmarks/sb3_peer.py -o $(PEER_OUT) --seeds $(subst $() ,$(comma),$(strip $(PEER_SEEDS))) \
 	  --ours "defaults=$(subst $() ,$(comma),$(foreach s,$(PEER_SEEDS),$(PEER_OUT)/ours_defaults_$(s)))" \
 	  --ours "return only=$(subst $() ,$(comma),$(foreach s,$(PEER_SEEDS),$(PEER_OUT)/ours_return_$(s)))"
 
@@ -144,14 +144,31 @@ test-python:
 
 # The Python package against the CLI it wraps.
 test-package: build package runtime-dir
-	cd sim/python && SWARMTWIN_BIN=$(abspath $(BIN)) ../../$(PY) -m pytest -q
+	cd python && SWARMTWIN_BIN=$(abspath $(BIN)) ../$(PY) -m pytest -q
 
 # `swarmtwin serve` driven by both stock clients.
 test-airsim: build clients runtime-dir
 	SWARMTWIN_BIN=$(abspath $(BIN)) $(AIRSIM_VENV)/bin/python -m pytest -q sim/airsim/tests/python
 	SWARMTWIN_BIN=$(abspath $(BIN)) $(COSYS_VENV)/bin/python -m pytest -q sim/airsim/tests/python
 
-test: setup lint test-rust test-python test-package test-airsim
+test: setup lint test-rust test-python test-package test-airsim docs
+
+# The user's guide (docs/, an mdBook) -> target/book/index.html. mdbook is installed from crates.io into .tools/ on
+# first use. The book's links and its generated reference pages are checked first (tests/docs.rs,
+# tests/reference.rs); a warning from mdbook fails the build.
+MDBOOK_VERSION := 0.4.52
+MDBOOK := .tools/bin/mdbook
+$(MDBOOK):
+	cargo install mdbook --version $(MDBOOK_VERSION) --locked --no-default-features --features search --root .tools -q
+
+docs: $(MDBOOK)
+	cargo test --release --locked --test docs --test reference -q
+	@$(MDBOOK) build docs 2>&1 | tee target/mdbook.log; ! grep -E "WARN|ERROR" target/mdbook.log
+	@echo "the book: target/book/index.html"
+
+# Rewrite the generated reference pages (command line, configuration) after a change to the CLI or a config struct.
+reference:
+	SWARMTWIN_UPDATE_REFERENCE=1 cargo test --release --locked --test reference -q
 
 clean:
-	rm -rf target $(VENV) $(AIRSIM_VENV) $(COSYS_VENV) $(SB3_VENV) out
+	rm -rf target $(VENV) $(AIRSIM_VENV) $(COSYS_VENV) $(SB3_VENV) .tools out

@@ -20,6 +20,7 @@ pub struct Args {
     /// Frames to write.
     #[arg(long)]
     pub frames: Option<usize>,
+    /// Seed of the frames' placements (default: the options' `seed`).
     #[arg(long)]
     pub seed: Option<u64>,
     /// Conditions, frame by frame in turn, comma-separated: clear, fog, dusk.

@@ -1,8 +1,9 @@
 //! The `swarmtwin` library: every stage's job as the CLI runs it (`src/main.rs` only parses flags), so that the
-//! Python package (`sim/python`) calls the same functions. One module per subcommand; `python` runs the project's
+//! Python package (`python`) calls the same functions. One module per subcommand; `python` runs the project's
 //! Python stages (pycolmap, open3d); `report` writes `validate`'s HTML page.
 
 pub mod bench;
+pub mod cli;
 pub mod dataset;
 pub mod eval_tracks;
 pub mod fit_channel;
@@ -10,6 +11,7 @@ pub mod mesh;
 pub mod ppo;
 pub mod python;
 pub mod reconstruct;
+pub mod reference;
 pub mod render;
 pub mod report;
 pub mod run;

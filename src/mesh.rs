@@ -55,6 +55,7 @@ pub struct Args {
     /// Heightfield cell in site units; 0 = 0.5 m on metric sites, 1/300 of the extent otherwise.
     #[arg(long, default_value_t = 0.0)]
     pub cell_m: f64,
+    /// Seed of the mesh's random draws (surface samples for the reference comparison).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Which rasteriser renders the depth views: auto (the wgpu passes on a GPU, the native CPU renderer on a CPU

@@ -32,6 +32,7 @@ pub struct Args {
     /// Ignore EXIF GPS (arbitrary scale).
     #[arg(long)]
     pub no_gps: bool,
+    /// Seed of COLMAP's random draws (RANSAC, the mapper's initial pair) and the arbitrary frame.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
 }
@@ -95,16 +96,12 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     .with_context(|| format!("parsing {}", report_path.display()))?;
     let g = |k: &str| report.get(k).cloned().unwrap_or(Value::Null);
     println!(
-        "reconstructed {}/{} images, {} points, reprojection {:.2} px, frame {}, gps_rmse_m {} ({} / {}, {:.0} s)",
+        "reconstructed {}/{} images, {} points, reprojection {:.2} px, {} ({} / {}, {:.0} s)",
         g("images_registered"),
         g("images_total"),
         g("points3d"),
         g("mean_reprojection_error_px").as_f64().unwrap_or(f64::NAN),
-        g("frame")
-            .get("type")
-            .and_then(Value::as_str)
-            .unwrap_or("?"),
-        g("gps_rmse_m"),
+        frame_summary(&g("frame"), g("gps_rmse_m").as_f64()),
         g("matcher").as_str().unwrap_or("?"),
         g("mapper").as_str().unwrap_or("?"),
         g("seconds")
@@ -120,9 +117,55 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     Ok(report)
 }
 
+/// The frame `reconstruct` chose and the figure the choice rests on, rounded, with its unit: the 3-D GPS fit for a
+/// full georeference, the horizontal one when the altitudes drift (they are not used then), none without GPS.
+pub fn frame_summary(frame: &Value, gps_rmse_m: Option<f64>) -> String {
+    let f = |k: &str| frame.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
+    match (
+        frame.get("type").and_then(Value::as_str),
+        frame.get("georeference").and_then(Value::as_str),
+    ) {
+        (Some("enu"), Some("horizontal")) => format!(
+            "ENU frame fitted to GPS horizontally (the altitudes drift), {} m horizontal RMSE",
+            metres(f("gps_rmse_horizontal_m"))
+        ),
+        (Some("enu"), _) => format!(
+            "ENU frame fitted to GPS, {} m RMSE",
+            metres(gps_rmse_m.unwrap_or(f64::NAN))
+        ),
+        _ => "arbitrary frame (no usable GPS: no metric scale)".to_string(),
+    }
+}
+
+/// A length rounded as it is read: centimetres below a metre, decimetres above.
+fn metres(x: f64) -> String {
+    if x.abs() < 1.0 {
+        format!("{x:.2}")
+    } else {
+        format!("{x:.1}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_summary_names_the_figure_the_frame_rests_on() {
+        let horizontal = serde_json::json!({"type": "enu", "georeference": "horizontal",
+            "gps_rmse_horizontal_m": 16.84, "gps_rmse_vertical_m": 36.0});
+        assert_eq!(
+            frame_summary(&horizontal, Some(39.75299432865704)),
+            "ENU frame fitted to GPS horizontally (the altitudes drift), 16.8 m horizontal RMSE"
+        );
+        let full = serde_json::json!({"type": "enu", "georeference": "full"});
+        assert_eq!(
+            frame_summary(&full, Some(0.0412)),
+            "ENU frame fitted to GPS, 0.04 m RMSE"
+        );
+        let none = serde_json::json!({"type": "arbitrary"});
+        assert!(frame_summary(&none, None).starts_with("arbitrary frame"));
+    }
 
     #[test]
     fn defaults_are_the_flags_defaults() {

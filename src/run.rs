@@ -14,6 +14,7 @@ use glam::Vec3;
 pub struct SiteOptions {
     /// Folder of photos.
     pub images: PathBuf,
+    /// Longest image side in pixels the photos are downscaled to before reconstruction (0 = full size).
     #[arg(long, default_value_t = 1600)]
     pub max_image_size: u32,
     /// Seed of every stage (reconstruction, training, simulation).

@@ -19,6 +19,7 @@ pub struct Args {
     /// TCP port (default: the settings' ApiServerPort, else 41451).
     #[arg(long)]
     pub port: Option<u16>,
+    /// IP address to listen on (0.0.0.0 for every interface: the API has no authentication, as AirSim's has none).
     #[arg(long, default_value = "127.0.0.1")]
     pub bind: String,
     /// Version numbers to report: airsim (1/1) or cosys (4/4). Both clients work with either.

@@ -15,6 +15,7 @@ pub struct Args {
     /// else its ground plane (z = 0). The swarm starts `world.altitude` above the site's surface.
     #[arg(long)]
     pub site: Option<PathBuf>,
+    /// Seed of the run (default: the scenario's `seed`); with `--seeds N`, the first of N consecutive seeds.
     #[arg(long)]
     pub seed: Option<u64>,
     /// Fly N seeds (from --seed, default the scenario's) into RUN_DIR/seed_<s>/ and write RUN_DIR/summary.json:

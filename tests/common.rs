@@ -68,3 +68,45 @@ pub fn synthetic_survey(dir: &Path, rows: usize, cols: usize) -> PathBuf {
     ));
     dir.join("images")
 }
+
+/// Every top-level key of `report` (the file `name`, as a stage wrote it) has its entry in the book's reports
+/// reference (`docs/src/reference/reports.md`: an entry `` - `key`: ... `` or `` - `key`, `other`: ... `` under the
+/// heading `` ## `name` ``), so the reference cannot fall behind what the stages write.
+pub fn assert_documented(name: &str, report: &serde_json::Value) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/src/reference/reports.md");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let heading = format!("## `{name}`");
+    let section: Vec<&str> = text
+        .lines()
+        .skip_while(|l| l.trim() != heading)
+        .skip(1)
+        .take_while(|l| !l.starts_with("## "))
+        .collect();
+    assert!(
+        !section.is_empty(),
+        "{} has no section {heading}",
+        path.display()
+    );
+    let keys = report
+        .as_object()
+        .map(|o| o.keys().cloned().collect::<Vec<_>>())
+        .unwrap_or_default();
+    // The names an entry documents: the backticked names before its first ": " ("- `a`, `b`: what they are").
+    let documented: Vec<&str> = section
+        .iter()
+        .filter_map(|l| l.trim_start().strip_prefix("- "))
+        .flat_map(|l| {
+            let head = l.split(": ").next().unwrap_or("");
+            head.split('`').skip(1).step_by(2)
+        })
+        .collect();
+    let missing: Vec<String> = keys
+        .into_iter()
+        .filter(|k| !documented.contains(&k.as_str()))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "keys of {name} without an entry under {heading} in {}: {missing:?}",
+        path.display()
+    );
+}

@@ -54,6 +54,7 @@ fn dataset_writes_coco_and_yolo_and_resumes() {
     run_ok(&mut args(&out));
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("dataset.json")).unwrap()).unwrap();
+    common::assert_documented("dataset.json", &report);
     for k in [
         "frames",
         "rendered",
@@ -141,6 +142,7 @@ fn camera_runs_name_their_detector_and_bad_detectors_exit_2() {
         let m: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
                 .unwrap();
+        common::assert_documented("metrics.json", &m);
         assert_eq!(m["detection"]["detector"], name.as_str());
         assert!(m["detection"]["ticks"].as_u64().unwrap() > 0);
     }

@@ -194,6 +194,7 @@ fn synthetic_site_comes_back_as_its_surfaces() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(site_dir.join("mesh.json")).unwrap())
             .unwrap();
+    common::assert_documented("mesh.json", &report);
     for key in ["triangles", "vertices", "seconds", "views"] {
         assert!(report.get(key).is_some(), "mesh.json lacks {key}: {report}");
     }

@@ -67,6 +67,7 @@ fn train_resume_eval_and_simulate_with_a_policy() {
         assert!(pol.join(f).is_file(), "{f} missing");
     }
     let meta = json(&pol.join("policy.json"));
+    common::assert_documented("policy.json", &meta);
     assert_eq!(meta["env"], "fission_fusion");
     assert_eq!(meta["iteration"], 2);
     assert_eq!(
@@ -109,6 +110,7 @@ fn train_resume_eval_and_simulate_with_a_policy() {
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("risk"));
     let e = json(&ev.join("eval.json"));
+    common::assert_documented("eval.json", &e);
     for side in ["ppo", "heuristic"] {
         for k in [
             "counterpoint_accuracy",

@@ -23,6 +23,7 @@ fn reconstruct_survey_then_read_the_model_in_rust() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(site.join("reconstruct.json")).unwrap())
             .unwrap();
+    common::assert_documented("reconstruct.json", &report);
     for key in [
         "images_total",
         "images_registered",

@@ -35,7 +35,10 @@ fn render(splats: &Path, cameras: &Path, out: &Path) -> std::process::Command {
 }
 
 fn report(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("render.json")).unwrap()).unwrap()
+    let r =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("render.json")).unwrap()).unwrap();
+    common::assert_documented("render.json", &r);
+    r
 }
 
 #[test]

@@ -15,6 +15,7 @@ fn simulate_writes_the_run_folder_contract() {
     );
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    common::assert_documented("metrics.json", &m);
     for key in [
         "fission_time_s",
         "fusion_time_s",

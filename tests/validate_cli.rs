@@ -122,6 +122,12 @@ fn failing_expectation_exits_1_naming_the_check_everywhere() {
     assert!(stdout.contains("verdict: FAIL"), "{stdout}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    common::assert_documented("report.json", &report);
+    let train: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("site").join("train.json")).unwrap(),
+    )
+    .unwrap();
+    common::assert_documented("train.json", &train);
     let v = &report["verdict"];
     assert_eq!(v["verdict"], "FAIL");
     // Four runs (ground truth, camera clear with the change and the egomotion detectors, realistic channel) x two
@@ -316,6 +322,7 @@ fn seeds_give_intervals_and_pass_rates() {
     );
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    common::assert_documented("summary.json", &s);
     assert_eq!(s["seeds"], serde_json::json!([0, 1, 2, 3]));
     let m = &s["metrics"]["min_parent_distance_m"];
     assert_eq!(m["n"], 4);

@@ -15,6 +15,41 @@ pub struct GpuContext {
     pub limits: wgpu::Limits,
 }
 
+/// The formats the passes render into, with the usage each needs (a GL adapter without float render targets, e.g.
+/// llvmpipe through EGL when no Vulkan driver is installed, has no `Rgba32Float` attachment).
+const NEEDED_FORMATS: [(wgpu::TextureFormat, wgpu::TextureUsages, &str); 2] = [
+    (
+        crate::gpu_types::MESH_LAYER_FORMAT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT,
+        "render into Rgba32Float textures (the mesh pass's layers)",
+    ),
+    (
+        crate::gpu_types::MESH_DEPTH_FORMAT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT,
+        "render into Depth32Float textures (the mesh pass's depth)",
+    ),
+];
+
+/// Refuse an adapter that lacks a format the passes need, naming it, before a pipeline fails on it.
+fn check_capabilities(
+    adapter: &wgpu::Adapter,
+    info: &wgpu::AdapterInfo,
+) -> Result<(), RenderError> {
+    for (format, usage, what) in NEEDED_FORMATS {
+        if !adapter
+            .get_texture_format_features(format)
+            .allowed_usages
+            .contains(usage)
+        {
+            return Err(RenderError::Unsupported {
+                adapter: format!("{} ({:?})", info.name, info.backend),
+                what: what.to_string(),
+            });
+        }
+    }
+    Ok(())
+}
+
 impl GpuContext {
     /// Open the adapter the environment asks for (see the module docs).
     pub fn new() -> Result<Self, RenderError> {
@@ -33,6 +68,7 @@ impl GpuContext {
                 detail: e.to_string(),
             })?;
         let adapter_info = adapter.get_info();
+        check_capabilities(&adapter, &adapter_info)?;
         let supported = adapter.limits();
         // Ask for everything the adapter offers for storage sizes (lavapipe: 128 MiB per binding), the rest default.
         let limits = wgpu::Limits {

@@ -13,6 +13,12 @@ pub enum RenderError {
     #[error("the adapter {adapter} refused to create a device: {detail}")]
     Device { adapter: String, detail: String },
     #[error(
+        "the adapter {adapter} cannot {what}, which the renderer needs; install a Vulkan driver (on Debian/Ubuntu \
+         `apt-get install mesa-vulkan-drivers libvulkan1`, or `make apt`), or choose another adapter with \
+         WGPU_BACKEND=vulkan and WGPU_ADAPTER_NAME=<part of its name>, or render on the CPU (`--renderer cpu`)"
+    )]
+    Unsupported { adapter: String, what: String },
+    #[error(
         "{count} splats need {bytes} bytes in one storage binding, over this adapter's {limit}-byte limit; \
          render fewer splats (prune the scene) or use a GPU adapter with larger storage bindings"
     )]

@@ -7,6 +7,11 @@ use glam::Vec3;
 use crate::camera::Camera;
 use crate::types::{RenderSettings, TAN_CLAMP, tiles};
 
+/// Format of the mesh pass's layer: rgb colour, a = camera z (−1: no mesh).
+pub const MESH_LAYER_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+/// Format of the mesh pass's depth attachment.
+pub const MESH_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
 /// `Camera` in `common.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]

@@ -8,7 +8,10 @@ use wgpu::util::DeviceExt;
 
 use crate::camera::Camera;
 use crate::context::GpuContext;
-use crate::gpu_types::{CAMERA_STRIDE, CameraUniform};
+use crate::gpu_types::{
+    CAMERA_STRIDE, CameraUniform, MESH_DEPTH_FORMAT as DEPTH_FORMAT,
+    MESH_LAYER_FORMAT as LAYER_FORMAT,
+};
 use crate::gpu_util::{self, Binding, Resource};
 
 /// One vertex as the mesh shader reads it (flat shading: normals per face).
@@ -134,10 +137,6 @@ impl MeshScene {
         self.count == 0
     }
 }
-
-/// Format of the mesh layer: rgb colour, a = camera z (−1: no mesh).
-const LAYER_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
-const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// The mesh layers of a batch: one array layer per camera, a view of each to draw into and one of the whole array
 /// for the rasteriser, and the depth buffer the cameras share in turn.

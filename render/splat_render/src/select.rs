@@ -100,7 +100,7 @@ pub fn resolve(kind: RendererKind) -> Result<(Option<GpuContext>, String), Rende
                 ctx.adapter_description()
             )),
             Err(e) => cpu(format!(
-                "cpu (native, {threads} threads; auto: no wgpu adapter: {e})"
+                "cpu (native, {threads} threads; auto: no usable wgpu adapter: {e})"
             )),
         },
     })

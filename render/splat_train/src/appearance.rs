@@ -23,7 +23,7 @@ pub struct Appearance {
 }
 
 /// Hyper-parameters of the compensation.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct AppearanceConfig {
     /// Learn the per-view transforms (false: the render is compared with the photo as is).

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::TrainError;
 
 /// Which densification strategy runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum StrategyKind {
     /// Gradient-threshold clone/split, opacity and size pruning, periodic opacity reset (3DGS).
@@ -17,7 +17,7 @@ pub enum StrategyKind {
 
 /// A training budget: steps and resolution. Held-out figures on brighton are in the README.
 /// Where the photometric loss and its gradient image are computed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum LossDevice {
     /// The GPU on a GPU adapter; the CPU on a CPU adapter (lavapipe), where the CPU version is about 8x faster
@@ -39,7 +39,7 @@ impl LossDevice {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum OptimizerDevice {
     /// The GPU on a GPU adapter, the CPU on a CPU adapter: on lavapipe every storage access of a kernel is a
@@ -62,7 +62,7 @@ impl OptimizerDevice {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Preset {
     /// 600 steps at 320 px: what `make demo` trains (minutes on a CPU adapter).
@@ -126,13 +126,14 @@ impl std::str::FromStr for Preset {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
     /// Optimisation steps (one view per step).
     pub steps: u32,
     /// Longest image side in pixels for training (images are undistorted, then downscaled to it).
     pub max_resolution: u32,
+    /// Seed of the view order and every random draw of training.
     pub seed: u64,
     /// Every `holdout_every`-th image (by name, index mod n = 0) is held out for evaluation; 0 keeps all for
     /// training.
@@ -154,6 +155,7 @@ pub struct TrainConfig {
     pub checkpoint_every: u32,
     /// Highest SH degree; the active degree grows by one every `sh_degree_interval` steps.
     pub sh_degree: u32,
+    /// Steps between increases of the active SH degree.
     pub sh_degree_interval: u32,
     /// Weight of D-SSIM in `(1 − λ) L1 + λ (1 − SSIM)`.
     pub lambda_dssim: f32,
@@ -161,26 +163,37 @@ pub struct TrainConfig {
     pub background: [f32; 3],
     /// Position learning rate at the start and end, times the scene scale (exponential decay over `steps`).
     pub lr_position: f32,
+    /// Final position learning rate, times the scene scale.
     pub lr_position_final: f32,
     /// Steps over which the position LR decays from `lr_position` to `lr_position_final` (INRIA
     /// `position_lr_max_steps` is 30 000); 0, the default, ties it to `steps` (gsplat).
     pub lr_position_steps: u32,
+    /// Learning rate of the base colour (SH band 0).
     pub lr_sh0: f32,
     /// Higher SH bands (INRIA: sh0 / 20).
     pub lr_sh_rest: f32,
+    /// Learning rate of the opacity logits.
     pub lr_opacity: f32,
+    /// Learning rate of the log-scales.
     pub lr_scale: f32,
+    /// Learning rate of the rotation quaternions.
     pub lr_rotation: f32,
+    /// Adam's β1.
     pub adam_beta1: f32,
+    /// Adam's β2.
     pub adam_beta2: f32,
+    /// Adam's ε.
     pub adam_eps: f32,
     /// Initialisation: opacity and the multiplier of the nearest-neighbour scale.
     pub init_opacity: f32,
+    /// Multiplier of the nearest-neighbour distance for the initial scales.
     pub init_scale: f32,
     /// Extra initial points where the sparse points leave holes (`depth_init`): cell size in training pixels
     /// (0: none) and the most points added over all views.
     pub init_fill_grid_px: u32,
+    /// Most extra initial points added over all views (`init_fill_grid_px`).
     pub init_fill_max_points: usize,
+    /// Densification: `default` (gsplat's DefaultStrategy: clone, split, prune) or `mcmc` (3DGS-MCMC: relocate and grow up to a cap).
     pub strategy: StrategyKind,
     /// Where the loss runs: auto (the GPU unless the adapter is a CPU one), gpu or cpu. Same loss either way
     /// (tested against each other); training with appearance compensation always uses the CPU loss.
@@ -191,7 +204,9 @@ pub struct TrainConfig {
     pub optimizer_device: OptimizerDevice,
     /// Per-training-view affine colour compensation (`appearance.rs`), left out when rendering novel views.
     pub appearance: crate::appearance::AppearanceConfig,
+    /// The default strategy's settings (`strategy = "default"`).
     pub densify: DefaultStrategyConfig,
+    /// The MCMC strategy's settings (`strategy = "mcmc"`).
     pub mcmc: McmcConfig,
 }
 
@@ -199,35 +214,48 @@ pub struct TrainConfig {
 /// and the growth threshold is 0.0006 (gsplat: 0.0002). On the banana reference run (1 000 steps at 200 px, seed
 /// 42) gsplat's values gave 26.3 dB held-out PSNR with 30.6k splats; these give 28.9 dB with 14.2k (0.0003: 27.7 dB
 /// with 33k; 0.0004: 28.1 dB with 23.5k).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct DefaultStrategyConfig {
+    /// First step at which splats are refined.
     pub refine_start: u32,
+    /// Step after which refinement stops.
     pub refine_stop: u32,
+    /// Steps between refinements.
     pub refine_every: u32,
     /// Mean ‖dL/d mean2d‖ (NDC) over the views that saw a splat above which it grows.
     pub grow_grad2d: f32,
     /// Max scale (× scene scale) at or below which a growing splat is duplicated, above which it is split.
     pub grow_scale3d: f32,
+    /// Splats with opacity below this are pruned.
     pub prune_opacity: f32,
     /// After the first opacity reset, splats larger than this (× scene scale) are pruned.
     pub prune_scale3d: f32,
+    /// Steps between opacity resets (0: never).
     pub reset_every: u32,
 }
 
 /// gsplat `MCMCStrategy`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct McmcConfig {
+    /// Most splats (the MCMC budget).
     pub cap_max: usize,
+    /// First step at which splats are refined.
     pub refine_start: u32,
+    /// Step after which refinement stops.
     pub refine_stop: u32,
+    /// Steps between refinements.
     pub refine_every: u32,
+    /// Splats below this opacity are relocated onto live ones.
     pub min_opacity: f32,
     /// Growth factor per refine, up to `cap_max`.
     pub grow_rate: f32,
+    /// Scale of the position noise MCMC adds each step (times the learning rate).
     pub noise_lr: f32,
+    /// Weight of the L1 opacity regulariser (3DGS-MCMC).
     pub opacity_reg: f32,
+    /// Weight of the L1 scale regulariser (3DGS-MCMC).
     pub scale_reg: f32,
 }
 

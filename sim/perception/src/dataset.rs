@@ -23,19 +23,24 @@ use crate::rig::uav_camera;
 use crate::sensor::SKY;
 
 /// What to generate (every field has a default; the CLI saves the resolved options beside the dataset).
-#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct DatasetOptions {
+    /// Number of frames to write.
     pub frames: usize,
+    /// Seed of the frames' placements (each frame draws from its own stream).
     pub seed: u64,
     /// Conditions, in turn frame by frame (clear, fog, dusk).
     pub conditions: Vec<String>,
+    /// The camera the frames are rendered with.
     pub camera: CameraMount,
+    /// How the aircraft look (size, colour).
     pub bodies: Bodies,
     /// Camera height above the site's ground (metres).
     pub height_m: [f64; 2],
     /// Aircraft per frame, and their distance from the camera (metres).
     pub objects: [usize; 2],
+    /// Range of the aircraft's distance from the camera (metres, [min, max]).
     pub distance_m: [f64; 2],
     /// Share of the aircraft that are friends (the rest foes).
     pub friend_fraction: f64,
@@ -149,6 +154,7 @@ pub struct Label {
     pub class: usize,
     /// `[x, y, width, height]` in pixels (COCO), clipped to the image.
     pub bbox: [f32; 4],
+    /// Range of the aircraft's distance from the camera (metres, [min, max]).
     pub distance_m: f32,
     /// Fraction of the body's vertices in line of sight from the camera (through the site).
     pub visibility: f32,
@@ -159,6 +165,7 @@ pub struct Label {
 /// A frame's draw: its camera, condition and aircraft.
 pub struct FrameSpec {
     pub index: usize,
+    /// The camera the frames are rendered with.
     pub camera: Camera,
     pub condition: String,
     pub placed: Vec<Placed>,
@@ -313,6 +320,7 @@ pub fn render_frame(
 /// What [`write`] produced.
 #[derive(Debug, Clone, Serialize)]
 pub struct Written {
+    /// Number of frames to write.
     pub frames: usize,
     pub rendered: usize,
     pub reused: usize,

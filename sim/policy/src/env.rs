@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 /// The confrontation environment's own settings (`[env]` in a PPO config), apart from the learner's; see
 /// [`crate::Confrontation::configured`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct EnvConfig {
     /// Episodes start from this many stored fission states, episode seed `s` from start `s mod start_pool`

@@ -23,7 +23,7 @@ use crate::nets::{ActorCritic, entropy, log_prob};
 use crate::normalize::{RewardScaler, RunningMeanStd};
 
 /// Every hyper-parameter, CleanRL's default unless noted.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct PpoConfig {
     /// Environment steps in all, summed over the parallel environments (CleanRL: 1e6).
@@ -62,9 +62,11 @@ pub struct PpoConfig {
     pub hidden: Vec<usize>,
     /// Normalise observations by running statistics, clipped to ±`obs_clip` (true, 10).
     pub normalize_obs: bool,
+    /// Normalised observations are clipped to ±this.
     pub obs_clip: f64,
     /// Scale rewards by the running std of the discounted return, clipped to ±`reward_clip` (true, 10).
     pub normalize_reward: bool,
+    /// Scaled rewards are clipped to ±this.
     pub reward_clip: f64,
     /// Adam ε (1e-5).
     pub adam_eps: f64,

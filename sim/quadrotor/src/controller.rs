@@ -105,16 +105,18 @@ impl Setpoint {
 
 /// Gains and limits of the cascade. Units: 1/s for P gains on a rate of the thing controlled, 1/s² for the
 /// integral gains; angles in rad, rates in rad/s.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Gains {
     /// Position error (m) → velocity (m/s), per world axis.
     pub kp_pos: [f64; 3],
     /// Largest horizontal and vertical velocity the position loop asks for (m/s).
     pub v_max_xy: f64,
+    /// Largest vertical velocity the position loop asks for (m/s).
     pub v_max_z: f64,
     /// Velocity error (m/s) → acceleration (m/s²), proportional and integral, per world axis.
     pub kp_vel: [f64; 3],
+    /// Integral gain of the velocity loop (1/s² per m/s), per world axis.
     pub ki_vel: [f64; 3],
     /// Largest integral acceleration (m/s²) (anti-windup).
     pub i_vel_max: f64,
@@ -126,7 +128,9 @@ pub struct Gains {
     pub rate_max: [f64; 3],
     /// Body-rate error (rad/s) → angular acceleration (rad/s²): proportional, integral, derivative.
     pub kp_rate: [f64; 3],
+    /// Integral gain of the rate loop, per body axis.
     pub ki_rate: [f64; 3],
+    /// Derivative gain of the rate loop, per body axis.
     pub kd_rate: [f64; 3],
 }
 

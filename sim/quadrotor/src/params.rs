@@ -9,7 +9,9 @@ use crate::G;
 use crate::error::ParamError;
 
 /// A named vehicle whose parameters come from a published source.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Preset {
     /// AirSim's generic quadrotor (`MultiRotorParams::setupFrameGenericQuad` with `RotorParams` defaults): 1 kg,
@@ -38,7 +40,7 @@ impl Preset {
 }
 
 /// The rigid body, its rotors and its drag.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct QuadParams {
     /// Total mass (kg).
@@ -56,6 +58,7 @@ pub struct QuadParams {
     pub k_m: f64,
     /// Rotor speed limits (rad/s).
     pub rotor_speed_min: f64,
+    /// Highest rotor speed (rad/s).
     pub rotor_speed_max: f64,
     /// Motor time constant (s): ω̇ = (ω_cmd − ω) / τ.
     pub tau_m: f64,

@@ -10,12 +10,16 @@ pub fn free_space_db(d3d_m: f64, fc_ghz: f64) -> f64 {
 }
 
 /// Log-distance path loss with log-normal shadowing: `PL = PL(d0) + 10 n log10(d/d0) + X_σ`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct LogDistance {
+    /// Path loss at the reference distance `d0_m` (dB).
     pub pl0_db: f64,
+    /// Path-loss exponent.
     pub n: f64,
+    /// Shadowing standard deviation (dB).
     pub sigma_db: f64,
+    /// Reference distance (metres).
     pub d0_m: f64,
 }
 

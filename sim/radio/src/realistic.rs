@@ -13,7 +13,7 @@ use crate::tr36777::{
 };
 
 /// How line of sight is decided.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum LosMode {
     /// TR 36.777 LOS probability (no geometry).
@@ -22,7 +22,7 @@ pub enum LosMode {
     Raycast,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "path_loss", rename_all = "snake_case", deny_unknown_fields)]
 pub enum PathLossModel {
     /// Log-distance with shadowing; NLOS adds `nlos_extra_db`.
@@ -35,18 +35,26 @@ pub enum PathLossModel {
     Tr36777 { scenario: AerialScenario },
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct RealisticChannel {
+    /// The path-loss model (3GPP TR 36.777 aerial, or log-distance fitted by `fit-channel`).
     pub model: PathLossModel,
+    /// Carrier frequency (GHz).
     pub fc_ghz: f64,
+    /// Transmit power (dBm).
     pub tx_power_dbm: f64,
+    /// Sum of the transmit and receive antenna gains (dB).
     pub antenna_gains_db: f64,
+    /// Channel bandwidth (Hz), for the thermal noise.
     pub bandwidth_hz: f64,
+    /// Receiver noise figure (dB).
     pub noise_figure_db: f64,
     /// Rician K factor (dB) of LOS links; NLOS links fade as Rayleigh (K = 0).
     pub rician_k_db: f64,
+    /// Rician small-scale fading on each link (K factor `rician_k_db`).
     pub fading: bool,
+    /// Line of sight: from the path-loss model's probability, or from the site's geometry.
     pub los: LosMode,
 }
 

@@ -13,17 +13,23 @@ use crate::threats::ThreatSource;
 use crate::tracking::{Measurement, TrackerConfig};
 use crate::vec3::V3;
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct PerceptionConfig {
+    /// Where the threat picture comes from: `ground_truth` (a perfect detector, the paper's assumption) or `camera` (detections in every UAV's rendered frames).
     pub mode: ThreatSource,
     /// Perception ticks per second of simulated time; at most one tick happens per swarm step, so the effective rate
     /// is `min(rate_hz, 1 / time.dt_swarm)` (the paper's 1 s step gives 1 Hz).
     pub rate_hz: f64,
+    /// Each UAV's camera.
     pub camera: CameraMount,
+    /// How frames become sightings: the detector and its settings.
     pub detection: DetectionConfig,
+    /// The weather conditions cameras are rendered in (`--conditions` picks among them).
     pub conditions: Conditions,
+    /// How the UAVs and disturbances look to the cameras.
     pub bodies: Bodies,
+    /// The tracker that fuses sightings into the threat picture.
     pub tracker: TrackerConfig,
     /// Ground truth's perfect detector: the standard deviation of its fixes (0: exact).
     pub ground_truth_sigma: f64,
@@ -46,11 +52,14 @@ impl Default for PerceptionConfig {
 
 /// One camera per UAV, fixed to its body: looking along the heading, pitched down (AirSim's default camera is
 /// 256 x 144 with a 90° horizontal field of view).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct CameraMount {
+    /// Image width (pixels).
     pub width: u32,
+    /// Image height (pixels).
     pub height: u32,
+    /// Horizontal field of view (degrees).
     pub hfov_deg: f64,
     /// Pitch below the horizon (degrees).
     pub tilt_down_deg: f64,
@@ -71,7 +80,7 @@ impl Default for CameraMount {
 }
 
 /// Detection in a frame: which detector ([`DetectorSpec`]) and how its boxes or blobs become sightings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct DetectionConfig {
     /// A pixel changed when its largest channel difference exceeds this (0..1).
@@ -82,6 +91,7 @@ pub struct DetectionConfig {
     pub max_fraction: f32,
     /// Range noise: standard deviation `range_sigma_m + range_sigma_per_m · range` (metres).
     pub range_sigma_m: f64,
+    /// Range noise growth with range (metres per metre).
     pub range_sigma_per_m: f64,
     /// Bearing noise (degrees, each image axis).
     pub bearing_sigma_deg: f64,
@@ -120,11 +130,14 @@ pub struct DetectionConfig {
 /// of `validate`): each blob the detector finds is missed with probability `miss_rate`, and each frame gets a
 /// Poisson number of false blobs (mean `false_alarms_per_frame`, `false_alarm_pixels` pixels each, at uniform
 /// pixels and the depth there). Zero: the detector as it is.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Degrade {
+    /// Probability of dropping each detected blob (0: none). The negative control uses 0.5.
     pub miss_rate: f64,
+    /// Mean number of false blobs added per frame (Poisson; 0: none). The negative control uses 2.
     pub false_alarms_per_frame: f64,
+    /// Size of each false blob (pixels).
     pub false_alarm_pixels: usize,
     /// A false blob on the sky gets a uniform range up to this (metres).
     pub sky_range_m: f64,
@@ -158,9 +171,10 @@ impl Degrade {
 /// (largest channel, the best match within one pixel of the warped position, so sub-pixel misregistration is not
 /// motion); pixels the previous frame could not see (something nearer was in front by more than
 /// `occlusion_tolerance` of the distance) are not compared.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct EgoMotionConfig {
+    /// A pixel moved when no pixel within one pixel of its warped position matches its colour within this (0..1).
     pub colour_threshold: f32,
     /// Relative depth difference beyond which the previous frame saw something else in front (0..1), or saw
     /// through the point to something farther (the point is new: something moved there).
@@ -195,15 +209,20 @@ impl Default for EgoMotionConfig {
 /// borders) when `letterbox`, else stretched. Output `[N, 4 + classes, boxes]` (YOLOv8: centre x, centre y,
 /// width, height in input pixels, then class scores) or `[N, boxes, 5 + classes]` (YOLOv5: the same with an
 /// objectness score before the classes); `layout = "auto"` tells them apart by which axis is longer.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct OnnxConfig {
     /// Input `[width, height]` when the model leaves them open (else the model's own; `[0, 0]`: the frame's).
     pub input_size: [u32; 2],
+    /// Pixel values the model expects: 1 for 0..1, 255 for 0..255.
     pub pixel_scale: f32,
+    /// Per-channel mean subtracted from the scaled pixels (RGB).
     pub mean: [f32; 3],
+    /// Per-channel standard deviation the pixels are divided by (RGB).
     pub std: [f32; 3],
+    /// Letterbox frames into the model's input (keep the aspect ratio, pad) rather than stretch them.
     pub letterbox: bool,
+    /// The model's output layout: `auto` tells YOLOv8 (`[N, 4 + classes, boxes]`) and YOLOv5 (`[N, boxes, 5 + classes]`) apart.
     pub layout: OnnxLayout,
     /// Boxes scoring below this are dropped (class score, times objectness for YOLOv5).
     pub confidence: f32,
@@ -230,7 +249,7 @@ impl Default for OnnxConfig {
 }
 
 /// What the `egomotion` detector counts as motion.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum MotionCue {
     /// The colours disagree.
@@ -242,7 +261,7 @@ pub enum MotionCue {
 }
 
 /// The output layout of an `onnx:` model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum OnnxLayout {
     /// YOLOv8 when the box axis is the longer one, else YOLOv5.
@@ -335,13 +354,14 @@ impl Default for DetectionConfig {
 
 /// Weather and light, applied to every rendered frame (the prior map gets the same fog: the UAV knows the
 /// visibility it flies in; sensor noise and blur are on the observed frame only).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Conditions {
     /// A name for reports (`clear`, `fog`, `dusk`, or your own).
     pub name: String,
     /// Fog extinction coefficient β (1/m): `c' = c e^{−βd} + fog (1 − e^{−βd})`.
     pub fog_beta: f32,
+    /// Colour of the fog (linear RGB, 0..1).
     pub fog_colour: [f32; 3],
     /// Exposure gain applied to the scene radiance (dusk < 1).
     pub brightness: f32,
@@ -392,13 +412,14 @@ impl Conditions {
 }
 
 /// What the other aircraft look like in the frames: all the same dark grey (friend or foe is not in the colour).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Bodies {
     /// Span of a swarm UAV's quadrotor body (paper units × `units.length_scale`).
     pub uav_span: f64,
     /// Span of a disturbance's body (paper units × `units.length_scale`).
     pub disturbance_span: f64,
+    /// Body colour of the aircraft as rendered (linear RGB, 0..1).
     pub colour: [f32; 3],
 }
 

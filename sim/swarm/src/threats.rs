@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 use crate::vec3::V3;
 
 /// Where the threat picture comes from (`perception.mode` in the scenario).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum ThreatSource {
     /// A perfect detector: every disturbance's true position, each tick (the paper's assumption), through the

@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::vec3::{V3, add, norm, scale, sub};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrackerConfig {
     /// Process noise spectral density (m²/s³): how hard the targets may manoeuvre.
@@ -27,6 +27,7 @@ pub struct TrackerConfig {
     /// M of N confirmation: a track enters the threat picture once it was updated at `confirm_m` of its last
     /// `confirm_n` perception ticks (1 of 1: every sighting is a threat at once).
     pub confirm_m: u32,
+    /// Window of the M-of-N confirmation: a track is confirmed at `confirm_m` updates in its last `confirm_n` ticks.
     pub confirm_n: u32,
     /// A track not updated for this long is dropped (s); at least 2.5 perception ticks in a world.
     pub max_coast_s: f64,
@@ -63,7 +64,7 @@ impl Default for TrackerConfig {
 /// and a disarmed threat stays disarmed) when it lies where the lost one could have flown since: within
 /// `gate + max_speed · (t − t_lost)` of its last estimate, for at most `memory_s`. Of several, the one it is
 /// nearest to relative to that reach.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReidConfig {
     /// How long a lost threat is remembered (s); 0: never (every new track is a new threat).

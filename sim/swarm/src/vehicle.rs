@@ -12,7 +12,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum VehicleModel {
     /// The paper's autopilot model (Mach/heading/altitude holds), stepped every `time.dt_autopilot`.
@@ -23,7 +25,9 @@ pub enum VehicleModel {
 }
 
 /// How the swarm controller's desired velocity reaches the quadrotor's cascade.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Guidance {
     /// The paper's autopilot (§2: speed, heading and altitude holds, Table 1's time constants and limits) shapes
@@ -39,7 +43,7 @@ pub enum Guidance {
     Velocity,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct VehicleConfig {
     /// `autopilot` (default) or `quadrotor`.
