@@ -155,20 +155,22 @@ test: setup lint test-rust test-python test-package test-airsim docs
 
 # The user's guide (docs/, an mdBook) -> target/book/index.html. mdbook is installed from crates.io into .tools/ on
 # first use. The book's links and its generated reference pages are checked first (tests/docs.rs,
-# tests/reference.rs); a warning from mdbook fails the build.
+# tests/reference.rs; `--workspace`, so the tests reuse `make test-rust`'s compiled dependencies: built for the
+# root package alone, cargo would resolve other features and compile most of the tree again); a warning from mdbook
+# fails the build.
 MDBOOK_VERSION := 0.4.52
 MDBOOK := .tools/bin/mdbook
 $(MDBOOK):
 	cargo install mdbook --version $(MDBOOK_VERSION) --locked --no-default-features --features search --root .tools -q
 
 docs: $(MDBOOK)
-	cargo test --release --locked --test docs --test reference -q
+	cargo test --workspace --release --locked --test docs --test reference -q
 	@$(MDBOOK) build docs 2>&1 | tee target/mdbook.log; ! grep -E "WARN|ERROR" target/mdbook.log
 	@echo "the book: target/book/index.html"
 
 # Rewrite the generated reference pages (command line, configuration) after a change to the CLI or a config struct.
 reference:
-	SWARMTWIN_UPDATE_REFERENCE=1 cargo test --release --locked --test reference -q
+	SWARMTWIN_UPDATE_REFERENCE=1 cargo test --workspace --release --locked --test reference -q
 
 clean:
 	rm -rf target $(VENV) $(AIRSIM_VENV) $(COSYS_VENV) $(SB3_VENV) .tools out
