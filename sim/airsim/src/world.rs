@@ -420,7 +420,7 @@ impl World {
         let id = self.vehicles.len() - 1;
         if let Some(f) = self.fleet.as_mut() {
             // Resting on the ground (or where it was placed), motors stopped; its own gust stream.
-            f.push(p, psi, false, swarm::world::stream(0x4152, 8, id));
+            f.push(p, psi, false, swarm::rng::stream(0x4152, 8, id));
             f.ground[id] = ground;
         }
     }

@@ -9,8 +9,9 @@ use serde::Serialize;
 
 use crate::config::SimConfig;
 use crate::guidance::LureHeuristic;
+use crate::rng::stream;
 use crate::vehicle::VehicleModel;
-use crate::world::{World, grid_positions, stream};
+use crate::world::{World, grid_positions};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct SimBench {

@@ -109,7 +109,7 @@ mod tests {
             hdot: 0.0,
         };
         assert!(
-            fleet(&SimConfig::default(), &[s], |id| crate::world::stream(
+            fleet(&SimConfig::default(), &[s], |id| crate::rng::stream(
                 0, 7, id
             ))
             .is_none()
@@ -136,7 +136,7 @@ mod tests {
                 hdot: 0.0,
             },
         ];
-        let f = fleet(&quad_cfg(), &starts, |id| crate::world::stream(0, 7, id)).unwrap();
+        let f = fleet(&quad_cfg(), &starts, |id| crate::rng::stream(0, 7, id)).unwrap();
         for (i, s) in starts.iter().enumerate() {
             let back = air_state(&f, i);
             assert!((back.x - s.x).abs() < 1e-12 && (back.h - s.h).abs() < 1e-12);

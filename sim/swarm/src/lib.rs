@@ -25,6 +25,7 @@ pub mod perception;
 pub mod picture;
 pub mod plots;
 pub mod policy_hook;
+pub mod rng;
 pub mod run;
 pub mod scenario;
 pub mod scenarios;

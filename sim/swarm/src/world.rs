@@ -7,7 +7,7 @@
 use std::collections::BTreeSet;
 use std::sync::Arc;
 
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use site::Obstacles;
 
@@ -22,6 +22,7 @@ use crate::links::UavLinks;
 use crate::news::News;
 use crate::perception::{CameraPerception, Sensor};
 use crate::picture::ThreatPicture;
+use crate::rng::stream;
 use crate::threats::{Threat, ThreatSource};
 
 #[derive(Debug, Clone)]
@@ -94,13 +95,6 @@ pub struct World {
     pub track_log: Vec<crate::track_metrics::Frame>,
     /// The rigid bodies flying the UAVs when `vehicle.model = "quadrotor"` (index = UAV id); `None`: the autopilot.
     pub fleet: Option<quadrotor::Fleet>,
-}
-
-/// A per-entity RNG stream: same seed and id -> same stream, whatever the thread count.
-pub fn stream(seed: u64, kind: u64, id: usize) -> ChaCha8Rng {
-    let mut r = ChaCha8Rng::seed_from_u64(seed);
-    r.set_stream(kind << 40 | id as u64);
-    r
 }
 
 impl World {

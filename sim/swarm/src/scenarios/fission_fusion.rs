@@ -10,8 +10,9 @@ use site::Obstacles;
 
 use crate::config::{Elasticity, Formation, LureDirection, SimConfig};
 use crate::controller::{add, scale, unit};
+use crate::rng::stream;
 use crate::scenario::Scenario;
-use crate::world::{World, above_ground, grid_positions, random_positions, stream};
+use crate::world::{World, above_ground, grid_positions, random_positions};
 
 pub struct FissionFusion {
     cfg: SimConfig,

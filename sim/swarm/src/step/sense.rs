@@ -87,7 +87,7 @@ pub fn perceive(w: &mut World) {
     let positions: Vec<V3> = uavs.iter().map(|b| b.position).collect();
     let velocities: Vec<V3> = w.uavs.iter().map(|u| u.s.velocity()).collect();
     let jammers: Vec<V3> = w.disturbances.iter().map(|d| d.position()).collect();
-    let mut rng = crate::world::stream(w.cfg.seed, 3, w.steps as usize);
+    let mut rng = crate::rng::stream(w.cfg.seed, 3, w.steps as usize);
     let links = broadcast_links(&w.cfg, w.obstacles.as_ref(), &positions, &jammers, &mut rng);
     let news = w.news.get_or_insert_with(|| News::new(positions.len()));
     news.exchange(w.t, &links, &positions, &velocities);
@@ -271,7 +271,7 @@ mod tests {
         let mut w = world(6, 1);
         w.uavs[5].group = 1;
         let pos: Vec<V3> = w.uavs.iter().map(|u| u.s.position()).collect();
-        let mut rng = crate::world::stream(0, 3, 0);
+        let mut rng = crate::rng::stream(0, 3, 0);
         let far_jammer = [[1e4, 0.0, 0.0]];
         let l = broadcast_links(&w.cfg, w.obstacles.as_ref(), &pos, &far_jammer, &mut rng);
         assert!(l.iter().all(|h| h.len() == 5), "{l:?}");
