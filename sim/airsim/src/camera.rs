@@ -55,6 +55,7 @@ fn shot(w: &World, i: usize, name: &str) -> ArgResult<(CameraShot, DVec3, DQuat)
         w.disturbances
             .iter()
             .enumerate()
+            .filter(|(_, d)| d.active)
             .map(|(k, d)| (d.position, r, (201 + k).min(255) as u8)),
     );
     let f = w.frame();

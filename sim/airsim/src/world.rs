@@ -89,6 +89,9 @@ pub struct Disturbance {
     pub velocity: DVec3,
     pub speed: f64,
     pub standoff: f64,
+    /// False once the swarm's autonomy neutralised it (`disturbance.neutralise_after_s`): it is neither drawn nor
+    /// hit, and its pose stays where it was neutralised.
+    pub active: bool,
 }
 
 /// A vehicle as the settings spawn it: name, global NED point, yaw (degrees), cameras, autonomous.
@@ -229,6 +232,7 @@ impl World {
                 velocity: DVec3::ZERO,
                 speed: *speed,
                 standoff: *standoff,
+                active: true,
             })
             .collect();
         w.reset();
@@ -361,6 +365,10 @@ impl World {
         for (d, sd) in self.disturbances.iter_mut().zip(&a.swarm.disturbances) {
             d.position = DVec3::from_array(sd.position());
             d.velocity = DVec3::from_array(sd.state.velocity());
+            d.active = sd.active();
+            if !d.active {
+                d.velocity = DVec3::ZERO;
+            }
         }
     }
 
@@ -616,7 +624,7 @@ impl World {
                 .disturbances
                 .iter()
                 .enumerate()
-                .find(|(_, d)| d.position.distance(pi) < 2.0 * r)
+                .find(|(_, d)| d.active && d.position.distance(pi) < 2.0 * r)
             {
                 self.vehicles[i].collision = Some(VehicleCollision {
                     time_ns: t_ns,

@@ -121,6 +121,10 @@ pub struct Sighting {
     pub sigma_across: f32,
     /// The blob's pixel bounds.
     pub bbox: [f32; 4],
+    /// Its range is the site's own, not the aircraft's: the prior map (the empty site) lies at the same range over
+    /// the blob's box, so a translucent surface in front (foliage, a splat the camera flies inside) took the depth,
+    /// and the aircraft is somewhere behind it. Set by [`mark_masked`]; false without a prior map.
+    pub masked: bool,
 }
 
 impl Sighting {
@@ -176,9 +180,30 @@ pub fn sightings<R: Rng + ?Sized>(
                 sigma_range: sigma_r,
                 sigma_across: across,
                 bbox: b.bbox,
+                masked: false,
             }
         })
         .collect()
+}
+
+/// Marks the sightings whose range is the site's (`Sighting::masked`): the median of the prior map's distances
+/// (`prior_distance`, row-major `width` wide; 0 = the sky) over the sighting's box agrees with its range within
+/// three standard deviations of the range.
+pub fn mark_masked(sightings: &mut [Sighting], prior_distance: &[f32], width: usize) {
+    for s in sightings.iter_mut() {
+        let [x0, y0, x1, y1] = s.bbox.map(|v| v.max(0.0) as usize);
+        let mut ds: Vec<f32> = (y0..y1)
+            .flat_map(|y| (x0..x1).map(move |x| y * width + x))
+            .filter_map(|k| prior_distance.get(k).copied())
+            .filter(|&d| d > 0.0)
+            .collect();
+        if ds.is_empty() {
+            continue;
+        }
+        let mid = ds.len() / 2;
+        let (_, &mut med, _) = ds.select_nth_unstable_by(mid, f32::total_cmp);
+        s.masked = (med - s.range).abs() <= 3.0 * s.sigma_range;
+    }
 }
 
 /// Whether a sighting is a friend, given the friends the UAV knows over its links (itself excluded by the
@@ -222,7 +247,8 @@ pub fn friend_or_foe(
         let tol = 3.0 * (s.sigma_range.powi(2) + var).sqrt() + half_span;
         // Nearer is allowed for a friend close by: translucent splats in front of it (a tree it flies by) pull the
         // blob's range in, never out. Farther off, a blob well in front of a friend is something else.
-        let nearer_ok = (depth as f64) <= cfg.friend_nearer_within_m;
+        // A masked range is the surface's in front: the friend only has to lie behind it.
+        let nearer_ok = s.masked || (depth as f64) <= cfg.friend_nearer_within_m;
         inside && s.range <= depth + tol && (nearer_ok || s.range >= depth - tol)
     })
 }
@@ -386,5 +412,34 @@ mod tests {
             &cfg,
             0.1
         ));
+    }
+
+    /// A friend 8 m off seen through a translucent surface 1 m in front of the camera (the blob's range is the
+    /// surface's, which the prior map shares): a friend once the range is marked masked, a foe before; a blob
+    /// nearer than the prior map (an aircraft in front of the site) is not masked.
+    #[test]
+    fn a_friend_behind_a_translucent_surface_is_a_friend() {
+        let cam = camera();
+        let cfg = DetectionConfig::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let p = Vec3::new(8.0, 1.0, 0.5);
+        let through = Blob {
+            range: 1.0,
+            ..blob_at(&cam, p, 0.4)
+        };
+        let mut s = sightings(&[through], &cam, &cfg, &mut rng);
+        let fs = [friend(p.x, p.y, p.z, 0.05)];
+        assert!(
+            !friend_or_foe(&s[0], &cam, &fs, &cfg, 0.4),
+            "range far in front of the friend"
+        );
+        let (w, h) = (cam.width as usize, cam.height as usize);
+        let surface = vec![s[0].range; w * h];
+        mark_masked(&mut s, &surface, w);
+        assert!(s[0].masked);
+        assert!(friend_or_foe(&s[0], &cam, &fs, &cfg, 0.4));
+        let mut open = sightings(&[blob_at(&cam, p, 0.4)], &cam, &cfg, &mut rng);
+        mark_masked(&mut open, &vec![40.0; w * h], w);
+        assert!(!open[0].masked, "the site is 40 m behind it");
     }
 }

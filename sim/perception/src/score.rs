@@ -187,6 +187,7 @@ mod tests {
             sigma_range: 0.2,
             sigma_across: 0.2,
             bbox: [0.0; 4],
+            masked: false,
         }
     }
 

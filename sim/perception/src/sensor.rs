@@ -12,7 +12,7 @@ use swarm::perception::{Detection, PerceptionConfig, Sensor, SensorInput};
 
 use crate::bodies::body_mesh;
 use crate::conditions::{fog, ray_distance, sensor};
-use crate::detect::{Blob, Sighting, friend_or_foe, sightings};
+use crate::detect::{Blob, Sighting, friend_or_foe, mark_masked, sightings};
 use crate::detector::{Detector, DetectorError, FrameInput};
 use crate::rig::uav_camera;
 use crate::score::{Scorer, in_view};
@@ -38,8 +38,9 @@ pub struct SensorOptions {
 struct Sensed {
     rgb: Vec<Vec3>,
     distance: Vec<f32>,
-    /// The prior map with the same fog (for detectors that use it).
+    /// The prior map with the same fog (for detectors that use it), and its distances.
     prior: Option<Vec<Vec3>>,
+    prior_distance: Option<Vec<f32>>,
 }
 
 /// One camera's result at a tick, kept for mosaics.
@@ -150,15 +151,19 @@ impl CameraSensor {
         let mut rgb = obs.rgb.clone();
         fog(&mut rgb, &distance, c);
         sensor(&mut rgb, cam.width, c, &mut self.rng);
-        let prior = prior.map(|p| {
-            let mut expected = p.rgb.clone();
-            fog(&mut expected, &ray_distance(p, cam), c);
-            expected
-        });
+        let (prior, prior_distance) = prior
+            .map(|p| {
+                let d = ray_distance(p, cam);
+                let mut expected = p.rgb.clone();
+                fog(&mut expected, &d, c);
+                (expected, d)
+            })
+            .unzip();
         Sensed {
             rgb,
             distance,
             prior,
+            prior_distance,
         }
     }
 
@@ -180,7 +185,10 @@ impl CameraSensor {
             &det.degrade,
             &mut self.degrade_rng,
         );
-        let seen = sightings(&found, cam, det, &mut self.sight_rng);
+        let mut seen = sightings(&found, cam, det, &mut self.sight_rng);
+        if let Some(d) = &sensed.prior_distance {
+            mark_masked(&mut seen, d, cam.width as usize);
+        }
         let span = self.cfg.bodies.uav_span;
         let (friends_seen, foes): (Vec<Sighting>, Vec<Sighting>) = seen
             .into_iter()

@@ -89,6 +89,7 @@ pub fn uav_rewards(scenario: &dyn Scenario, w: &World) -> Vec<f64> {
     let parent_risk: f64 = w
         .disturbances
         .iter()
+        .filter(|d| d.active())
         .map(|d| risk(norm(sub(d.position(), parent)), rc.y_max))
         .sum();
     let mut group_reward: Vec<Option<f64>> = vec![None; w.subswarms.len() + 1];

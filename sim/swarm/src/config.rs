@@ -177,6 +177,14 @@ impl SimConfig {
         check("disturbance.r_p", d.r_p, d.r_p > 0.0, "> 0")?;
         check("disturbance.speed", d.speed, d.speed >= 0.0, ">= 0")?;
         check("disturbance.r_hit", d.r_hit, d.r_hit >= 0.0, ">= 0")?;
+        if let Some(s) = d.neutralise_after_s {
+            check(
+                "disturbance.neutralise_after_s",
+                s,
+                s > 0.0,
+                "> 0 (or left out: never)",
+            )?;
+        }
         check(
             "disturbance.fw_v_min",
             d.fw_v_min,

@@ -20,6 +20,10 @@ pub struct Disturbance {
     /// Whether a sub-swarm was ever assigned to it.
     pub ever_assigned: bool,
     pub target: V3,
+    /// How long it has been held within R_c of a sub-swarm's centroid, in a row (s).
+    pub held_s: f64,
+    /// When it was neutralised (`disturbance.neutralise_after_s`): from then on it is out of the fight.
+    pub neutralised_at: Option<f64>,
     /// For the decision metrics only (the swarm never reads them): when it first came within R_c of the parent
     /// centroid, and when, from then on, a confirmed track first stood for it.
     pub rc_entered_at: Option<f64>,
@@ -29,6 +33,11 @@ pub struct Disturbance {
 impl Disturbance {
     pub fn position(&self) -> V3 {
         self.state.position()
+    }
+
+    /// Still in the fight (not neutralised): it flies, jams, is seen and sensed.
+    pub fn active(&self) -> bool {
+        self.neutralised_at.is_none()
     }
 }
 

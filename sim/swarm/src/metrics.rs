@@ -249,6 +249,7 @@ impl StepMetrics {
             min_disturbance_parent_distance: w
                 .disturbances
                 .iter()
+                .filter(|d| d.active())
                 .map(|d| norm(sub(d.position(), stats[0].centroid)))
                 .fold(f64::INFINITY, f64::min),
             mean_parent_sinr: w.mean_parent_sinr(),
@@ -257,6 +258,7 @@ impl StepMetrics {
             parent_risk: w
                 .disturbances
                 .iter()
+                .filter(|d| d.active())
                 .map(|d| {
                     crate::scenario::risk(
                         norm(sub(d.position(), stats[0].centroid)),

@@ -351,7 +351,7 @@ pub fn top_view_rgb(w: &crate::World, width: u32, height: u32) -> Vec<u8> {
                 group_colour(u.group).filled(),
             ));
         }
-        for d in &w.disturbances {
+        for d in w.disturbances.iter().filter(|d| d.active()) {
             let _ = root.draw(&Circle::new(px(d.position()), r + 1, BLACK.filled()));
             let _ = root.draw(&Circle::new(px(d.position()), r, RED.filled()));
         }

@@ -41,7 +41,7 @@ fn record(w: &World, out: &mut Vec<TrajectoryRow>) {
             v: u.s.velocity(),
         });
     }
-    for d in &w.disturbances {
+    for d in w.disturbances.iter().filter(|d| d.active()) {
         out.push(TrajectoryRow {
             t: w.t,
             kind: "disturbance",

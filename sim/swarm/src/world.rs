@@ -157,6 +157,8 @@ impl World {
                 min_parent_distance: f64::INFINITY,
                 ever_assigned: false,
                 target: *p,
+                held_s: 0.0,
+                neutralised_at: None,
                 rc_entered_at: None,
                 tracked_at: None,
             })

@@ -39,6 +39,10 @@ pub struct DisturbanceConfig {
     pub fw_n_max: f64,
     /// A UAV closer than this counts as hit (default d0).
     pub r_hit: f64,
+    /// A disturbance held within R_c of a sub-swarm's centroid for this long in a row (s) is neutralised: it is out
+    /// of the fight (it no longer flies, jams, is seen or sensed). None: never, so a lured threat can follow its
+    /// sub-swarm home (§5 as written).
+    pub neutralise_after_s: Option<f64>,
 }
 
 impl Default for DisturbanceConfig {
@@ -54,6 +58,7 @@ impl Default for DisturbanceConfig {
             fw_v_max: 0.8,
             fw_n_max: 1.0,
             r_hit: 0.3,
+            neutralise_after_s: None,
         }
     }
 }

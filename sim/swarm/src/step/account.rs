@@ -1,16 +1,17 @@
 //! Account: the step's bookkeeping after the world moved: control energy, time, UAV–UAV contacts, UAV–site
-//! contacts (swept against the obstacles), disturbance hits, each disturbance's closest approach to the parent,
+//! contacts (swept against the obstacles), disturbance hits, the disturbances a sub-swarm has held long enough to
+//! neutralise (`disturbance.neutralise_after_s`), each disturbance's closest approach to the parent,
 //! the sub-swarms' centroid paths, and for the outputs the disturbances' labels from the threat picture (which
 //! sub-swarm confronts each, when a confirmed track first stood for it after it came within R_c).
 
 use std::collections::BTreeSet;
 
 use crate::controller::{norm, sub};
-use crate::fission::Phase;
+use crate::fission::{Event, Phase};
 use crate::grid::Grid;
 use crate::step::control::Control;
 use crate::step::sense::Sensed;
-use crate::world::World;
+use crate::world::{GroupStats, World};
 
 pub fn account(w: &mut World, sensed: &Sensed, controls: &[Control]) {
     let dt = w.cfg.time.dt_swarm;
@@ -26,7 +27,8 @@ pub fn account(w: &mut World, sensed: &Sensed, controls: &[Control]) {
     w.steps += 1;
     contacts(w, sensed);
     let stats = w.group_stats();
-    for d in w.disturbances.iter_mut() {
+    neutralise(w, &stats);
+    for d in w.disturbances.iter_mut().filter(|d| d.active()) {
         d.min_parent_distance = d
             .min_parent_distance
             .min(norm(sub(d.position(), stats[0].centroid)));
@@ -41,6 +43,42 @@ pub fn account(w: &mut World, sensed: &Sensed, controls: &[Control]) {
     label_disturbances(w, stats[0].centroid);
 }
 
+/// `disturbance.neutralise_after_s`: a disturbance held within R_c of a sub-swarm's centroid (any sub-swarm still
+/// confronting or returning: whichever threat it was sent against) that long in a row is neutralised, logged as a
+/// `neutralised` event of that sub-swarm.
+pub fn neutralise(w: &mut World, stats: &[GroupStats]) {
+    let Some(after) = w.cfg.disturbance.neutralise_after_s else {
+        return;
+    };
+    let (r_c, dt, t) = (w.cfg.swarm.r_c, w.cfg.time.dt_swarm, w.t);
+    for d in w.disturbances.iter_mut().filter(|d| d.active()) {
+        let p = d.position();
+        let holder = w
+            .subswarms
+            .iter()
+            .filter(|s| s.phase != Phase::Done && stats[s.id].count > 0)
+            .map(|s| (norm(sub(stats[s.id].centroid, p)), s))
+            .filter(|&(r, _)| r < r_c)
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, s)| (s.id, s.members.clone()));
+        match holder {
+            Some(_) => d.held_s += dt,
+            None => d.held_s = 0.0,
+        }
+        if let Some((group, members)) = holder.filter(|_| d.held_s + 1e-9 >= after) {
+            d.neutralised_at = Some(t);
+            w.events.push(Event {
+                t,
+                kind: "neutralised",
+                group,
+                members,
+                disturbances: vec![d.id],
+                false_alarm: None,
+            });
+        }
+    }
+}
+
 /// For the outputs only (trajectory colours, the counterpoint and decision metrics; the swarm never reads this):
 /// a disturbance takes the group of the nearest live threat within `R_c / 4` of it, and once it has come within
 /// R_c of the parent centroid, the first time such a threat stands for it is its `tracked_at`.
@@ -49,6 +87,10 @@ pub fn label_disturbances(w: &mut World, c_parent: [f64; 3]) {
     let r_c = w.cfg.swarm.r_c;
     let t = w.t;
     for d in w.disturbances.iter_mut() {
+        if !d.active() {
+            d.group = None;
+            continue;
+        }
         let p = d.position();
         let nearest = w
             .threats
@@ -98,7 +140,7 @@ pub fn contacts(w: &mut World, before: &Sensed) {
     }
     let r_hit = w.cfg.disturbance.r_hit;
     let mut hits = BTreeSet::new();
-    for d in &w.disturbances {
+    for d in w.disturbances.iter().filter(|d| d.active()) {
         grid.within(&d.position(), r_hit, None, &mut near);
         for &i in &near {
             hits.insert((d.id, i));
@@ -132,5 +174,57 @@ mod tests {
         assert_eq!(w.steps, 2);
         assert!((w.t - 2.0 * dt).abs() < 1e-12);
         assert!((w.uavs[0].energy - 2.0 * 9.0 * dt).abs() < 1e-12);
+    }
+
+    /// Held within R_c of its sub-swarm for `neutralise_after_s`, a disturbance is neutralised once: an event, and
+    /// from then on it neither moves nor reaches the ground-truth picture; without the setting it never is.
+    #[test]
+    fn a_disturbance_held_by_a_sub_swarm_is_neutralised() {
+        let mut w = world(8, 1);
+        w.cfg.disturbance.neutralise_after_s = Some(3.0);
+        let mut at = None;
+        for _ in 0..30 {
+            w.step();
+            if let Some(t) = w.disturbances[0].neutralised_at {
+                at.get_or_insert(t);
+            }
+        }
+        let at = at.expect("neutralised within 30 s");
+        let fission = w
+            .events
+            .iter()
+            .find(|e| e.kind == "fission")
+            .expect("a fission")
+            .t;
+        assert!(
+            at >= fission + 3.0 - 1e-9,
+            "held 3 s after the fission at {fission}: {at}"
+        );
+        let events: Vec<_> = w
+            .events
+            .iter()
+            .filter(|e| e.kind == "neutralised")
+            .collect();
+        assert_eq!(events.len(), 1);
+        assert_eq!((events[0].t, &events[0].disturbances), (at, &vec![0]));
+        assert!(!w.disturbances[0].active());
+        let p = w.disturbances[0].position();
+        for _ in 0..5 {
+            w.step();
+        }
+        assert_eq!(w.disturbances[0].position(), p, "it no longer flies");
+        assert!(
+            w.threats.iter().all(|t| !t.alive),
+            "nor is it sensed: its track is dropped"
+        );
+
+        let mut w = world(8, 1);
+        for _ in 0..30 {
+            w.step();
+        }
+        assert!(
+            w.disturbances[0].active(),
+            "neutralise_after_s = None: never"
+        );
     }
 }

@@ -41,7 +41,7 @@ pub fn act(w: &mut World, plan: &Plan, controls: &[Control]) {
     let cell = (2.0 * cfg.swarm.d0).max(1e-3);
     let all = Grid::new(w.positions(), (r_p / 2.0).max(cell));
     let mut nn = Vec::new();
-    for d in w.disturbances.iter_mut() {
+    for d in w.disturbances.iter_mut().filter(|d| d.active()) {
         all.knn(&d.position(), 1, r_p, None, &mut nn);
         let nearest = nn.first().map(|&(_, i)| *all.point(i));
         let target = w.dmodel.target(d, nearest, plan.stats[0].centroid);

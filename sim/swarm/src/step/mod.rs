@@ -10,7 +10,7 @@
 //! 4. [`control`]: per UAV, the controller's desired velocity from what it heard and the threats it knows, plus
 //!    the UAV's own action when an outside policy drives it (`World::uav_actions`).
 //! 5. [`act`]: the autopilot integrates the commands; the disturbances home.
-//! 6. [`account`]: time, energy, contacts and collisions, closest approaches, sub-swarm paths.
+//! 6. [`account`]: time, energy, contacts and collisions, neutralisations, closest approaches, sub-swarm paths.
 
 pub mod account;
 pub mod act;

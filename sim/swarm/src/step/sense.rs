@@ -32,6 +32,7 @@ pub fn sense(w: &mut World) -> Sensed {
             let scan: Vec<Measurement> = w
                 .disturbances
                 .iter()
+                .filter(|d| d.active())
                 .map(|d| Measurement {
                     position: d.position(),
                     sigma,
@@ -47,7 +48,12 @@ pub fn sense(w: &mut World) -> Sensed {
         t: w.t,
         positions: w.uavs.iter().map(|u| u.s.position()).collect(),
         velocities: w.uavs.iter().map(|u| u.s.velocity()).collect(),
-        jammers: w.disturbances.iter().map(|d| d.position()).collect(),
+        jammers: w
+            .disturbances
+            .iter()
+            .filter(|d| d.active())
+            .map(|d| d.position())
+            .collect(),
     }
 }
 
@@ -78,6 +84,7 @@ pub fn perceive(w: &mut World) {
     let disturbances: Vec<Body> = w
         .disturbances
         .iter()
+        .filter(|d| d.active())
         .map(|d| Body {
             position: d.position(),
             heading: d.state.psi,
@@ -86,7 +93,7 @@ pub fn perceive(w: &mut World) {
         .collect();
     let positions: Vec<V3> = uavs.iter().map(|b| b.position).collect();
     let velocities: Vec<V3> = w.uavs.iter().map(|u| u.s.velocity()).collect();
-    let jammers: Vec<V3> = w.disturbances.iter().map(|d| d.position()).collect();
+    let jammers: Vec<V3> = disturbances.iter().map(|b| b.position).collect();
     let mut rng = crate::rng::stream(w.cfg.seed, 3, w.steps as usize);
     let links = broadcast_links(&w.cfg, w.obstacles.as_ref(), &positions, &jammers, &mut rng);
     let news = w.news.get_or_insert_with(|| News::new(positions.len()));
@@ -160,7 +167,7 @@ pub fn log_tracks(w: &mut World) {
     let gt = w
         .disturbances
         .iter()
-        .filter(|d| near(d.position()))
+        .filter(|d| d.active() && near(d.position()))
         .map(|d| (d.id, d.position()))
         .collect();
     let tracks = w
