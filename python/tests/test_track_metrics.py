@@ -132,10 +132,11 @@ def test_equals_trackeval_on_a_run(swarmtwin_bin, tmp_path):
     metrics = json.loads((run / "metrics.json").read_text())
     assert_equal_scores(metrics["tracking"], ref)
     assert metrics["hota"] == pytest.approx(ref["hota"], abs=1e-9)
-    # Ground truth is a perfect detector through the same tracker: its picture is the truth (detection and CLEAR
-    # perfect; AssA below 1 only because the three disturbances home on one UAV and fly into each other, where no
-    # matching can tell them apart).
-    assert ref["deta"] > 0.99 and ref["mota"] > 0.99 and ref["id_switches"] == 0, ref
+    # Ground truth is a perfect detector through the same tracker: every disturbance found, no ID switch, and the
+    # only false positives are the neutralised disturbances' tracks coasting `max_coast_s` (3 s) after they left the
+    # fight (`disturbance.neutralise_after_s`): 3 ticks for each of the 3.
+    assert ref["false_negatives"] == 0 and ref["id_switches"] == 0, ref
+    assert ref["false_positives"] <= 9 and ref["deta"] > 0.9 and ref["mota"] > 0.9, ref
 
 
 def test_bad_sequences_are_refused(swarmtwin_bin, tmp_path):
