@@ -75,6 +75,11 @@ fn out_of_range_names_field_and_range() {
     );
     let e = err("base = \"fission_fusion\"\n[swarm]\nneighbour_memory_s = -1\n");
     assert!(e.contains("swarm.neighbour_memory_s"), "{e}");
+    let e = err("base = \"fission_fusion\"\n[disturbance]\nneutralise_after_s = 0\n");
+    assert!(
+        e.contains("disturbance.neutralise_after_s") && e.contains("> 0"),
+        "{e}"
+    );
 }
 
 #[test]

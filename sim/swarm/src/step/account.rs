@@ -60,18 +60,18 @@ pub fn neutralise(w: &mut World, stats: &[GroupStats]) {
             .map(|s| (norm(sub(stats[s.id].centroid, p)), s))
             .filter(|&(r, _)| r < r_c)
             .min_by(|a, b| a.0.total_cmp(&b.0))
-            .map(|(_, s)| (s.id, s.members.clone()));
+            .map(|(_, s)| s);
         match holder {
             Some(_) => d.held_s += dt,
             None => d.held_s = 0.0,
         }
-        if let Some((group, members)) = holder.filter(|_| d.held_s + 1e-9 >= after) {
+        if let Some(s) = holder.filter(|_| d.held_s + 1e-9 >= after) {
             d.neutralised_at = Some(t);
             w.events.push(Event {
                 t,
                 kind: "neutralised",
-                group,
-                members,
+                group: s.id,
+                members: s.members.clone(),
                 disturbances: vec![d.id],
                 false_alarm: None,
             });
