@@ -15,7 +15,7 @@ SB3_VENV := .venv-sb3
 PEER_OUT ?= out/sb3_peer
 COSYS_VENV := .venv-cosys
 
-.PHONY: docs reference policy sb3-peer setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim clients clean runtime-dir
+.PHONY: docs reference policy detector sb3-peer setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim clients clean runtime-dir
 
 setup: apt venv build package
 
@@ -81,26 +81,52 @@ $(POLICY)/policy.json: | build
 	$(BIN) train-policy fission_fusion -o $(POLICY) --steps 400000
 policy: $(POLICY)/policy.json
 
-# The whole job, then the main one: `run` (site, splats, mesh, fly-through, a swarm run), then `validate` on the same
-# site (ground-truth vs camera perception, clear and fog, the realistic channel, and the ground-truth run again with
-# the trained policy) -> $(DEMO_OUT)/report.html. validate exits 1 when an acceptance check fails: the demo shows
-# that verdict (report.html opens with it) and still succeeds; bad input (exit 2) fails it.
+# The learned detector (`train-detector`) for the demo site: a dataset of its frames with aircraft placed in view
+# (clear, fog and dusk in turn), trained on, then scored on frames of other seeds it never saw ->
+# $(DETECTOR)/model.onnx and $(DETECTOR)/eval-held_out/det_eval.json. Needs the demo site (`make demo` builds it).
+# The datasets are rendered once; a detector already in $(DETECTOR) is resumed up to DETECTOR_STEPS (so `make
+# detector` after `make demo` extends the demo's quick one), and one already there is only re-exported and scored.
+DETECTOR ?= out/detector
+DETECTOR_DATA ?= out/detector_data
+DETECTOR_STEPS ?= 1000
+# `make demo` trains this many when it finds no detector (about 3 minutes here), to stay within its time.
+DEMO_DETECTOR_STEPS ?= 400
+detector: runtime-dir | build
+	$(BIN) dataset $(DEMO_OUT)/site -o $(DETECTOR_DATA)/train --frames 2000 --seed 100 --conditions clear,fog,dusk
+	$(BIN) dataset $(DEMO_OUT)/site -o $(DETECTOR_DATA)/held_out --frames 300 --seed 1 --conditions clear,fog,dusk
+	$(BIN) train-detector $(DETECTOR_DATA)/train -o $(DETECTOR) --steps $(DETECTOR_STEPS) \
+	  $$(test -f $(DETECTOR)/state.json && echo --resume)
+	$(BIN) eval-detector $(DETECTOR) $(DETECTOR_DATA)/held_out
+
+# The whole job, then the main one: `run` (site, splats, mesh, fly-through, a swarm run), then the learned detector
+# for that site (`make detector` with DEMO_DETECTOR_STEPS when there is none yet), then `validate` on the same site
+# (ground-truth vs camera perception, clear and fog, with the three detectors, the realistic channel, and the
+# ground-truth run again with the trained policy) -> $(DEMO_OUT)/report.html. validate exits 1 when an acceptance
+# check fails: the demo shows that verdict (report.html opens with it) and still succeeds; bad input (exit 2) fails it.
 demo: setup runtime-dir policy
 	@start=$$(date +%s); \
 	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT) && \
+	site=$$(date +%s) && \
+	{ test -f $(DETECTOR)/model.onnx || $(MAKE) --no-print-directory detector DETECTOR_STEPS=$(DEMO_DETECTOR_STEPS); } && \
+	det=$$(date +%s) && \
 	{ $(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
-	  --policy $(POLICY) --negative-control --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1; } && \
-	echo "make demo: the site and its validation took $$(( $$(date +%s) - start )) s (after the build and the policy)"
+	  --detectors $(VALIDATE_DETECTORS) --policy $(POLICY) --negative-control --junit $(DEMO_OUT)/junit.xml \
+	  || test $$? -eq 1; } && \
+	end=$$(date +%s) && \
+	echo "make demo: $$(( end - start )) s after the build and the policy: the site $$(( site - start )) s, the detector $$(( det - site )) s, the validation $$(( end - det )) s"
 
 # The main job with sensor-in-the-loop: the demo's site (reused when `make demo` built it), then the swarm with
 # ground-truth perception, camera perception (clear and fog) and the realistic channel -> $(DEMO_OUT)/report.html.
 # The cameras at the scenario's own size and rate (256x144, 2 Hz: with the paper's 1 s swarm step one tick per
 # step), rendered by the native CPU renderer where there is no GPU (`--renderer auto`). Smaller or sparser, e.g.
-# VALIDATE_CAMERA="--camera-size 128x72 --perception-hz 0.25", for a quick look.
+# VALIDATE_CAMERA="--camera-size 128x72 --perception-hz 0.25" VALIDATE_DETECTORS=change,egomotion, for a quick
+# look (the learned detector runs at the size it was trained for only).
 VALIDATE_CAMERA ?=
+VALIDATE_DETECTORS ?= change,egomotion,onnx:$(DETECTOR)/model.onnx
 validate: setup runtime-dir policy
+	test -f $(DETECTOR)/model.onnx || $(MAKE) --no-print-directory detector DETECTOR_STEPS=$(DEMO_DETECTOR_STEPS)
 	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
-	  --policy $(POLICY) --negative-control --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
+	  --detectors $(VALIDATE_DETECTORS) --policy $(POLICY) --negative-control --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
 
 # The peer learner (not part of `make test`: CPU torch is large): Stable-Baselines3 PPO with its defaults on
 # swarmtwin/Confrontation-v0 through the package's wheel, beside `train-policy` at its defaults and at the return

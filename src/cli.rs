@@ -3,8 +3,8 @@
 //! ([`crate::reference`]).
 
 use crate::{
-    bench, dataset, eval_tracks, fit_channel, mesh, ppo, reconstruct, render, run, serve, simulate,
-    sweep, train, validate,
+    bench, dataset, detector, eval_tracks, fit_channel, mesh, ppo, reconstruct, render, run, serve,
+    simulate, sweep, train, validate,
 };
 use clap::{Parser, Subcommand};
 
@@ -42,6 +42,12 @@ pub enum Command {
     /// Labelled frames of a site for training a detector: aircraft placed in view, COCO JSON + YOLO labels, RGB and
     /// depth PNGs -> OUT/annotations.json, data.yaml, dataset.json.
     Dataset(dataset::Args),
+    /// Train the learned aircraft detector on datasets of a site's labelled frames -> DET_DIR/model.onnx (for
+    /// `--detectors onnx:DET_DIR/model.onnx`), det.json.
+    TrainDetector(detector::TrainArgs),
+    /// Score a trained detector on a dataset it never saw: COCO mAP@0.5 and mAP@[.5:.95], by box area and by
+    /// distance -> det_eval.json, detections.json, pr.png.
+    EvalDetector(detector::EvalArgs),
     /// Sweeps on Ray: a grid (or random sample) over scenario and config values times seeds -> OUT/results.parquet,
     /// OUT/summary.{csv,png}; an interrupted sweep resumes.
     Sweep(sweep::Args),

@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod cli;
 pub mod dataset;
+pub mod detector;
 pub mod eval_tracks;
 pub mod fit_channel;
 pub mod mesh;

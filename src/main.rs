@@ -4,8 +4,8 @@
 
 use swarmtwin::cli::{Cli, Command};
 use swarmtwin::{
-    bench, dataset, eval_tracks, fit_channel, mesh, ppo, reconstruct, render, run, serve, simulate,
-    sweep, train, validate,
+    bench, dataset, detector, eval_tracks, fit_channel, mesh, ppo, reconstruct, render, run, serve,
+    simulate, sweep, train, validate,
 };
 
 use anyhow::Result;
@@ -39,6 +39,8 @@ fn main() {
             r => r.map(|_| ()),
         },
         Command::Dataset(a) => dataset::run(a).map(|_| ()),
+        Command::TrainDetector(a) => detector::train(a).map(|_| ()),
+        Command::EvalDetector(a) => detector::eval(a).map(|_| ()),
         Command::Sweep(a) => match sweep::run(a) {
             Ok(0) => Ok(()),
             Ok(code) => std::process::exit(code),

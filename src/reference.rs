@@ -52,6 +52,12 @@ pub fn config_roots() -> Vec<ConfigRoot> {
                       `dataset.toml` in the output.",
             schema: schema::<perception::dataset::DatasetOptions>(),
         },
+        ConfigRoot {
+            title: "Detector training (`train-detector --config FILE.toml`)",
+            used_by: "`swarmtwin train-detector DATASET -o DET_DIR --config FILE.toml` (flags win); the resolved \
+                      config is `det.toml` in the detector folder and `config` in `det.json`.",
+            schema: schema::<detnet::TrainConfig>(),
+        },
     ]
 }
 

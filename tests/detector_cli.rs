@@ -6,24 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{run_err, run_ok, swarmtwin};
-
-fn write_site(dir: &Path) {
-    std::fs::create_dir_all(dir).unwrap();
-    gaussians::write_ply(
-        &dir.join("splats.ply"),
-        &perception::synthetic::ground(80.0, 1.5, 1),
-        &["synthetic test site"],
-    )
-    .unwrap();
-    std::fs::write(
-        dir.join("collision.ply"),
-        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n\
-         element face 2\nproperty list uchar int vertex_indices\nend_header\n\
-         -200 -200 0\n200 -200 0\n200 200 0\n-200 200 0\n3 0 1 2\n3 0 2 3\n",
-    )
-    .unwrap();
-}
+use common::{run_err, run_ok, swarmtwin, write_site};
 
 fn status(cmd: &mut std::process::Command) -> (i32, String) {
     let out = cmd.output().expect("run swarmtwin");

@@ -7,7 +7,8 @@
 //! Dependencies point one way: `env` <- `pendulum`, `confront`; `tanh` <- `nets` <- `adam` <- `ppo` -> `checkpoint`;
 //! `policy` reads checkpoints; `eval` runs scenarios with a policy; `vec_env` batches `confront` environments.
 
-pub mod adam;
+/// Adam lives in the `optim` crate, shared with the detector's training.
+pub use optim as adam;
 pub mod bench;
 pub mod checkpoint;
 pub mod confront;

@@ -360,12 +360,14 @@ impl SimConfig {
             em.occlusion_tolerance > 0.0 && em.occlusion_tolerance < 1.0,
             "0 < tolerance < 1",
         )?;
-        check(
-            "perception.detection.onnx.confidence",
-            ox.confidence as f64,
-            (0.0..1.0).contains(&ox.confidence),
-            "0 <= confidence < 1",
-        )?;
+        if let Some(c) = ox.confidence {
+            check(
+                "perception.detection.onnx.confidence",
+                c as f64,
+                (0.0..1.0).contains(&c),
+                "0 <= confidence < 1",
+            )?;
+        }
         check(
             "perception.detection.onnx.iou",
             ox.iou as f64,

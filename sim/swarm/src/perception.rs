@@ -224,12 +224,19 @@ pub struct OnnxConfig {
     pub letterbox: bool,
     /// The model's output layout: `auto` tells YOLOv8 (`[N, 4 + classes, boxes]`) and YOLOv5 (`[N, boxes, 5 + classes]`) apart.
     pub layout: OnnxLayout,
-    /// Boxes scoring below this are dropped (class score, times objectness for YOLOv5).
-    pub confidence: f32,
+    /// Boxes scoring below this are dropped (class score, times objectness for YOLOv5). Unset: the model's own
+    /// operating point where it records one (`swarmtwin.confidence` in its ONNX metadata, as `train-detector`
+    /// writes), else 0.25.
+    pub confidence: Option<f32>,
     /// Non-maximum suppression: a box overlapping a better one by more than this IoU is dropped.
     pub iou: f32,
     /// The class indices that are aircraft (empty: every class).
     pub classes: Vec<usize>,
+}
+
+impl OnnxConfig {
+    /// The threshold for a model that records no operating point of its own.
+    pub const DEFAULT_CONFIDENCE: f32 = 0.25;
 }
 
 impl Default for OnnxConfig {
@@ -241,7 +248,7 @@ impl Default for OnnxConfig {
             std: [1.0; 3],
             letterbox: true,
             layout: OnnxLayout::Auto,
-            confidence: 0.25,
+            confidence: None,
             iou: 0.45,
             classes: Vec::new(),
         }

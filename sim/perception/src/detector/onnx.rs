@@ -13,6 +13,14 @@ use tract_onnx::tract_hir::infer::Factoid as _;
 use super::boxes::{PixelBox, blobs_of_boxes, nms};
 use super::{Blob, Detector, DetectorError, FrameInput};
 
+/// The model property holding the frame size (`WxH`) a model was trained for: its ONNX metadata entry
+/// `swarmtwin.frame_size`.
+pub const FRAME_SIZE_PROPERTY: &str = "onnx.metadata_props.swarmtwin.frame_size";
+
+/// The model property holding the score threshold a model was tuned to fly with: ONNX metadata
+/// `swarmtwin.confidence`.
+pub const CONFIDENCE_PROPERTY: &str = "onnx.metadata_props.swarmtwin.confidence";
+
 /// The most boxes one frame keeps after NMS.
 pub const MAX_BOXES: usize = 300;
 
@@ -43,6 +51,8 @@ pub struct OnnxDetector {
     /// The model's own batch size when it fixes one.
     fixed_batch: Option<usize>,
     output: OutputLayout,
+    /// The score threshold in force: the config's, else the model's own, else the default.
+    confidence: f32,
     plans: BTreeMap<usize, Plan>,
 }
 
@@ -75,6 +85,46 @@ impl OnnxDetector {
         let model = tract_onnx::onnx()
             .model_for_path(path)
             .map_err(|e| err(format!("does not load as ONNX: {e:#}")))?;
+        let property = |key: &str| -> Option<String> {
+            model.properties.get(key).and_then(|t| {
+                t.to_plain_array_view::<String>()
+                    .ok()?
+                    .iter()
+                    .next()
+                    .cloned()
+            })
+        };
+        let own_confidence = match property(CONFIDENCE_PROPERTY) {
+            None => None,
+            Some(text) => match text.parse::<f32>() {
+                Ok(c) if (0.0..1.0).contains(&c) => Some(c),
+                _ => {
+                    return Err(err(format!(
+                        "its metadata swarmtwin.confidence = {text:?} is not a score in 0..1: re-export it, or set \
+                         perception.detection.onnx.confidence"
+                    )));
+                }
+            },
+        };
+        let confidence = cfg
+            .confidence
+            .or(own_confidence)
+            .unwrap_or(OnnxConfig::DEFAULT_CONFIDENCE);
+        // A model that records the frame size it was trained for (`swarmtwin train-detector` does) runs on that
+        // size only: letterboxed into it, its tiny boxes would be other sizes than it learned.
+        if let (Some(t), Some((fw, fh))) = (model.properties.get(FRAME_SIZE_PROPERTY), frame)
+            && let Some(trained) = t
+                .to_plain_array_view::<String>()
+                .ok()
+                .and_then(|v| v.iter().next().cloned())
+            && trained != format!("{fw}x{fh}")
+        {
+            return Err(err(format!(
+                "was trained for {trained} frames but the cameras are {fw}x{fh}: fly it with --camera-size \
+                 {trained}, or train one at {fw}x{fh} (`swarmtwin dataset SITE -o DATA --size {fw}x{fh}`, then \
+                 `swarmtwin train-detector DATA -o DIR`)"
+            )));
+        }
         if model.inputs.len() != 1 {
             return Err(err(format!(
                 "has {} inputs; expected one image input [N, 3, H, W] or [N, H, W, 3]",
@@ -143,6 +193,7 @@ impl OnnxDetector {
             size: (w, h),
             fixed_batch: dims[0],
             output: layout.unwrap_or(OutputLayout::YoloV8),
+            confidence,
             plans: BTreeMap::new(),
         };
         // One blank batch through the model: the output's shape decides (or checks) the layout now, not mid-run.
@@ -328,7 +379,7 @@ impl OnnxDetector {
                 .max_by(|a, b| a.1.total_cmp(&b.1));
             let Some((class, score)) = best else { continue };
             let score = score * objectness;
-            if score.is_nan() || score < self.cfg.confidence {
+            if score.is_nan() || score < self.confidence {
                 continue;
             }
             let (cx, cy, w, h) = (at(n, 0), at(n, 1), at(n, 2), at(n, 3));
@@ -372,6 +423,13 @@ impl OnnxDetector {
             }
         }
         Ok(all)
+    }
+}
+
+impl OnnxDetector {
+    /// The score threshold in force (the config's, else the model's own operating point, else 0.25).
+    pub fn confidence(&self) -> f32 {
+        self.confidence
     }
 }
 

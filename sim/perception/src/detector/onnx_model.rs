@@ -14,11 +14,14 @@ const INT64: i32 = pb::tensor_proto::DataType::Int64 as i32;
 #[derive(Default)]
 pub struct Builder {
     graph: pb::GraphProto,
+    /// The model's `metadata_props` (key, value).
+    metadata: Vec<(String, String)>,
 }
 
 pub enum Attr {
     Int(i64),
     Ints(Vec<i64>),
+    Str(&'static str),
 }
 
 fn value_info(name: &str, shape: &[i64]) -> pb::ValueInfoProto {
@@ -108,6 +111,12 @@ impl Builder {
                     ints,
                     ..Default::default()
                 },
+                Attr::Str(text) => pb::AttributeProto {
+                    name: name.into(),
+                    r#type: AttributeType::String as i32,
+                    s: text.as_bytes().to_vec(),
+                    ..Default::default()
+                },
             })
             .collect();
         let n = self.graph.node.len();
@@ -122,6 +131,12 @@ impl Builder {
         self
     }
 
+    /// A `metadata_props` entry of the model.
+    pub fn metadata(&mut self, key: &str, value: &str) -> &mut Self {
+        self.metadata.push((key.into(), value.into()));
+        self
+    }
+
     /// The model's bytes (an `.onnx` file).
     pub fn encode(&self) -> Vec<u8> {
         pb::ModelProto {
@@ -131,6 +146,14 @@ impl Builder {
                 version: 13,
             }],
             producer_name: "swarmtwin".into(),
+            metadata_props: self
+                .metadata
+                .iter()
+                .map(|(key, value)| pb::StringStringEntryProto {
+                    key: key.clone(),
+                    value: value.clone(),
+                })
+                .collect(),
             graph: Some(pb::GraphProto {
                 name: "swarmtwin".into(),
                 ..self.graph.clone()

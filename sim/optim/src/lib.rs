@@ -7,8 +7,6 @@
 use candle_core::backprop::GradStore;
 use candle_core::{Tensor, Var};
 
-use crate::error::PolicyError;
-
 pub struct Adam {
     pub vars: Vec<Var>,
     /// First and second moments per parameter, flattened.
@@ -22,7 +20,7 @@ pub struct Adam {
 }
 
 impl Adam {
-    pub fn new(vars: Vec<Var>, lr: f64, eps: f64) -> Result<Self, PolicyError> {
+    pub fn new(vars: Vec<Var>, lr: f64, eps: f64) -> candle_core::Result<Self> {
         let m: Vec<Vec<f32>> = vars.iter().map(|v| vec![0.0; v.elem_count()]).collect();
         Ok(Self {
             v: m.clone(),
@@ -38,7 +36,7 @@ impl Adam {
 
     /// One Adam step; gradients are first scaled so their global L2 norm is at most `max_norm`. Returns the
     /// norm before clipping. A parameter without a gradient is left as it is.
-    pub fn step(&mut self, grads: &GradStore, max_norm: f64) -> Result<f64, PolicyError> {
+    pub fn step(&mut self, grads: &GradStore, max_norm: f64) -> candle_core::Result<f64> {
         let mut gs: Vec<Option<Vec<f32>>> = Vec::with_capacity(self.vars.len());
         let mut sq = 0.0f64;
         for var in &self.vars {

@@ -1,0 +1,273 @@
+//! The network: a small CenterNet-style single-stage detector for the UAV camera's own size (one class,
+//! aircraft). Input `[N, 3, H, W]`, RGB in 0..1 (the frame as camera perception hands it to a detector); `H` and
+//! `W` multiples of 8. Three 3x3 stride-2 convolutions take it to stride 8 for context; a lateral 1x1 and a
+//! nearest-neighbour upsample bring that back to stride 4, where the heads sit: a heatmap logit per cell (the
+//! chance that an aircraft's box centre falls in it), the centre's offset in the cell (in cells) and the box's
+//! log width and height (in pixels).
+//!
+//! Why stride 4 and not YOLO's 8-32: at 256x144 most aircraft boxes are a few pixels (a quadrotor seen edge-on at
+//! 30 m is about 3 x 1 px). A stride-4 cell still has its own centre for two aircraft 4 px apart, and the stride-2
+//! stem sees every pixel at full resolution. The receptive field at the heads is about 60 px: enough to see a
+//! near fixed-wing whole and a sky-or-ground background around a far one.
+//!
+//! [`decode`] turns the heads into the YOLOv8 output layout (`[N, 5, cells]`: centre x, centre y, width, height in
+//! input pixels, then the score). The score is kept only at a heatmap peak (its 3x3 max), CenterNet's NMS, so
+//! each aircraft gives one box. [`crate::export`] writes the same graph as ONNX.
+
+use candle_core::{DType, Module, Result, Tensor};
+use candle_nn::{Conv2d, Conv2dConfig, Init, VarBuilder};
+use serde::{Deserialize, Serialize};
+
+/// The heads' stride: input pixels per heatmap cell.
+pub const STRIDE: usize = 4;
+/// Sizes must be multiples of this (three stride-2 stages).
+pub const SIZE_MULTIPLE: u32 = 8;
+/// The input normalisation inside the network: `(rgb − PIXEL_MEAN) / PIXEL_STD`.
+pub const PIXEL_MEAN: f32 = 0.45;
+pub const PIXEL_STD: f32 = 0.25;
+/// The heatmap bias at initialisation: sigmoid(−2.19) = 0.1, CenterNet's prior, so that the many empty cells do
+/// not swamp the first steps.
+const HEAT_PRIOR_BIAS: f64 = -2.19;
+
+/// The network's widths (channels per stage).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct NetConfig {
+    /// Channels at stride 2 (the stem).
+    pub stem: usize,
+    /// Channels at stride 4, where the heads are.
+    pub fine: usize,
+    /// Channels at stride 8 (context).
+    pub coarse: usize,
+}
+
+impl Default for NetConfig {
+    fn default() -> Self {
+        Self {
+            stem: 16,
+            fine: 24,
+            coarse: 32,
+        }
+    }
+}
+
+/// One convolution of the network: its name (the weights' key prefix), shape and stride.
+#[derive(Debug, Clone, Copy)]
+pub struct Layer {
+    pub name: &'static str,
+    pub cin: usize,
+    pub cout: usize,
+    pub kernel: usize,
+    pub stride: usize,
+}
+
+impl Layer {
+    pub fn padding(&self) -> usize {
+        self.kernel / 2
+    }
+}
+
+impl NetConfig {
+    /// The layers in order; [`Net::forward`] and the ONNX export wire them the same way.
+    pub fn layers(&self) -> [Layer; 10] {
+        let l = |name, cin, cout, kernel, stride| Layer {
+            name,
+            cin,
+            cout,
+            kernel,
+            stride,
+        };
+        let (s, f, c) = (self.stem, self.fine, self.coarse);
+        [
+            l("stem", 3, s, 3, 2),
+            l("down4", s, f, 3, 2),
+            l("fine", f, f, 3, 1),
+            l("down8", f, c, 3, 2),
+            l("coarse", c, c, 3, 1),
+            l("lateral", c, f, 1, 1),
+            l("merge", f, f, 3, 1),
+            l("heat", f, 1, 1, 1),
+            l("offset", f, 2, 1, 1),
+            l("size", f, 2, 1, 1),
+        ]
+    }
+
+    pub fn check(&self) -> Result<()> {
+        if self.stem == 0 || self.fine == 0 || self.coarse == 0 {
+            candle_core::bail!("net: every width (stem, fine, coarse) must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// The heads' raw outputs at stride 4: `heat` `[N, 1, h, w]` (logits), `offset` `[N, 2, h, w]` (cells),
+/// `size` `[N, 2, h, w]` (log pixels).
+pub struct Head {
+    pub heat: Tensor,
+    pub offset: Tensor,
+    pub size: Tensor,
+}
+
+pub struct Net {
+    pub config: NetConfig,
+    convs: Vec<Conv2d>,
+}
+
+impl Net {
+    /// The network's variables under `vb` (`<layer>.weight`, `<layer>.bias`), freshly initialised when `vb` is
+    /// backed by a new `VarMap`.
+    pub fn new(config: NetConfig, vb: VarBuilder) -> Result<Self> {
+        config.check()?;
+        let convs = config
+            .layers()
+            .iter()
+            .map(|l| {
+                let vb = vb.pp(l.name);
+                let fan_in = (l.cin * l.kernel * l.kernel) as f64;
+                let weight = vb.get_with_hints(
+                    (l.cout, l.cin, l.kernel, l.kernel),
+                    "weight",
+                    Init::Randn {
+                        mean: 0.0,
+                        stdev: (2.0 / fan_in).sqrt(),
+                    },
+                )?;
+                let bias_init = if l.name == "heat" {
+                    HEAT_PRIOR_BIAS
+                } else {
+                    0.0
+                };
+                let bias = vb.get_with_hints(l.cout, "bias", Init::Const(bias_init))?;
+                Ok(Conv2d::new(
+                    weight,
+                    Some(bias),
+                    Conv2dConfig {
+                        padding: l.padding(),
+                        stride: l.stride,
+                        dilation: 1,
+                        groups: 1,
+                        cudnn_fwd_algo: None,
+                    },
+                ))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Self { config, convs })
+    }
+
+    /// The heads for a batch `x` `[N, 3, H, W]` of RGB in 0..1.
+    pub fn forward(&self, x: &Tensor) -> Result<Head> {
+        let (_, c, h, w) = x.dims4()?;
+        let m = SIZE_MULTIPLE as usize;
+        if c != 3 || !h.is_multiple_of(m) || !w.is_multiple_of(m) {
+            candle_core::bail!(
+                "net input [N, {c}, {h}, {w}]: expected 3 channels and sides multiple of {m}"
+            );
+        }
+        let [
+            stem,
+            down4,
+            fine,
+            down8,
+            coarse,
+            lateral,
+            merge,
+            heat,
+            offset,
+            size,
+        ] = std::array::from_fn(|i| &self.convs[i]);
+        let x = x.affine(1.0 / PIXEL_STD as f64, -(PIXEL_MEAN / PIXEL_STD) as f64)?;
+        let s2 = stem.forward(&x)?.relu()?;
+        let s4 = down4.forward(&s2)?.relu()?;
+        let f4 = fine.forward(&s4)?.relu()?;
+        let s8 = down8.forward(&f4)?.relu()?;
+        let c8 = coarse.forward(&s8)?.relu()?;
+        let l8 = lateral.forward(&c8)?;
+        let (_, _, h4, w4) = f4.dims4()?;
+        let merged = (f4 + l8.upsample_nearest2d(h4, w4)?)?.relu()?;
+        let m4 = merge.forward(&merged)?.relu()?;
+        Ok(Head {
+            heat: heat.forward(&m4)?,
+            offset: offset.forward(&m4)?,
+            size: size.forward(&m4)?,
+        })
+    }
+}
+
+/// The cell grid `[1, 2, h, w]`: each cell's column and row index.
+pub fn grid(h: usize, w: usize) -> Vec<f32> {
+    let mut g = vec![0.0f32; 2 * h * w];
+    for y in 0..h {
+        for x in 0..w {
+            g[y * w + x] = x as f32;
+            g[h * w + y * w + x] = y as f32;
+        }
+    }
+    g
+}
+
+/// The heads in the YOLOv8 layout `[N, 5, h * w]`: box centre `(cell + offset) * STRIDE`, size `exp(size)`
+/// (input pixels), score `sigmoid(heat)` at the cells that are their 3x3 neighbourhood's maximum, 0 elsewhere.
+pub fn decode(head: &Head) -> Result<Tensor> {
+    let (n, _, h, w) = head.heat.dims4()?;
+    let dev = head.heat.device();
+    // Edge replication leaves each window's maximum as with −inf padding (ONNX MaxPool's).
+    let padded = head.heat.pad_with_same(2, 1, 1)?.pad_with_same(3, 1, 1)?;
+    let pooled = padded.max_pool2d_with_stride(3, 1)?;
+    let peak = head.heat.eq(&pooled)?.to_dtype(DType::F32)?;
+    let score = (candle_nn::ops::sigmoid(&head.heat)? * peak)?;
+    let g = Tensor::from_vec(grid(h, w), (1, 2, h, w), dev)?;
+    let centre = (head.offset.broadcast_add(&g)? * STRIDE as f64)?;
+    let size = head.size.exp()?;
+    Tensor::cat(&[&centre, &size, &score], 1)?.reshape((n, 5, h * w))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Device;
+    use candle_nn::VarMap;
+
+    #[test]
+    fn heads_are_at_stride_4_and_decode_keeps_only_peaks() {
+        let vm = VarMap::new();
+        let vb = VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
+        let net = Net::new(NetConfig::default(), vb).unwrap();
+        let x = Tensor::rand(0f32, 1f32, (2, 3, 72, 128), &Device::Cpu).unwrap();
+        let head = net.forward(&x).unwrap();
+        assert_eq!(head.heat.dims4().unwrap(), (2, 1, 18, 32));
+        assert_eq!(head.offset.dims4().unwrap(), (2, 2, 18, 32));
+        let out = decode(&head).unwrap();
+        assert_eq!(out.dims3().unwrap(), (2, 5, 18 * 32));
+        let v = out.to_vec3::<f32>().unwrap();
+        let heat = head.heat.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        for (b, frame) in v.iter().enumerate() {
+            for (cell, &score) in frame[4].iter().enumerate() {
+                let (y, x) = (cell / 32, cell % 32);
+                let at = |yy: usize, xx: usize| heat[b * 18 * 32 + yy * 32 + xx];
+                let here = at(y, x);
+                let mut best = f32::NEG_INFINITY;
+                for dy in -1i32..=1 {
+                    for dx in -1i32..=1 {
+                        let (yy, xx) = (y as i32 + dy, x as i32 + dx);
+                        if (0..18).contains(&yy) && (0..32).contains(&xx) {
+                            best = best.max(at(yy as usize, xx as usize));
+                        }
+                    }
+                }
+                let expect = if here == best {
+                    1.0 / (1.0 + (-here).exp())
+                } else {
+                    0.0
+                };
+                assert!((score - expect).abs() < 1e-6);
+            }
+        }
+        // The first cell's centre is its offset (cells) times the stride.
+        let off = head.offset.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert!((v[0][0][0] - off[0] * 4.0).abs() < 1e-5);
+        assert!(
+            net.forward(&Tensor::zeros((1, 3, 70, 128), DType::F32, &Device::Cpu).unwrap())
+                .is_err()
+        );
+    }
+}

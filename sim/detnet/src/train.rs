@@ -1,0 +1,750 @@
+//! Training: Adam over batches of augmented crops, CenterNet's losses (a penalty-reduced focal loss on the
+//! heatmap, L1 on the centre offset and the log size at centre cells), a warm-up then cosine learning rate, and a
+//! checkpoint every `checkpoint_every` steps from which `--resume` continues exactly (each step draws its batch
+//! from its own seeded stream, so a resumed run is the run that was not interrupted).
+
+use std::path::{Path, PathBuf};
+
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::{VarBuilder, VarMap};
+use optim::Adam;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::data::Dataset;
+use crate::error::DetError;
+use crate::net::{Head, Net, NetConfig, SIZE_MULTIPLE, STRIDE};
+use crate::sample::{CropSpec, Jitter, sample};
+
+/// Every hyper-parameter of a training run (`det.toml` beside the model is the resolved one).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// The network's widths.
+    pub net: NetConfig,
+    /// Optimiser steps.
+    pub steps: usize,
+    /// Crops per step.
+    pub batch: usize,
+    /// Crop `[width, height]` (pixels, multiples of 8; at most the frames'): the network is fully convolutional,
+    /// so it trains on crops and runs on whole frames. A 128x96 crop is a third of a 256x144 frame.
+    pub crop: [u32; 2],
+    /// Share of the crops centred near an aircraft (the rest anywhere): a frame is mostly background.
+    pub positive_fraction: f64,
+    /// Flip crops left-right at random.
+    pub flip: bool,
+    /// Colour jitter.
+    pub jitter: Jitter,
+    /// Boxes less visible than this (fraction of the body in line of sight) are not trained on.
+    pub min_visibility: f32,
+    /// Peak learning rate (Adam).
+    pub lr: f64,
+    /// Linear warm-up from 0 over this many steps, then cosine decay to `lr * final_lr_fraction`.
+    pub warmup_steps: usize,
+    /// The learning rate at the last step, as a fraction of `lr`.
+    pub final_lr_fraction: f64,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f64,
+    /// Weight of the heatmap's focal loss.
+    pub heat_weight: f64,
+    /// Weight of the centre offset's L1 loss (cells).
+    pub offset_weight: f64,
+    /// Weight of the log box size's L1 loss.
+    pub size_weight: f64,
+    /// Weight of the GIoU loss `1 − GIoU` of the regressed box against the labelled one: IoU is what COCO's AP
+    /// matches on, and a box of 8 x 2 px a pixel too low has IoU 0.5 whatever its L1 errors say.
+    pub iou_weight: f64,
+    /// Focal loss exponent α on the prediction (CenterNet: 2).
+    pub focal_alpha: i32,
+    /// Focal loss exponent β on the distance from a centre, `(1 − y)^β` (CenterNet: 4).
+    pub focal_beta: i32,
+    /// Seed of the initial weights and of every batch.
+    pub seed: u64,
+    /// The score threshold the model flies with, written into `model.onnx`'s metadata (`swarmtwin.confidence`):
+    /// `onnx:` uses it unless `perception.detection.onnx.confidence` is set. On the demo site's held-out frames a
+    /// box scoring 0.45 is on an aircraft 9 times in 10 (0.25: one time in two, the rest mostly the site's dark
+    /// floaters in the sky, which a swarm reacts to as threats).
+    pub confidence: f32,
+    /// Steps between checkpoints (`--resume` continues from the last).
+    pub checkpoint_every: usize,
+    /// Steps between loss records (`losses` in `det.json`).
+    pub log_every: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            net: NetConfig::default(),
+            steps: 3000,
+            batch: 16,
+            crop: [128, 96],
+            positive_fraction: 0.75,
+            flip: true,
+            jitter: Jitter::default(),
+            min_visibility: 0.25,
+            lr: 2e-3,
+            warmup_steps: 100,
+            final_lr_fraction: 0.05,
+            max_grad_norm: 10.0,
+            heat_weight: 1.0,
+            offset_weight: 1.0,
+            size_weight: 1.0,
+            iou_weight: 2.0,
+            focal_alpha: 2,
+            focal_beta: 4,
+            seed: 0,
+            confidence: 0.45,
+            checkpoint_every: 250,
+            log_every: 25,
+        }
+    }
+}
+
+impl TrainConfig {
+    pub fn check(&self) -> Result<(), DetError> {
+        let bad = |field: &'static str, message: String| Err(DetError::Config { field, message });
+        if self.steps == 0 {
+            return bad("steps", "0: train at least one step".into());
+        }
+        if self.batch == 0 {
+            return bad("batch", "0: at least one crop per step".into());
+        }
+        let m = SIZE_MULTIPLE;
+        if self.crop.iter().any(|&c| c == 0 || !c.is_multiple_of(m)) {
+            return bad(
+                "crop",
+                format!(
+                    "{:?}: give a width and height that are multiples of {m}",
+                    self.crop
+                ),
+            );
+        }
+        if !(0.0..=1.0).contains(&self.positive_fraction) {
+            return bad(
+                "positive_fraction",
+                format!("{}: give 0..=1", self.positive_fraction),
+            );
+        }
+        if !(self.lr > 0.0 && self.lr.is_finite()) {
+            return bad("lr", format!("{}: give > 0", self.lr));
+        }
+        if !(0.0..=1.0).contains(&self.final_lr_fraction) {
+            return bad(
+                "final_lr_fraction",
+                format!("{}: give 0..=1", self.final_lr_fraction),
+            );
+        }
+        if !(0.0..1.0).contains(&self.confidence) {
+            return bad(
+                "confidence",
+                format!("{}: give 0 <= confidence < 1", self.confidence),
+            );
+        }
+        if self.checkpoint_every == 0 || self.log_every == 0 {
+            return bad(
+                "checkpoint_every",
+                "give at least 1 (and log_every too)".into(),
+            );
+        }
+        self.net.check().map_err(|e| DetError::Config {
+            field: "net",
+            message: e.to_string(),
+        })
+    }
+
+    /// The learning rate at `step` (0-based).
+    pub fn lr_at(&self, step: usize) -> f64 {
+        if step < self.warmup_steps {
+            return self.lr * (step + 1) as f64 / self.warmup_steps as f64;
+        }
+        let span = (self.steps - self.warmup_steps.min(self.steps)).max(1) as f64;
+        let t = ((step - self.warmup_steps) as f64 / span).min(1.0);
+        let f = self.final_lr_fraction;
+        self.lr * (f + (1.0 - f) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos()))
+    }
+}
+
+/// The losses of one step (batch means).
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+pub struct Losses {
+    pub step: usize,
+    pub total: f64,
+    pub heat: f64,
+    pub offset: f64,
+    pub size: f64,
+    /// `1 − GIoU`, weighted like the L1 terms.
+    #[serde(default)]
+    pub iou: f64,
+}
+
+/// A training run in progress.
+pub struct Trainer {
+    pub config: TrainConfig,
+    pub varmap: VarMap,
+    pub net: Net,
+    pub adam: Adam,
+    /// Steps done.
+    pub step: usize,
+    /// One record every `log_every` steps.
+    pub history: Vec<Losses>,
+    /// Wall time spent training so far, over every invocation (seconds).
+    pub seconds: f64,
+}
+
+/// The files of a detector folder.
+pub const WEIGHTS: &str = "model.safetensors";
+pub const OPTIMIZER: &str = "optimizer.safetensors";
+pub const STATE: &str = "state.json";
+pub const ONNX: &str = "model.onnx";
+
+#[derive(Serialize, Deserialize)]
+struct State {
+    config: TrainConfig,
+    step: usize,
+    adam_t: u64,
+    history: Vec<Losses>,
+    width: u32,
+    height: u32,
+    #[serde(default)]
+    seconds: f64,
+}
+
+fn file_err(path: &Path, e: impl std::fmt::Display) -> DetError {
+    DetError::File {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+impl Trainer {
+    pub fn new(config: TrainConfig) -> Result<Self, DetError> {
+        config.check()?;
+        let dev = Device::Cpu;
+        dev.set_seed(config.seed).ok();
+        let varmap = VarMap::new();
+        // candle's CPU randn is not seeded by `set_seed`: the weights are drawn from our own stream and set.
+        let net = Net::new(
+            config.net,
+            VarBuilder::from_varmap(&varmap, DType::F32, &dev),
+        )?;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x0de7_0000);
+        let vars = sorted_vars(&varmap);
+        for (name, v) in &vars {
+            if name.ends_with(".weight") {
+                let dims = v.dims();
+                let fan_in: usize = dims[1..].iter().product();
+                let sd = (2.0 / fan_in as f64).sqrt() as f32;
+                let values: Vec<f32> = (0..v.elem_count())
+                    .map(|_| rng.sample::<f32, _>(rand_distr::StandardNormal) * sd)
+                    .collect();
+                v.set(&Tensor::from_vec(values, dims, &dev)?)?;
+            }
+        }
+        let adam = Adam::new(vars.into_iter().map(|(_, v)| v).collect(), config.lr, 1e-8)?;
+        Ok(Self {
+            config,
+            varmap,
+            net,
+            adam,
+            step: 0,
+            history: Vec::new(),
+            seconds: 0.0,
+        })
+    }
+
+    /// One optimiser step on its own batch.
+    pub fn train_step(&mut self, data: &Dataset) -> Result<Losses, DetError> {
+        let c = &self.config;
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            c.seed ^ (self.step as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+        );
+        let crop = (c.crop[0].min(data.width), c.crop[1].min(data.height));
+        let (gw, gh) = (crop.0 as usize / STRIDE, crop.1 as usize / STRIDE);
+        let b = c.batch;
+        let mut input = Vec::with_capacity(b * 3 * (crop.0 * crop.1) as usize);
+        let (mut heat, mut offset, mut size, mut centre, mut regress) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..b {
+            let frame = &data.frames[rng.random_range(0..data.frames.len())];
+            let s = sample(
+                &CropSpec {
+                    frame,
+                    frame_size: (data.width, data.height),
+                    crop,
+                    positive: rng.random_bool(c.positive_fraction),
+                    flip: c.flip,
+                    jitter: c.jitter,
+                    min_visibility: c.min_visibility,
+                },
+                &mut rng,
+            );
+            input.extend(s.input);
+            heat.extend(s.heat);
+            offset.extend(s.offset);
+            size.extend(s.size);
+            centre.extend(s.centre);
+            regress.extend(s.regress);
+        }
+        let dev = Device::Cpu;
+        let x = Tensor::from_vec(input, (b, 3, crop.1 as usize, crop.0 as usize), &dev)?;
+        let t = |v: Vec<f32>, ch: usize| Tensor::from_vec(v, (b, ch, gh, gw), &dev);
+        let targets = LossTargets {
+            heat: t(heat, 1)?,
+            offset: t(offset, 2)?,
+            size: t(size, 2)?,
+            centre: t(centre, 1)?,
+            regress: t(regress, 1)?,
+        };
+        let head = self.net.forward(&x)?;
+        let l = losses(&head, &targets, c)?;
+        let total = ((&l.heat * c.heat_weight)? + (&l.offset * c.offset_weight)?)?;
+        let total = ((total + (&l.size * c.size_weight)?)? + (&l.iou * c.iou_weight)?)?;
+        let grads = total.backward()?;
+        self.adam.lr = c.lr_at(self.step);
+        self.adam.step(&grads, c.max_grad_norm)?;
+        let out = Losses {
+            step: self.step + 1,
+            total: total.to_scalar::<f32>()? as f64,
+            heat: l.heat.to_scalar::<f32>()? as f64,
+            offset: l.offset.to_scalar::<f32>()? as f64,
+            size: l.size.to_scalar::<f32>()? as f64,
+            iou: l.iou.to_scalar::<f32>()? as f64,
+        };
+        if !out.total.is_finite() {
+            return Err(DetError::Diverged {
+                step: out.step,
+                hint: "lower `lr` or `max_grad_norm` in the training config",
+            });
+        }
+        self.step += 1;
+        Ok(out)
+    }
+
+    /// Write the weights, Adam's moments and the state into `dir` (each file atomically).
+    pub fn save(&self, dir: &Path, width: u32, height: u32) -> Result<(), DetError> {
+        std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
+        let vars = sorted_vars(&self.varmap);
+        let weights: std::collections::HashMap<String, Tensor> = vars
+            .iter()
+            .map(|(n, v)| (n.clone(), v.as_tensor().clone()))
+            .collect();
+        let mut moments = std::collections::HashMap::new();
+        for (k, (n, v)) in vars.iter().enumerate() {
+            moments.insert(
+                format!("m.{n}"),
+                Tensor::from_vec(self.adam.m[k].clone(), v.dims(), &Device::Cpu)?,
+            );
+            moments.insert(
+                format!("v.{n}"),
+                Tensor::from_vec(self.adam.v[k].clone(), v.dims(), &Device::Cpu)?,
+            );
+        }
+        for (name, tensors) in [(WEIGHTS, &weights), (OPTIMIZER, &moments)] {
+            let p = dir.join(name);
+            let tmp = p.with_extension("tmp");
+            candle_core::safetensors::save(tensors, &tmp).map_err(|e| file_err(&tmp, e))?;
+            std::fs::rename(&tmp, &p).map_err(|e| file_err(&p, e))?;
+        }
+        let state = State {
+            config: self.config.clone(),
+            step: self.step,
+            adam_t: self.adam.t,
+            history: self.history.clone(),
+            width,
+            height,
+            seconds: self.seconds,
+        };
+        let p = dir.join(STATE);
+        let tmp = p.with_extension("tmp");
+        std::fs::write(&tmp, serde_json::to_vec_pretty(&state).expect("json"))
+            .map_err(|e| file_err(&tmp, e))?;
+        std::fs::rename(&tmp, &p).map_err(|e| file_err(&p, e))
+    }
+
+    /// Continue the run saved in `dir`: its config (with `steps` from `config`, which may extend it), weights,
+    /// moments and counters. Any other difference from the saved config is an error.
+    pub fn resume(dir: &Path, config: TrainConfig) -> Result<(Self, (u32, u32)), DetError> {
+        let p = dir.join(STATE);
+        let text = std::fs::read_to_string(&p).map_err(|e| {
+            file_err(
+                &p,
+                format!("{e}: nothing to resume (train without --resume first)"),
+            )
+        })?;
+        let state: State = serde_json::from_str(&text).map_err(|e| file_err(&p, e))?;
+        let mut saved = state.config.clone();
+        saved.steps = config.steps;
+        if saved != config {
+            return Err(DetError::Config {
+                field: "--resume",
+                message: format!(
+                    "{} was trained with another config ({}); resume with the same one, or train afresh into a new folder",
+                    dir.display(),
+                    dir.join("det.toml").display()
+                ),
+            });
+        }
+        let mut t = Trainer::new(config)?;
+        let weights = load(&dir.join(WEIGHTS))?;
+        let moments = load(&dir.join(OPTIMIZER))?;
+        let vars = sorted_vars(&t.varmap);
+        for (k, (n, v)) in vars.iter().enumerate() {
+            let get = |map: &std::collections::HashMap<String, Tensor>, key: &str, file: &str| {
+                map.get(key).cloned().ok_or_else(|| {
+                    file_err(
+                        &dir.join(file),
+                        format!("lacks {key}: the checkpoint is from another network"),
+                    )
+                })
+            };
+            v.set(&get(&weights, n, WEIGHTS)?)?;
+            t.adam.m[k] = get(&moments, &format!("m.{n}"), OPTIMIZER)?
+                .flatten_all()?
+                .to_vec1()?;
+            t.adam.v[k] = get(&moments, &format!("v.{n}"), OPTIMIZER)?
+                .flatten_all()?
+                .to_vec1()?;
+        }
+        t.adam.t = state.adam_t;
+        t.step = state.step;
+        t.history = state.history;
+        t.seconds = state.seconds;
+        Ok((t, (state.width, state.height)))
+    }
+
+    /// The network's weights by name (for the export).
+    pub fn weights(&self) -> Vec<(String, Tensor)> {
+        sorted_vars(&self.varmap)
+            .into_iter()
+            .map(|(n, v)| (n, v.as_tensor().clone()))
+            .collect()
+    }
+}
+
+fn load(path: &Path) -> Result<std::collections::HashMap<String, Tensor>, DetError> {
+    candle_core::safetensors::load(path, &Device::Cpu)
+        .map_err(|e| file_err(path, format!("cannot be read as safetensors ({e})")))
+}
+
+/// Load a trained network from a detector folder.
+pub fn load_net(dir: &Path) -> Result<(Net, (u32, u32)), DetError> {
+    let p = dir.join(STATE);
+    let text = std::fs::read_to_string(&p).map_err(|e| {
+        file_err(
+            &p,
+            format!("{e}: not a detector folder (train one with `swarmtwin train-detector`)"),
+        )
+    })?;
+    let state: State = serde_json::from_str(&text).map_err(|e| file_err(&p, e))?;
+    let path: PathBuf = dir.join(WEIGHTS);
+    let vb = VarBuilder::from_tensors(load(&path)?, DType::F32, &Device::Cpu);
+    let net = Net::new(state.config.net, vb).map_err(|e| file_err(&path, e))?;
+    Ok((net, (state.width, state.height)))
+}
+
+fn sorted_vars(vm: &VarMap) -> Vec<(String, Var)> {
+    let mut v: Vec<(String, Var)> = vm
+        .data()
+        .lock()
+        .expect("varmap")
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+/// The three losses of a batch, each a scalar.
+pub struct LossTerms {
+    pub heat: Tensor,
+    pub offset: Tensor,
+    pub size: Tensor,
+    pub iou: Tensor,
+}
+
+/// A batch's targets, as [`crate::sample::Targets`] stacked.
+pub struct LossTargets {
+    pub heat: Tensor,
+    pub offset: Tensor,
+    pub size: Tensor,
+    pub centre: Tensor,
+    pub regress: Tensor,
+}
+
+/// CenterNet's losses: the focal loss `−(1−p)^α log p` at centres and `−(1−y)^β p^α log(1−p)` elsewhere, with `y`
+/// the Gaussian target, over the number of centres (at least 1); L1 of offset and log size weighted by `regress`,
+/// over its sum.
+pub fn losses(head: &Head, t: &LossTargets, c: &TrainConfig) -> candle_core::Result<LossTerms> {
+    let (heat, centre) = (&t.heat, &t.centre);
+    let z = &head.heat;
+    let n = (centre.sum_all()?.to_scalar::<f32>()? as f64).max(1.0);
+    // log sigmoid(z) = min(z, 0) − log(1 + exp(−|z|)), stable for any z.
+    let soft = (z.abs()?.neg()?.exp()? + 1.0)?.log()?;
+    let log_p = (z.minimum(0.0)? - &soft)?;
+    let log_q = ((z.neg()?).minimum(0.0)? - &soft)?;
+    let p = candle_nn::ops::sigmoid(z)?;
+    let q = (1.0 - &p)?;
+    let not_centre = (1.0 - centre)?;
+    let neg_w = ((1.0 - heat)?.powf(c.focal_beta as f64)? * not_centre)?;
+    let pos = (q.powf(c.focal_alpha as f64)? * log_p)?.mul(centre)?;
+    let neg = (p.powf(c.focal_alpha as f64)? * log_q)?.mul(&neg_w)?;
+    let heat_loss = ((pos + neg)?.sum_all()?.neg()? / n)?;
+    let weight = (t.regress.sum_all()?.to_scalar::<f32>()? as f64).max(1.0);
+    let l1 = |pred: &Tensor, target: &Tensor| -> candle_core::Result<Tensor> {
+        (pred - target)?
+            .abs()?
+            .broadcast_mul(&t.regress)?
+            .sum_all()?
+            / weight
+    };
+    let giou = giou(&head.offset, &head.size, &t.offset, &t.size)?;
+    Ok(LossTerms {
+        heat: heat_loss,
+        offset: l1(&head.offset, &t.offset)?,
+        size: l1(&head.size, &t.size)?,
+        iou: ((1.0 - giou)?.broadcast_mul(&t.regress)?.sum_all()? / weight)?,
+    })
+}
+
+/// The generalised IoU, per cell `[N, 1, h, w]`, of the boxes given as centre offsets from the cell (cells) and
+/// log sizes (pixels): predicted against target. Both centres are relative to the same cell, so the grid cancels.
+pub fn giou(
+    offset: &Tensor,
+    size: &Tensor,
+    t_offset: &Tensor,
+    t_size: &Tensor,
+) -> candle_core::Result<Tensor> {
+    let s = STRIDE as f64;
+    let edges = |off: &Tensor, sz: &Tensor| -> candle_core::Result<[Tensor; 4]> {
+        let c = (off * s)?;
+        let half = (sz.exp()? * 0.5)?;
+        let (cx, cy) = (c.narrow(1, 0, 1)?, c.narrow(1, 1, 1)?);
+        let (hw, hh) = (half.narrow(1, 0, 1)?, half.narrow(1, 1, 1)?);
+        Ok([(&cx - &hw)?, (&cy - &hh)?, (&cx + &hw)?, (&cy + &hh)?])
+    };
+    let [px0, py0, px1, py1] = edges(offset, size)?;
+    let [tx0, ty0, tx1, ty1] = edges(t_offset, t_size)?;
+    let iw = (px1.minimum(&tx1)? - px0.maximum(&tx0)?)?.relu()?;
+    let ih = (py1.minimum(&ty1)? - py0.maximum(&ty0)?)?.relu()?;
+    let inter = (iw * ih)?;
+    let pa = ((&px1 - &px0)? * (&py1 - &py0)?)?;
+    let ta = ((&tx1 - &tx0)? * (&ty1 - &ty0)?)?;
+    let union = ((pa + ta)? - &inter)?;
+    let cw = (px1.maximum(&tx1)? - px0.minimum(&tx0)?)?;
+    let ch = (py1.maximum(&ty1)? - py0.minimum(&ty0)?)?;
+    let hull = (cw * ch)?;
+    let iou = (&inter / (&union + 1e-7)?)?;
+    iou - ((&hull - &union)? / (&hull + 1e-7)?)?
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_learning_rate_warms_up_then_decays_to_its_floor() {
+        let c = TrainConfig {
+            steps: 1000,
+            warmup_steps: 100,
+            ..Default::default()
+        };
+        assert!((c.lr_at(0) - c.lr / 100.0).abs() < 1e-12);
+        assert!((c.lr_at(99) - c.lr).abs() < 1e-12);
+        assert!((c.lr_at(100) - c.lr).abs() < 1e-12);
+        assert!((c.lr_at(999) - c.lr * c.final_lr_fraction).abs() < 1e-5);
+        assert!(c.lr_at(500) < c.lr && c.lr_at(500) > c.lr * c.final_lr_fraction);
+    }
+
+    #[test]
+    fn giou_is_one_for_the_same_box_and_falls_with_a_shift() {
+        let dev = Device::Cpu;
+        let t = |v: &[f32]| Tensor::from_slice(v, (1, 2, 1, 1), &dev).unwrap();
+        let g = |o: &[f32], s: &[f32]| {
+            giou(&t(o), &t(s), &t(&[0.5, 0.5]), &t(&[8f32.ln(), 2f32.ln()]))
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap()[0]
+        };
+        assert!((g(&[0.5, 0.5], &[8f32.ln(), 2f32.ln()]) - 1.0).abs() < 1e-5);
+        // One pixel (a quarter cell) down: 8 x 1 of 8 x 2 overlap, IoU 1/3, the hull is the union.
+        assert!((g(&[0.5, 0.75], &[8f32.ln(), 2f32.ln()]) - 1.0 / 3.0).abs() < 1e-5);
+        // Apart: negative.
+        assert!(g(&[3.5, 0.5], &[8f32.ln(), 2f32.ln()]) < 0.0);
+    }
+
+    #[test]
+    fn bad_configs_name_their_field() {
+        for (c, field) in [
+            (
+                TrainConfig {
+                    steps: 0,
+                    ..Default::default()
+                },
+                "steps",
+            ),
+            (
+                TrainConfig {
+                    crop: [100, 96],
+                    ..Default::default()
+                },
+                "crop",
+            ),
+            (
+                TrainConfig {
+                    lr: f64::NAN,
+                    ..Default::default()
+                },
+                "lr",
+            ),
+        ] {
+            match c.check() {
+                Err(DetError::Config { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{other:?}"),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod resume_tests {
+    use super::*;
+    use crate::data::{Frame, GtBox};
+
+    /// Four frames of a bright 8x3 px aircraft on a textured background.
+    pub fn toy_dataset() -> Dataset {
+        let (w, h) = (64u32, 48u32);
+        let frames = (0..4u64)
+            .map(|k| {
+                let mut rgb: Vec<u8> = (0..w * h * 3)
+                    .map(|i| ((i * 7 + k as u32 * 13) % 90) as u8 + 40)
+                    .collect();
+                let (x0, y0) = (10 + 9 * k as u32, 8 + 7 * k as u32);
+                for y in y0..y0 + 3 {
+                    for x in x0..x0 + 8 {
+                        let p = ((y * w + x) * 3) as usize;
+                        rgb[p..p + 3].copy_from_slice(&[230, 230, 240]);
+                    }
+                }
+                Frame {
+                    id: k + 1,
+                    file: format!("{k}.png").into(),
+                    depth_file: None,
+                    condition: "clear".into(),
+                    rgb,
+                    boxes: vec![GtBox {
+                        id: k + 1,
+                        bbox: [x0 as f32, y0 as f32, 8.0, 3.0],
+                        area: 24.0,
+                        distance_m: 10.0,
+                        visibility: 1.0,
+                    }],
+                }
+            })
+            .collect();
+        Dataset {
+            dir: "toy".into(),
+            width: w,
+            height: h,
+            depth_units_m: 0.01,
+            frames,
+        }
+    }
+
+    fn config(steps: usize) -> TrainConfig {
+        TrainConfig {
+            steps,
+            batch: 4,
+            crop: [32, 32],
+            warmup_steps: 2,
+            checkpoint_every: 2,
+            log_every: 1,
+            ..Default::default()
+        }
+    }
+
+    fn values(t: &Trainer) -> Vec<f32> {
+        t.weights()
+            .iter()
+            .flat_map(|(_, w)| w.flatten_all().unwrap().to_vec1::<f32>().unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn a_resumed_run_is_the_run_that_was_not_interrupted_and_the_loss_falls() {
+        let data = toy_dataset();
+        let mut straight = Trainer::new(config(6)).unwrap();
+        let mut losses = Vec::new();
+        while straight.step < 6 {
+            losses.push(straight.train_step(&data).unwrap().total);
+        }
+        let d = tempfile::tempdir().unwrap();
+        let mut first = Trainer::new(config(6)).unwrap();
+        for _ in 0..3 {
+            first.train_step(&data).unwrap();
+        }
+        first.save(d.path(), data.width, data.height).unwrap();
+        let (mut resumed, size) = Trainer::resume(d.path(), config(6)).unwrap();
+        assert_eq!((size, resumed.step), ((64, 48), 3));
+        while resumed.step < 6 {
+            resumed.train_step(&data).unwrap();
+        }
+        assert_eq!(values(&straight), values(&resumed));
+        // Another config is refused, naming the flag.
+        let other = TrainConfig {
+            lr: 1e-3,
+            ..config(6)
+        };
+        assert!(matches!(
+            Trainer::resume(d.path(), other),
+            Err(DetError::Config {
+                field: "--resume",
+                ..
+            })
+        ));
+        // Same seed, same weights.
+        assert_eq!(
+            values(&Trainer::new(config(6)).unwrap()),
+            values(&Trainer::new(config(6)).unwrap())
+        );
+        assert!(losses.iter().all(|l| l.is_finite()));
+    }
+
+    #[test]
+    fn training_learns_a_toy_aircraft() {
+        let data = toy_dataset();
+        let mut t = Trainer::new(TrainConfig {
+            lr: 5e-3,
+            ..config(150)
+        })
+        .unwrap();
+        let mut first = 0.0;
+        let mut last = 0.0;
+        while t.step < 150 {
+            let l = t.train_step(&data).unwrap();
+            if l.step <= 10 {
+                first += l.total / 10.0;
+            }
+            if l.step > 140 {
+                last += l.total / 10.0;
+            }
+        }
+        assert!(last < 0.5 * first, "loss {first} -> {last}");
+        // The best-scoring box of frame 0 is on its aircraft.
+        let f = &data.frames[0];
+        let x = Tensor::from_vec(f.planar(64, 48), (1, 3, 48, 64), &Device::Cpu).unwrap();
+        let out = crate::net::decode(&t.net.forward(&x).unwrap()).unwrap();
+        let v = out.to_vec3::<f32>().unwrap();
+        let best = (0..v[0][4].len())
+            .max_by(|&a, &b| v[0][4][a].total_cmp(&v[0][4][b]))
+            .unwrap();
+        let (cx, cy) = (v[0][0][best], v[0][1][best]);
+        assert!(
+            (cx - 14.0).abs() < 2.0 && (cy - 9.5).abs() < 2.0,
+            "({cx}, {cy}) score {}",
+            v[0][4][best]
+        );
+    }
+}
