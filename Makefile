@@ -84,13 +84,16 @@ policy: $(POLICY)/policy.json
 # The learned detector (`train-detector`) for the demo site: a dataset of its frames with aircraft placed in view
 # (clear, fog and dusk in turn), trained on, then scored on frames of other seeds it never saw ->
 # $(DETECTOR)/model.onnx and $(DETECTOR)/eval-held_out/det_eval.json. Needs the demo site (`make demo` builds it).
-# The datasets are rendered once; a detector already in $(DETECTOR) is resumed up to DETECTOR_STEPS (so `make
-# detector` after `make demo` extends the demo's quick one), and one already there is only re-exported and scored.
+# The datasets are rendered once; an interrupted training resumes. To train again with other DETECTOR_STEPS, remove
+# $(DETECTOR) first (extending a finished run restarts its learning-rate schedule, which scored worse: benchmarks.md).
 DETECTOR ?= out/detector
 DETECTOR_DATA ?= out/detector_data
 DETECTOR_STEPS ?= 1000
-# `make demo` trains this many when it finds no detector (about 3 minutes here), to stay within its time.
+# `make demo` flies $(DETECTOR)'s model when there is one, else trains a quick one of DEMO_DETECTOR_STEPS (about 3
+# minutes here) into DEMO_DETECTOR, to stay within its time.
+DEMO_DETECTOR ?= $(DEMO_OUT)/detector
 DEMO_DETECTOR_STEPS ?= 400
+LEARNED_MODEL = $(if $(wildcard $(DETECTOR)/model.onnx),$(DETECTOR)/model.onnx,$(DEMO_DETECTOR)/model.onnx)
 detector: runtime-dir | build
 	$(BIN) dataset $(DEMO_OUT)/site -o $(DETECTOR_DATA)/train --frames 2000 --seed 100 --conditions clear,fog,dusk
 	$(BIN) dataset $(DEMO_OUT)/site -o $(DETECTOR_DATA)/held_out --frames 300 --seed 1 --conditions clear,fog,dusk
@@ -99,7 +102,7 @@ detector: runtime-dir | build
 	$(BIN) eval-detector $(DETECTOR) $(DETECTOR_DATA)/held_out
 
 # The whole job, then the main one: `run` (site, splats, mesh, fly-through, a swarm run), then the learned detector
-# for that site (`make detector` with DEMO_DETECTOR_STEPS when there is none yet), then `validate` on the same site
+# for that site (`make detector`'s, or a quick one of DEMO_DETECTOR_STEPS when there is none), then `validate` on the same site
 # (ground-truth vs camera perception, clear and fog, with the three detectors, the realistic channel, and the
 # ground-truth run again with the trained policy) -> $(DEMO_OUT)/report.html. validate exits 1 when an acceptance
 # check fails: the demo shows that verdict (report.html opens with it) and still succeeds; bad input (exit 2) fails it.
@@ -107,7 +110,8 @@ demo: setup runtime-dir policy
 	@start=$$(date +%s); \
 	$(BIN) run datasets/brighton_beach/images -o $(DEMO_OUT) && \
 	site=$$(date +%s) && \
-	{ test -f $(DETECTOR)/model.onnx || $(MAKE) --no-print-directory detector DETECTOR_STEPS=$(DEMO_DETECTOR_STEPS); } && \
+	{ test -f $(LEARNED_MODEL) || \
+	  $(MAKE) --no-print-directory detector DETECTOR=$(DEMO_DETECTOR) DETECTOR_STEPS=$(DEMO_DETECTOR_STEPS); } && \
 	det=$$(date +%s) && \
 	{ $(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
 	  --detectors $(VALIDATE_DETECTORS) --policy $(POLICY) --negative-control --junit $(DEMO_OUT)/junit.xml \
@@ -122,9 +126,9 @@ demo: setup runtime-dir policy
 # VALIDATE_CAMERA="--camera-size 128x72 --perception-hz 0.25" VALIDATE_DETECTORS=change,egomotion, for a quick
 # look (the learned detector runs at the size it was trained for only).
 VALIDATE_CAMERA ?=
-VALIDATE_DETECTORS ?= change,egomotion,onnx:$(DETECTOR)/model.onnx
+VALIDATE_DETECTORS ?= change,egomotion,onnx:$(LEARNED_MODEL)
 validate: setup runtime-dir policy
-	test -f $(DETECTOR)/model.onnx || $(MAKE) --no-print-directory detector DETECTOR_STEPS=$(DEMO_DETECTOR_STEPS)
+	test -f $(LEARNED_MODEL) || $(MAKE) --no-print-directory detector DETECTOR=$(DEMO_DETECTOR) DETECTOR_STEPS=$(DEMO_DETECTOR_STEPS)
 	$(BIN) validate datasets/brighton_beach/images -o $(DEMO_OUT) --conditions clear,fog $(VALIDATE_CAMERA) \
 	  --detectors $(VALIDATE_DETECTORS) --policy $(POLICY) --negative-control --junit $(DEMO_OUT)/junit.xml || test $$? -eq 1
 
