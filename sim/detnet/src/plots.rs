@@ -35,10 +35,12 @@ pub fn pr_curves(path: &Path, title: &str, bands: &[&BandResult]) -> Result<(), 
         for (i, b) in bands.iter().enumerate() {
             let Some(ap50) = b.ap50 else { continue };
             let colour = Palette99::pick(i).to_rgba();
+            // COCO reads precision 0 past the largest recall reached: the curve ends there instead.
             let points: Vec<(f64, f64)> = recalls
                 .iter()
                 .copied()
                 .zip(b.curve.precision_at_50.iter().copied())
+                .filter(|(r, _)| *r <= b.curve.recall_at_50 + 1e-9)
                 .collect();
             chart
                 .draw_series(LineSeries::new(points, colour.stroke_width(2)))
