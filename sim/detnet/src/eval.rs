@@ -144,16 +144,13 @@ pub fn evaluate(
     confidence: Option<f32>,
     mut progress: impl FnMut(usize),
 ) -> Result<Evaluation, DetError> {
-    let frame = Some((data.width, data.height));
-    let confidence = match confidence {
-        Some(c) => c,
-        None => OnnxDetector::load_for(model, &OnnxConfig::default(), frame)?.confidence(),
-    };
-    let cfg = OnnxConfig {
-        confidence: Some(AP_CONFIDENCE),
-        ..Default::default()
-    };
-    let mut det = OnnxDetector::load_for(model, &cfg, frame)?;
+    let mut det = OnnxDetector::load_for(
+        model,
+        &OnnxConfig::default(),
+        Some((data.width, data.height)),
+    )?;
+    let confidence = confidence.unwrap_or(det.confidence());
+    det.set_confidence(AP_CONFIDENCE);
     // Only its size matters to a box detector.
     let camera = Camera::look_at(
         Vec3::ZERO,
@@ -240,6 +237,11 @@ pub fn score_band(
     detections: &[Detection],
     confidence: f32,
 ) -> BandResult {
+    let mut per_image: std::collections::HashMap<u64, Vec<&Detection>> =
+        std::collections::HashMap::new();
+    for d in detections {
+        per_image.entry(d.image_id).or_default().push(d);
+    }
     let by_image = |min_score: f32| -> Vec<ImageBoxes> {
         data.frames
             .iter()
@@ -252,9 +254,11 @@ pub fn score_band(
                         ignore: !in_band(band, g.area, g.distance_m),
                     })
                     .collect(),
-                found: detections
-                    .iter()
-                    .filter(|d| d.image_id == f.id && d.score >= min_score)
+                found: per_image
+                    .get(&f.id)
+                    .into_iter()
+                    .flatten()
+                    .filter(|d| d.score >= min_score)
                     .map(|d| Found {
                         bbox: d.bbox,
                         score: d.score,

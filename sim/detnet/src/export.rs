@@ -59,24 +59,40 @@ pub fn onnx(
                 input: &str,
                 relu: bool|
      -> Result<String, DetError> {
-        let (wd, wv) = get(&format!("{}.weight", layer.name))?;
-        let (bd, bv) = get(&format!("{}.bias", layer.name))?;
-        let (wn, bn) = (
-            format!("{}.weight", layer.name),
-            format!("{}.bias", layer.name),
-        );
-        let p = layer.padding() as i64;
         let out = format!("{}.conv", layer.name);
-        b.constant(&wn, &wd, wv).constant(&bn, &bd, bv).node(
-            "Conv",
-            &[input, &wn, &bn],
-            &out,
-            vec![
-                ("kernel_shape", Attr::Ints(vec![layer.kernel as i64; 2])),
-                ("strides", Attr::Ints(vec![layer.stride as i64; 2])),
-                ("pads", Attr::Ints(vec![p; 4])),
-            ],
-        );
+        let conv_node = |b: &mut Builder,
+                         prefix: &str,
+                         input: &str,
+                         out: &str,
+                         kernel: usize,
+                         stride: usize,
+                         group: usize|
+         -> Result<(), DetError> {
+            let (wn, bn) = (format!("{prefix}.weight"), format!("{prefix}.bias"));
+            let (wd, wv) = get(&wn)?;
+            let (bd, bv) = get(&bn)?;
+            let pad = (kernel / 2) as i64;
+            b.constant(&wn, &wd, wv).constant(&bn, &bd, bv).node(
+                "Conv",
+                &[input, &wn, &bn],
+                out,
+                vec![
+                    ("kernel_shape", Attr::Ints(vec![kernel as i64; 2])),
+                    ("strides", Attr::Ints(vec![stride as i64; 2])),
+                    ("pads", Attr::Ints(vec![pad; 4])),
+                    ("group", Attr::Int(group as i64)),
+                ],
+            );
+            Ok(())
+        };
+        if layer.separable {
+            let dw = format!("{}.dw", layer.name);
+            let dw_out = format!("{dw}.conv");
+            conv_node(b, &dw, input, &dw_out, layer.kernel, 1, layer.cin)?;
+            conv_node(b, &format!("{}.pw", layer.name), &dw_out, &out, 1, 1, 1)?;
+        } else {
+            conv_node(b, layer.name, input, &out, layer.kernel, layer.stride, 1)?;
+        }
         if relu {
             let r = format!("{}.relu", layer.name);
             b.node("Relu", &[&out], &r, vec![]);
@@ -228,6 +244,18 @@ type Tensor4 = tract_onnx::prelude::Tensor;
 mod tests {
     use super::*;
     use crate::train::{TrainConfig, Trainer};
+
+    #[test]
+    fn a_separable_net_exports_as_grouped_convolutions() {
+        let mut config = TrainConfig::default();
+        config.net.separable = true;
+        let t = Trainer::new(config).unwrap();
+        let (w, h) = (64u32, 48u32);
+        let bytes = onnx(&t.config.net, &t.weights(), (w, h), 0.4).unwrap();
+        let input = Tensor::rand(0f32, 1f32, (2, 3, 48, 64), &candle_core::Device::Cpu).unwrap();
+        let c = check(&bytes, &input, &candle_outputs(&t.net, &input).unwrap()).unwrap();
+        assert!(c.max_rel_diff <= 1e-4 && c.max_score_diff <= 1e-4, "{c:?}");
+    }
 
     #[test]
     fn the_onnx_graph_gives_candles_outputs_under_tract() {

@@ -39,6 +39,10 @@ pub struct NetConfig {
     pub fine: usize,
     /// Channels at stride 8 (context).
     pub coarse: usize,
+    /// The stride-1 3x3 convolutions (`fine`, `coarse`, `merge`) as depthwise 3x3 then pointwise 1x1
+    /// (MobileNet's separable convolution, without a non-linearity between): about an eighth of the
+    /// multiply-adds at these widths, so the heads can be wider for the same frame rate.
+    pub separable: bool,
 }
 
 impl Default for NetConfig {
@@ -47,6 +51,7 @@ impl Default for NetConfig {
             stem: 16,
             fine: 24,
             coarse: 32,
+            separable: false,
         }
     }
 }
@@ -59,23 +64,21 @@ pub struct Layer {
     pub cout: usize,
     pub kernel: usize,
     pub stride: usize,
-}
-
-impl Layer {
-    pub fn padding(&self) -> usize {
-        self.kernel / 2
-    }
+    /// Depthwise `kernel` x `kernel` (`<name>.dw.*`, `cin` groups) then pointwise 1x1 (`<name>.pw.*`).
+    pub separable: bool,
 }
 
 impl NetConfig {
     /// The layers in order; [`Net::forward`] and the ONNX export wire them the same way.
     pub fn layers(&self) -> [Layer; 10] {
+        let sep = self.separable;
         let l = |name, cin, cout, kernel, stride| Layer {
             name,
             cin,
             cout,
             kernel,
             stride,
+            separable: sep && kernel == 3 && stride == 1,
         };
         let (s, f, c) = (self.stem, self.fine, self.coarse);
         [
@@ -110,45 +113,105 @@ pub struct Head {
 
 pub struct Net {
     pub config: NetConfig,
-    convs: Vec<Conv2d>,
+    convs: Vec<Op>,
+}
+
+/// One layer's operation: a full convolution, or a depthwise one followed by a pointwise one.
+enum Op {
+    Full(Conv2d),
+    Separable {
+        /// `[c, 1, k, k]`.
+        dw_weight: Tensor,
+        dw_bias: Tensor,
+        pw: Conv2d,
+    },
+}
+
+impl Op {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        match self {
+            Op::Full(c) => c.forward(x),
+            Op::Separable {
+                dw_weight,
+                dw_bias,
+                pw,
+            } => pw.forward(&depthwise(x, dw_weight, dw_bias)?),
+        }
+    }
+}
+
+/// A stride-1 depthwise convolution with zero padding `k / 2`: `weight` `[c, 1, k, k]`, `bias` `[c]`. As a sum
+/// of `k²` shifted, per-channel scaled copies of `x`, which candle differentiates as fast as any element-wise
+/// op (its grouped `conv2d` runs one convolution per channel).
+pub fn depthwise(x: &Tensor, weight: &Tensor, bias: &Tensor) -> Result<Tensor> {
+    let (_, c, h, w) = x.dims4()?;
+    let k = weight.dim(2)?;
+    let pad = k / 2;
+    let xp = x.pad_with_zeros(2, pad, pad)?.pad_with_zeros(3, pad, pad)?;
+    let taps = weight.reshape((c, k * k))?;
+    let mut out = bias
+        .reshape((1, c, 1, 1))?
+        .broadcast_as(x.shape())?
+        .contiguous()?;
+    for ky in 0..k {
+        for kx in 0..k {
+            let tap = taps.narrow(1, ky * k + kx, 1)?.reshape((1, c, 1, 1))?;
+            let shifted = xp.narrow(2, ky, h)?.narrow(3, kx, w)?;
+            out = (out + shifted.broadcast_mul(&tap)?)?;
+        }
+    }
+    Ok(out)
 }
 
 impl Net {
-    /// The network's variables under `vb` (`<layer>.weight`, `<layer>.bias`), freshly initialised when `vb` is
-    /// backed by a new `VarMap`.
+    /// The network's variables under `vb` (`<layer>.weight`, `<layer>.bias`; `<layer>.dw.*` and `<layer>.pw.*`
+    /// for a separable one). Backed by a new `VarMap` they start with zero weights and the biases' priors:
+    /// [`init_weights`] draws the weights.
     pub fn new(config: NetConfig, vb: VarBuilder) -> Result<Self> {
         config.check()?;
+        // Drawn by [`init_weights`] from a seeded stream (candle's CPU `randn` is not seeded).
+        let conv = |vb: VarBuilder, cin: usize, cout: usize, kernel: usize, stride, bias_init| {
+            let weight =
+                vb.get_with_hints((cout, cin, kernel, kernel), "weight", Init::Const(0.0))?;
+            let bias = vb.get_with_hints(cout, "bias", Init::Const(bias_init))?;
+            Ok::<_, candle_core::Error>(Conv2d::new(
+                weight,
+                Some(bias),
+                Conv2dConfig {
+                    padding: kernel / 2,
+                    stride,
+                    dilation: 1,
+                    groups: 1,
+                    cudnn_fwd_algo: None,
+                },
+            ))
+        };
         let convs = config
             .layers()
             .iter()
             .map(|l| {
                 let vb = vb.pp(l.name);
-                let fan_in = (l.cin * l.kernel * l.kernel) as f64;
-                let weight = vb.get_with_hints(
-                    (l.cout, l.cin, l.kernel, l.kernel),
-                    "weight",
-                    Init::Randn {
-                        mean: 0.0,
-                        stdev: (2.0 / fan_in).sqrt(),
-                    },
-                )?;
                 let bias_init = if l.name == "heat" {
                     HEAT_PRIOR_BIAS
                 } else {
                     0.0
                 };
-                let bias = vb.get_with_hints(l.cout, "bias", Init::Const(bias_init))?;
-                Ok(Conv2d::new(
-                    weight,
-                    Some(bias),
-                    Conv2dConfig {
-                        padding: l.padding(),
-                        stride: l.stride,
-                        dilation: 1,
-                        groups: 1,
-                        cudnn_fwd_algo: None,
-                    },
-                ))
+                if l.separable {
+                    let dw = vb.pp("dw");
+                    Ok(Op::Separable {
+                        dw_weight: dw.get_with_hints(
+                            (l.cin, 1, l.kernel, l.kernel),
+                            "weight",
+                            Init::Const(0.0),
+                        )?,
+                        dw_bias: dw.get_with_hints(l.cin, "bias", Init::Const(0.0))?,
+                        pw: conv(vb.pp("pw"), l.cin, l.cout, 1, 1, bias_init)?,
+                    })
+                } else {
+                    Ok(Op::Full(conv(
+                        vb, l.cin, l.cout, l.kernel, l.stride, bias_init,
+                    )?))
+                }
             })
             .collect::<Result<Vec<_>>>()?;
         Ok(Self { config, convs })
@@ -193,6 +256,24 @@ impl Net {
     }
 }
 
+/// He initialisation (`N(0, 2 / fan_in)`) of every `*.weight` among `vars`, from a stream seeded by `seed`.
+pub fn init_weights(vars: &[(String, candle_core::Var)], seed: u64) -> Result<()> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x0de7_0000);
+    for (name, v) in vars {
+        if name.ends_with(".weight") {
+            let dims = v.dims();
+            let fan_in: usize = dims[1..].iter().product();
+            let sd = (2.0 / fan_in as f64).sqrt() as f32;
+            let values: Vec<f32> = (0..v.elem_count())
+                .map(|_| rng.sample::<f32, _>(rand_distr::StandardNormal) * sd)
+                .collect();
+            v.set(&Tensor::from_vec(values, dims, v.device())?)?;
+        }
+    }
+    Ok(())
+}
+
 /// The cell grid `[1, 2, h, w]`: each cell's column and row index.
 pub fn grid(h: usize, w: usize) -> Vec<f32> {
     let mut g = vec![0.0f32; 2 * h * w];
@@ -228,10 +309,58 @@ mod tests {
     use candle_nn::VarMap;
 
     #[test]
+    fn depthwise_equals_candles_grouped_convolution() {
+        let dev = Device::Cpu;
+        let x = Tensor::randn(0f32, 1f32, (2, 5, 9, 12), &dev).unwrap();
+        let w = Tensor::randn(0f32, 1f32, (5, 1, 3, 3), &dev).unwrap();
+        let b = Tensor::randn(0f32, 1f32, 5, &dev).unwrap();
+        let ours = depthwise(&x, &w, &b).unwrap();
+        let reference = x
+            .conv2d(&w, 1, 1, 1, 5)
+            .unwrap()
+            .broadcast_add(&b.reshape((1, 5, 1, 1)).unwrap())
+            .unwrap();
+        let d = (ours - reference)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .max(0)
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
+        assert!(d < 1e-5, "{d}");
+    }
+
+    #[test]
+    fn a_separable_net_has_the_same_heads() {
+        let vm = VarMap::new();
+        let vb = VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
+        let config = NetConfig {
+            separable: true,
+            ..NetConfig::default()
+        };
+        let net = Net::new(config, vb).unwrap();
+        let names: Vec<String> = vm.data().lock().unwrap().keys().cloned().collect();
+        assert!(names.contains(&"fine.dw.weight".to_string()), "{names:?}");
+        assert!(names.contains(&"merge.pw.bias".to_string()), "{names:?}");
+        assert!(names.contains(&"down4.weight".to_string()), "{names:?}");
+        let x = Tensor::rand(0f32, 1f32, (1, 3, 72, 128), &Device::Cpu).unwrap();
+        assert_eq!(
+            net.forward(&x).unwrap().heat.dims4().unwrap(),
+            (1, 1, 18, 32)
+        );
+    }
+
+    #[test]
     fn heads_are_at_stride_4_and_decode_keeps_only_peaks() {
         let vm = VarMap::new();
         let vb = VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
         let net = Net::new(NetConfig::default(), vb).unwrap();
+        let mut vars: Vec<_> = vm.data().lock().unwrap().clone().into_iter().collect();
+        vars.sort_by(|a, b| a.0.cmp(&b.0));
+        init_weights(&vars, 1).unwrap();
         let x = Tensor::rand(0f32, 1f32, (2, 3, 72, 128), &Device::Cpu).unwrap();
         let head = net.forward(&x).unwrap();
         assert_eq!(head.heat.dims4().unwrap(), (2, 1, 18, 32));

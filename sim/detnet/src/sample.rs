@@ -31,20 +31,10 @@ impl Default for Jitter {
     }
 }
 
-/// One sample's input and targets, planar.
+/// One sample: its input, planar `[3, h, w]` RGB in 0..1, and its targets.
 pub struct Sample {
-    /// `[3, h, w]` RGB in 0..1.
     pub input: Vec<f32>,
-    /// `[1, gh, gw]` heatmap target: a Gaussian per box, 1 at its centre cell.
-    pub heat: Vec<f32>,
-    /// `[2, gh, gw]`: the box centre from the cell's corner (cells), where `regress` > 0.
-    pub offset: Vec<f32>,
-    /// `[2, gh, gw]`: log width and height (pixels), where `regress` > 0.
-    pub size: Vec<f32>,
-    /// `[1, gh, gw]`: 1 at centre cells.
-    pub centre: Vec<f32>,
-    /// `[1, gh, gw]`: the weight of the offset and size targets.
-    pub regress: Vec<f32>,
+    pub targets: Targets,
 }
 
 /// What a crop is cut with.
@@ -120,23 +110,23 @@ pub fn sample(spec: &CropSpec<'_>, rng: &mut impl Rng) -> Sample {
             [x, by - y0 as f32, bw, bh]
         })
         .collect();
-    let t = targets_for(&boxes, cw as usize / STRIDE, ch as usize / STRIDE);
     Sample {
         input,
-        heat: t.heat,
-        offset: t.offset,
-        size: t.size,
-        centre: t.centre,
-        regress: t.regress,
+        targets: targets_for(&boxes, cw as usize / STRIDE, ch as usize / STRIDE),
     }
 }
 
 /// The CenterNet targets of `boxes` (crop pixels) on a `gw x gh` grid.
 pub struct Targets {
+    /// `[1, gh, gw]` heatmap target: a Gaussian per box, 1 at its centre cell.
     pub heat: Vec<f32>,
+    /// `[2, gh, gw]`: the box centre from the cell's corner (cells), where `regress` > 0.
     pub offset: Vec<f32>,
+    /// `[2, gh, gw]`: log width and height (pixels), where `regress` > 0.
     pub size: Vec<f32>,
+    /// `[1, gh, gw]`: 1 at centre cells.
     pub centre: Vec<f32>,
+    /// `[1, gh, gw]`: the weight of each cell's offset and size targets (the Gaussian near a centre, 1 at it).
     pub regress: Vec<f32>,
 }
 
@@ -258,10 +248,11 @@ mod tests {
                 &mut rng,
             );
             let (gw, n) = (8usize, 32 * 24);
-            let k = s.centre.iter().position(|&c| c == 1.0).expect("a centre");
+            let t = &s.targets;
+            let k = t.centre.iter().position(|&c| c == 1.0).expect("a centre");
             let (cx, cy) = (
-                ((k % gw) as f32 + s.offset[k]) * 4.0,
-                ((k / gw) as f32 + s.offset[48 + k]) * 4.0,
+                ((k % gw) as f32 + t.offset[k]) * 4.0,
+                ((k / gw) as f32 + t.offset[48 + k]) * 4.0,
             );
             // The brightest pixel of the crop is at the labelled centre.
             let (px, py) = (cx.floor() as usize, cy.floor() as usize);

@@ -3,7 +3,7 @@
 //! checkpoint every `checkpoint_every` steps from which `--resume` continues exactly (each step draws its batch
 //! from its own seeded stream, so a resumed run is the run that was not interrupted).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
@@ -14,7 +14,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::data::Dataset;
 use crate::error::DetError;
-use crate::net::{Head, Net, NetConfig, SIZE_MULTIPLE, STRIDE};
+use crate::loss::{LossTargets, losses};
+use crate::net::{Net, NetConfig, SIZE_MULTIPLE, STRIDE};
 use crate::sample::{CropSpec, Jitter, sample};
 
 /// Every hyper-parameter of a training run (`det.toml` beside the model is the resolved one).
@@ -210,6 +211,16 @@ struct State {
     seconds: f64,
 }
 
+/// Write `path` through `write(tmp)` and a rename, so a reader (or an interrupted run) never sees half a file.
+fn write_atomic<E: std::fmt::Display>(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<(), E>,
+) -> Result<(), DetError> {
+    let tmp = path.with_extension("tmp");
+    write(&tmp).map_err(|e| file_err(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| file_err(path, e))
+}
+
 fn file_err(path: &Path, e: impl std::fmt::Display) -> DetError {
     DetError::File {
         path: path.to_path_buf(),
@@ -221,26 +232,13 @@ impl Trainer {
     pub fn new(config: TrainConfig) -> Result<Self, DetError> {
         config.check()?;
         let dev = Device::Cpu;
-        dev.set_seed(config.seed).ok();
         let varmap = VarMap::new();
-        // candle's CPU randn is not seeded by `set_seed`: the weights are drawn from our own stream and set.
         let net = Net::new(
             config.net,
             VarBuilder::from_varmap(&varmap, DType::F32, &dev),
         )?;
-        let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x0de7_0000);
         let vars = sorted_vars(&varmap);
-        for (name, v) in &vars {
-            if name.ends_with(".weight") {
-                let dims = v.dims();
-                let fan_in: usize = dims[1..].iter().product();
-                let sd = (2.0 / fan_in as f64).sqrt() as f32;
-                let values: Vec<f32> = (0..v.elem_count())
-                    .map(|_| rng.sample::<f32, _>(rand_distr::StandardNormal) * sd)
-                    .collect();
-                v.set(&Tensor::from_vec(values, dims, &dev)?)?;
-            }
-        }
+        crate::net::init_weights(&vars, config.seed)?;
         let adam = Adam::new(vars.into_iter().map(|(_, v)| v).collect(), config.lr, 1e-8)?;
         Ok(Self {
             config,
@@ -280,11 +278,11 @@ impl Trainer {
                 &mut rng,
             );
             input.extend(s.input);
-            heat.extend(s.heat);
-            offset.extend(s.offset);
-            size.extend(s.size);
-            centre.extend(s.centre);
-            regress.extend(s.regress);
+            heat.extend(s.targets.heat);
+            offset.extend(s.targets.offset);
+            size.extend(s.targets.size);
+            centre.extend(s.targets.centre);
+            regress.extend(s.targets.regress);
         }
         let dev = Device::Cpu;
         let x = Tensor::from_vec(input, (b, 3, crop.1 as usize, crop.0 as usize), &dev)?;
@@ -297,7 +295,7 @@ impl Trainer {
             regress: t(regress, 1)?,
         };
         let head = self.net.forward(&x)?;
-        let l = losses(&head, &targets, c)?;
+        let l = losses(&head, &targets, (c.focal_alpha, c.focal_beta))?;
         let total = ((&l.heat * c.heat_weight)? + (&l.offset * c.offset_weight)?)?;
         let total = ((total + (&l.size * c.size_weight)?)? + (&l.iou * c.iou_weight)?)?;
         let grads = total.backward()?;
@@ -341,10 +339,9 @@ impl Trainer {
             );
         }
         for (name, tensors) in [(WEIGHTS, &weights), (OPTIMIZER, &moments)] {
-            let p = dir.join(name);
-            let tmp = p.with_extension("tmp");
-            candle_core::safetensors::save(tensors, &tmp).map_err(|e| file_err(&tmp, e))?;
-            std::fs::rename(&tmp, &p).map_err(|e| file_err(&p, e))?;
+            write_atomic(&dir.join(name), |tmp| {
+                candle_core::safetensors::save(tensors, tmp)
+            })?;
         }
         let state = State {
             config: self.config.clone(),
@@ -355,11 +352,8 @@ impl Trainer {
             height,
             seconds: self.seconds,
         };
-        let p = dir.join(STATE);
-        let tmp = p.with_extension("tmp");
-        std::fs::write(&tmp, serde_json::to_vec_pretty(&state).expect("json"))
-            .map_err(|e| file_err(&tmp, e))?;
-        std::fs::rename(&tmp, &p).map_err(|e| file_err(&p, e))
+        let json = serde_json::to_vec_pretty(&state).expect("json");
+        write_atomic(&dir.join(STATE), |tmp| std::fs::write(tmp, &json))
     }
 
     /// Continue the run saved in `dir`: its config (with `steps` from `config`, which may extend it), weights,
@@ -427,23 +421,7 @@ fn load(path: &Path) -> Result<std::collections::HashMap<String, Tensor>, DetErr
         .map_err(|e| file_err(path, format!("cannot be read as safetensors ({e})")))
 }
 
-/// Load a trained network from a detector folder.
-pub fn load_net(dir: &Path) -> Result<(Net, (u32, u32)), DetError> {
-    let p = dir.join(STATE);
-    let text = std::fs::read_to_string(&p).map_err(|e| {
-        file_err(
-            &p,
-            format!("{e}: not a detector folder (train one with `swarmtwin train-detector`)"),
-        )
-    })?;
-    let state: State = serde_json::from_str(&text).map_err(|e| file_err(&p, e))?;
-    let path: PathBuf = dir.join(WEIGHTS);
-    let vb = VarBuilder::from_tensors(load(&path)?, DType::F32, &Device::Cpu);
-    let net = Net::new(state.config.net, vb).map_err(|e| file_err(&path, e))?;
-    Ok((net, (state.width, state.height)))
-}
-
-fn sorted_vars(vm: &VarMap) -> Vec<(String, Var)> {
+pub(crate) fn sorted_vars(vm: &VarMap) -> Vec<(String, Var)> {
     let mut v: Vec<(String, Var)> = vm
         .data()
         .lock()
@@ -453,89 +431,6 @@ fn sorted_vars(vm: &VarMap) -> Vec<(String, Var)> {
         .collect();
     v.sort_by(|a, b| a.0.cmp(&b.0));
     v
-}
-
-/// The three losses of a batch, each a scalar.
-pub struct LossTerms {
-    pub heat: Tensor,
-    pub offset: Tensor,
-    pub size: Tensor,
-    pub iou: Tensor,
-}
-
-/// A batch's targets, as [`crate::sample::Targets`] stacked.
-pub struct LossTargets {
-    pub heat: Tensor,
-    pub offset: Tensor,
-    pub size: Tensor,
-    pub centre: Tensor,
-    pub regress: Tensor,
-}
-
-/// CenterNet's losses: the focal loss `−(1−p)^α log p` at centres and `−(1−y)^β p^α log(1−p)` elsewhere, with `y`
-/// the Gaussian target, over the number of centres (at least 1); L1 of offset and log size weighted by `regress`,
-/// over its sum.
-pub fn losses(head: &Head, t: &LossTargets, c: &TrainConfig) -> candle_core::Result<LossTerms> {
-    let (heat, centre) = (&t.heat, &t.centre);
-    let z = &head.heat;
-    let n = (centre.sum_all()?.to_scalar::<f32>()? as f64).max(1.0);
-    // log sigmoid(z) = min(z, 0) − log(1 + exp(−|z|)), stable for any z.
-    let soft = (z.abs()?.neg()?.exp()? + 1.0)?.log()?;
-    let log_p = (z.minimum(0.0)? - &soft)?;
-    let log_q = ((z.neg()?).minimum(0.0)? - &soft)?;
-    let p = candle_nn::ops::sigmoid(z)?;
-    let q = (1.0 - &p)?;
-    let not_centre = (1.0 - centre)?;
-    let neg_w = ((1.0 - heat)?.powf(c.focal_beta as f64)? * not_centre)?;
-    let pos = (q.powf(c.focal_alpha as f64)? * log_p)?.mul(centre)?;
-    let neg = (p.powf(c.focal_alpha as f64)? * log_q)?.mul(&neg_w)?;
-    let heat_loss = ((pos + neg)?.sum_all()?.neg()? / n)?;
-    let weight = (t.regress.sum_all()?.to_scalar::<f32>()? as f64).max(1.0);
-    let l1 = |pred: &Tensor, target: &Tensor| -> candle_core::Result<Tensor> {
-        (pred - target)?
-            .abs()?
-            .broadcast_mul(&t.regress)?
-            .sum_all()?
-            / weight
-    };
-    let giou = giou(&head.offset, &head.size, &t.offset, &t.size)?;
-    Ok(LossTerms {
-        heat: heat_loss,
-        offset: l1(&head.offset, &t.offset)?,
-        size: l1(&head.size, &t.size)?,
-        iou: ((1.0 - giou)?.broadcast_mul(&t.regress)?.sum_all()? / weight)?,
-    })
-}
-
-/// The generalised IoU, per cell `[N, 1, h, w]`, of the boxes given as centre offsets from the cell (cells) and
-/// log sizes (pixels): predicted against target. Both centres are relative to the same cell, so the grid cancels.
-pub fn giou(
-    offset: &Tensor,
-    size: &Tensor,
-    t_offset: &Tensor,
-    t_size: &Tensor,
-) -> candle_core::Result<Tensor> {
-    let s = STRIDE as f64;
-    let edges = |off: &Tensor, sz: &Tensor| -> candle_core::Result<[Tensor; 4]> {
-        let c = (off * s)?;
-        let half = (sz.exp()? * 0.5)?;
-        let (cx, cy) = (c.narrow(1, 0, 1)?, c.narrow(1, 1, 1)?);
-        let (hw, hh) = (half.narrow(1, 0, 1)?, half.narrow(1, 1, 1)?);
-        Ok([(&cx - &hw)?, (&cy - &hh)?, (&cx + &hw)?, (&cy + &hh)?])
-    };
-    let [px0, py0, px1, py1] = edges(offset, size)?;
-    let [tx0, ty0, tx1, ty1] = edges(t_offset, t_size)?;
-    let iw = (px1.minimum(&tx1)? - px0.maximum(&tx0)?)?.relu()?;
-    let ih = (py1.minimum(&ty1)? - py0.maximum(&ty0)?)?.relu()?;
-    let inter = (iw * ih)?;
-    let pa = ((&px1 - &px0)? * (&py1 - &py0)?)?;
-    let ta = ((&tx1 - &tx0)? * (&ty1 - &ty0)?)?;
-    let union = ((pa + ta)? - &inter)?;
-    let cw = (px1.maximum(&tx1)? - px0.minimum(&tx0)?)?;
-    let ch = (py1.maximum(&ty1)? - py0.minimum(&ty0)?)?;
-    let hull = (cw * ch)?;
-    let iou = (&inter / (&union + 1e-7)?)?;
-    iou - ((&hull - &union)? / (&hull + 1e-7)?)?
 }
 
 #[cfg(test)]
@@ -554,25 +449,6 @@ mod tests {
         assert!((c.lr_at(100) - c.lr).abs() < 1e-12);
         assert!((c.lr_at(999) - c.lr * c.final_lr_fraction).abs() < 1e-5);
         assert!(c.lr_at(500) < c.lr && c.lr_at(500) > c.lr * c.final_lr_fraction);
-    }
-
-    #[test]
-    fn giou_is_one_for_the_same_box_and_falls_with_a_shift() {
-        let dev = Device::Cpu;
-        let t = |v: &[f32]| Tensor::from_slice(v, (1, 2, 1, 1), &dev).unwrap();
-        let g = |o: &[f32], s: &[f32]| {
-            giou(&t(o), &t(s), &t(&[0.5, 0.5]), &t(&[8f32.ln(), 2f32.ln()]))
-                .unwrap()
-                .flatten_all()
-                .unwrap()
-                .to_vec1::<f32>()
-                .unwrap()[0]
-        };
-        assert!((g(&[0.5, 0.5], &[8f32.ln(), 2f32.ln()]) - 1.0).abs() < 1e-5);
-        // One pixel (a quarter cell) down: 8 x 1 of 8 x 2 overlap, IoU 1/3, the hull is the union.
-        assert!((g(&[0.5, 0.75], &[8f32.ln(), 2f32.ln()]) - 1.0 / 3.0).abs() < 1e-5);
-        // Apart: negative.
-        assert!(g(&[3.5, 0.5], &[8f32.ln(), 2f32.ln()]) < 0.0);
     }
 
     #[test]

@@ -112,11 +112,7 @@ impl OnnxDetector {
             .unwrap_or(OnnxConfig::DEFAULT_CONFIDENCE);
         // A model that records the frame size it was trained for (`swarmtwin train-detector` does) runs on that
         // size only: letterboxed into it, its tiny boxes would be other sizes than it learned.
-        if let (Some(t), Some((fw, fh))) = (model.properties.get(FRAME_SIZE_PROPERTY), frame)
-            && let Some(trained) = t
-                .to_plain_array_view::<String>()
-                .ok()
-                .and_then(|v| v.iter().next().cloned())
+        if let (Some(trained), Some((fw, fh))) = (property(FRAME_SIZE_PROPERTY), frame)
             && trained != format!("{fw}x{fh}")
         {
             return Err(err(format!(
@@ -430,6 +426,11 @@ impl OnnxDetector {
     /// The score threshold in force (the config's, else the model's own operating point, else 0.25).
     pub fn confidence(&self) -> f32 {
         self.confidence
+    }
+
+    /// Keep boxes scoring at least `confidence` from now on (an evaluation reads far below the operating point).
+    pub fn set_confidence(&mut self, confidence: f32) {
+        self.confidence = confidence;
     }
 }
 
