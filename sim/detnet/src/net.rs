@@ -10,6 +10,11 @@
 //! stem sees every pixel at full resolution. The receptive field at the heads is about 60 px: enough to see a
 //! near fixed-wing whole and a sky-or-ground background around a far one.
 //!
+//! `separable = true` makes the stride-1 3x3 convolutions depthwise 3x3 then pointwise 1x1: about a sixth of the
+//! multiply-adds at these widths, so a network twice as wide (16 / 48 / 64) costs what the full 16 / 24 / 32 one
+//! does per frame. It is not the default: on the demo site it scored within the spread of training runs of the
+//! full one (docs/src/benchmarks.md) and trains 1.8 times slower on a CPU.
+//!
 //! [`decode`] turns the heads into the YOLOv8 output layout (`[N, 5, cells]`: centre x, centre y, width, height in
 //! input pixels, then the score). The score is kept only at a heatmap peak (its 3x3 max), CenterNet's NMS, so
 //! each aircraft gives one box. [`crate::export`] writes the same graph as ONNX.
@@ -140,27 +145,30 @@ impl Op {
     }
 }
 
-/// A stride-1 depthwise convolution with zero padding `k / 2`: `weight` `[c, 1, k, k]`, `bias` `[c]`. As a sum
-/// of `k²` shifted, per-channel scaled copies of `x`, which candle differentiates as fast as any element-wise
-/// op (its grouped `conv2d` runs one convolution per channel).
+/// A stride-1 depthwise convolution with zero padding `k / 2`: `weight` `[c, 1, k, k]`, `bias` `[c]`. The `k²`
+/// shifted copies of `x` are stacked `[c, k², n·h·w]` and weighted by one batched matrix product per channel,
+/// which candle differentiates quickly (its grouped `conv2d` runs one convolution per channel).
 pub fn depthwise(x: &Tensor, weight: &Tensor, bias: &Tensor) -> Result<Tensor> {
-    let (_, c, h, w) = x.dims4()?;
+    let (n, c, h, w) = x.dims4()?;
     let k = weight.dim(2)?;
     let pad = k / 2;
     let xp = x.pad_with_zeros(2, pad, pad)?.pad_with_zeros(3, pad, pad)?;
-    let taps = weight.reshape((c, k * k))?;
-    let mut out = bias
-        .reshape((1, c, 1, 1))?
-        .broadcast_as(x.shape())?
-        .contiguous()?;
+    let mut taps = Vec::with_capacity(k * k);
     for ky in 0..k {
         for kx in 0..k {
-            let tap = taps.narrow(1, ky * k + kx, 1)?.reshape((1, c, 1, 1))?;
-            let shifted = xp.narrow(2, ky, h)?.narrow(3, kx, w)?;
-            out = (out + shifted.broadcast_mul(&tap)?)?;
+            taps.push(xp.narrow(2, ky, h)?.narrow(3, kx, w)?);
         }
     }
-    Ok(out)
+    // [k², n, c, h, w] -> [c, k², n·h·w]
+    let stacked = Tensor::stack(&taps, 0)?
+        .permute((2, 0, 1, 3, 4))?
+        .reshape((c, k * k, n * h * w))?;
+    let out = weight
+        .reshape((c, 1, k * k))?
+        .matmul(&stacked)?
+        .reshape((c, n, h, w))?
+        .permute((1, 0, 2, 3))?;
+    out.broadcast_add(&bias.reshape((1, c, 1, 1))?)
 }
 
 impl Net {
@@ -334,23 +342,25 @@ mod tests {
     }
 
     #[test]
-    fn a_separable_net_has_the_same_heads() {
-        let vm = VarMap::new();
-        let vb = VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
-        let config = NetConfig {
-            separable: true,
-            ..NetConfig::default()
-        };
-        let net = Net::new(config, vb).unwrap();
-        let names: Vec<String> = vm.data().lock().unwrap().keys().cloned().collect();
-        assert!(names.contains(&"fine.dw.weight".to_string()), "{names:?}");
-        assert!(names.contains(&"merge.pw.bias".to_string()), "{names:?}");
-        assert!(names.contains(&"down4.weight".to_string()), "{names:?}");
-        let x = Tensor::rand(0f32, 1f32, (1, 3, 72, 128), &Device::Cpu).unwrap();
-        assert_eq!(
-            net.forward(&x).unwrap().heat.dims4().unwrap(),
-            (1, 1, 18, 32)
-        );
+    fn separable_and_full_nets_have_the_same_heads() {
+        for separable in [true, false] {
+            let vm = VarMap::new();
+            let vb = VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
+            let config = NetConfig {
+                separable,
+                ..NetConfig::default()
+            };
+            let net = Net::new(config, vb).unwrap();
+            let names: Vec<String> = vm.data().lock().unwrap().keys().cloned().collect();
+            let has = |n: &str| names.iter().any(|m| m == n);
+            assert_eq!(has("fine.dw.weight"), separable, "{names:?}");
+            assert_eq!(has("merge.pw.bias"), separable, "{names:?}");
+            assert_eq!(has("fine.weight"), !separable, "{names:?}");
+            assert!(has("down4.weight"), "{names:?}");
+            let x = Tensor::rand(0f32, 1f32, (1, 3, 72, 128), &Device::Cpu).unwrap();
+            let heat = net.forward(&x).unwrap().heat;
+            assert_eq!(heat.dims4().unwrap(), (1, 1, 18, 32));
+        }
     }
 
     #[test]
