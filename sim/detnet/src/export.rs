@@ -1,7 +1,7 @@
 //! The trained network as ONNX (opset 13), in the YOLOv8 layout the `onnx:` detector reads: input `images`
 //! `[N, 3, H, W]` RGB in 0..1 (the frame size fixed, the batch open), output `output0` `[N, 5, cells]` (centre x,
-//! centre y, width, height in input pixels; the aircraft score). The graph is [`crate::net`]'s, operator for
-//! operator, so [`check`] can hold the two to a tolerance. The model's metadata records the frame size it was
+//! centre y, width, height in input pixels; the aircraft score). The graph is [`crate::net`]'s, wired by the same
+//! [`net::wire`] operator for operator, so [`check`] can hold the two to a tolerance. The model's metadata records the frame size it was
 //! trained for (`swarmtwin.frame_size`), which `onnx:` checks against the cameras.
 
 use candle_core::Tensor;
@@ -54,88 +54,12 @@ pub fn onnx(
         .constant("neg_mean", &[1], vec![-(PIXEL_MEAN / PIXEL_STD)])
         .node("Mul", &["images", "inv_std"], "scaled", vec![])
         .node("Add", &["scaled", "neg_mean"], "x", vec![]);
-    let conv = |b: &mut Builder,
-                layer: &net::Layer,
-                input: &str,
-                relu: bool|
-     -> Result<String, DetError> {
-        let out = format!("{}.conv", layer.name);
-        let conv_node = |b: &mut Builder,
-                         prefix: &str,
-                         input: &str,
-                         out: &str,
-                         kernel: usize,
-                         stride: usize,
-                         group: usize|
-         -> Result<(), DetError> {
-            let (wn, bn) = (format!("{prefix}.weight"), format!("{prefix}.bias"));
-            let (wd, wv) = get(&wn)?;
-            let (bd, bv) = get(&bn)?;
-            let pad = (kernel / 2) as i64;
-            b.constant(&wn, &wd, wv).constant(&bn, &bd, bv).node(
-                "Conv",
-                &[input, &wn, &bn],
-                out,
-                vec![
-                    ("kernel_shape", Attr::Ints(vec![kernel as i64; 2])),
-                    ("strides", Attr::Ints(vec![stride as i64; 2])),
-                    ("pads", Attr::Ints(vec![pad; 4])),
-                    ("group", Attr::Int(group as i64)),
-                ],
-            );
-            Ok(())
-        };
-        if layer.separable {
-            let dw = format!("{}.dw", layer.name);
-            let dw_out = format!("{dw}.conv");
-            conv_node(b, &dw, input, &dw_out, layer.kernel, 1, layer.cin)?;
-            conv_node(b, &format!("{}.pw", layer.name), &dw_out, &out, 1, 1, 1)?;
-        } else {
-            conv_node(b, layer.name, input, &out, layer.kernel, layer.stride, 1)?;
-        }
-        if relu {
-            let r = format!("{}.relu", layer.name);
-            b.node("Relu", &[&out], &r, vec![]);
-            Ok(r)
-        } else {
-            Ok(out)
-        }
+    let mut graph = OnnxGraph {
+        b: &mut b,
+        layers: config.layers(),
+        weights: &get,
     };
-    let [
-        stem,
-        down4,
-        fine,
-        down8,
-        coarse,
-        lateral,
-        merge,
-        heat,
-        offset,
-        size,
-    ] = config.layers();
-    let s2 = conv(&mut b, &stem, "x", true)?;
-    let s4 = conv(&mut b, &down4, &s2, true)?;
-    let f4 = conv(&mut b, &fine, &s4, true)?;
-    let s8 = conv(&mut b, &down8, &f4, true)?;
-    let c8 = conv(&mut b, &coarse, &s8, true)?;
-    let l8 = conv(&mut b, &lateral, &c8, false)?;
-    b.constant("up_scales", &[4], vec![1.0, 1.0, 2.0, 2.0])
-        .node(
-            "Resize",
-            &[&l8, "", "up_scales"],
-            "up",
-            vec![
-                ("mode", Attr::Str("nearest")),
-                ("coordinate_transformation_mode", Attr::Str("asymmetric")),
-                ("nearest_mode", Attr::Str("floor")),
-            ],
-        )
-        .node("Add", &[&f4, "up"], "merged_sum", vec![])
-        .node("Relu", &["merged_sum"], "merged", vec![]);
-    let m4 = conv(&mut b, &merge, "merged", true)?;
-    let z = conv(&mut b, &heat, &m4, false)?;
-    let off = conv(&mut b, &offset, &m4, false)?;
-    let sz = conv(&mut b, &size, &m4, false)?;
+    let [z, off, sz] = net::wire(&mut graph, "x".to_string())?;
     b.constant("grid", &[1, 2, gh, gw], net::grid(gh as usize, gw as usize))
         .constant("stride", &[1], vec![STRIDE as f32])
         .constant_i64("flat", vec![0, 5, -1])
@@ -164,6 +88,88 @@ pub fn onnx(
         )
         .node("Reshape", &["grid_out", "flat"], "output0", vec![]);
     Ok(b.encode())
+}
+
+/// [`net::Graph`] as ONNX nodes: each value is the name of a node's output.
+struct OnnxGraph<'a, F> {
+    b: &'a mut Builder,
+    layers: [net::Layer; 10],
+    /// A weight's dims and values by name.
+    weights: &'a F,
+}
+
+impl<F> OnnxGraph<'_, F>
+where
+    F: Fn(&str) -> Result<(Vec<i64>, Vec<f32>), DetError>,
+{
+    /// A `Conv` node with the weights `<prefix>.weight` and `<prefix>.bias`.
+    fn conv_node(
+        &mut self,
+        prefix: &str,
+        input: &str,
+        out: &str,
+        (kernel, stride, group): (usize, usize, usize),
+    ) -> Result<(), DetError> {
+        let (wn, bn) = (format!("{prefix}.weight"), format!("{prefix}.bias"));
+        let (wd, wv) = (self.weights)(&wn)?;
+        let (bd, bv) = (self.weights)(&bn)?;
+        let pad = (kernel / 2) as i64;
+        self.b.constant(&wn, &wd, wv).constant(&bn, &bd, bv).node(
+            "Conv",
+            &[input, &wn, &bn],
+            out,
+            vec![
+                ("kernel_shape", Attr::Ints(vec![kernel as i64; 2])),
+                ("strides", Attr::Ints(vec![stride as i64; 2])),
+                ("pads", Attr::Ints(vec![pad; 4])),
+                ("group", Attr::Int(group as i64)),
+            ],
+        );
+        Ok(())
+    }
+}
+
+impl<F> net::Graph for OnnxGraph<'_, F>
+where
+    F: Fn(&str) -> Result<(Vec<i64>, Vec<f32>), DetError>,
+{
+    type Value = String;
+    type Error = DetError;
+    fn conv(&mut self, layer: usize, input: &String, relu: bool) -> Result<String, DetError> {
+        let l = self.layers[layer];
+        let out = format!("{}.conv", l.name);
+        if l.separable {
+            let dw = format!("{}.dw", l.name);
+            let dw_out = format!("{dw}.conv");
+            self.conv_node(&dw, input, &dw_out, (l.kernel, 1, l.cin))?;
+            self.conv_node(&format!("{}.pw", l.name), &dw_out, &out, (1, 1, 1))?;
+        } else {
+            self.conv_node(l.name, input, &out, (l.kernel, l.stride, 1))?;
+        }
+        if !relu {
+            return Ok(out);
+        }
+        let r = format!("{}.relu", l.name);
+        self.b.node("Relu", &[&out], &r, vec![]);
+        Ok(r)
+    }
+    fn merge(&mut self, fine: &String, coarse: &String) -> Result<String, DetError> {
+        self.b
+            .constant("up_scales", &[4], vec![1.0, 1.0, 2.0, 2.0])
+            .node(
+                "Resize",
+                &[coarse, "", "up_scales"],
+                "up",
+                vec![
+                    ("mode", Attr::Str("nearest")),
+                    ("coordinate_transformation_mode", Attr::Str("asymmetric")),
+                    ("nearest_mode", Attr::Str("floor")),
+                ],
+            )
+            .node("Add", &[fine, "up"], "merged_sum", vec![])
+            .node("Relu", &["merged_sum"], "merged", vec![]);
+        Ok("merged".to_string())
+    }
 }
 
 /// What [`check`] measured: candle's outputs against the ONNX model's under tract, on the same frames.

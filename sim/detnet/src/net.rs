@@ -234,33 +234,63 @@ impl Net {
                 "net input [N, {c}, {h}, {w}]: expected 3 channels and sides multiple of {m}"
             );
         }
-        let [
-            stem,
-            down4,
-            fine,
-            down8,
-            coarse,
-            lateral,
-            merge,
-            heat,
-            offset,
-            size,
-        ] = std::array::from_fn(|i| &self.convs[i]);
         let x = x.affine(1.0 / PIXEL_STD as f64, -(PIXEL_MEAN / PIXEL_STD) as f64)?;
-        let s2 = stem.forward(&x)?.relu()?;
-        let s4 = down4.forward(&s2)?.relu()?;
-        let f4 = fine.forward(&s4)?.relu()?;
-        let s8 = down8.forward(&f4)?.relu()?;
-        let c8 = coarse.forward(&s8)?.relu()?;
-        let l8 = lateral.forward(&c8)?;
-        let (_, _, h4, w4) = f4.dims4()?;
-        let merged = (f4 + l8.upsample_nearest2d(h4, w4)?)?.relu()?;
-        let m4 = merge.forward(&merged)?.relu()?;
-        Ok(Head {
-            heat: heat.forward(&m4)?,
-            offset: offset.forward(&m4)?,
-            size: size.forward(&m4)?,
-        })
+        let [heat, offset, size] = wire(&mut CandleGraph(&self.convs), x)?;
+        Ok(Head { heat, offset, size })
+    }
+}
+
+/// The operations the network is wired from, on some value type: [`Net::forward`] runs them on candle tensors,
+/// the ONNX export writes them as nodes, so that [`wire`] holds the network's graph once for both.
+pub trait Graph {
+    type Value;
+    type Error;
+    /// The layer `layer` (an index into [`NetConfig::layers`]) on `x`, then a ReLU where `relu`.
+    fn conv(
+        &mut self,
+        layer: usize,
+        x: &Self::Value,
+        relu: bool,
+    ) -> std::result::Result<Self::Value, Self::Error>;
+    /// `relu(fine + upsample_nearest_2x(coarse))`.
+    fn merge(
+        &mut self,
+        fine: &Self::Value,
+        coarse: &Self::Value,
+    ) -> std::result::Result<Self::Value, Self::Error>;
+}
+
+/// The network from the normalised input `x` to its three heads (heat, offset, size), layer by layer in
+/// [`NetConfig::layers`]' order.
+pub fn wire<G: Graph>(g: &mut G, x: G::Value) -> std::result::Result<[G::Value; 3], G::Error> {
+    let s2 = g.conv(0, &x, true)?;
+    let s4 = g.conv(1, &s2, true)?;
+    let f4 = g.conv(2, &s4, true)?;
+    let s8 = g.conv(3, &f4, true)?;
+    let c8 = g.conv(4, &s8, true)?;
+    let l8 = g.conv(5, &c8, false)?;
+    let merged = g.merge(&f4, &l8)?;
+    let m4 = g.conv(6, &merged, true)?;
+    Ok([
+        g.conv(7, &m4, false)?,
+        g.conv(8, &m4, false)?,
+        g.conv(9, &m4, false)?,
+    ])
+}
+
+/// [`Graph`] on candle tensors, over a net's layers.
+struct CandleGraph<'a>(&'a [Op]);
+
+impl Graph for CandleGraph<'_> {
+    type Value = Tensor;
+    type Error = candle_core::Error;
+    fn conv(&mut self, layer: usize, x: &Tensor, relu: bool) -> Result<Tensor> {
+        let y = self.0[layer].forward(x)?;
+        if relu { y.relu() } else { Ok(y) }
+    }
+    fn merge(&mut self, fine: &Tensor, coarse: &Tensor) -> Result<Tensor> {
+        let (_, _, h, w) = fine.dims4()?;
+        (fine + coarse.upsample_nearest2d(h, w)?)?.relu()
     }
 }
 
