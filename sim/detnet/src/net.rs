@@ -13,7 +13,7 @@
 //! `separable = true` makes the stride-1 3x3 convolutions depthwise 3x3 then pointwise 1x1: about a sixth of the
 //! multiply-adds at these widths, so a network twice as wide (16 / 48 / 64) costs what the full 16 / 24 / 32 one
 //! does per frame. It is not the default: on the demo site it scored within the spread of training runs of the
-//! full one (docs/src/benchmarks.md) and trains 1.8 times slower on a CPU.
+//! full one (docs/src/benchmarks.md) and trains 1.7 times slower on a CPU.
 //!
 //! [`decode`] turns the heads into the YOLOv8 output layout (`[N, 5, cells]`: centre x, centre y, width, height in
 //! input pixels, then the score). The score is kept only at a heatmap peak (its 3x3 max), CenterNet's NMS, so
