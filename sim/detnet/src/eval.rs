@@ -22,11 +22,21 @@ pub const MAX_DETS: usize = 100;
 /// Frames per tract batch (the scenario's twenty cameras).
 const BATCH: usize = 20;
 
+/// What a [`Band`] ranges over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BandBy {
+    /// The box's area (px²).
+    Area,
+    /// The distance to the aircraft (metres).
+    Distance,
+}
+
 /// A range boxes are scored over: of area (px²) or of distance (metres), `[lo, hi)`.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Band {
     pub name: &'static str,
-    pub by: &'static str,
+    pub by: BandBy,
     pub lo: f32,
     pub hi: f32,
 }
@@ -35,61 +45,61 @@ pub struct Band {
 pub const BANDS: [Band; 10] = [
     Band {
         name: "all",
-        by: "area",
+        by: BandBy::Area,
         lo: 0.0,
         hi: f32::INFINITY,
     },
     Band {
         name: ">=16px2",
-        by: "area",
+        by: BandBy::Area,
         lo: 16.0,
         hi: f32::INFINITY,
     },
     Band {
         name: "<4px2",
-        by: "area",
+        by: BandBy::Area,
         lo: 0.0,
         hi: 4.0,
     },
     Band {
         name: "4-16px2",
-        by: "area",
+        by: BandBy::Area,
         lo: 4.0,
         hi: 16.0,
     },
     Band {
         name: "16-64px2",
-        by: "area",
+        by: BandBy::Area,
         lo: 16.0,
         hi: 64.0,
     },
     Band {
         name: ">=64px2",
-        by: "area",
+        by: BandBy::Area,
         lo: 64.0,
         hi: f32::INFINITY,
     },
     Band {
         name: "0-10m",
-        by: "distance",
+        by: BandBy::Distance,
         lo: 0.0,
         hi: 10.0,
     },
     Band {
         name: "10-20m",
-        by: "distance",
+        by: BandBy::Distance,
         lo: 10.0,
         hi: 20.0,
     },
     Band {
         name: "20-40m",
-        by: "distance",
+        by: BandBy::Distance,
         lo: 20.0,
         hi: 40.0,
     },
     Band {
         name: ">=40m",
-        by: "distance",
+        by: BandBy::Distance,
         lo: 40.0,
         hi: f32::INFINITY,
     },
@@ -132,7 +142,10 @@ pub struct Evaluation {
 }
 
 fn in_band(b: &Band, area: f32, distance: f32) -> bool {
-    let v = if b.by == "area" { area } else { distance };
+    let v = match b.by {
+        BandBy::Area => area,
+        BandBy::Distance => distance,
+    };
     v >= b.lo && v < b.hi
 }
 
