@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 mod autopilot;
+mod avoidance;
 mod channel;
 mod disturbance;
 mod fission;
@@ -16,6 +17,7 @@ mod time;
 mod world;
 
 pub use autopilot::*;
+pub use avoidance::*;
 pub use channel::*;
 pub use disturbance::*;
 pub use fission::*;
@@ -36,6 +38,8 @@ pub struct SimConfig {
     pub units: UnitsConfig,
     pub world: WorldConfig,
     pub autopilot: AutopilotConfig,
+    /// Collision avoidance between swarm steps, at the autopilot's rate (off: the model as written).
+    pub avoidance: AvoidanceConfig,
     pub swarm: SwarmConfig,
     pub disturbance: DisturbanceConfig,
     pub fission: FissionConfig,
@@ -82,6 +86,30 @@ impl SimConfig {
             self.units.length_scale,
             self.units.length_scale > 0.0,
             "> 0",
+        )?;
+        let av = &self.avoidance;
+        check("avoidance.r_safe", av.r_safe, av.r_safe > 0.0, "> 0")?;
+        check(
+            "avoidance.horizon_s",
+            av.horizon_s,
+            av.horizon_s > 0.0 && av.horizon_s <= 10.0,
+            "0 < horizon_s <= 10 s",
+        )?;
+        let per = av.every_s / t.dt_autopilot;
+        check(
+            "avoidance.every_s",
+            av.every_s,
+            av.every_s <= t.dt_swarm + 1e-9
+                && per >= 1.0 - 1e-9
+                && (per - per.round()).abs() < 1e-6,
+            "a multiple of time.dt_autopilot, at most time.dt_swarm",
+        )?;
+        check("avoidance.dz", av.dz, av.dz >= 0.0, ">= 0")?;
+        check(
+            "avoidance.deviation_cost",
+            av.deviation_cost,
+            av.deviation_cost >= 0.0,
+            ">= 0",
         )?;
         let w = &self.world;
         check(
@@ -547,6 +575,9 @@ impl SimConfig {
         ] {
             *v *= s;
         }
+        c.avoidance.r_safe *= s;
+        c.avoidance.dz *= s;
+        c.avoidance.deviation_cost *= s;
         let w = &mut c.swarm;
         for v in [
             &mut w.r_neighbour,

@@ -7,6 +7,7 @@
 
 pub mod agents;
 pub mod autopilot;
+pub mod avoidance;
 pub mod bench;
 pub mod channel;
 pub mod config;

@@ -16,4 +16,8 @@ pub struct UavLinks {
     /// Neighbours whose link failed this step but whose news is recent ([`crate::news::Heard::predict`]): the
     /// expected position and velocity, and the position's standard deviation.
     pub stale: Vec<([f64; 3], [f64; 3], f64)>,
+    /// With `avoidance` on: the UAVs outside the neighbourhood (other groups, or beyond the `k` nearest) within
+    /// [`crate::avoidance::Avoider::reach`] whose link delivers this step. Only the avoidance keeps clear of them;
+    /// the controller flocks with `heard` alone.
+    pub others: Vec<u32>,
 }

@@ -21,12 +21,12 @@ pub struct FissionFusion {
 }
 
 impl FissionFusion {
-    /// The scenario's defaults: Table 1 plus the scenario choices below (all overridable in a scenario file).
     /// The scenario's defaults: Table 1 plus these scenario choices (all overridable in a scenario file):
     /// a random 3-D start; the parent evades as one body and hovers while its sub-swarm confronts and returns;
     /// the sub-swarm lures the threats across and slightly back from the parent's heading; fusion at 4 units; a
     /// threat held within R_c of its sub-swarm for 10 s is neutralised, so it does not follow the sub-swarm home
-    /// (out of every camera's view, where only ground truth could still see it).
+    /// (out of every camera's view, where only ground truth could still see it); collision avoidance at the
+    /// autopilot's rate (the flocking alone, re-commanded once a second, collided in 20 of 400 runs).
     pub fn default_config() -> SimConfig {
         let mut c = SimConfig::default();
         c.time.duration = 150.0;
@@ -40,6 +40,7 @@ impl FissionFusion {
         c.fission.parent_nav_scale_fuse = 0.0;
         c.fission.d_join = 4.0;
         c.disturbance.neutralise_after_s = Some(10.0);
+        c.avoidance.enabled = true;
         c
     }
 

@@ -3,37 +3,40 @@
 
 use rayon::prelude::*;
 
-use crate::autopilot::command_from_velocity;
+use crate::autopilot::{Autopilot, command_from_velocity};
+use crate::avoidance::Avoider;
 use crate::flight;
 use crate::grid::Grid;
+use crate::links::UavLinks;
 use crate::step::control::Control;
 use crate::step::plan::Plan;
 use crate::vehicle::Guidance;
 use crate::world::World;
 
-pub fn act(w: &mut World, plan: &Plan, controls: &[Control]) {
+/// `links` (per UAV, what it heard this step) are read only by the avoidance (`[avoidance]`).
+pub fn act(w: &mut World, plan: &Plan, controls: &[Control], links: &[UavLinks]) {
     let cfg = &w.cfg;
+    let avoider = Avoider::new(cfg);
     if let Some(fleet) = w.fleet.as_mut() {
         fly_quadrotors(
             cfg,
             &w.autopilot,
+            avoider.as_ref(),
             fleet,
             w.obstacles.as_ref(),
             &mut w.uavs,
             controls,
+            links,
         );
     } else {
-        let ap = &w.autopilot;
-        let substeps = cfg.substeps();
-        w.uavs.par_iter_mut().for_each(|u| {
-            let cmd = command_from_velocity(
-                &cfg.autopilot,
-                &u.s,
-                controls[u.id].velocity,
-                cfg.time.dt_swarm,
-            );
-            u.path += ap.run(&mut u.s, &cmd, substeps);
-        });
+        fly_autopilots(
+            cfg,
+            &w.autopilot,
+            avoider.as_ref(),
+            &mut w.uavs,
+            controls,
+            links,
+        );
     }
     let cfg = &w.cfg;
     // A coarse grid (cells of R_p / 2): a nearest-UAV query then visits at most 5 x 5 cells.
@@ -49,17 +52,67 @@ pub fn act(w: &mut World, plan: &Plan, controls: &[Control]) {
     }
 }
 
+/// The paper's autopilots fly one swarm step, each holding its controller's command; with avoidance on, every
+/// UAV re-chooses it every `avoidance.every_s` against what it knows of the others at that moment.
+fn fly_autopilots(
+    cfg: &crate::config::SimConfig,
+    ap: &Autopilot,
+    avoider: Option<&Avoider>,
+    uavs: &mut [crate::world::Uav],
+    controls: &[Control],
+    links: &[UavLinks],
+) {
+    let substeps = cfg.substeps();
+    let nominal = |u: &crate::world::Uav| {
+        command_from_velocity(
+            &cfg.autopilot,
+            &u.s,
+            controls[u.id].velocity,
+            cfg.time.dt_swarm,
+        )
+    };
+    let Some(a) = avoider else {
+        uavs.par_iter_mut().for_each(|u| {
+            let cmd = nominal(u);
+            u.path += ap.run(&mut u.s, &cmd, substeps);
+        });
+        return;
+    };
+    let commands: Vec<_> = uavs.iter().map(nominal).collect();
+    let states = |uavs: &[crate::world::Uav]| -> Vec<_> {
+        uavs.iter()
+            .map(|u| (u.s.position(), u.s.velocity()))
+            .collect()
+    };
+    let start = states(uavs);
+    let mut done = 0;
+    while done < substeps {
+        let n = a.per.min(substeps - done);
+        let t = done as f64 * cfg.time.dt_autopilot;
+        let now = states(uavs);
+        uavs.par_iter_mut().for_each_with(Vec::new(), |known, u| {
+            a.gather(&links[u.id], &start, &now, t, known);
+            let cmd = a.choose(&u.s, &commands[u.id], known);
+            u.path += ap.run(&mut u.s, &cmd, n);
+        });
+        done += n;
+    }
+}
+
 /// The rigid-body quadrotors fly one swarm step. Each UAV's contact height is the ground under it; its desired
 /// velocity reaches the cascade as `vehicle.guidance` says: through the autopilot's reference (a tracked point every
 /// `dt_autopilot`), or as a velocity setpoint held over the step. The UAVs' kinematic state follows the bodies.
 #[inline(never)]
+#[allow(clippy::too_many_arguments)]
 fn fly_quadrotors(
     cfg: &crate::config::SimConfig,
-    ap: &crate::autopilot::Autopilot,
+    ap: &Autopilot,
+    avoider: Option<&Avoider>,
     fleet: &mut quadrotor::Fleet,
     obstacles: &dyn site::Obstacles,
     uavs: &mut [crate::world::Uav],
     controls: &[Control],
+    links: &[UavLinks],
 ) {
     for u in uavs.iter() {
         let p = fleet.p[u.id];
@@ -86,12 +139,28 @@ fn fly_quadrotors(
                         controls[u.id].velocity,
                         cfg.time.dt_swarm,
                     );
-                    (u.id, s, cmd)
+                    (u.id, s, cmd, cmd)
                 })
                 .collect();
             let per = (dt_ap / dt).round() as usize;
-            for _ in 0..cfg.substeps() {
-                for (id, s, cmd) in refs.iter_mut() {
+            let bodies = |fleet: &quadrotor::Fleet| -> Vec<_> {
+                let at = |id| flight::air_state(fleet, id);
+                uavs.iter()
+                    .map(|u| (at(u.id).position(), at(u.id).velocity()))
+                    .collect()
+            };
+            let start = avoider.map(|_| bodies(fleet));
+            let mut known = Vec::new();
+            for i in 0..cfg.substeps() {
+                let now = match (avoider, &start) {
+                    (Some(a), Some(_)) if i.is_multiple_of(a.per) => Some(bodies(fleet)),
+                    _ => None,
+                };
+                for (id, s, nominal, cmd) in refs.iter_mut() {
+                    if let (Some(a), Some(start), Some(now)) = (avoider, &start, &now) {
+                        a.gather(&links[*id], start, now, i as f64 * dt_ap, &mut known);
+                        *cmd = a.choose(s, nominal, &known);
+                    }
                     let before = *s;
                     ap.step(s, cmd);
                     fleet.setpoints[*id] = flight::track(&before, s, dt_ap);
@@ -134,7 +203,7 @@ mod tests {
         let before: Vec<_> = w.positions();
         let (g0, x0) = (gap(&w), w.disturbances[0].state.x);
         for _ in 0..3 {
-            act(&mut w, &pl, &[go; 4]);
+            act(&mut w, &pl, &[go; 4], &[]);
         }
         for (a, b) in before.iter().zip(w.positions()) {
             assert!(b[0] > a[0] + 0.5, "{a:?} -> {b:?}");
@@ -147,5 +216,50 @@ mod tests {
             w.disturbances[0].state.x < x0 - 0.5,
             "the disturbance homes on them"
         );
+    }
+
+    /// Two UAVs flying head-on at each other, each hearing the other: without avoidance they fly into contact
+    /// between two swarm steps; with it they keep clear. (A 0.1 s swarm step here, so that the contact is seen.)
+    #[test]
+    fn avoidance_keeps_a_head_on_pair_apart() {
+        let closest = |avoid: bool| {
+            let mut w = world(2, 0);
+            w.cfg.time.dt_swarm = 0.1;
+            w.cfg.avoidance.enabled = avoid;
+            let v = w.cfg.autopilot.v_max;
+            for (u, (x, psi)) in w
+                .uavs
+                .iter_mut()
+                .zip([(-1.0, 0.0), (1.0, std::f64::consts::PI)])
+            {
+                u.s.x = x;
+                u.s.y = 0.0;
+                u.s.h = 10.0;
+                u.s.v = v;
+                u.s.psi = psi;
+            }
+            let s = sense(&mut w);
+            let pl = plan(&mut w, &s);
+            let links: Vec<_> = (0..2u32)
+                .map(|i| UavLinks {
+                    heard: vec![1 - i],
+                    ..UavLinks::default()
+                })
+                .collect();
+            let head_on = [[v, 0.0, 0.0], [-v, 0.0, 0.0]].map(|velocity| Control {
+                velocity,
+                u: [0.0; 3],
+            });
+            let mut closest = f64::INFINITY;
+            for _ in 0..25 {
+                act(&mut w, &pl, &head_on, &links);
+                let p = w.positions();
+                closest = closest.min(norm(sub(p[0], p[1])));
+            }
+            closest
+        };
+        let r_coll = crate::config::MetricsConfig::default().r_coll;
+        assert!(closest(false) < r_coll, "{}", closest(false));
+        assert!(closest(true) > r_coll, "{}", closest(true));
     }
 }

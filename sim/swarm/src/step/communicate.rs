@@ -8,6 +8,7 @@ use rand::Rng;
 use rayon::prelude::*;
 use site::Obstacles;
 
+use crate::avoidance::Avoider;
 use crate::channel::Channel;
 use crate::config::{Neighbourhood, Receiver, SimConfig};
 use crate::controller::{norm, sub};
@@ -30,6 +31,12 @@ pub fn communicate(
     let jam_radius = sc.r_c.max(cfg.channel.paper.jam_range);
     let jammer_grid = Grid::new(sensed.jammers.clone(), sc.r_c.max(1e-3));
     let receiver_parent = plan.stats[0].centroid;
+    // With avoidance on, every UAV also listens to the others within its reach (any group).
+    let reach = Avoider::reach(cfg);
+    let everyone = cfg
+        .avoidance
+        .enabled
+        .then(|| Grid::new(sensed.positions.clone(), reach.max(1e-3)));
     uavs.par_iter_mut()
         .map_with(
             (Vec::new(), Vec::new(), Vec::new()),
@@ -81,6 +88,25 @@ pub fn communicate(
                     heard.push(j as u32);
                 }
                 u.heard = heard.len() as u32;
+                let mut others = Vec::new();
+                if let Some(grid) = &everyone {
+                    grid.within(&p, reach, Some(u.id), near);
+                    near.sort_unstable();
+                    let group = &plan.members[g];
+                    for &j in near.iter() {
+                        let neighbourhood = candidates.iter().any(|&(_, i)| group[i] == j);
+                        if neighbourhood {
+                            continue;
+                        }
+                        if cfg.channel.in_the_loop {
+                            let sinr = channel.sinr(sensed.positions[j], p, jamming, &mut u.rng);
+                            if !channel.delivers(sinr, &mut u.rng) {
+                                continue;
+                            }
+                        }
+                        others.push(j as u32);
+                    }
+                }
                 let nearest = candidates.first().map(|&(_, i)| plan.members[g][i] as u32);
                 let rx = match cfg.channel.receiver {
                     Receiver::ParentCentroid => receiver_parent,
@@ -94,6 +120,7 @@ pub fn communicate(
                     nearest,
                     jamming,
                     stale,
+                    others,
                 }
             },
         )

@@ -68,7 +68,7 @@ impl World {
             &residuals,
         );
         lap(3);
-        act::act(self, &plan, &controls);
+        act::act(self, &plan, &controls, &links);
         lap(4);
         account::account(self, &sensed, &controls);
         self.links = links;
