@@ -3,8 +3,8 @@
 //! ([`crate::reference`]).
 
 use crate::{
-    bench, dataset, detector, eval_tracks, fit_channel, mesh, ppo, reconstruct, render, run, serve,
-    simulate, sweep, train, validate,
+    bench, dataset, detector, eval_tracks, fit_channel, import_site, mesh, ppo, reconstruct,
+    render, run, serve, simulate, sweep, train, validate,
 };
 use clap::{Parser, Subcommand};
 
@@ -32,6 +32,9 @@ pub enum Command {
     Render(render::Args),
     /// Stage 4: the site's collision mesh (TSDF of depth renders) -> SITE_DIR/collision.ply, heightfield, site.toml.
     Mesh(mesh::Args),
+    /// A site from a survey product instead of photos: a LAS/LAZ point cloud, or a GeoTIFF DEM (+ orthophoto) ->
+    /// SITE_DIR/site.toml, splats.ply, collision mesh, heightfield, import.json.
+    ImportSite(import_site::Args),
     /// Stage 5: run a swarm scenario (open world, or in a reconstructed site) and write metrics and plots.
     Simulate(simulate::Args),
     /// Build the site and show it: reconstruct, train, mesh, a rendered fly-through, the default scenario in the site.

@@ -8,6 +8,7 @@ pub mod dataset;
 pub mod detector;
 pub mod eval_tracks;
 pub mod fit_channel;
+pub mod import_site;
 pub mod mesh;
 pub mod ppo;
 pub mod python;

@@ -4,8 +4,8 @@
 
 use swarmtwin::cli::{Cli, Command};
 use swarmtwin::{
-    bench, dataset, detector, eval_tracks, fit_channel, mesh, ppo, reconstruct, render, run, serve,
-    simulate, sweep, train, validate,
+    bench, dataset, detector, eval_tracks, fit_channel, import_site, mesh, ppo, reconstruct,
+    render, run, serve, simulate, sweep, train, validate,
 };
 
 use anyhow::Result;
@@ -31,6 +31,7 @@ fn main() {
         Command::Train(a) => train::run(a).map(|_| ()),
         Command::Render(a) => render::run(a).map(|_| ()),
         Command::Mesh(a) => mesh::run(a, cli.verbose).map(|_| ()),
+        Command::ImportSite(a) => import_site::run(a, cli.verbose).map(|_| ()),
         Command::Simulate(a) => simulate::run(a).map(|_| ()),
         Command::Run(a) => run::run(a, cli.verbose),
         Command::Validate(a) => match validate::run(a, cli.verbose) {

@@ -477,9 +477,6 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     )?;
 
     // 3. Heightfield, pictures, manifest.
-    let t_hf = Instant::now();
-    let collision = site.join("collision.ply");
-    let mesh = SiteMesh::load(&collision)?;
     let cell = if a.cell_m > 0.0 {
         a.cell_m
     } else if recon.frame.is_metric() {
@@ -487,41 +484,18 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     } else {
         extent as f64 / 300.0
     };
-    let hf = Heightfield::from_mesh(&mesh, cell)?;
-    let hf_path = site.join("heightfield.bin");
-    hf.write(&hf_path)
-        .with_context(|| format!("writing {}", hf_path.display()))?;
-    let seconds_heightfield = t_hf.elapsed().as_secs_f64();
-    let (lo, hi) = mesh.bounds();
+    let done = finish_site(
+        &site,
+        recon.frame,
+        cell,
+        s.ground_z,
+        (&mut renderer, a.renderer),
+        Some("sparse/0".into()),
+        None,
+    )?;
+    let (hf, top_path, seconds_heightfield) =
+        (done.heightfield, done.top_view, done.seconds_heightfield);
     let (z_min, z_max) = hf.height_range();
-    let ortho = orthographic_camera(lo.truncate(), hi.truncate(), s.ground_z, 1024);
-    let frames = renderer.render(&[ortho], &settings, &[])?;
-    let ortho_path = mesh_dir.join("orthophoto.png");
-    splat_render::image_io::write_rgb_png(&frames[0], &ortho_path)?;
-    let top_path = mesh_dir.join("top_view.png");
-    write_top_view(a.renderer, &mesh, ortho, &top_path)?;
-
-    let manifest = SiteManifest {
-        format: site::manifest::FORMAT,
-        units: SiteManifest::units_for(&recon.frame).into(),
-        frame: recon.frame,
-        files: SiteFiles {
-            sparse_model: "sparse/0".into(),
-            splats: "splats.ply".into(),
-            collision_mesh: "collision.ply".into(),
-            collision_glb: Some("collision.glb".into()),
-            heightfield: "heightfield.bin".into(),
-            orthophoto: Some("mesh/orthophoto.png".into()),
-        },
-        bounds: Bounds {
-            min: lo.to_array(),
-            max: hi.to_array(),
-        },
-        ground: GroundRange { z_min, z_max, cell },
-    };
-    manifest
-        .write(&site)
-        .with_context(|| format!("writing {}", SiteManifest::path(&site).display()))?;
 
     let mut report = fusion.as_object().cloned().unwrap_or_default();
     let mut seconds = report
@@ -584,6 +558,75 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     );
     std::io::stdout().flush().ok();
     Ok(report)
+}
+
+/// What [`finish_site`] made.
+pub(crate) struct Finished {
+    pub heightfield: Heightfield,
+    pub top_view: PathBuf,
+    pub orthophoto: PathBuf,
+    pub seconds_heightfield: f64,
+}
+
+/// The last step of building a site, shared by `mesh` and `import-site`, once SITE/collision.ply exists: the
+/// heightfield sampled from the collision mesh, an orthophoto (a nadir render of the splats over the mesh's
+/// extent, looking down from above `ground_z`) and the mesh's top view in SITE/mesh/, and SITE/site.toml.
+pub(crate) fn finish_site(
+    site: &Path,
+    frame: sparse_model::SiteFrame,
+    cell: f64,
+    ground_z: f32,
+    (renderer, kind): (&mut SceneRenderer, RendererKind),
+    sparse_model: Option<PathBuf>,
+    source: Option<site::manifest::SiteSource>,
+) -> Result<Finished> {
+    let t_hf = Instant::now();
+    let collision = site.join("collision.ply");
+    let mesh = SiteMesh::load(&collision)?;
+    let hf = Heightfield::from_mesh(&mesh, cell)?;
+    let hf_path = site.join("heightfield.bin");
+    hf.write(&hf_path)
+        .with_context(|| format!("writing {}", hf_path.display()))?;
+    let seconds_heightfield = t_hf.elapsed().as_secs_f64();
+    let (lo, hi) = mesh.bounds();
+    let (z_min, z_max) = hf.height_range();
+    let mesh_dir = site.join("mesh");
+    std::fs::create_dir_all(&mesh_dir)
+        .with_context(|| format!("creating {}", mesh_dir.display()))?;
+    let ortho = orthographic_camera(lo.truncate(), hi.truncate(), ground_z, 1024);
+    let frames = renderer.render(&[ortho], &RenderSettings::default(), &[])?;
+    let ortho_path = mesh_dir.join("orthophoto.png");
+    splat_render::image_io::write_rgb_png(&frames[0], &ortho_path)?;
+    let top_path = mesh_dir.join("top_view.png");
+    write_top_view(kind, &mesh, ortho, &top_path)?;
+    let manifest = SiteManifest {
+        format: site::manifest::FORMAT,
+        units: SiteManifest::units_for(&frame).into(),
+        frame,
+        files: SiteFiles {
+            sparse_model,
+            splats: "splats.ply".into(),
+            collision_mesh: "collision.ply".into(),
+            collision_glb: Some("collision.glb".into()),
+            heightfield: "heightfield.bin".into(),
+            orthophoto: Some("mesh/orthophoto.png".into()),
+        },
+        bounds: Bounds {
+            min: lo.to_array(),
+            max: hi.to_array(),
+        },
+        ground: GroundRange { z_min, z_max, cell },
+        source,
+    };
+    manifest
+        .write(site)
+        .with_context(|| format!("writing {}", SiteManifest::path(site).display()))?;
+    Ok(Finished {
+        heightfield: hf,
+        top_view: top_path,
+        orthophoto: ortho_path,
+        seconds_heightfield,
+    })
 }
 
 /// The collision mesh seen from above, flat-shaded and coloured by height (blue low, through green and yellow, to

@@ -165,7 +165,15 @@ fn inputs(a: &Args) -> Result<Inputs> {
     let f = site_files(dir, a.show_collision_mesh)?;
     Ok(Inputs {
         splats: a.splats.clone().unwrap_or(f.splats),
-        cameras: a.cameras.clone().unwrap_or(f.model),
+        cameras: match (a.cameras.clone(), f.model) {
+            (Some(c), _) => c,
+            (None, Some(m)) => m,
+            (None, None) => bail!(
+                "site {} was imported from a survey product and has no photos, so no default cameras: give \
+                 --cameras (a CAMERAS.json, a COLMAP model or a trajectory .csv)",
+                dir.display()
+            ),
+        },
         mesh: f.collision.or_else(|| a.mesh.clone()),
     })
 }
@@ -174,7 +182,8 @@ fn inputs(a: &Args) -> Result<Inputs> {
 /// collision mesh (validated through `site.toml` when `swarmtwin mesh` has run).
 struct SiteFiles {
     splats: PathBuf,
-    model: PathBuf,
+    /// None for an imported site (no photos).
+    model: Option<PathBuf>,
     collision: Option<PathBuf>,
 }
 
@@ -196,7 +205,7 @@ fn site_files(dir: &Path, show_collision_mesh: bool) -> Result<SiteFiles> {
                 dir.display()
             );
         }
-        (splats, dir.join("sparse/0"), None)
+        (splats, Some(dir.join("sparse/0")), None)
     };
     let collision = match (show_collision_mesh, collision) {
         (true, Some(c)) => Some(c),

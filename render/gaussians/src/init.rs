@@ -55,6 +55,65 @@ pub fn from_points(points: &[Vec3], colours: &[Vec3], s: &InitSettings) -> Gauss
     g
 }
 
+/// Flat splats on a sampled surface (a draped elevation model, a textured mesh): one per sample, a disc of
+/// `footprint · spacing` across (its two in-plane scales) and `flatness` times that through the surface, its thin
+/// axis along the sample's `normal`; colour as the SH DC term; activated opacity `opacity`; SH degree 0.
+pub fn flat_from_samples(
+    points: &[Vec3],
+    normals: &[Vec3],
+    colours: &[Vec3],
+    spacing: &[f32],
+    s: &FlatSettings,
+) -> Gaussians {
+    assert!(
+        points.len() == normals.len()
+            && points.len() == colours.len()
+            && points.len() == spacing.len(),
+        "one normal, colour and spacing per sample"
+    );
+    let logit = (s.opacity / (1.0 - s.opacity)).ln();
+    let mut g = Gaussians::with_degree(0);
+    for (((p, n), c), d) in points.iter().zip(normals).zip(colours).zip(spacing) {
+        let across = (d * s.footprint).max(1e-7);
+        let scale = Vec3::new(across, across, (across * s.flatness).max(1e-7));
+        let rot = if n.length_squared() > 1e-12 {
+            Quat::from_rotation_arc(Vec3::Z, n.normalize())
+        } else {
+            Quat::IDENTITY
+        };
+        g.push(
+            *p,
+            scale.map(f32::ln),
+            rot,
+            logit,
+            &[sh::rgb_to_dc(*c).to_array()],
+        );
+    }
+    g
+}
+
+/// Settings of [`flat_from_samples`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlatSettings {
+    /// In-plane scale (one standard deviation) as a share of the sample spacing (0.6: neighbours overlap, so a
+    /// grid of samples renders as a closed surface).
+    pub footprint: f32,
+    /// Thickness as a share of the in-plane scale (0.1).
+    pub flatness: f32,
+    /// Activated opacity (0.9).
+    pub opacity: f32,
+}
+
+impl Default for FlatSettings {
+    fn default() -> Self {
+        Self {
+            footprint: 0.6,
+            flatness: 0.1,
+            opacity: 0.9,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -84,5 +143,20 @@ mod tests {
     fn a_single_point_gets_unit_scale() {
         let g = from_points(&[Vec3::ZERO], &[Vec3::ONE], &InitSettings::default());
         assert!((g.scale(0) - Vec3::ONE).length() < 1e-6);
+    }
+
+    #[test]
+    fn flat_samples_lie_along_their_surface() {
+        let pts = [Vec3::ZERO, Vec3::X];
+        let normals = [Vec3::Z, Vec3::X];
+        let cols = [Vec3::splat(0.5); 2];
+        let g = flat_from_samples(&pts, &normals, &cols, &[1.0, 2.0], &FlatSettings::default());
+        assert_eq!(g.len(), 2);
+        assert!((g.scale(0) - Vec3::new(0.6, 0.6, 0.06)).length() < 1e-5);
+        // The second one's thin axis turns to +x.
+        let thin = g.rotation(1) * Vec3::Z;
+        assert!((thin - Vec3::X).length() < 1e-5, "{thin}");
+        assert!((g.scale(1).z - 0.12).abs() < 1e-5);
+        assert!((g.opacity(0) - 0.9).abs() < 1e-5);
     }
 }

@@ -10,7 +10,7 @@
 //! origin_lon = -91.99
 //! origin_alt = 190.0
 //! [files]
-//! sparse_model = "sparse/0"
+//! sparse_model = "sparse/0"        # none for an imported site (`swarmtwin import-site`)
 //! splats = "splats.ply"
 //! collision_mesh = "collision.ply"
 //! collision_glb = "collision.glb"
@@ -43,12 +43,31 @@ pub struct SiteManifest {
     pub files: SiteFiles,
     pub bounds: Bounds,
     pub ground: GroundRange,
+    /// Where an imported site comes from (`swarmtwin import-site`); none for a site built from photos.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<SiteSource>,
+}
+
+/// The survey product an imported site was built from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SiteSource {
+    /// `pointcloud` or `dem`.
+    pub kind: String,
+    /// The file it was read from.
+    pub path: PathBuf,
+    /// Its coordinate reference system (e.g. `EPSG:32615`), from which the ENU frame was reached.
+    pub crs: String,
+    /// How its heights were read (the vertical datum, or that none was given).
+    pub vertical: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SiteFiles {
-    pub sparse_model: PathBuf,
+    /// The COLMAP model of a photo site (its cameras); none for an imported site.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sparse_model: Option<PathBuf>,
     pub splats: PathBuf,
     pub collision_mesh: PathBuf,
     pub collision_glb: Option<PathBuf>,
@@ -91,8 +110,13 @@ impl SiteManifest {
     /// Write `DIR/site.toml` atomically, with a header comment.
     pub fn write(&self, dir: &Path) -> std::io::Result<()> {
         let body = toml::to_string_pretty(self).map_err(std::io::Error::other)?;
+        let by = if self.source.is_some() {
+            "swarmtwin import-site"
+        } else {
+            "swarmtwin mesh"
+        };
         let text = format!(
-            "# swarmtwin site manifest, written by `swarmtwin mesh`; paths are relative to this folder.\n\
+            "# swarmtwin site manifest, written by `{by}`; paths are relative to this folder.\n\
              # Frame: {}.\n{body}",
             match self.frame {
                 SiteFrame::Enu { .. } =>

@@ -88,6 +88,24 @@ impl Record {
 
 /// Vertices and triangles of a PLY mesh.
 pub fn read_ply_mesh(path: &Path) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), SiteMeshError> {
+    read_ply(path, &[]).map(|p| (p.vertices, p.triangles))
+}
+
+/// A PLY file's vertices, the named extra vertex properties (one row per vertex, in the order asked), and its
+/// triangles (none for a point set).
+#[derive(Debug, Clone, Default)]
+pub struct PlyVertices {
+    pub vertices: Vec<Vec3>,
+    pub extra: Vec<Vec<f32>>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// The vertices of a PLY file with the vertex properties named in `extra` (each must be present).
+pub fn read_ply_vertices(path: &Path, extra: &[&str]) -> Result<PlyVertices, SiteMeshError> {
+    read_ply(path, extra)
+}
+
+fn read_ply(path: &Path, extra: &[&str]) -> Result<PlyVertices, SiteMeshError> {
     let data = std::fs::read(path).map_err(|source| SiteMeshError::Io {
         path: path.to_path_buf(),
         source,
@@ -163,6 +181,7 @@ pub fn read_ply_mesh(path: &Path) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), SiteMesh
     }
     let truncated = || bad("file ends early (truncated?)".into());
     let mut vertices = Vec::new();
+    let mut rows = Vec::new();
     let mut triangles = Vec::new();
     for el in &elements {
         // Guard against absurd counts before allocating.
@@ -180,7 +199,12 @@ pub fn read_ply_mesh(path: &Path) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), SiteMesh
                 let (Some(ix), Some(iy), Some(iz)) = (find("x"), find("y"), find("z")) else {
                     return Err(bad("vertices need x, y and z properties".into()));
                 };
+                let named = extra
+                    .iter()
+                    .map(|n| find(n).ok_or_else(|| bad(format!("vertices have no `{n}` property"))))
+                    .collect::<Result<Vec<_>, _>>()?;
                 vertices.reserve(el.count);
+                rows.reserve(if named.is_empty() { 0 } else { el.count });
                 for _ in 0..el.count {
                     rec.read(&mut r, &el.props).ok_or_else(truncated)?;
                     let v = Vec3::new(
@@ -192,6 +216,9 @@ pub fn read_ply_mesh(path: &Path) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), SiteMesh
                         return Err(bad(format!("vertex {} is not finite", vertices.len())));
                     }
                     vertices.push(v);
+                    if !named.is_empty() {
+                        rows.push(named.iter().map(|&k| rec.scalars[k] as f32).collect());
+                    }
                 }
             }
             "face" => {
@@ -223,7 +250,11 @@ pub fn read_ply_mesh(path: &Path) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), SiteMesh
             }
         }
     }
-    Ok((vertices, triangles))
+    Ok(PlyVertices {
+        vertices,
+        extra: rows,
+        triangles,
+    })
 }
 
 /// Write a binary little-endian PLY mesh (tests and tools; the mesh stage writes its own through trimesh).

@@ -101,11 +101,13 @@ impl Site {
                 })
             }
         };
-        check(
-            "files.sparse_model",
-            &f.sparse_model,
-            "run `swarmtwin reconstruct` on the site again",
-        )?;
+        if let Some(model) = &f.sparse_model {
+            check(
+                "files.sparse_model",
+                model,
+                "run `swarmtwin reconstruct` on the site again",
+            )?;
+        }
         check("files.splats", &f.splats, "run `swarmtwin train SITE_DIR`")?;
         let mesh_path = check(
             "files.collision_mesh",
@@ -185,8 +187,13 @@ impl Site {
         self.dir.join(&self.manifest.files.splats)
     }
 
-    pub fn sparse_model_path(&self) -> PathBuf {
-        self.dir.join(&self.manifest.files.sparse_model)
+    /// The photo site's COLMAP model; none for an imported site.
+    pub fn sparse_model_path(&self) -> Option<PathBuf> {
+        self.manifest
+            .files
+            .sparse_model
+            .as_ref()
+            .map(|m| self.dir.join(m))
     }
 
     pub fn collision_mesh_path(&self) -> PathBuf {

@@ -1,4 +1,5 @@
-"""Command line: `python -m site_mesh build SITE [options]` (called by `swarmtwin mesh`)."""
+"""Command line: `python -m site_mesh build SITE [options]` (called by `swarmtwin mesh`) and `python -m site_mesh
+import SITE --pointcloud|--dem ...` (called by `swarmtwin import-site`)."""
 
 import argparse
 import sys
@@ -25,12 +26,59 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--progress", choices=("text", "json"), default="text")
     b.add_argument("-v", "--verbose", action="count", default=0)
+    i = sub.add_parser("import", help="a survey product (LAS/LAZ cloud, GeoTIFF DEM) -> SITE/import/ in local ENU")
+    i.add_argument("site", type=Path)
+    i.add_argument("--pointcloud", type=Path)
+    i.add_argument("--dem", type=Path)
+    i.add_argument("--ortho", type=Path)
+    i.add_argument("--crs", help="the source's CRS when the file has none (e.g. EPSG:32615)")
+    i.add_argument("--origin", help="LAT,LON,ALT of the ENU origin (default: the source's centre, median height)")
+    i.add_argument("--cell-m", type=float, default=0.5, help="grid cell of the collision surface (m)")
+    i.add_argument("--fill-m", type=float, default=2.0, help="fill holes in the surface up to this far (m)")
+    i.add_argument("--max-points", type=int, default=1_000_000)
+    i.add_argument("--max-triangles", type=int, default=200_000)
+    i.add_argument("--seed", type=int, default=0)
+    i.add_argument("--progress", choices=("text", "json"), default="text")
+    i.add_argument("-v", "--verbose", action="count", default=0)
+    r = sub.add_parser("rasterize", help="a LAS/LAZ cloud -> a DSM and an orthophoto GeoTIFF in its own CRS")
+    r.add_argument("cloud", type=Path)
+    r.add_argument("--dem", type=Path, required=True)
+    r.add_argument("--ortho", type=Path, required=True)
+    r.add_argument("--res", type=float, default=0.5, help="cell size in the CRS's units")
     return p
+
+
+def _origin(text: str | None):
+    if text is None:
+        return None
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+    except ValueError:
+        raise MeshError("bad_option", f"--origin {text!r} is not LAT,LON,ALT", "e.g. --origin 46.8426,-91.9940,152.0")
+    return (lat, lon, alt)
 
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    if args.command == "rasterize":
+        from .survey import rasterize
+
+        print(rasterize(args.cloud, args.dem, args.ortho, args.res))
+        return 0
     progress = Progress(args.progress, verbose=args.verbose > 0)
+    if args.command == "import":
+        from .survey import ImportOptions, import_site
+
+        try:
+            opts = ImportOptions(pointcloud=args.pointcloud, dem=args.dem, ortho=args.ortho, crs=args.crs,
+                                 origin=_origin(args.origin), cell_m=args.cell_m, fill_m=args.fill_m,
+                                 max_points=args.max_points, max_triangles=args.max_triangles, seed=args.seed)
+            report = import_site(args.site, opts, progress)
+        except MeshError as e:
+            progress.error(e)
+            return 2
+        progress.done(str(report))
+        return 0
     from .pipeline import BuildOptions, build
 
     opts = BuildOptions(

@@ -14,13 +14,12 @@ import open3d as o3d
 import trimesh
 
 from .errors import MeshError
+from .survey import to_enu
 from .views import ViewSet
 
 
 def read_reference_enu(path: Path, frame: dict) -> np.ndarray:
     import laspy
-    import pycolmap
-    import pyproj
 
     if frame.get("type") != "enu":
         raise MeshError("no_georeference", f"the site has no metric ENU frame ({frame.get('type')}), so {path} "
@@ -39,16 +38,7 @@ def read_reference_enu(path: Path, frame: dict) -> np.ndarray:
     pts = np.column_stack([np.asarray(las.x), np.asarray(las.y), np.asarray(las.z)]).astype(np.float64)
     if len(pts) == 0:
         raise MeshError("bad_reference", f"{path} has no points", "give a non-empty cloud", str(path))
-    try:
-        to_geo = pyproj.Transformer.from_crs(crs, pyproj.CRS.from_epsg(4326), always_xy=True)
-    except pyproj.exceptions.CRSError as e:
-        raise MeshError("unknown_crs", f"{path}: cannot transform its CRS ({crs.name}) to WGS84: {e}",
-                        "reproject the cloud to a standard CRS first", str(path)) from e
-    lon, lat = to_geo.transform(pts[:, 0], pts[:, 1])
-    lla = np.column_stack([lat, lon, pts[:, 2]])
-    enu = pycolmap.GPSTransform(pycolmap.GPSTransformEllipsoid.WGS84).ellipsoid_to_enu(
-        lla, float(frame["origin_lat"]), float(frame["origin_lon"]), float(frame["origin_alt"]))
-    return np.asarray(enu)
+    return to_enu(pts, crs, frame, str(path))
 
 
 def crop_to_views(points: np.ndarray, views: ViewSet) -> np.ndarray:

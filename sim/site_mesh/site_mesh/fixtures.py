@@ -1,0 +1,77 @@
+"""Synthetic survey products of known geometry, for the tests (written in code, never downloaded): a 40 m square of
+ground at 150 m in UTM zone 15N (EPSG:32615, near the brighton survey) with a 6 x 6 x 4 m box on it, as a LAS cloud
+and as a GeoTIFF DEM (sloping 10 % up to the east) with an orthophoto."""
+
+from pathlib import Path
+
+import numpy as np
+
+CRS = "EPSG:32615"
+E0, N0, Z0 = 565_000.0, 5_187_000.0, 150.0
+SIZE = 40.0
+BOX = ((2.0, 1.0), (8.0, 7.0), 4.0)  # (east, north) min, max about (E0, N0); height
+GROUND_RGB = (60, 160, 70)
+BOX_RGB = (220, 40, 30)
+
+
+def _in_box(de: np.ndarray, dn: np.ndarray) -> np.ndarray:
+    (e0, n0), (e1, n1), _ = BOX
+    return (de >= e0) & (de <= e1) & (dn >= n0) & (dn <= n1)
+
+
+def write_las(path: Path, step: float = 0.25, with_crs: bool = True, rgb: bool = True, empty: bool = False) -> Path:
+    """The ground and the box's top as a LAS 1.4 cloud, every `step` metres."""
+    import laspy
+    import pyproj
+
+    g = np.arange(-SIZE / 2, SIZE / 2 + 1e-9, step)
+    de, dn = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
+    top = _in_box(de, dn)
+    z = np.where(top, Z0 + BOX[2], Z0)
+    if empty:
+        de, dn, z, top = de[:0], dn[:0], z[:0], top[:0]
+    header = laspy.LasHeader(point_format=7 if rgb else 6, version="1.4")
+    header.offsets = [E0, N0, Z0]
+    header.scales = [0.001, 0.001, 0.001]
+    if with_crs:
+        header.add_crs(pyproj.CRS.from_user_input(CRS))
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = E0 + de, N0 + dn, z
+    if rgb:
+        col = np.where(top[:, None], BOX_RGB, GROUND_RGB).astype(np.uint16) * 256
+        las.red, las.green, las.blue = col[:, 0], col[:, 1], col[:, 2]
+    las.write(str(path))
+    return path
+
+
+def dem_height(de: np.ndarray, dn: np.ndarray) -> np.ndarray:
+    """The DEM's surface: a 10 % slope up to the east, with the box on it."""
+    return Z0 + 0.1 * de + np.where(_in_box(de, dn), BOX[2], 0.0)
+
+
+def write_dem(dem: Path, ortho: Path | None = None, res: float = 0.5, nodata_corner: bool = True) -> Path:
+    """The sloping ground and the box as a float32 GeoTIFF (north up, pixel centres on the grid), a nodata corner;
+    with `ortho`, an RGB GeoTIFF at half the pixel size: the box red, the ground green."""
+    import rasterio
+    from rasterio.transform import from_origin
+
+    n = int(SIZE / res)
+    centres = -SIZE / 2 + (np.arange(n) + 0.5) * res
+    de, dn = np.meshgrid(centres, centres[::-1])  # rows run north to south
+    z = dem_height(de, dn).astype(np.float32)
+    if nodata_corner:
+        z[:4, :4] = -9999.0
+    t = from_origin(E0 - SIZE / 2, N0 + SIZE / 2, res, res)
+    with rasterio.open(dem, "w", driver="GTiff", width=n, height=n, count=1, dtype="float32", crs=CRS,
+                       transform=t, nodata=-9999.0) as f:
+        f.write(z, 1)
+    if ortho is not None:
+        m = 2 * n
+        c = -SIZE / 2 + (np.arange(m) + 0.5) * res / 2
+        oe, on = np.meshgrid(c, c[::-1])
+        rgb = np.where(_in_box(oe, on)[None], np.array(BOX_RGB)[:, None, None],
+                       np.array(GROUND_RGB)[:, None, None]).astype(np.uint8)
+        with rasterio.open(ortho, "w", driver="GTiff", width=m, height=m, count=3, dtype="uint8", crs=CRS,
+                           transform=from_origin(E0 - SIZE / 2, N0 + SIZE / 2, res / 2, res / 2)) as f:
+            f.write(rgb)
+    return dem

@@ -1,0 +1,122 @@
+"""Sites from survey products: the synthetic LAS cloud and DEM of `site_mesh.fixtures` through `import_site`, the
+frame checked against distances that the CRS fixes, and every bad input's error."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from drone_sfm.progress import Progress
+from site_mesh import fixtures as fx
+from site_mesh.errors import MeshError
+from site_mesh.survey import ImportOptions, import_site, lonlat_to_enu
+
+
+def read_samples(path):
+    header, body = path.read_bytes().split(b"end_header\n", 1)
+    assert b"property float spacing" in header
+    dt = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
+                   ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"), ("spacing", "<f4")])
+    return np.frombuffer(body, dtype=dt)
+
+
+def box_centre_enu(report):
+    """Where the box's centre should land in ENU, through pyproj and the ENU formula independently of the import."""
+    import pyproj
+
+    (e0, n0), (e1, n1), _ = fx.BOX
+    t = pyproj.Transformer.from_crs(fx.CRS, "EPSG:4326", always_xy=True)
+    lon, lat = t.transform(fx.E0 + 0.5 * (e0 + e1), fx.N0 + 0.5 * (n0 + n1))
+    f = report["frame"]
+    return lonlat_to_enu(np.array([lon]), np.array([lat]), np.array([fx.Z0]),
+                         (f["origin_lat"], f["origin_lon"], f["origin_alt"]))[0]
+
+
+def test_a_cloud_comes_back_as_its_ground_and_box(tmp_path):
+    las = fx.write_las(tmp_path / "cloud.las")
+    report = json.loads(import_site(tmp_path / "site", ImportOptions(pointcloud=las), Progress("text")).read_text())
+    assert report["source"]["crs"] == "EPSG:32615" and "no vertical component" in report["source"]["vertical"]
+    # The origin: the cloud's centre at its median height (the ground).
+    assert report["frame"]["origin_alt"] == pytest.approx(fx.Z0)
+    s = read_samples(tmp_path / "site/import/samples.ply")
+    assert len(s) == report["samples"] == 161 * 161
+    xyz = np.column_stack([s["x"], s["y"], s["z"]])
+    # The UTM square's east edge in ENU: 40 m long (UTM's scale factor here is within 4e-4 of 1), and turned from
+    # east by the meridian convergence, atan(tan(lon - lon_0) sin(lat)) with zone 15's lon_0 = -93 degrees:
+    # "UTM minus an offset" would miss both.
+    f = report["frame"]
+    edge = xyz[160 * 161] - xyz[0]  # from (-20, -20) to (+20, -20) about (E0, N0)
+    assert np.linalg.norm(edge[:2]) == pytest.approx(fx.SIZE, rel=1e-3)
+    gamma = np.degrees(np.arctan(np.tan(np.radians(f["origin_lon"] + 93.0)) * np.sin(np.radians(f["origin_lat"]))))
+    assert np.degrees(np.arctan2(edge[1], edge[0])) == pytest.approx(-gamma, abs=0.01)
+    red = s["red"] > 200
+    assert red.sum() == 25 * 25 and np.all(s["green"][red] == fx.BOX_RGB[1])
+    # The box's top, 4 m up, where pyproj and the ENU formula put it.
+    c = box_centre_enu(report)
+    top = xyz[red]
+    assert np.allclose(top[:, :2].mean(axis=0), c[:2], atol=0.02)
+    assert np.allclose(top[:, 2], fx.BOX[2], atol=0.01)
+    m = trimesh.load(tmp_path / "site/import/surface.ply")
+    v = np.asarray(m.vertices)
+    near = lambda p: v[np.linalg.norm(v[:, :2] - p, axis=1) < 1.0][:, 2]
+    assert np.allclose(near(c[:2]), 4.0, atol=0.01), "the box's top"
+    assert np.allclose(near(c[:2] - [8.0, 0.0]), 0.0, atol=0.01), "the ground beside it"
+    assert np.all(m.face_normals[:, 2] > -1e-6), "the surface faces up"
+
+
+def test_a_dem_with_an_orthophoto_gives_flat_coloured_samples(tmp_path):
+    dem = fx.write_dem(tmp_path / "dem.tif", tmp_path / "ortho.tif")
+    report = json.loads(import_site(tmp_path / "site", ImportOptions(dem=dem, ortho=tmp_path / "ortho.tif"),
+                                    Progress("text")).read_text())
+    s = read_samples(tmp_path / "site/import/samples.ply")
+    assert len(s) == 80 * 80 - 16, "the nodata corner is left out"
+    assert np.allclose(s["spacing"], 0.5)
+    red = s["red"] > 200
+    assert 140 <= red.sum() <= 150  # 12 x 12 box cells, give or take the edges
+    # Normals: the 10 % slope east, away from the box's edges.
+    n = np.column_stack([s["nx"], s["ny"], s["nz"]])[~red]
+    mid = np.median(n, axis=0)
+    assert mid == pytest.approx(np.array([-0.1, 0.0, 1.0]) / np.sqrt(1.01), abs=1e-3)
+    # Heights: the slope through the ENU frame.
+    x, z = s["x"][~red], s["z"][~red]
+    slope = np.polyfit(x, z, 1)[0]
+    assert slope == pytest.approx(0.1, abs=2e-3)
+    assert report["source"]["kind"] == "dem" and report["source"]["ortho"].endswith("ortho.tif")
+
+
+def test_a_cloud_without_a_crs_needs_one(tmp_path):
+    las = fx.write_las(tmp_path / "nocrs.las", with_crs=False)
+    with pytest.raises(MeshError) as e:
+        import_site(tmp_path / "site", ImportOptions(pointcloud=las), Progress("text"))
+    assert e.value.code == "unknown_crs" and "--crs" in e.value.hint
+    report = json.loads(import_site(tmp_path / "site", ImportOptions(pointcloud=las, crs="EPSG:32615"),
+                                    Progress("text")).read_text())
+    assert report["source"]["crs"] == "EPSG:32615"
+
+
+@pytest.mark.parametrize("case", ["empty", "garbage", "missing", "both", "none", "bad_crs", "bad_cell", "wrong_crs"])
+def test_bad_input_names_the_file_and_the_fix(tmp_path, case):
+    las = fx.write_las(tmp_path / "cloud.las")
+    opts = {
+        "empty": lambda: ImportOptions(pointcloud=fx.write_las(tmp_path / "empty.las", empty=True)),
+        "garbage": lambda: ImportOptions(pointcloud=_garbage(tmp_path / "bad.las")),
+        "missing": lambda: ImportOptions(pointcloud=tmp_path / "nope.las"),
+        "both": lambda: ImportOptions(pointcloud=las, dem=tmp_path / "d.tif"),
+        "none": lambda: ImportOptions(),
+        "bad_crs": lambda: ImportOptions(pointcloud=las, crs="EPSG:nonsense"),
+        "bad_cell": lambda: ImportOptions(pointcloud=las, cell_m=0.0),
+        # Geographic degrees read as if UTM metres: the numbers do not transform.
+        "wrong_crs": lambda: ImportOptions(pointcloud=las, crs="EPSG:4326"),
+    }[case]()
+    with pytest.raises(MeshError) as e:
+        import_site(tmp_path / "site", opts, Progress("text"))
+    assert e.value.hint, e.value
+    if case in ("empty", "garbage", "missing", "bad_crs", "wrong_crs"):
+        assert str(opts.pointcloud) in str(e.value) or e.value.path == str(opts.pointcloud)
+    assert not (tmp_path / "site/import/survey.json").exists(), "nothing that looks finished"
+
+
+def _garbage(path):
+    path.write_bytes(b"LASF" + b"\0" * 50)
+    return path

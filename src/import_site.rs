@@ -1,0 +1,271 @@
+//! `swarmtwin import-site -o SITE_DIR --pointcloud FILE | --dem FILE [--ortho FILE]`: a site from a survey product
+//! the user already has, instead of from photos.
+//!
+//! 1. `python -m site_mesh import` (laspy, rasterio, pyproj, trimesh): the source through its CRS to WGS84 and on
+//!    to a local metric ENU frame about its centre (or `--origin`); the surface samples (SITE/import/samples.ply)
+//!    and a 2.5-D grid surface over them (SITE/import/surface.{ply,glb}); SITE/import/survey.json.
+//! 2. Splats from the samples: a point cloud's points become isotropic Gaussians sized by their local spacing (the
+//!    3 nearest neighbours, as splat training initialises), a DEM's grid samples flat Gaussians along the surface,
+//!    coloured by the draped orthophoto. `swarmtwin train` cannot refine them yet (it needs photos).
+//! 3. The collision mesh is the surface; then the heightfield, the orthophoto and top view, and site.toml with the
+//!    source and its CRS, as `swarmtwin mesh` writes them ([`crate::mesh::finish_site`]).
+//!
+//! The result is a site like any other: `render`, `simulate --site`, `validate`, `serve`, `dataset` and the Python
+//! `Site` take it unchanged. Frames: ENU metres (x east, y north, z up) about the origin in site.toml.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use glam::Vec3;
+use serde_json::{Value, json};
+use site::manifest::SiteSource;
+use splat_render::{RendererKind, SceneRenderer};
+
+#[derive(clap::Args, Clone, serde::Serialize)]
+pub struct Args {
+    /// A LAS/LAZ point cloud (LiDAR or photogrammetric) in the CRS its header names (or --crs); its RGB where
+    /// present.
+    #[arg(long, required_unless_present = "dem", conflicts_with = "dem")]
+    pub pointcloud: Option<PathBuf>,
+    /// A GeoTIFF elevation model (DEM or DSM; band 1, nodata masked) in the CRS it names (or --crs).
+    #[arg(long, required_unless_present = "pointcloud")]
+    pub dem: Option<PathBuf>,
+    /// A GeoTIFF orthophoto draped on --dem (any CRS: its pixels are looked up through it).
+    #[arg(long, requires = "dem")]
+    pub ortho: Option<PathBuf>,
+    /// The source's CRS when the file names none (e.g. EPSG:32615); it overrides the file's own.
+    #[arg(long)]
+    pub crs: Option<String>,
+    /// The ENU origin as LAT,LON,ALT (degrees, degrees, metres); default the source's centre at its median height.
+    #[arg(long)]
+    pub origin: Option<String>,
+    /// Grid cell of the collision surface and of the heightfield, metres.
+    #[arg(long, default_value_t = 0.5)]
+    pub cell_m: f64,
+    /// Holes in the surface up to this far from a sample are filled from the nearest one, metres; beyond, the
+    /// surface stops (the source did not cover it).
+    #[arg(long, default_value_t = 2.0)]
+    pub fill_m: f64,
+    /// At most this many samples become splats (a seeded uniform subsample of a larger cloud; a DEM is strided).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub max_points: usize,
+    /// Triangle budget of the collision mesh (quadric decimation).
+    #[arg(long, default_value_t = 200_000)]
+    pub max_triangles: usize,
+    /// Seed of the subsample.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Site folder to write: site.toml, splats.ply, collision.{ply,glb}, heightfield.bin, import.json.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Which rasteriser renders the orthophoto: auto, gpu, cpu.
+    #[arg(long, default_value_t = RendererKind::Auto)]
+    pub renderer: RendererKind,
+}
+
+/// The sample properties `python -m site_mesh import` writes beside x, y, z.
+const SAMPLE_PROPERTIES: [&str; 7] = ["red", "green", "blue", "nx", "ny", "nz", "spacing"];
+
+pub fn run(a: Args, verbose: u8) -> Result<Value> {
+    let t0 = Instant::now();
+    let site = a.output.clone();
+    for (flag, v) in [("--cell-m", a.cell_m), ("--fill-m", a.fill_m)] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{flag} {v}: give a positive length in metres, e.g. 0.5");
+        }
+    }
+    let source_path = a
+        .pointcloud
+        .clone()
+        .or(a.dem.clone())
+        .expect("clap requires one source");
+    for p in [Some(&source_path), a.ortho.as_ref()].into_iter().flatten() {
+        if !p.is_file() {
+            bail!(
+                "{} does not exist: give the survey product's path",
+                p.display()
+            );
+        }
+    }
+    if site::Site::exists(&site) && !imported(&site) {
+        bail!(
+            "{} is a site built from photos: import into a new folder (embedding a photo site in a surround, \
+             `--around`, is not built yet)",
+            site.display()
+        );
+    }
+    let import_dir = site.join("import");
+    std::fs::create_dir_all(&import_dir)
+        .with_context(|| format!("creating {}", import_dir.display()))?;
+    let python = crate::python::interpreter()?;
+    crate::python::check(
+        &python,
+        if a.dem.is_some() {
+            "site_mesh, trimesh, pyproj, rasterio"
+        } else {
+            "site_mesh, trimesh, pyproj, laspy"
+        },
+    )?;
+
+    // 1. The source in ENU, its samples and surface (Python).
+    let t_py = Instant::now();
+    let mut cmd = Command::new(&python);
+    cmd.args(["-m", "site_mesh", "import"]).arg(&site);
+    if let Some(p) = &a.pointcloud {
+        cmd.arg("--pointcloud").arg(p);
+    }
+    if let Some(p) = &a.dem {
+        cmd.arg("--dem").arg(p);
+    }
+    if let Some(p) = &a.ortho {
+        cmd.arg("--ortho").arg(p);
+    }
+    if let Some(c) = &a.crs {
+        cmd.args(["--crs", c]);
+    }
+    if let Some(o) = &a.origin {
+        cmd.args(["--origin", o]);
+    }
+    cmd.args(["--cell-m", &a.cell_m.to_string()])
+        .args(["--fill-m", &a.fill_m.to_string()])
+        .args(["--max-points", &a.max_points.to_string()])
+        .args(["--max-triangles", &a.max_triangles.to_string()])
+        .args(["--seed", &a.seed.to_string(), "--progress", "json"]);
+    for _ in 0..verbose {
+        cmd.arg("-v");
+    }
+    crate::python::run_stage(cmd, &import_dir.join("import.log"), verbose > 1, "import")?;
+    let survey_path = import_dir.join("survey.json");
+    let survey: Value = serde_json::from_str(
+        &std::fs::read_to_string(&survey_path)
+            .with_context(|| format!("reading {}", survey_path.display()))?,
+    )?;
+    let frame: sparse_model::SiteFrame = serde_json::from_value(survey["frame"].clone())
+        .with_context(|| format!("{}: its `frame`", survey_path.display()))?;
+    let seconds_python = t_py.elapsed().as_secs_f64();
+
+    // 2. Splats from the samples.
+    let t_splats = Instant::now();
+    let samples_path = import_dir.join("samples.ply");
+    let samples = site::ply::read_ply_vertices(&samples_path, &SAMPLE_PROPERTIES)?;
+    let kind = survey["source"]["kind"].as_str().unwrap_or("").to_string();
+    let splats = splats_from_samples(&kind, &samples);
+    let splats_path = site.join("splats.ply");
+    let tmp = site.join("splats.tmp.ply");
+    let comment = format!("swarmtwin import-site from {}", source_path.display());
+    gaussians::write_ply(&tmp, &splats, &[&comment])
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &splats_path)?;
+    let seconds_splats = t_splats.elapsed().as_secs_f64();
+
+    // 3. Collision mesh, heightfield, pictures, manifest.
+    for (from, to) in [
+        ("surface.ply", "collision.ply"),
+        ("surface.glb", "collision.glb"),
+    ] {
+        std::fs::copy(import_dir.join(from), site.join(to))
+            .with_context(|| format!("copying {from} to {}", site.join(to).display()))?;
+    }
+    let mut zs: Vec<f32> = samples.vertices.iter().map(|p| p.z).collect();
+    zs.sort_by(f32::total_cmp);
+    let ground_z = zs[zs.len() / 2];
+    let mut renderer = SceneRenderer::new(a.renderer, &splats, Vec::new())?;
+    let source = SiteSource {
+        kind: kind.clone(),
+        path: source_path.clone(),
+        crs: survey["source"]["crs"].as_str().unwrap_or("").to_string(),
+        vertical: survey["source"]["vertical"]
+            .as_str()
+            .unwrap_or("")
+            .to_string(),
+    };
+    let done = crate::mesh::finish_site(
+        &site,
+        frame,
+        a.cell_m,
+        ground_z,
+        (&mut renderer, a.renderer),
+        None,
+        Some(source),
+    )?;
+    let hf = &done.heightfield;
+    let (z_min, z_max) = hf.height_range();
+    let total = t0.elapsed().as_secs_f64();
+    let report = json!({
+        "source": survey["source"],
+        "frame": survey["frame"],
+        "samples": samples.vertices.len(),
+        "splats": splats.len(),
+        "splat_kind": if kind == "dem" { "flat" } else { "isotropic" },
+        "surface": survey["surface"],
+        "enu_bounds": survey["enu_bounds"],
+        "heightfield": {"cell": a.cell_m, "nx": hf.nx, "ny": hf.ny, "unknown_cells": hf.unknown_cells(),
+                        "z_min": z_min, "z_max": z_max},
+        "seconds": {"python": seconds_python, "splats": seconds_splats,
+                    "heightfield": done.seconds_heightfield, "total": total},
+        "adapter": renderer.description(),
+        "options": serde_json::to_value(&a)?,
+    });
+    crate::write_atomic(
+        &site.join("import.json"),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    println!(
+        "import-site: {} {} -> {} splats, {} collision triangles, heightfield {} x {} ({:.0} s)",
+        kind,
+        source_path.display(),
+        splats.len(),
+        survey["surface"]["triangles"],
+        hf.nx,
+        hf.ny,
+        total
+    );
+    println!(
+        "site: {} (site.toml, splats.ply, collision.ply, heightfield.bin, import.json; orthophoto {}, top view {})",
+        site.display(),
+        done.orthophoto.display(),
+        done.top_view.display()
+    );
+    std::io::stdout().flush().ok();
+    Ok(report)
+}
+
+/// Whether the site in `dir` was imported (its site.toml names a source).
+fn imported(dir: &Path) -> bool {
+    std::fs::read_to_string(site::SiteManifest::path(dir))
+        .ok()
+        .and_then(|t| toml::from_str::<site::SiteManifest>(&t).ok())
+        .is_some_and(|m| m.source.is_some())
+}
+
+/// A point cloud's samples as isotropic splats sized by their local spacing; a DEM's as flat splats along the
+/// surface. Opacity 0.9: they are the site's final appearance, not a training start.
+pub fn splats_from_samples(kind: &str, s: &site::ply::PlyVertices) -> gaussians::Gaussians {
+    let colour = |r: &Vec<f32>| Vec3::new(r[0], r[1], r[2]) / 255.0;
+    let colours: Vec<Vec3> = s.extra.iter().map(colour).collect();
+    if kind == "dem" {
+        let normals: Vec<Vec3> = s
+            .extra
+            .iter()
+            .map(|r| Vec3::new(r[3], r[4], r[5]))
+            .collect();
+        let spacing: Vec<f32> = s.extra.iter().map(|r| r[6]).collect();
+        gaussians::init::flat_from_samples(
+            &s.vertices,
+            &normals,
+            &colours,
+            &spacing,
+            &gaussians::init::FlatSettings::default(),
+        )
+    } else {
+        let settings = gaussians::init::InitSettings {
+            init_scale: 0.7,
+            init_opacity: 0.9,
+            sh_degree: 0,
+        };
+        gaussians::init::from_points(&s.vertices, &colours, &settings)
+    }
+}

@@ -1,0 +1,218 @@
+//! `swarmtwin import-site` end to end on the synthetic survey products of `site_mesh.fixtures` (a 40 m square of
+//! ground in UTM 15N with a 6 x 6 x 4 m box on it): as a LAS cloud and as a DEM with an orthophoto. The imported
+//! site is a site like any other: it opens, `simulate --site` flies in it, `render --site` draws it. Then the bad
+//! inputs.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{assert_documented, py, run_err, run_ok, swarmtwin};
+use glam::Vec3;
+use site::Obstacles;
+
+/// The fixtures' ENU origin: the square's centre (E0, N0) on the ground, so the box spans about (2..8, 1..7).
+fn origin() -> String {
+    py("import pyproj\nfrom site_mesh import fixtures as fx\n\
+        lon, lat = pyproj.Transformer.from_crs(fx.CRS, 'EPSG:4326', always_xy=True).transform(fx.E0, fx.N0)\n\
+        print(f'{lat!r},{lon!r},{fx.Z0!r}', end='')")
+}
+
+fn fixture(dir: &Path, code: &str) -> PathBuf {
+    py(&format!(
+        "from pathlib import Path\nfrom site_mesh import fixtures as fx\nprint({code}, end='')",
+        code = code.replace("DIR", &format!("Path({:?})", dir.to_str().unwrap()))
+    ))
+    .into()
+}
+
+fn report(site: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(site.join("import.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn a_point_cloud_becomes_a_site_that_flies_and_renders() {
+    let d = tempfile::tempdir().unwrap();
+    let las = fixture(d.path(), "fx.write_las(DIR / 'cloud.las')");
+    let site_dir = d.path().join("site");
+    run_ok(
+        swarmtwin()
+            .args(["import-site", "--pointcloud"])
+            .arg(&las)
+            .args(["--origin", &origin(), "-o"])
+            .arg(&site_dir),
+    );
+    let r = report(&site_dir);
+    assert_documented("import.json", &r);
+    assert_eq!(r["source"]["crs"], "EPSG:32615");
+    assert_eq!(r["splats"], 161 * 161);
+    assert_eq!(r["splat_kind"], "isotropic");
+
+    let s = site::Site::open(&site_dir).unwrap();
+    assert!(s.is_metric());
+    assert!(s.sparse_model_path().is_none(), "no photos");
+    let src = s.manifest.source.as_ref().unwrap();
+    assert_eq!(
+        (src.kind.as_str(), src.crs.as_str()),
+        ("pointcloud", "EPSG:32615")
+    );
+    let g = s.geometry();
+    assert!(
+        (g.ground_z(5.0, 4.0) - 4.0).abs() < 0.05,
+        "the box's top: {}",
+        g.ground_z(5.0, 4.0)
+    );
+    assert!(
+        g.ground_z(-10.0, -10.0).abs() < 0.05,
+        "the ground: {}",
+        g.ground_z(-10.0, -10.0)
+    );
+    assert!(!g.line_of_sight(Vec3::new(-2.0, 4.0, 2.0), Vec3::new(12.0, 4.0, 2.0)));
+    assert!(g.line_of_sight(Vec3::new(-2.0, 4.0, 6.0), Vec3::new(12.0, 4.0, 6.0)));
+    let splats = gaussians::read_ply(&s.splats_path()).unwrap();
+    // Isotropic, sized by the 0.25 m spacing (0.7 of it), at the square's centre.
+    let centre = 80 * 161 + 80;
+    assert!(
+        (splats.scale(centre) - Vec3::splat(0.175)).length() < 0.01,
+        "{}",
+        splats.scale(centre)
+    );
+
+    // The simulator flies in it, above the surface.
+    let run = d.path().join("run");
+    run_ok(
+        swarmtwin()
+            .args(["simulate", "fission_fusion", "--no-plots", "--site"])
+            .arg(&site_dir)
+            .arg("-o")
+            .arg(&run),
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["site_collisions"], 0, "{m}");
+
+    // The renderer draws it from a camera given (an imported site has no photos to take cameras from): red box
+    // top under a nadir camera above it, green ground beside.
+    let err = run_err(
+        swarmtwin()
+            .args(["render", "--site"])
+            .arg(&site_dir)
+            .arg("-o")
+            .arg(d.path().join("x")),
+    );
+    assert!(err.contains("--cameras"), "{err}");
+    let cams = d.path().join("cams.json");
+    std::fs::write(
+        &cams,
+        r#"{"cameras": [{"name": "nadir", "width": 64, "height": 64, "fov_deg": 60.0,
+            "position": [5.0, 4.0, 30.0], "look_at": [5.0, 4.0, 0.0], "up": [0.0, 1.0, 0.0]}]}"#,
+    )
+    .unwrap();
+    let out = d.path().join("render");
+    run_ok(
+        swarmtwin()
+            .args(["render", "--no-depth", "--site"])
+            .arg(&site_dir)
+            .arg("--cameras")
+            .arg(&cams)
+            .arg("-o")
+            .arg(&out),
+    );
+    let png = std::fs::read_dir(out.join("rgb"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let img = image::open(&png).unwrap().to_rgb8();
+    let centre = img.get_pixel(32, 32);
+    let corner = img.get_pixel(2, 2);
+    assert!(centre[0] > 150 && centre[1] < 90, "box red: {centre:?}");
+    assert!(
+        corner[1] > 120 && corner[0] < 100,
+        "ground green: {corner:?}"
+    );
+}
+
+#[test]
+fn a_dem_with_an_orthophoto_becomes_flat_coloured_splats() {
+    let d = tempfile::tempdir().unwrap();
+    let dem = fixture(d.path(), "fx.write_dem(DIR / 'dem.tif', DIR / 'ortho.tif')");
+    let site_dir = d.path().join("site");
+    run_ok(
+        swarmtwin()
+            .args(["import-site", "--dem"])
+            .arg(&dem)
+            .arg("--ortho")
+            .arg(d.path().join("ortho.tif"))
+            .args(["--origin", &origin(), "-o"])
+            .arg(&site_dir),
+    );
+    let r = report(&site_dir);
+    assert_eq!(r["splat_kind"], "flat");
+    assert_eq!(r["splats"], 80 * 80 - 16);
+    let s = site::Site::open(&site_dir).unwrap();
+    let g = s.geometry();
+    // The 10 % slope: 1 m up 10 m east, and the box 4 m above it.
+    let (a, b) = (g.ground_z(-10.0, -10.0), g.ground_z(0.0, -10.0));
+    assert!((b - a - 1.0).abs() < 0.05, "{a} {b}");
+    assert!(
+        (g.ground_z(5.0, 4.0) - (0.5 + 4.0)).abs() < 0.1,
+        "{}",
+        g.ground_z(5.0, 4.0)
+    );
+    let splats = gaussians::read_ply(&s.splats_path()).unwrap();
+    let sc = splats.scale(0);
+    assert!(sc.z < 0.2 * sc.x, "flat: {sc}");
+}
+
+#[test]
+fn bad_sources_name_the_file_and_the_fix() {
+    let d = tempfile::tempdir().unwrap();
+    let site_dir = d.path().join("site");
+    let missing = d.path().join("nope.laz");
+    let err = run_err(
+        swarmtwin()
+            .args(["import-site", "--pointcloud"])
+            .arg(&missing)
+            .arg("-o")
+            .arg(&site_dir),
+    );
+    assert!(
+        err.contains("nope.laz") && err.contains("does not exist"),
+        "{err}"
+    );
+
+    let las = fixture(d.path(), "fx.write_las(DIR / 'nocrs.las', with_crs=False)");
+    let out = swarmtwin()
+        .args(["import-site", "--pointcloud"])
+        .arg(&las)
+        .arg("-o")
+        .arg(&site_dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("nocrs.las") && err.contains("--crs"), "{err}");
+    assert!(
+        !site_dir.join("site.toml").exists(),
+        "nothing that looks finished"
+    );
+
+    // No source, or two.
+    let err = run_err(swarmtwin().args(["import-site", "-o"]).arg(&site_dir));
+    assert!(
+        err.contains("--pointcloud") || err.contains("--dem"),
+        "{err}"
+    );
+    let err = run_err(
+        swarmtwin()
+            .args(["import-site", "--pointcloud"])
+            .arg(&las)
+            .arg("--dem")
+            .arg(&las)
+            .arg("-o")
+            .arg(&site_dir),
+    );
+    assert!(err.contains("cannot be used with"), "{err}");
+}
