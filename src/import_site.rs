@@ -1,12 +1,13 @@
-//! `swarmtwin import-site -o SITE_DIR --pointcloud FILE | --dem FILE [--ortho FILE]`: a site from a survey product
-//! the user already has, instead of from photos.
+//! `swarmtwin import-site -o SITE_DIR --pointcloud FILE | --dem FILE [--ortho FILE] | --mesh FILE`: a site from a
+//! survey product the user already has, instead of from photos.
 //!
 //! 1. `python -m site_mesh import` (laspy, rasterio, pyproj, trimesh): the source through its CRS to WGS84 and on
 //!    to a local metric ENU frame about its centre (or `--origin`); the surface samples (SITE/import/samples.ply)
-//!    and a 2.5-D grid surface over them (SITE/import/surface.{ply,glb}); SITE/import/survey.json.
+//!    and the collision surface (SITE/import/surface.{ply,glb}: a 2.5-D grid over a cloud's or a DEM's samples, a
+//!    mesh itself); SITE/import/survey.json.
 //! 2. Splats from the samples: a point cloud's points become isotropic Gaussians sized by their local spacing (the
-//!    3 nearest neighbours, as splat training initialises), a DEM's grid samples flat Gaussians along the surface,
-//!    coloured by the draped orthophoto. `swarmtwin train` cannot refine them yet (it needs photos).
+//!    3 nearest neighbours, as splat training initialises), a DEM's grid samples and a mesh's surface samples flat
+//!    Gaussians along the surface, coloured by the draped orthophoto or the mesh's texture. `swarmtwin train` cannot refine them yet (it needs photos).
 //! 3. The collision mesh is the surface; then the heightfield, the orthophoto and top view, and site.toml with the
 //!    source and its CRS, as `swarmtwin mesh` writes them ([`crate::mesh::finish_site`]).
 //!
@@ -28,14 +29,21 @@ use splat_render::{RendererKind, SceneRenderer};
 pub struct Args {
     /// A LAS/LAZ point cloud (LiDAR or photogrammetric) in the CRS its header names (or --crs); its RGB where
     /// present.
-    #[arg(long, required_unless_present = "dem", conflicts_with = "dem")]
+    #[arg(long, required_unless_present_any = ["dem", "mesh"], conflicts_with_all = ["dem", "mesh"])]
     pub pointcloud: Option<PathBuf>,
     /// A GeoTIFF elevation model (DEM or DSM; band 1, nodata masked) in the CRS it names (or --crs).
-    #[arg(long, required_unless_present = "pointcloud")]
+    #[arg(long, required_unless_present_any = ["pointcloud", "mesh"], conflicts_with = "mesh")]
     pub dem: Option<PathBuf>,
     /// A GeoTIFF orthophoto draped on --dem (any CRS: its pixels are looked up through it).
     #[arg(long, requires = "dem")]
     pub ortho: Option<PathBuf>,
+    /// A textured or vertex-coloured mesh (OBJ, glTF/GLB, PLY; a photogrammetry export): its vertices in --crs, or
+    /// local metres east, north and up of --origin (one of the two is required). It is its own collision mesh.
+    #[arg(long, required_unless_present_any = ["pointcloud", "dem"])]
+    pub mesh: Option<PathBuf>,
+    /// The mesh's up axis: y or z (default: y for glTF, as its specification has it; z for OBJ and PLY).
+    #[arg(long, requires = "mesh", value_parser = ["y", "z"])]
+    pub up: Option<String>,
     /// The source's CRS when the file names none (e.g. EPSG:32615); it overrides the file's own.
     #[arg(long)]
     pub crs: Option<String>,
@@ -77,10 +85,9 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
             bail!("{flag} {v}: give a positive length in metres, e.g. 0.5");
         }
     }
-    let source_path = a
-        .pointcloud
-        .clone()
-        .or(a.dem.clone())
+    let source_path = [&a.pointcloud, &a.dem, &a.mesh]
+        .into_iter()
+        .find_map(|p| p.clone())
         .expect("clap requires one source");
     for p in [Some(&source_path), a.ortho.as_ref()].into_iter().flatten() {
         if !p.is_file() {
@@ -106,7 +113,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         if a.dem.is_some() {
             "site_mesh, trimesh, pyproj, rasterio"
         } else {
-            "site_mesh, trimesh, pyproj, laspy"
+            "site_mesh, trimesh, pyproj, laspy, PIL"
         },
     )?;
 
@@ -122,6 +129,12 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     }
     if let Some(p) = &a.ortho {
         cmd.arg("--ortho").arg(p);
+    }
+    if let Some(p) = &a.mesh {
+        cmd.arg("--mesh").arg(p);
+    }
+    if let Some(u) = &a.up {
+        cmd.args(["--up", u]);
     }
     if let Some(c) = &a.crs {
         cmd.args(["--crs", c]);
@@ -199,7 +212,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         "frame": survey["frame"],
         "samples": samples.vertices.len(),
         "splats": splats.len(),
-        "splat_kind": if kind == "dem" { "flat" } else { "isotropic" },
+        "splat_kind": if kind == "pointcloud" { "isotropic" } else { "flat" },
         "surface": survey["surface"],
         "enu_bounds": survey["enu_bounds"],
         "heightfield": {"cell": a.cell_m, "nx": hf.nx, "ny": hf.ny, "unknown_cells": hf.unknown_cells(),
@@ -241,12 +254,12 @@ fn imported(dir: &Path) -> bool {
         .is_some_and(|m| m.source.is_some())
 }
 
-/// A point cloud's samples as isotropic splats sized by their local spacing; a DEM's as flat splats along the
-/// surface. Opacity 0.9: they are the site's final appearance, not a training start.
+/// A point cloud's samples as isotropic splats sized by their local spacing; a DEM's or a mesh's as flat splats
+/// along the surface. Opacity 0.9: they are the site's final appearance, not a training start.
 pub fn splats_from_samples(kind: &str, s: &site::ply::PlyVertices) -> gaussians::Gaussians {
     let colour = |r: &Vec<f32>| Vec3::new(r[0], r[1], r[2]) / 255.0;
     let colours: Vec<Vec3> = s.extra.iter().map(colour).collect();
-    if kind == "dem" {
+    if kind != "pointcloud" {
         let normals: Vec<Vec3> = s
             .extra
             .iter()

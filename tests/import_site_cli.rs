@@ -167,6 +167,41 @@ fn a_dem_with_an_orthophoto_becomes_flat_coloured_splats() {
 }
 
 #[test]
+fn a_textured_mesh_keeps_its_walls_and_colours() {
+    let d = tempfile::tempdir().unwrap();
+    let obj = fixture(d.path(), "fx.write_mesh(DIR / 'scene.obj')");
+    let site_dir = d.path().join("site");
+    // Local metres: the mesh's own frame is the ENU frame about --origin.
+    run_ok(
+        swarmtwin()
+            .args(["import-site", "--mesh"])
+            .arg(&obj)
+            .args(["--origin", "46.8,-92.0,150.0", "-o"])
+            .arg(&site_dir),
+    );
+    let r = report(&site_dir);
+    assert_eq!(r["splat_kind"], "flat");
+    assert_eq!(r["source"]["colour"], "texture");
+    let s = site::Site::open(&site_dir).unwrap();
+    let g = s.geometry();
+    assert!(
+        (g.ground_z(5.0, 4.0) - 4.0).abs() < 0.05,
+        "{}",
+        g.ground_z(5.0, 4.0)
+    );
+    // The walls block a low line of sight through the box.
+    assert!(!g.line_of_sight(Vec3::new(-2.0, 4.0, 2.0), Vec3::new(12.0, 4.0, 2.0)));
+    let err = run_err(
+        swarmtwin()
+            .args(["import-site", "--mesh"])
+            .arg(&obj)
+            .arg("-o")
+            .arg(d.path().join("nogeo")),
+    );
+    assert!(err.contains("--origin") && err.contains("--crs"), "{err}");
+}
+
+#[test]
 fn bad_sources_name_the_file_and_the_fix() {
     let d = tempfile::tempdir().unwrap();
     let site_dir = d.path().join("site");

@@ -31,6 +31,8 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--pointcloud", type=Path)
     i.add_argument("--dem", type=Path)
     i.add_argument("--ortho", type=Path)
+    i.add_argument("--mesh", type=Path)
+    i.add_argument("--up", choices=("y", "z"), help="a mesh's up axis (default: y for glTF, z otherwise)")
     i.add_argument("--crs", help="the source's CRS when the file has none (e.g. EPSG:32615)")
     i.add_argument("--origin", help="LAT,LON,ALT of the ENU origin (default: the source's centre, median height)")
     i.add_argument("--cell-m", type=float, default=0.5, help="grid cell of the collision surface (m)")
@@ -70,7 +72,8 @@ def main(argv=None) -> int:
         from .survey import ImportOptions, import_site
 
         try:
-            opts = ImportOptions(pointcloud=args.pointcloud, dem=args.dem, ortho=args.ortho, crs=args.crs,
+            opts = ImportOptions(pointcloud=args.pointcloud, dem=args.dem, ortho=args.ortho, mesh=args.mesh, up=args.up,
+                                 crs=args.crs,
                                  origin=_origin(args.origin), cell_m=args.cell_m, fill_m=args.fill_m,
                                  max_points=args.max_points, max_triangles=args.max_triangles, seed=args.seed)
             report = import_site(args.site, opts, progress)

@@ -75,3 +75,31 @@ def write_dem(dem: Path, ortho: Path | None = None, res: float = 0.5, nodata_cor
                            transform=from_origin(E0 - SIZE / 2, N0 + SIZE / 2, res / 2, res / 2)) as f:
             f.write(rgb)
     return dem
+
+
+def textured_scene():
+    """The ground square and the box (top and sides) in local metres, x east, y north, z up, about the square's
+    centre; textured from a 16 x 4 image: the ground's UVs on its green left half, the box's on its red right half."""
+    import trimesh
+    from PIL import Image
+
+    h = SIZE / 2
+    ground = trimesh.Trimesh([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]], [[0, 1, 2], [0, 2, 3]], process=False)
+    (e0, n0), (e1, n1), top = BOX
+    box = trimesh.creation.box(bounds=[[e0, n0, 0.0], [e1, n1, top]])
+    box.update_faces(box.face_normals[:, 2] > -0.5)  # no bottom face
+    box.remove_unreferenced_vertices()
+    m = trimesh.util.concatenate([ground, box])
+    uv = np.vstack([np.full((len(ground.vertices), 2), (0.25, 0.5)), np.full((len(box.vertices), 2), (0.75, 0.5))])
+    img = Image.fromarray(np.repeat(np.array([[GROUND_RGB] * 8 + [BOX_RGB] * 8], dtype=np.uint8), 4, axis=0))
+    m.visual = trimesh.visual.TextureVisuals(uv=uv, image=img)
+    return m
+
+
+def write_mesh(path: Path) -> Path:
+    """The textured scene as OBJ (+ MTL and PNG beside it) or GLB (y up, as glTF has it), by `path`'s suffix."""
+    m = textured_scene()
+    if path.suffix == ".glb":
+        m.apply_transform(np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=np.float64))
+    m.export(path)
+    return path

@@ -1,5 +1,6 @@
-"""Sites from survey products (`swarmtwin import-site`): a LAS/LAZ point cloud, or a GeoTIFF elevation model with an
-optional orthophoto draped on it, placed in a local metric ENU frame through their CRS.
+"""Sites from survey products (`swarmtwin import-site`): a LAS/LAZ point cloud, a GeoTIFF elevation model with an
+optional orthophoto draped on it, or a textured mesh (OBJ, glTF, PLY), placed in a local metric ENU frame through
+their CRS.
 
 Every coordinate goes source CRS -> WGS84 longitude/latitude (pyproj) -> local ENU about the site's origin
 (pycolmap's `ellipsoid_to_enu`, the formula the photo georeference uses), never "UTM minus an offset". Heights are
@@ -28,6 +29,8 @@ from .errors import MeshError
 class ImportOptions:
     pointcloud: Path | None = None
     dem: Path | None = None
+    mesh: Path | None = None
+    up: str | None = None
     ortho: Path | None = None
     crs: str | None = None
     origin: tuple[float, float, float] | None = None
@@ -38,9 +41,13 @@ class ImportOptions:
     seed: int = 0
 
     def validate(self) -> None:
-        if (self.pointcloud is None) == (self.dem is None):
-            raise MeshError("bad_option", "give one source: --pointcloud FILE.las|.laz or --dem FILE.tif",
-                            "e.g. swarmtwin import-site --pointcloud model.laz -o SITE")
+        if sum(x is not None for x in (self.pointcloud, self.dem, self.mesh)) != 1:
+            raise MeshError("bad_option", "give one source: --pointcloud FILE.las|.laz, --dem FILE.tif or --mesh "
+                            "FILE.obj|.glb|.gltf|.ply", "e.g. swarmtwin import-site --pointcloud model.laz -o SITE")
+        if self.up not in (None, "y", "z"):
+            raise MeshError("bad_option", f"--up {self.up!r}: a mesh's up axis is y or z", "e.g. --up z")
+        if self.up is not None and self.mesh is None:
+            raise MeshError("bad_option", "--up is the up axis of a --mesh", "drop it, or give --mesh")
         if self.ortho is not None and self.dem is None:
             raise MeshError("bad_option", "--ortho drapes imagery on a --dem", "add --dem FILE.tif", str(self.ortho))
         for name in ("cell_m", "fill_m"):
@@ -103,6 +110,13 @@ def _vertical_note(crs) -> str:
         return f"z in the source's vertical reference ({crs.name}), taken as height above the ellipsoid"
     return (f"{crs.name} has no vertical component: z is taken as height above the WGS84 ellipsoid as given "
             "(no geoid applied)")
+
+
+def _crs_fields(crs) -> dict:
+    if crs is None:
+        return {"crs": "local", "crs_name": "local metres east, north and up of the origin",
+                "vertical": "z is metres up from the origin's altitude"}
+    return {"crs": crs.to_string(), "crs_name": crs.name, "vertical": _vertical_note(crs)}
 
 
 @dataclass
@@ -200,6 +214,60 @@ def read_dem(path: Path, ortho: Path | None, crs_text: str | None, max_points: i
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     spacing = np.full(len(xyz), res, dtype=np.float32)
     return Samples(xyz, rgb, nrm.astype(np.float32), spacing, crs, "dem", info)
+
+
+MESH_SUFFIXES = (".obj", ".glb", ".gltf", ".ply")
+
+
+def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_points: int, seed: int, progress):
+    """A textured or vertex-coloured mesh (OBJ, glTF/GLB, PLY; a scene is flattened with its node transforms).
+    Its vertices are in `--crs` (x easting, y northing, z height) or, without one, local metres east, north and up
+    of `--origin`: a mesh file carries no georeference we read, so one of the two is required. glTF is y-up by its
+    specification; OBJ and PLY are taken as z-up unless `--up y`. Returns the samples (source CRS, or ENU when
+    local) and the mesh in the same coordinates, z up."""
+    import trimesh
+
+    p = str(path)
+    if not path.is_file():
+        raise MeshError("missing_source", f"{path} does not exist", "give the path of an OBJ, glTF/GLB or PLY mesh", p)
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise MeshError("bad_source", f"{path}: a mesh is read from {', '.join(MESH_SUFFIXES)}",
+                        "export the mesh as OBJ or glTF", p)
+    if crs_text is None and origin is None:
+        raise MeshError("no_georeference", f"{path} is a mesh without a georeference we can read",
+                        "give --crs EPSG:n (its vertices in that CRS) or --origin LAT,LON,ALT (its vertices in "
+                        "metres east, north and up of that point)", p)
+    try:
+        m = trimesh.load(p, force="mesh", process=False)
+    except Exception as e:
+        raise MeshError("bad_source", f"cannot read the mesh {path}: {e}", "give an OBJ, glTF/GLB or PLY mesh", p) from e
+    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
+        raise MeshError("bad_source", f"{path} has no triangles", "give a surface mesh", p)
+    axis = up or ("y" if path.suffix.lower() in (".glb", ".gltf") else "z")
+    if axis == "y":  # (x, y up, z toward the viewer) -> (x east, y north, z up)
+        m.apply_transform(np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=np.float64))
+    if not np.isfinite(m.vertices).all():
+        raise MeshError("bad_source", f"{path} has vertices that are not finite", "repair the mesh", p)
+    area = float(m.area)
+    n = int(min(max_points, max(100, area / 0.01)))  # at least 10 cm spacing where the budget allows
+    textured = getattr(m.visual, "kind", None) == "texture"
+    if textured and hasattr(m.visual.material, "to_simple"):  # glTF's PBR material: its base colour texture
+        m.visual.material = m.visual.material.to_simple()
+        textured = getattr(m.visual.material, "image", None) is not None
+    coloured = textured or getattr(m.visual, "kind", None) == "vertex"
+    pts, face, col = trimesh.sample.sample_surface(m, n, sample_color=coloured, seed=seed)
+    if coloured and col is not None:
+        rgb = np.asarray(col)[:, :3].astype(np.uint8)
+    else:
+        progress.warn(f"{path} has neither a texture nor vertex colours: the splats are grey")
+        rgb = np.full((n, 3), 160, dtype=np.uint8)
+    normals = np.asarray(m.face_normals)[face].astype(np.float32)
+    spacing = np.full(n, np.sqrt(area / n), dtype=np.float32)
+    crs = parse_crs(crs_text, p) if crs_text else None
+    info = {"path": p, "up": axis, "triangles_in_file": int(len(m.faces)), "area_m2": area, "samples": n,
+            "colour": "texture" if textured else ("vertex" if coloured else "none"),
+            "coordinates": crs.name if crs is not None else "local metres east, north, up of --origin"}
+    return Samples(np.asarray(pts, dtype=np.float64), rgb, normals, spacing, crs, "mesh", info), m
 
 
 def drape(ortho: Path, xyz: np.ndarray, crs) -> np.ndarray:
@@ -305,34 +373,56 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
     t0 = time.monotonic()
     out = site / "import"
     out.mkdir(parents=True, exist_ok=True)
-    progress.step("read", "start", str(opts.pointcloud or opts.dem), total=1)
+    progress.step("read", "start", str(opts.pointcloud or opts.dem or opts.mesh), total=1)
+    surface = None
     if opts.pointcloud is not None:
         s = read_pointcloud(opts.pointcloud, opts.crs, opts.max_points, opts.seed, progress)
-    else:
+    elif opts.dem is not None:
         s = read_dem(opts.dem, opts.ortho, opts.crs, opts.max_points, progress)
-    progress.step("read", "done", f"{len(s.xyz)} samples in {s.crs.name}")
+    else:
+        s, surface = read_mesh(opts.mesh, opts.crs, opts.origin, opts.up, opts.max_points,
+                               opts.seed, progress)
+    progress.step("read", "done", f"{len(s.xyz)} samples in {s.crs.name if s.crs else 'local metres'}")
     t_read = time.monotonic() - t0
 
     progress.step("frame", "start", "source CRS -> WGS84 -> local ENU", total=1)
-    lon, lat = crs_to_lonlat(s.xyz[:, :2], s.crs, s.source["path"])
-    if opts.origin is not None:
+    if s.crs is None:
+        # A local mesh: its metres are the ENU frame about --origin already.
         origin = opts.origin
+        enu = s.xyz
     else:
-        origin = (float(0.5 * (lat.min() + lat.max())), float(0.5 * (lon.min() + lon.max())),
-                  float(np.median(s.xyz[:, 2])))
+        lon, lat = crs_to_lonlat(s.xyz[:, :2], s.crs, s.source["path"])
+        if opts.origin is not None:
+            origin = opts.origin
+        else:
+            origin = (float(0.5 * (lat.min() + lat.max())), float(0.5 * (lon.min() + lon.max())),
+                      float(np.median(s.xyz[:, 2])))
+        enu = lonlat_to_enu(lon, lat, s.xyz[:, 2], origin)
     if not (-90 <= origin[0] <= 90 and -180 <= origin[1] <= 180 and np.isfinite(origin[2])):
         raise MeshError("bad_option", f"--origin {origin} is not a latitude, longitude and altitude",
                         "e.g. --origin 46.8426,-91.9940,152.0")
-    enu = lonlat_to_enu(lon, lat, s.xyz[:, 2], origin)
+    if surface is not None and s.crs is not None:
+        v = np.asarray(surface.vertices)
+        vlon, vlat = crs_to_lonlat(v[:, :2], s.crs, s.source["path"])
+        surface.vertices = lonlat_to_enu(vlon, vlat, v[:, 2], origin)
     progress.step("frame", "done", f"origin {origin[0]:.6f}, {origin[1]:.6f}, {origin[2]:.2f} m")
 
-    progress.step("surface", "start", f"grid {opts.cell_m:g} m", total=1)
     t1 = time.monotonic()
-    z, x0, y0 = surface_grid(enu, opts.cell_m, opts.fill_m)
-    mesh = grid_mesh(z, x0, y0, opts.cell_m)
-    if len(mesh.faces) == 0:
-        raise MeshError("bad_source", f"the samples make no surface at --cell-m {opts.cell_m:g}: too sparse",
-                        "give a larger --cell-m or --fill-m")
+    if surface is None:
+        progress.step("surface", "start", f"grid {opts.cell_m:g} m", total=1)
+        z, x0, y0 = surface_grid(enu, opts.cell_m, opts.fill_m)
+        mesh = grid_mesh(z, x0, y0, opts.cell_m)
+        grid = {"grid": list(z.shape), "known_cells": int(np.isfinite(z).sum())}
+        if len(mesh.faces) == 0:
+            raise MeshError("bad_source", f"the samples make no surface at --cell-m {opts.cell_m:g}: too sparse",
+                            "give a larger --cell-m or --fill-m")
+    else:
+        # A mesh is its own collision surface (walls and overhangs kept), without its texture.
+        progress.step("surface", "start", "the mesh itself", total=1)
+        import trimesh
+
+        mesh = trimesh.Trimesh(np.asarray(surface.vertices), np.asarray(surface.faces), process=False)
+        grid = {}
     raw = len(mesh.faces)
     remove_bad_triangles(mesh)
     mesh = simplify(mesh, opts.max_triangles)
@@ -342,12 +432,10 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
     progress.step("surface", "done", f"{len(mesh.faces)} triangles")
     report = {
         "frame": {"type": "enu", "origin_lat": origin[0], "origin_lon": origin[1], "origin_alt": origin[2]},
-        "source": {"kind": s.kind, "crs": s.crs.to_string(), "crs_name": s.crs.name,
-                   "vertical": _vertical_note(s.crs), **s.source},
+        "source": {"kind": s.kind, **_crs_fields(s.crs), **s.source},
         "samples": int(len(enu)),
         "enu_bounds": {"min": enu.min(axis=0).tolist(), "max": enu.max(axis=0).tolist()},
-        "surface": {"cell_m": opts.cell_m, "fill_m": opts.fill_m, "grid": list(z.shape),
-                    "known_cells": int(np.isfinite(z).sum()), "raw_triangles": int(raw),
+        "surface": {"cell_m": opts.cell_m, "fill_m": opts.fill_m, **grid, "raw_triangles": int(raw),
                     "triangles": int(len(mesh.faces)), "vertices": int(len(mesh.vertices))},
         "seconds": {"read": t_read, "surface": time.monotonic() - t1, "total": time.monotonic() - t0},
     }

@@ -120,3 +120,36 @@ def test_bad_input_names_the_file_and_the_fix(tmp_path, case):
 def _garbage(path):
     path.write_bytes(b"LASF" + b"\0" * 50)
     return path
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".glb"])
+def test_a_textured_mesh_comes_back_with_its_colours_and_walls(tmp_path, suffix):
+    mesh = fx.write_mesh(tmp_path / f"scene{suffix}")
+    origin = (46.8, -92.0, 150.0)
+    report = json.loads(import_site(tmp_path / "site", ImportOptions(mesh=mesh, origin=origin),
+                                    Progress("text")).read_text())
+    assert report["source"]["up"] == ("y" if suffix == ".glb" else "z")
+    assert report["source"]["colour"] == "texture" and report["source"]["crs"] == "local"
+    assert report["frame"]["origin_alt"] == 150.0
+    s = read_samples(tmp_path / "site/import/samples.ply")
+    xyz = np.column_stack([s["x"], s["y"], s["z"]])
+    red = s["red"] > 200
+    # The box's top and four walls are 132 of the 1,732 m² sampled.
+    assert red.mean() == pytest.approx(132 / 1732, abs=0.01)
+    (e0, n0), (e1, n1), top = fx.BOX
+    assert np.all((xyz[red, 0] >= e0 - 1e-3) & (xyz[red, 0] <= e1 + 1e-3) & (xyz[red, 2] <= top + 1e-3))
+    assert np.allclose(xyz[~red, 2], 0.0, atol=1e-4), "the ground, z up"
+    n = np.column_stack([s["nx"], s["ny"], s["nz"]])
+    walls = red & (np.abs(n[:, 2]) < 0.1)
+    assert 0.6 < walls.sum() / red.sum() < 0.85, "walls are sampled with their sideways normals (96 of 132 m²)"
+    # The collision surface is the mesh itself, walls and all.
+    m = trimesh.load(tmp_path / "site/import/surface.ply")
+    assert len(m.faces) == 12
+    assert np.allclose(m.bounds, [[-20, -20, 0], [20, 20, 4]], atol=1e-4)
+
+
+def test_a_mesh_needs_a_georeference(tmp_path):
+    mesh = fx.write_mesh(tmp_path / "scene.obj")
+    with pytest.raises(MeshError) as e:
+        import_site(tmp_path / "site", ImportOptions(mesh=mesh), Progress("text"))
+    assert e.value.code == "no_georeference" and "--origin" in e.value.hint and "--crs" in e.value.hint
