@@ -32,8 +32,9 @@ pub enum Command {
     Render(render::Args),
     /// Stage 4: the site's collision mesh (TSDF of depth renders) -> SITE_DIR/collision.ply, heightfield, site.toml.
     Mesh(mesh::Args),
-    /// A site from a survey product instead of photos: a LAS/LAZ point cloud, a GeoTIFF DEM (+ orthophoto) or a
-    /// textured mesh -> SITE_DIR/site.toml, splats.ply, collision mesh, heightfield, import.json.
+    /// A site from a survey product instead of photos: a LAS/LAZ point cloud, a GeoTIFF DEM (+ orthophoto), a
+    /// textured mesh or a 3D Tiles tileset -> SITE_DIR/site.toml, splats.ply, collision mesh, heightfield,
+    /// import.json.
     ImportSite(import_site::Args),
     /// Stage 5: run a swarm scenario (open world, or in a reconstructed site) and write metrics and plots.
     Simulate(simulate::Args),

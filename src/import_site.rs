@@ -1,10 +1,10 @@
-//! `swarmtwin import-site -o SITE_DIR --pointcloud FILE | --dem FILE [--ortho FILE] | --mesh FILE`: a site from a
-//! survey product the user already has, instead of from photos.
+//! `swarmtwin import-site -o SITE_DIR --pointcloud FILE | --dem FILE [--ortho FILE] | --mesh FILE | --tiles
+//! tileset.json`: a site from a survey product the user already has, instead of from photos.
 //!
 //! 1. `python -m site_mesh import` (laspy, rasterio, pyproj, trimesh): the source through its CRS to WGS84 and on
 //!    to a local metric ENU frame about its centre (or `--origin`); the surface samples (SITE/import/samples.ply)
 //!    and the collision surface (SITE/import/surface.{ply,glb}: a 2.5-D grid over a cloud's or a DEM's samples, a
-//!    mesh itself); SITE/import/survey.json.
+//!    mesh or a tileset's meshes themselves); SITE/import/survey.json.
 //! 2. Splats from the samples: a point cloud's points become isotropic Gaussians sized by their local spacing (the
 //!    3 nearest neighbours, as splat training initialises), a DEM's grid samples and a mesh's surface samples flat
 //!    Gaussians along the surface, coloured by the draped orthophoto or the mesh's texture. `swarmtwin train` cannot refine them yet (it needs photos).
@@ -29,21 +29,30 @@ use splat_render::{RendererKind, SceneRenderer};
 pub struct Args {
     /// A LAS/LAZ point cloud (LiDAR or photogrammetric) in the CRS its header names (or --crs); its RGB where
     /// present.
-    #[arg(long, required_unless_present_any = ["dem", "mesh"], conflicts_with_all = ["dem", "mesh"])]
+    #[arg(long, required_unless_present_any = ["dem", "mesh", "tiles"], conflicts_with_all = ["dem", "mesh", "tiles"])]
     pub pointcloud: Option<PathBuf>,
     /// A GeoTIFF elevation model (DEM or DSM; band 1, nodata masked) in the CRS it names (or --crs).
-    #[arg(long, required_unless_present_any = ["pointcloud", "mesh"], conflicts_with = "mesh")]
+    #[arg(long, required_unless_present_any = ["pointcloud", "mesh", "tiles"], conflicts_with_all = ["mesh", "tiles"])]
     pub dem: Option<PathBuf>,
     /// A GeoTIFF orthophoto draped on --dem (any CRS: its pixels are looked up through it).
     #[arg(long, requires = "dem")]
     pub ortho: Option<PathBuf>,
     /// A textured or vertex-coloured mesh (OBJ, glTF/GLB, PLY; a photogrammetry export): its vertices in --crs, or
     /// local metres east, north and up of --origin (one of the two is required). It is its own collision mesh.
-    #[arg(long, required_unless_present_any = ["pointcloud", "dem"])]
+    #[arg(long, required_unless_present_any = ["pointcloud", "dem", "tiles"], conflicts_with = "tiles")]
     pub mesh: Option<PathBuf>,
     /// The mesh's up axis: y or z (default: y for glTF, as its specification has it; z for OBJ and PLY).
     #[arg(long, requires = "mesh", value_parser = ["y", "z"])]
     pub up: Option<String>,
+    /// A 3D Tiles tileset.json (1.0 b3dm or 1.1 glb content; each tile's ECEF transform chained down the tree).
+    #[arg(long, required_unless_present_any = ["pointcloud", "dem", "mesh"])]
+    pub tiles: Option<PathBuf>,
+    /// Only the part of --tiles inside WEST,SOUTH,EAST,NORTH (degrees): whole triangles inside it are kept.
+    #[arg(long, requires = "tiles")]
+    pub region: Option<String>,
+    /// Take --tiles down to this geometric error (m) and no finer; default the finest level.
+    #[arg(long, requires = "tiles")]
+    pub max_error: Option<f64>,
     /// The source's CRS when the file names none (e.g. EPSG:32615); it overrides the file's own.
     #[arg(long)]
     pub crs: Option<String>,
@@ -85,7 +94,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
             bail!("{flag} {v}: give a positive length in metres, e.g. 0.5");
         }
     }
-    let source_path = [&a.pointcloud, &a.dem, &a.mesh]
+    let source_path = [&a.pointcloud, &a.dem, &a.mesh, &a.tiles]
         .into_iter()
         .find_map(|p| p.clone())
         .expect("clap requires one source");
@@ -135,6 +144,15 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     }
     if let Some(u) = &a.up {
         cmd.args(["--up", u]);
+    }
+    if let Some(p) = &a.tiles {
+        cmd.arg("--tiles").arg(p);
+    }
+    if let Some(r) = &a.region {
+        cmd.args(["--region", r]);
+    }
+    if let Some(e) = a.max_error {
+        cmd.args(["--max-error", &e.to_string()]);
     }
     if let Some(c) = &a.crs {
         cmd.args(["--crs", c]);

@@ -202,6 +202,36 @@ fn a_textured_mesh_keeps_its_walls_and_colours() {
 }
 
 #[test]
+fn a_3d_tileset_is_placed_by_its_transforms() {
+    let d = tempfile::tempdir().unwrap();
+    let ts = fixture(d.path(), "fx.write_tileset(DIR / 'tiles')");
+    let origin = py(
+        "from site_mesh import fixtures as fx\nprint(','.join(map(repr, fx.TILES_ORIGIN)), end='')",
+    );
+    let site_dir = d.path().join("site");
+    run_ok(
+        swarmtwin()
+            .args(["import-site", "--tiles"])
+            .arg(&ts)
+            .args(["--origin", &origin, "-o"])
+            .arg(&site_dir),
+    );
+    let r = report(&site_dir);
+    assert_eq!(r["source"]["tiles"], 2);
+    let g = site::Site::open(&site_dir).unwrap().geometry();
+    assert!(
+        (g.ground_z(5.0, 4.0) - 4.0).abs() < 0.05,
+        "{}",
+        g.ground_z(5.0, 4.0)
+    );
+    assert!(
+        g.ground_z(-10.0, -10.0).abs() < 0.05,
+        "{}",
+        g.ground_z(-10.0, -10.0)
+    );
+}
+
+#[test]
 fn bad_sources_name_the_file_and_the_fix() {
     let d = tempfile::tempdir().unwrap();
     let site_dir = d.path().join("site");

@@ -52,7 +52,7 @@ pub struct SiteManifest {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SiteSource {
-    /// `pointcloud` or `dem`.
+    /// `pointcloud`, `dem`, `mesh` or `tiles`.
     pub kind: String,
     /// The file it was read from.
     pub path: PathBuf,

@@ -33,6 +33,9 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--ortho", type=Path)
     i.add_argument("--mesh", type=Path)
     i.add_argument("--up", choices=("y", "z"), help="a mesh's up axis (default: y for glTF, z otherwise)")
+    i.add_argument("--tiles", type=Path, help="a 3D Tiles tileset.json")
+    i.add_argument("--region", help="WEST,SOUTH,EAST,NORTH in degrees: the part of the tileset to take")
+    i.add_argument("--max-error", type=float, help="take tiles down to this geometric error (m); default the finest")
     i.add_argument("--crs", help="the source's CRS when the file has none (e.g. EPSG:32615)")
     i.add_argument("--origin", help="LAT,LON,ALT of the ENU origin (default: the source's centre, median height)")
     i.add_argument("--cell-m", type=float, default=0.5, help="grid cell of the collision surface (m)")
@@ -60,6 +63,17 @@ def _origin(text: str | None):
     return (lat, lon, alt)
 
 
+def _region(text: str | None):
+    if text is None:
+        return None
+    try:
+        w, s, e, n = (float(v) for v in text.split(","))
+    except ValueError:
+        raise MeshError("bad_option", f"--region {text!r} is not WEST,SOUTH,EAST,NORTH",
+                        "e.g. --region -92.0,46.84,-91.99,46.85")
+    return (w, s, e, n)
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "rasterize":
@@ -73,6 +87,7 @@ def main(argv=None) -> int:
 
         try:
             opts = ImportOptions(pointcloud=args.pointcloud, dem=args.dem, ortho=args.ortho, mesh=args.mesh, up=args.up,
+                                 tiles=args.tiles, region=_region(args.region), max_error=args.max_error,
                                  crs=args.crs,
                                  origin=_origin(args.origin), cell_m=args.cell_m, fill_m=args.fill_m,
                                  max_points=args.max_points, max_triangles=args.max_triangles, seed=args.seed)

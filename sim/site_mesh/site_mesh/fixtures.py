@@ -83,8 +83,14 @@ def textured_scene():
     import trimesh
     from PIL import Image
 
-    h = SIZE / 2
-    ground = trimesh.Trimesh([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]], [[0, 1, 2], [0, 2, 3]], process=False)
+    h, k = SIZE / 2, 20  # the ground as 20 x 20 squares of 2 m (a tileset's region crops whole triangles)
+    g = np.linspace(-h, h, k + 1)
+    gx, gy = np.meshgrid(g, g, indexing="ij")
+    verts = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
+    idx = np.arange(gx.size).reshape(k + 1, k + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    ground = trimesh.Trimesh(verts, np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])]),
+                             process=False)
     (e0, n0), (e1, n1), top = BOX
     box = trimesh.creation.box(bounds=[[e0, n0, 0.0], [e1, n1, top]])
     box.update_faces(box.face_normals[:, 2] > -0.5)  # no bottom face
@@ -102,4 +108,68 @@ def write_mesh(path: Path) -> Path:
     if path.suffix == ".glb":
         m.apply_transform(np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=np.float64))
     m.export(path)
+    return path
+
+
+GROUND_FACES = 800  # of `textured_scene`; the box's 10 follow
+TILES_ORIGIN = (46.8426, -91.994, 150.0)  # lat, lon, ellipsoidal height of the tileset's local frame
+
+
+def enu_to_ecef(lat: float, lon: float, h: float) -> np.ndarray:
+    """The 4 x 4 transform from ENU metres about (lat, lon, h) to ECEF (the WGS84 ellipsoid)."""
+    import pyproj
+
+    x, y, z = pyproj.Transformer.from_crs("EPSG:4979", "EPSG:4978", always_xy=True).transform(lon, lat, h)
+    phi, lam = np.radians(lat), np.radians(lon)
+    e = [-np.sin(lam), np.cos(lam), 0.0]
+    n = [-np.sin(phi) * np.cos(lam), -np.sin(phi) * np.sin(lam), np.cos(phi)]
+    u = [np.cos(phi) * np.cos(lam), np.cos(phi) * np.sin(lam), np.sin(phi)]
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = e, n, u, (x, y, z)
+    return m
+
+
+def _glb(m) -> bytes:
+    """A z-up mesh as glTF binary, y up as glTF has it."""
+    m = m.copy()
+    m.apply_transform(np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=np.float64))
+    return m.export(file_type="glb")
+
+
+def _b3dm(glb: bytes, rtc) -> bytes:
+    import json
+    import struct
+
+    ft = json.dumps({"BATCH_LENGTH": 0, "RTC_CENTER": list(rtc)}).encode()
+    ft += b" " * (-(28 + len(ft)) % 8)
+    return b"b3dm" + struct.pack("<6I", 1, 28 + len(ft) + len(glb), len(ft), 0, 0, 0) + ft + glb
+
+
+def write_tileset(folder: Path) -> Path:
+    """The textured scene as a 3D Tiles tileset about `TILES_ORIGIN`: a root (geometric error 10) whose content is
+    the bare ground (glb, 3D Tiles 1.1) and, to REPLACE it, two leaves (error 0): the ground (glb) and the box
+    (b3dm, 3D Tiles 1.0, its vertices about its centre and RTC_CENTER at the centre)."""
+    import json
+
+    import trimesh
+
+    folder.mkdir(parents=True, exist_ok=True)
+    scene = textured_scene()
+    ground = scene.submesh([np.arange(GROUND_FACES)], append=True)
+    box = scene.submesh([np.arange(GROUND_FACES, len(scene.faces))], append=True)
+    (e0, n0), (e1, n1), _ = BOX
+    centre = (0.5 * (e0 + e1), 0.5 * (n0 + n1), 0.0)
+    box.apply_translation([-c for c in centre])
+    (folder / "ground.glb").write_bytes(_glb(ground))
+    (folder / "coarse.glb").write_bytes(_glb(ground))
+    (folder / "box.b3dm").write_bytes(_b3dm(_glb(box), centre))
+    sphere = {"sphere": [0, 0, 0, 30]}
+    ts = {"asset": {"version": "1.1"}, "geometricError": 50,
+          "root": {"transform": enu_to_ecef(*TILES_ORIGIN).T.ravel().tolist(), "boundingVolume": sphere,
+                   "geometricError": 10, "refine": "REPLACE", "content": {"uri": "coarse.glb"},
+                   "children": [{"boundingVolume": sphere, "geometricError": 0, "content": {"uri": "ground.glb"}},
+                                {"boundingVolume": sphere, "geometricError": 0, "content": {"uri": "box.b3dm"}}]}}
+    path = folder / "tileset.json"
+    path.write_text(json.dumps(ts))
+    assert trimesh  # the meshes above are trimesh's
     return path

@@ -31,6 +31,9 @@ class ImportOptions:
     dem: Path | None = None
     mesh: Path | None = None
     up: str | None = None
+    tiles: Path | None = None
+    region: tuple[float, float, float, float] | None = None
+    max_error: float | None = None
     ortho: Path | None = None
     crs: str | None = None
     origin: tuple[float, float, float] | None = None
@@ -41,9 +44,21 @@ class ImportOptions:
     seed: int = 0
 
     def validate(self) -> None:
-        if sum(x is not None for x in (self.pointcloud, self.dem, self.mesh)) != 1:
-            raise MeshError("bad_option", "give one source: --pointcloud FILE.las|.laz, --dem FILE.tif or --mesh "
-                            "FILE.obj|.glb|.gltf|.ply", "e.g. swarmtwin import-site --pointcloud model.laz -o SITE")
+        if sum(x is not None for x in (self.pointcloud, self.dem, self.mesh, self.tiles)) != 1:
+            raise MeshError("bad_option", "give one source: --pointcloud FILE.las|.laz, --dem FILE.tif, --mesh "
+                            "FILE.obj|.glb|.gltf|.ply or --tiles tileset.json",
+                            "e.g. swarmtwin import-site --pointcloud model.laz -o SITE")
+        if (self.region is not None or self.max_error is not None) and self.tiles is None:
+            raise MeshError("bad_option", "--region and --max-error choose the tiles of a --tiles tileset",
+                            "drop them, or give --tiles")
+        if self.region is not None:
+            w, s_, e, n = self.region
+            if not (-180 <= w < e <= 180 and -90 <= s_ < n <= 90):
+                raise MeshError("bad_option", f"--region {self.region}: give west,south,east,north in degrees with "
+                                "west < east and south < north", "e.g. --region -92.0,46.84,-91.99,46.85")
+        if self.max_error is not None and not (np.isfinite(self.max_error) and self.max_error > 0):
+            raise MeshError("bad_option", f"--max-error {self.max_error} must be a positive length (m)",
+                            "e.g. --max-error 1")
         if self.up not in (None, "y", "z"):
             raise MeshError("bad_option", f"--up {self.up!r}: a mesh's up axis is y or z", "e.g. --up z")
         if self.up is not None and self.mesh is None:
@@ -251,23 +266,32 @@ def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_poin
     area = float(m.area)
     n = int(min(max_points, max(100, area / 0.01)))  # at least 10 cm spacing where the budget allows
     textured = getattr(m.visual, "kind", None) == "texture"
-    if textured and hasattr(m.visual.material, "to_simple"):  # glTF's PBR material: its base colour texture
-        m.visual.material = m.visual.material.to_simple()
-        textured = getattr(m.visual.material, "image", None) is not None
     coloured = textured or getattr(m.visual, "kind", None) == "vertex"
-    pts, face, col = trimesh.sample.sample_surface(m, n, sample_color=coloured, seed=seed)
-    if coloured and col is not None:
-        rgb = np.asarray(col)[:, :3].astype(np.uint8)
-    else:
-        progress.warn(f"{path} has neither a texture nor vertex colours: the splats are grey")
-        rgb = np.full((n, 3), 160, dtype=np.uint8)
-    normals = np.asarray(m.face_normals)[face].astype(np.float32)
+    pts, rgb, normals = sample_mesh(m, n, seed, p, progress)
     spacing = np.full(n, np.sqrt(area / n), dtype=np.float32)
     crs = parse_crs(crs_text, p) if crs_text else None
     info = {"path": p, "up": axis, "triangles_in_file": int(len(m.faces)), "area_m2": area, "samples": n,
             "colour": "texture" if textured else ("vertex" if coloured else "none"),
             "coordinates": crs.name if crs is not None else "local metres east, north, up of --origin"}
     return Samples(np.asarray(pts, dtype=np.float64), rgb, normals, spacing, crs, "mesh", info), m
+
+
+def sample_mesh(m, n: int, seed: int, path: str, progress):
+    """`n` surface samples uniform by area: positions, colours (from the texture at their UV, or the vertex colours;
+    grey without either) and their faces' normals."""
+    import trimesh
+
+    if hasattr(m.visual, "material") and hasattr(m.visual.material, "to_simple"):
+        m.visual.material = m.visual.material.to_simple()  # glTF's PBR material: its base colour texture
+    kind = getattr(m.visual, "kind", None)
+    coloured = kind == "vertex" or (kind == "texture" and getattr(m.visual.material, "image", None) is not None)
+    pts, face, col = trimesh.sample.sample_surface(m, n, sample_color=coloured, seed=seed)
+    if coloured and col is not None:
+        rgb = np.asarray(col)[:, :3].astype(np.uint8)
+    else:
+        progress.warn(f"{path} has neither a texture nor vertex colours: its splats are grey")
+        rgb = np.full((n, 3), 160, dtype=np.uint8)
+    return np.asarray(pts, dtype=np.float64), rgb, np.asarray(m.face_normals)[face].astype(np.float32)
 
 
 def drape(ortho: Path, xyz: np.ndarray, crs) -> np.ndarray:
@@ -373,9 +397,15 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
     t0 = time.monotonic()
     out = site / "import"
     out.mkdir(parents=True, exist_ok=True)
-    progress.step("read", "start", str(opts.pointcloud or opts.dem or opts.mesh), total=1)
+    progress.step("read", "start", str(opts.pointcloud or opts.dem or opts.mesh or opts.tiles), total=1)
     surface = None
-    if opts.pointcloud is not None:
+    origin = opts.origin
+    if opts.tiles is not None:
+        from .tiles import read_tiles
+
+        s, surface, origin = read_tiles(opts.tiles, opts.region, opts.max_error, opts.origin, opts.max_points,
+                                        opts.seed, progress)
+    elif opts.pointcloud is not None:
         s = read_pointcloud(opts.pointcloud, opts.crs, opts.max_points, opts.seed, progress)
     elif opts.dem is not None:
         s = read_dem(opts.dem, opts.ortho, opts.crs, opts.max_points, progress)
@@ -387,8 +417,7 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
 
     progress.step("frame", "start", "source CRS -> WGS84 -> local ENU", total=1)
     if s.crs is None:
-        # A local mesh: its metres are the ENU frame about --origin already.
-        origin = opts.origin
+        # A local mesh, or tiles already taken to ENU: the samples are in the frame about the origin.
         enu = s.xyz
     else:
         lon, lat = crs_to_lonlat(s.xyz[:, :2], s.crs, s.source["path"])

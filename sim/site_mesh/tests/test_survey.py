@@ -144,7 +144,7 @@ def test_a_textured_mesh_comes_back_with_its_colours_and_walls(tmp_path, suffix)
     assert 0.6 < walls.sum() / red.sum() < 0.85, "walls are sampled with their sideways normals (96 of 132 m²)"
     # The collision surface is the mesh itself, walls and all.
     m = trimesh.load(tmp_path / "site/import/surface.ply")
-    assert len(m.faces) == 12
+    assert len(m.faces) == fx.GROUND_FACES + 10
     assert np.allclose(m.bounds, [[-20, -20, 0], [20, 20, 4]], atol=1e-4)
 
 
@@ -153,3 +153,34 @@ def test_a_mesh_needs_a_georeference(tmp_path):
     with pytest.raises(MeshError) as e:
         import_site(tmp_path / "site", ImportOptions(mesh=mesh), Progress("text"))
     assert e.value.code == "no_georeference" and "--origin" in e.value.hint and "--crs" in e.value.hint
+
+
+def test_a_tileset_comes_back_where_its_transforms_put_it(tmp_path):
+    ts = fx.write_tileset(tmp_path / "tiles")
+    report = json.loads(import_site(tmp_path / "site", ImportOptions(tiles=ts, origin=fx.TILES_ORIGIN),
+                                    Progress("text")).read_text())
+    assert report["source"]["tiles"] == 2, "the two leaves replace the root"
+    s = read_samples(tmp_path / "site/import/samples.ply")
+    xyz = np.column_stack([s["x"], s["y"], s["z"]])
+    red = s["red"] > 200
+    (e0, n0), (e1, n1), top = fx.BOX
+    # The b3dm's RTC_CENTER and the root's ENU -> ECEF transform put the box back where it was drawn.
+    assert xyz[red, 0].min() == pytest.approx(e0, abs=0.05) and xyz[red, 0].max() == pytest.approx(e1, abs=0.05)
+    assert xyz[red, 1].min() == pytest.approx(n0, abs=0.05) and xyz[red, 1].max() == pytest.approx(n1, abs=0.05)
+    assert xyz[red, 2].max() == pytest.approx(top, abs=0.01)
+    assert np.abs(xyz[~red, 2]).max() < 0.01, "the ground, flat in ENU"
+    # Coarser: the root's bare ground only.
+    coarse = json.loads(import_site(tmp_path / "coarse", ImportOptions(tiles=ts, origin=fx.TILES_ORIGIN,
+                                                                       max_error=20.0),
+                                    Progress("text")).read_text())
+    assert coarse["source"]["tiles"] == 1
+    assert not (read_samples(tmp_path / "coarse/import/samples.ply")["red"] > 200).any()
+    # A region west of the box's west wall: no box.
+    lat, lon, _ = fx.TILES_ORIGIN
+    east = lon + 1.5 / (111_320 * np.cos(np.radians(lat)))  # 1.5 m east of the origin
+    part = json.loads(import_site(tmp_path / "part", ImportOptions(tiles=ts, origin=fx.TILES_ORIGIN,
+                                                                   region=(lon - 0.001, lat - 0.001, east, lat + 0.001)),
+                                  Progress("text")).read_text())
+    p = read_samples(tmp_path / "part/import/samples.ply")
+    assert not (p["red"] > 200).any() and p["x"].max() <= 1.5 + 1e-3
+    assert part["source"]["region"][2] == pytest.approx(east)
