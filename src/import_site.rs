@@ -53,6 +53,14 @@ pub struct Args {
     /// Take --tiles down to this geometric error (m) and no finer; default the finest level.
     #[arg(long, requires = "tiles")]
     pub max_error: Option<f64>,
+    /// A site to embed in the imported surround (a photo site, or another imported one): the surround is placed in
+    /// its ENU frame, shifted onto it by a translation-only ICP where both have surface, and left out inside its
+    /// footprint, where the site's own splats and collision mesh are kept.
+    #[arg(long, conflicts_with = "origin")]
+    pub around: Option<PathBuf>,
+    /// With --around: the surround's splats fade in over this width outside the site's footprint (m).
+    #[arg(long, default_value_t = 3.0, requires = "around")]
+    pub blend_m: f64,
     /// The source's CRS when the file names none (e.g. EPSG:32615); it overrides the file's own.
     #[arg(long)]
     pub crs: Option<String>,
@@ -84,7 +92,9 @@ pub struct Args {
 }
 
 /// The sample properties `python -m site_mesh import` writes beside x, y, z.
-const SAMPLE_PROPERTIES: [&str; 7] = ["red", "green", "blue", "nx", "ny", "nz", "spacing"];
+const SAMPLE_PROPERTIES: [&str; 8] = [
+    "red", "green", "blue", "nx", "ny", "nz", "spacing", "opacity",
+];
 
 pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let t0 = Instant::now();
@@ -106,10 +116,17 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
             );
         }
     }
+    if a.around.as_deref() == Some(site.as_path()) {
+        bail!(
+            "--around {0} and -o {0}: write the composite into a new folder",
+            site.display()
+        );
+    }
     if site::Site::exists(&site) && !imported(&site) {
         bail!(
-            "{} is a site built from photos: import into a new folder (embedding a photo site in a surround, \
-             `--around`, is not built yet)",
+            "{} is a site built from photos: import into a new folder (to embed it in the surround, give \
+             `--around {}`)",
+            site.display(),
             site.display()
         );
     }
@@ -154,6 +171,11 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     if let Some(e) = a.max_error {
         cmd.args(["--max-error", &e.to_string()]);
     }
+    if let Some(inner) = &a.around {
+        cmd.arg("--around")
+            .arg(inner)
+            .args(["--blend-m", &a.blend_m.to_string()]);
+    }
     if let Some(c) = &a.crs {
         cmd.args(["--crs", c]);
     }
@@ -183,7 +205,21 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let samples_path = import_dir.join("samples.ply");
     let samples = site::ply::read_ply_vertices(&samples_path, &SAMPLE_PROPERTIES)?;
     let kind = survey["source"]["kind"].as_str().unwrap_or("").to_string();
-    let splats = splats_from_samples(&kind, &samples);
+    let mut splats = splats_from_samples(&kind, &samples);
+    let mut sparse_model = None;
+    if let Some(inner_dir) = &a.around {
+        // The inner site's own splats win inside its footprint; its cameras come along.
+        let inner = site::Site::open(inner_dir)
+            .with_context(|| format!("opening --around {}", inner_dir.display()))?;
+        let mut joined = gaussians::read_ply(&inner.splats_path())
+            .with_context(|| format!("reading {}", inner.splats_path().display()))?;
+        joined.extend_from(&splats);
+        splats = joined;
+        if let Some(model) = inner.sparse_model_path() {
+            copy_dir(&model, &site.join("sparse/0"))?;
+            sparse_model = Some(PathBuf::from("sparse/0"));
+        }
+    }
     let splats_path = site.join("splats.ply");
     let tmp = site.join("splats.tmp.ply");
     let comment = format!("swarmtwin import-site from {}", source_path.display());
@@ -212,6 +248,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
             .as_str()
             .unwrap_or("")
             .to_string(),
+        around: a.around.clone(),
     };
     let done = crate::mesh::finish_site(
         &site,
@@ -219,7 +256,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         a.cell_m,
         ground_z,
         (&mut renderer, a.renderer),
-        None,
+        sparse_model,
         Some(source),
     )?;
     let hf = &done.heightfield;
@@ -233,6 +270,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         "splat_kind": if kind == "pointcloud" { "isotropic" } else { "flat" },
         "surface": survey["surface"],
         "enu_bounds": survey["enu_bounds"],
+        "composite": survey.get("composite").cloned().unwrap_or(Value::Null),
         "heightfield": {"cell": a.cell_m, "nx": hf.nx, "ny": hf.ny, "unknown_cells": hf.unknown_cells(),
                         "z_min": z_min, "z_max": z_max},
         "seconds": {"python": seconds_python, "splats": seconds_splats,
@@ -264,6 +302,18 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     Ok(report)
 }
 
+fn copy_dir(from: &Path, to: &Path) -> Result<()> {
+    std::fs::create_dir_all(to).with_context(|| format!("creating {}", to.display()))?;
+    for e in std::fs::read_dir(from).with_context(|| format!("reading {}", from.display()))? {
+        let e = e?;
+        if e.file_type()?.is_file() {
+            std::fs::copy(e.path(), to.join(e.file_name()))
+                .with_context(|| format!("copying {}", e.path().display()))?;
+        }
+    }
+    Ok(())
+}
+
 /// Whether the site in `dir` was imported (its site.toml names a source).
 fn imported(dir: &Path) -> bool {
     std::fs::read_to_string(site::SiteManifest::path(dir))
@@ -275,6 +325,19 @@ fn imported(dir: &Path) -> bool {
 /// A point cloud's samples as isotropic splats sized by their local spacing; a DEM's or a mesh's as flat splats
 /// along the surface. Opacity 0.9: they are the site's final appearance, not a training start.
 pub fn splats_from_samples(kind: &str, s: &site::ply::PlyVertices) -> gaussians::Gaussians {
+    let mut g = splats_of(kind, s);
+    // A composite's seam: the sample's opacity multiplier (1 elsewhere).
+    for (logit, row) in g.opacity_logits.iter_mut().zip(&s.extra) {
+        let o = (OPACITY * row[7].clamp(0.0, 1.0)).clamp(1e-4, 1.0 - 1e-4);
+        *logit = (o / (1.0 - o)).ln();
+    }
+    g
+}
+
+/// The imported splats' activated opacity.
+const OPACITY: f32 = 0.9;
+
+fn splats_of(kind: &str, s: &site::ply::PlyVertices) -> gaussians::Gaussians {
     let colour = |r: &Vec<f32>| Vec3::new(r[0], r[1], r[2]) / 255.0;
     let colours: Vec<Vec3> = s.extra.iter().map(colour).collect();
     if kind != "pointcloud" {
@@ -294,7 +357,7 @@ pub fn splats_from_samples(kind: &str, s: &site::ply::PlyVertices) -> gaussians:
     } else {
         let settings = gaussians::init::InitSettings {
             init_scale: 0.7,
-            init_opacity: 0.9,
+            init_opacity: OPACITY,
             sh_degree: 0,
         };
         gaussians::init::from_points(&s.vertices, &colours, &settings)

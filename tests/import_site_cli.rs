@@ -232,6 +232,64 @@ fn a_3d_tileset_is_placed_by_its_transforms() {
 }
 
 #[test]
+fn a_site_embedded_in_a_surround_keeps_its_own_surface_inside() {
+    let d = tempfile::tempdir().unwrap();
+    // The inner site: the middle 20 m with the box. The surround: the whole 40 m, 0.3 m higher (another datum).
+    let inner_las = fixture(d.path(), "fx.write_las(DIR / 'inner.las', half=10.0)");
+    let outer_las = fixture(
+        d.path(),
+        "fx.write_las(DIR / 'outer.las', step=0.5, dz=0.3)",
+    );
+    let inner = d.path().join("inner");
+    run_ok(
+        swarmtwin()
+            .args(["import-site", "--pointcloud"])
+            .arg(&inner_las)
+            .args(["--origin", &origin(), "-o"])
+            .arg(&inner),
+    );
+    let site_dir = d.path().join("composite");
+    run_ok(
+        swarmtwin()
+            .args(["import-site", "--pointcloud"])
+            .arg(&outer_las)
+            .arg("--around")
+            .arg(&inner)
+            .arg("-o")
+            .arg(&site_dir),
+    );
+    let r = report(&site_dir);
+    let shift = &r["composite"]["icp_translation_m"];
+    assert!((shift[2].as_f64().unwrap() + 0.3).abs() < 0.02, "{shift}");
+    // Horizontally, flat ground pins a translation-only ICP between two 0.5 m grids only to about half a cell.
+    let (dx, dy) = (shift[0].as_f64().unwrap(), shift[1].as_f64().unwrap());
+    assert!(dx.abs() < 0.25 && dy.abs() < 0.25, "{shift}");
+    let inner_splats = gaussians::read_ply(&inner.join("splats.ply")).unwrap();
+    let splats = gaussians::read_ply(&site_dir.join("splats.ply")).unwrap();
+    let outside = splats.len() - inner_splats.len();
+    assert!(outside > 0 && outside < 81 * 81 - 41 * 41, "{outside}");
+    // The seam: surround splats by the footprint are fainter than far ones.
+    let faint = (inner_splats.len()..splats.len())
+        .filter(|&i| splats.opacity(i) < 0.85)
+        .count();
+    assert!(faint > 0 && faint < outside, "{faint} of {outside}");
+    let s = site::Site::open(&site_dir).unwrap();
+    assert_eq!(
+        s.manifest.source.as_ref().unwrap().around.as_deref(),
+        Some(inner.as_path())
+    );
+    let g = s.geometry();
+    assert!(
+        (g.ground_z(5.0, 4.0) - 4.0).abs() < 0.05,
+        "inside: the inner site's box"
+    );
+    assert!(
+        g.ground_z(16.0, 16.0).abs() < 0.05,
+        "outside: the surround, shifted onto the inner site's datum"
+    );
+}
+
+#[test]
 fn bad_sources_name_the_file_and_the_fix() {
     let d = tempfile::tempdir().unwrap();
     let site_dir = d.path().join("site");

@@ -94,4 +94,42 @@ impl Gaussians {
         self.opacity_logits.push(opacity_logit);
         self.sh.extend_from_slice(sh);
     }
+
+    /// Append every splat of `other`, its SH coefficients padded with zeros (or cut) to this set's degree.
+    pub fn extend_from(&mut self, other: &Gaussians) {
+        let k = self.coeffs_per_splat();
+        let mut coeffs = vec![[0.0f32; 3]; k];
+        for i in 0..other.len() {
+            let src = other.sh_of(i);
+            for (j, c) in coeffs.iter_mut().enumerate() {
+                *c = src.get(j).copied().unwrap_or([0.0; 3]);
+            }
+            self.push(
+                other.means[i],
+                other.log_scales[i],
+                other.rotations[i],
+                other.opacity_logits[i],
+                &coeffs,
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn extending_pads_or_cuts_the_sh_bands() {
+        let mut dc = Gaussians::with_degree(0);
+        dc.push(Vec3::X, Vec3::ZERO, Quat::IDENTITY, 1.0, &[[0.5; 3]]);
+        let mut full = Gaussians::with_degree(1);
+        full.push(Vec3::Y, Vec3::ONE, Quat::IDENTITY, 2.0, &[[1.0; 3]; 4]);
+        full.extend_from(&dc);
+        assert_eq!(full.len(), 2);
+        assert_eq!(full.sh_of(1), &[[0.5; 3], [0.0; 3], [0.0; 3], [0.0; 3]]);
+        dc.extend_from(&full);
+        assert_eq!(dc.sh_of(1), &[[1.0; 3]]);
+        assert_eq!(dc.means[1], Vec3::Y);
+    }
 }

@@ -60,6 +60,9 @@ pub struct SiteSource {
     pub crs: String,
     /// How its heights were read (the vertical datum, or that none was given).
     pub vertical: String,
+    /// The site embedded in this surround (`import-site --around`), whose frame, splats and mesh it keeps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub around: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -34,6 +34,8 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--mesh", type=Path)
     i.add_argument("--up", choices=("y", "z"), help="a mesh's up axis (default: y for glTF, z otherwise)")
     i.add_argument("--tiles", type=Path, help="a 3D Tiles tileset.json")
+    i.add_argument("--around", type=Path, help="a site to embed in the imported surround (one ENU frame: its own)")
+    i.add_argument("--blend-m", type=float, default=3.0, help="the seam's width outside the inner site (m)")
     i.add_argument("--region", help="WEST,SOUTH,EAST,NORTH in degrees: the part of the tileset to take")
     i.add_argument("--max-error", type=float, help="take tiles down to this geometric error (m); default the finest")
     i.add_argument("--crs", help="the source's CRS when the file has none (e.g. EPSG:32615)")
@@ -88,6 +90,7 @@ def main(argv=None) -> int:
         try:
             opts = ImportOptions(pointcloud=args.pointcloud, dem=args.dem, ortho=args.ortho, mesh=args.mesh, up=args.up,
                                  tiles=args.tiles, region=_region(args.region), max_error=args.max_error,
+                                 around=args.around, blend_m=args.blend_m,
                                  crs=args.crs,
                                  origin=_origin(args.origin), cell_m=args.cell_m, fill_m=args.fill_m,
                                  max_points=args.max_points, max_triangles=args.max_triangles, seed=args.seed)

@@ -19,15 +19,17 @@ def _in_box(de: np.ndarray, dn: np.ndarray) -> np.ndarray:
     return (de >= e0) & (de <= e1) & (dn >= n0) & (dn <= n1)
 
 
-def write_las(path: Path, step: float = 0.25, with_crs: bool = True, rgb: bool = True, empty: bool = False) -> Path:
-    """The ground and the box's top as a LAS 1.4 cloud, every `step` metres."""
+def write_las(path: Path, step: float = 0.25, with_crs: bool = True, rgb: bool = True, empty: bool = False,
+              half: float = SIZE / 2, dz: float = 0.0) -> Path:
+    """The ground and the box's top as a LAS 1.4 cloud, every `step` metres, over the square of half side `half`
+    about (E0, N0), all of it `dz` higher (a datum offset)."""
     import laspy
     import pyproj
 
-    g = np.arange(-SIZE / 2, SIZE / 2 + 1e-9, step)
+    g = np.arange(-half, half + 1e-9, step)
     de, dn = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
     top = _in_box(de, dn)
-    z = np.where(top, Z0 + BOX[2], Z0)
+    z = np.where(top, Z0 + BOX[2], Z0) + dz
     if empty:
         de, dn, z, top = de[:0], dn[:0], z[:0], top[:0]
     header = laspy.LasHeader(point_format=7 if rgb else 6, version="1.4")

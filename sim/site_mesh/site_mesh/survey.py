@@ -9,7 +9,8 @@ its report and the origin's altitude is the source's own median height.
 
 Outputs, in SITE/import/ (each written under a temporary name, then renamed):
 - `samples.ply`: the surface samples in ENU: x y z (float), red green blue (uchar), nx ny nz (float; zero for a
-  cloud, whose points have no orientation) and `spacing` (float, the sample's footprint edge, metres);
+  cloud, whose points have no orientation), `spacing` (float, the sample's footprint edge, metres) and `opacity`
+  (float 0..1, a multiplier: below 1 across the seam of a composite site);
 - `surface.ply` / `surface.glb`: the collision surface, a 2.5-D grid mesh over the samples' top surface;
 - `survey.json`: the frame, the source, the counts.
 """
@@ -34,6 +35,8 @@ class ImportOptions:
     tiles: Path | None = None
     region: tuple[float, float, float, float] | None = None
     max_error: float | None = None
+    around: Path | None = None
+    blend_m: float = 3.0
     ortho: Path | None = None
     crs: str | None = None
     origin: tuple[float, float, float] | None = None
@@ -56,6 +59,11 @@ class ImportOptions:
             if not (-180 <= w < e <= 180 and -90 <= s_ < n <= 90):
                 raise MeshError("bad_option", f"--region {self.region}: give west,south,east,north in degrees with "
                                 "west < east and south < north", "e.g. --region -92.0,46.84,-91.99,46.85")
+        if self.around is not None and self.origin is not None:
+            raise MeshError("bad_option", "--around puts the surround in the inner site's frame; --origin would "
+                            "move it", "drop --origin")
+        if not (np.isfinite(self.blend_m) and self.blend_m >= 0):
+            raise MeshError("bad_option", f"--blend-m {self.blend_m} must be a length >= 0", "e.g. 3")
         if self.max_error is not None and not (np.isfinite(self.max_error) and self.max_error > 0):
             raise MeshError("bad_option", f"--max-error {self.max_error} must be a positive length (m)",
                             "e.g. --max-error 1")
@@ -144,6 +152,7 @@ class Samples:
     crs: object
     kind: str
     source: dict
+    opacity: np.ndarray | None = None  # (n,) float32 multiplier in 0..1 (the seam's blend); None: 1
 
 
 def read_pointcloud(path: Path, crs_text: str | None, max_points: int, seed: int, progress) -> Samples:
@@ -369,8 +378,9 @@ def grid_mesh(z: np.ndarray, x0: float, y0: float, cell: float):
 def write_samples(path: Path, enu: np.ndarray, s: Samples) -> None:
     n = len(enu)
     dt = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
-                   ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"), ("spacing", "<f4")])
+                   ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"), ("spacing", "<f4"), ("opacity", "<f4")])
     rec = np.empty(n, dtype=dt)
+    rec["opacity"] = s.opacity if s.opacity is not None else 1.0
     for k, name in enumerate("xyz"):
         rec[name] = enu[:, k]
     for k, name in enumerate(("red", "green", "blue")):
@@ -400,6 +410,11 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
     progress.step("read", "start", str(opts.pointcloud or opts.dem or opts.mesh or opts.tiles), total=1)
     surface = None
     origin = opts.origin
+    inner = None
+    if opts.around is not None:
+        inner = read_inner_site(opts.around)
+        f = inner["frame"]
+        origin = opts.origin = (float(f["origin_lat"]), float(f["origin_lon"]), float(f["origin_alt"]))
     if opts.tiles is not None:
         from .tiles import read_tiles
 
@@ -455,6 +470,11 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
     raw = len(mesh.faces)
     remove_bad_triangles(mesh)
     mesh = simplify(mesh, opts.max_triangles)
+    composite = None
+    if inner is not None:
+        progress.step("composite", "start", f"inside {opts.around}", total=1)
+        enu, mesh, s, composite = compose(inner, enu, mesh, s, opts.blend_m)
+        progress.step("composite", "done", f"ICP shift {np.linalg.norm(composite['icp_translation_m']):.2f} m")
     _atomic(out / "surface.ply", lambda tmp: mesh.export(tmp, file_type="ply"))
     _atomic(out / "surface.glb", lambda tmp: mesh.export(tmp, file_type="glb"))
     write_samples(out / "samples.ply", enu, s)
@@ -468,6 +488,8 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
                     "triangles": int(len(mesh.faces)), "vertices": int(len(mesh.vertices))},
         "seconds": {"read": t_read, "surface": time.monotonic() - t1, "total": time.monotonic() - t0},
     }
+    if composite is not None:
+        report["composite"] = composite
     path = out / "survey.json"
     _atomic(path, lambda tmp: tmp.write_text(json.dumps(report, indent=2)))
     return path
@@ -507,3 +529,87 @@ def rasterize(cloud: Path, dem: Path, ortho: Path, res: float = 0.5) -> dict:
             f.write(data)
         os.replace(tmp, path)
     return {"width": w, "height": h, "res": res, "cells_with_data": int((top > -9999).sum()), "crs": crs.to_string()}
+
+
+def read_inner_site(site: Path) -> dict:
+    """The site a surround is built around: its frame (ENU required), collision mesh and splats."""
+    import tomllib
+
+    import trimesh
+
+    p = str(site)
+    manifest = site / "site.toml"
+    if not manifest.is_file():
+        raise MeshError("bad_option", f"--around {site}: no site.toml there", "give a finished site (swarmtwin mesh "
+                        "or import-site)", p)
+    m = tomllib.loads(manifest.read_text())
+    frame = m.get("frame", {})
+    if frame.get("type") != "enu":
+        raise MeshError("no_georeference", f"--around {site}: the site has no metric ENU frame, so a surround "
+                        "cannot be placed around it", "reconstruct it from photos with EXIF GPS", p)
+    mesh = trimesh.load(site / m["files"]["collision_mesh"], force="mesh", process=False)
+    return {"dir": site, "frame": frame, "mesh": mesh, "files": m["files"]}
+
+
+def footprint(points: np.ndarray, cell: float):
+    """Where a site covers the ground: its points rasterised at `cell`, closed by two cells (gaps between
+    triangles' vertices) and filled; returns (mask, x0, y0)."""
+    from scipy import ndimage
+
+    lo = points[:, :2].min(axis=0) - 4 * cell
+    ij = np.floor((points[:, :2] - lo) / cell).astype(np.int64)
+    shape = tuple(ij.max(axis=0) + 5)
+    mask = np.zeros(shape, dtype=bool)
+    mask[ij[:, 0], ij[:, 1]] = True
+    mask = ndimage.binary_closing(mask, iterations=2)
+    return ndimage.binary_fill_holes(mask), float(lo[0]), float(lo[1])
+
+
+def compose(inner: dict, enu: np.ndarray, surface, s: "Samples", blend_m: float):
+    """A surround around a site, in the site's frame: the surround shifted onto the site by a translation-only ICP
+    where both have surface, the surround's samples and triangles dropped inside the site's footprint, its samples
+    faded in over `blend_m` outside it (the seam), and the site's own collision mesh joined to the surround's."""
+    import trimesh
+    from scipy import ndimage
+
+    from .reference import align_translation
+
+    inner_v = np.asarray(inner["mesh"].vertices)
+    cell = 1.0
+    mask, x0, y0 = footprint(inner_v, cell)
+    dist_out = ndimage.distance_transform_edt(~mask) * cell  # metres outside the footprint, 0 inside
+
+    def outside(xy: np.ndarray) -> np.ndarray:
+        ij = np.floor((xy - [x0, y0]) / cell).astype(np.int64)
+        ok = (ij[:, 0] >= 0) & (ij[:, 0] < mask.shape[0]) & (ij[:, 1] >= 0) & (ij[:, 1] < mask.shape[1])
+        d = np.full(len(xy), np.inf)
+        d[ok] = dist_out[ij[ok, 0], ij[ok, 1]]
+        return d
+
+    overlap = outside(enu[:, :2]) == 0
+    if overlap.sum() < 100:
+        raise MeshError("bad_source", f"the surround covers too little of {inner['dir']} ({int(overlap.sum())} "
+                        "samples inside its footprint) to align the two", "give a surround that contains the site")
+    rng = np.random.default_rng(0)
+    pick = np.flatnonzero(overlap)
+    pick = pick[rng.permutation(len(pick))[:200_000]]
+    shift = align_translation(enu[pick], inner_v)
+    enu = enu + shift
+    surface.apply_translation(shift)
+    d = outside(enu[:, :2])
+    keep = d > 0
+    fade = np.clip(d[keep] / blend_m, 0.0, 1.0) if blend_m > 0 else np.ones(int(keep.sum()))
+    s = Samples(s.xyz[keep], s.rgb[keep], s.normals[keep], s.spacing[keep], s.crs, s.kind, s.source,
+                fade.astype(np.float32))
+    centroids = np.asarray(surface.triangles_center)
+    faces = outside(centroids[:, :2]) > 0
+    surface.update_faces(faces)
+    surface.remove_unreferenced_vertices()
+    joined = trimesh.util.concatenate([trimesh.Trimesh(inner_v, np.asarray(inner["mesh"].faces), process=False),
+                                       trimesh.Trimesh(np.asarray(surface.vertices), np.asarray(surface.faces),
+                                                       process=False)])
+    report = {"around": str(inner["dir"]), "icp_translation_m": [float(x) for x in shift],
+              "overlap_samples": int(overlap.sum()), "footprint_m2": float(mask.sum() * cell * cell),
+              "surround_samples_dropped": int((~keep).sum()), "surround_triangles_dropped": int((~faces).sum()),
+              "blend_m": blend_m, "inner_triangles": int(len(inner["mesh"].faces))}
+    return enu[keep], joined, s, report

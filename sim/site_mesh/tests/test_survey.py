@@ -17,7 +17,7 @@ def read_samples(path):
     header, body = path.read_bytes().split(b"end_header\n", 1)
     assert b"property float spacing" in header
     dt = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
-                   ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"), ("spacing", "<f4")])
+                   ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4"), ("spacing", "<f4"), ("opacity", "<f4")])
     return np.frombuffer(body, dtype=dt)
 
 
@@ -184,3 +184,20 @@ def test_a_tileset_comes_back_where_its_transforms_put_it(tmp_path):
     p = read_samples(tmp_path / "part/import/samples.ply")
     assert not (p["red"] > 200).any() and p["x"].max() <= 1.5 + 1e-3
     assert part["source"]["region"][2] == pytest.approx(east)
+
+
+def test_a_surround_must_cover_the_site_it_goes_around(tmp_path):
+    # An inner "site": its frame and a collision mesh 1 km east of the surround.
+    inner = tmp_path / "inner"
+    inner.mkdir()
+    (inner / "site.toml").write_text('[frame]\ntype = "enu"\norigin_lat = 46.8\norigin_lon = -92.0\n'
+                                     'origin_alt = 150.0\n[files]\ncollision_mesh = "collision.ply"\n')
+    trimesh.creation.box(bounds=[[1000, 0, 0], [1010, 10, 1]]).export(inner / "collision.ply")
+    las = fx.write_las(tmp_path / "cloud.las")
+    with pytest.raises(MeshError) as e:
+        import_site(tmp_path / "site", ImportOptions(pointcloud=las, around=inner), Progress("text"))
+    assert "too little" in str(e.value) and "contains the site" in e.value.hint
+    (inner / "site.toml").write_text('[frame]\ntype = "arbitrary"\n[files]\ncollision_mesh = "collision.ply"\n')
+    with pytest.raises(MeshError) as e:
+        import_site(tmp_path / "site", ImportOptions(pointcloud=las, around=inner), Progress("text"))
+    assert e.value.code == "no_georeference"
