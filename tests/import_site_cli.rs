@@ -151,9 +151,38 @@ fn a_dem_with_an_orthophoto_becomes_flat_coloured_splats() {
     let r = report(&site_dir);
     assert_eq!(r["splat_kind"], "flat");
     assert_eq!(r["splats"], 80 * 80 - 16);
+    // The heightfield at the DEM's posts, away from the box's walls (where a post's cell holds both heights):
+    // the DEM's own heights, through the frame, to 0.1 m RMS.
+    let posts = py("import numpy as np\nfrom site_mesh import fixtures as fx\n\
+        c = -fx.SIZE / 2 + (np.arange(80) + 0.5) * 0.5\n\
+        e, n = [a.ravel() for a in np.meshgrid(c, c)]\n\
+        (e0, n0), (e1, n1), _ = fx.BOX\n\
+        wall = (e > e0 - 0.75) & (e < e1 + 0.75) & (n > n0 - 0.75) & (n < n1 + 0.75) & ~((e > e0 + 0.75) & (e < e1 - 0.75) & (n > n0 + 0.75) & (n < n1 - 0.75))\n\
+        corner = (e < -fx.SIZE / 2 + 2.5) & (n > fx.SIZE / 2 - 2.5)\n\
+        keep = ~wall & ~corner & (np.abs(e) < 19) & (np.abs(n) < 19)\n\
+        z = fx.dem_height(e, n) - fx.Z0\n\
+        from site_mesh.survey import to_enu\n\
+        import pyproj\n\
+        lon, lat = pyproj.Transformer.from_crs(fx.CRS, 'EPSG:4326', always_xy=True).transform(fx.E0, fx.N0)\n\
+        p = to_enu(np.column_stack([fx.E0 + e, fx.N0 + n, fx.Z0 + z]), pyproj.CRS(fx.CRS), dict(origin_lat=lat, origin_lon=lon, origin_alt=fx.Z0), 'dem')\n\
+        e, n, z = p[:, 0], p[:, 1], p[:, 2]\n\
+        print(';'.join(f'{a},{b},{h}' for a, b, h in zip(e[keep], n[keep], z[keep])), end='')");
     let s = site::Site::open(&site_dir).unwrap();
     let g = s.geometry();
     // The 10 % slope: 1 m up 10 m east, and the box 4 m above it.
+    let sq: Vec<f64> = posts
+        .split(';')
+        .map(|p| {
+            let v: Vec<f64> = p.split(',').map(|x| x.parse().unwrap()).collect();
+            (g.ground_z(v[0] as f32, v[1] as f32) as f64 - v[2]).powi(2)
+        })
+        .collect();
+    let rms = (sq.iter().sum::<f64>() / sq.len() as f64).sqrt();
+    assert!(
+        sq.len() > 5000 && rms < 0.1,
+        "RMS {rms} m over {} posts",
+        sq.len()
+    );
     let (a, b) = (g.ground_z(-10.0, -10.0), g.ground_z(0.0, -10.0));
     assert!((b - a - 1.0).abs() < 0.05, "{a} {b}");
     assert!(
@@ -321,6 +350,37 @@ fn bad_sources_name_the_file_and_the_fix() {
         !site_dir.join("site.toml").exists(),
         "nothing that looks finished"
     );
+
+    // An empty cloud, a corrupt TIFF and glb, a tileset whose content is missing: exit 2, the file named.
+    let empty = fixture(d.path(), "fx.write_las(DIR / 'empty.las', empty=True)");
+    let tif = d.path().join("corrupt.tif");
+    std::fs::write(&tif, b"II*\0 not really a tiff").unwrap();
+    let glb = d.path().join("corrupt.glb");
+    std::fs::write(&glb, b"glTF\x02\0\0\0 truncated").unwrap();
+    let ts = fixture(d.path(), "fx.write_tileset(DIR / 'tiles')");
+    std::fs::remove_file(d.path().join("tiles/box.b3dm")).unwrap();
+    for (flag, file, fix) in [
+        ("--pointcloud", &empty, "non-empty"),
+        ("--dem", &tif, "GeoTIFF"),
+        ("--mesh", &glb, "glTF"),
+        ("--tiles", &ts, "copy the whole tileset"),
+    ] {
+        let out = swarmtwin()
+            .args(["import-site", flag])
+            .arg(file)
+            .args(["--origin", "46.8,-92.0,150.0", "-o"])
+            .arg(d.path().join("bad"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag}: {err}");
+        let named = if flag == "--tiles" {
+            "box.b3dm"
+        } else {
+            file.file_name().unwrap().to_str().unwrap()
+        };
+        assert!(err.contains(named) && err.contains(fix), "{flag}: {err}");
+    }
 
     // No source, or two.
     let err = run_err(swarmtwin().args(["import-site", "-o"]).arg(&site_dir));
