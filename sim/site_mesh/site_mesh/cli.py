@@ -42,7 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--origin", help="LAT,LON,ALT of the ENU origin (default: the source's centre, median height)")
     i.add_argument("--cell-m", type=float, default=0.5, help="grid cell of the collision surface (m)")
     i.add_argument("--fill-m", type=float, default=2.0, help="fill holes in the surface up to this far (m)")
-    i.add_argument("--max-points", type=int, default=1_000_000)
+    i.add_argument("--max-points", type=int, default=50_000)
     i.add_argument("--max-triangles", type=int, default=200_000)
     i.add_argument("--seed", type=int, default=0)
     i.add_argument("--progress", choices=("text", "json"), default="text")

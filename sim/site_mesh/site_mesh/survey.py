@@ -41,7 +41,7 @@ class ImportOptions:
     crs: str | None = None
     origin: tuple[float, float, float] | None = None
     cell_m: float = 0.5
-    max_points: int = 1_000_000
+    max_points: int = 50_000
     max_triangles: int = 200_000
     fill_m: float = 2.0
     seed: int = 0
@@ -185,8 +185,6 @@ def read_pointcloud(path: Path, crs_text: str | None, max_points: int, seed: int
         progress.warn(f"{path} has no RGB: the splats are grey")
         rgb = np.full((n, 3), 160, dtype=np.uint8)
     keep = np.flatnonzero(finite)
-    if len(keep) > max_points:
-        keep = np.sort(np.random.default_rng(seed).choice(keep, max_points, replace=False))
     xyz, rgb = xyz[keep], rgb[keep]
     lo, hi = xyz[:, :2].min(axis=0), xyz[:, :2].max(axis=0)
     area = max(float(np.prod(hi - lo)), 1e-6)
@@ -194,6 +192,25 @@ def read_pointcloud(path: Path, crs_text: str | None, max_points: int, seed: int
     return Samples(xyz, rgb, np.zeros((len(xyz), 3), np.float32), spacing, crs, "pointcloud",
                    {"path": p, "points_in_file": int(n), "points_used": int(len(xyz)), "rgb": has_rgb,
                     "dropped_not_finite": int((~finite).sum())})
+
+
+def thin(enu: np.ndarray, max_points: int, seed: int) -> np.ndarray:
+    """Indices of at most about `max_points` of `enu`, one per cell of a voxel grid sized to that count (even
+    coverage, unlike a random pick, which leaves gaps and clumps); a seeded shuffle picks each cell's point."""
+    if len(enu) <= max_points:
+        return np.arange(len(enu))
+    order = np.random.default_rng(seed).permutation(len(enu))
+    pts = enu[order]
+    lo = pts.min(axis=0)
+    ext = np.maximum(pts.max(axis=0) - lo, 1e-6)
+    cell = float(np.sqrt(ext[0] * ext[1] / max_points))
+    for _ in range(8):
+        keys = np.floor((pts - lo) / cell).astype(np.int64)
+        _, first = np.unique(keys, axis=0, return_index=True)
+        if len(first) <= max_points * 1.05:
+            break
+        cell *= float(np.sqrt(len(first) / max_points)) * 1.02
+    return np.sort(order[first])
 
 
 def read_dem(path: Path, ortho: Path | None, crs_text: str | None, max_points: int, progress) -> Samples:
@@ -475,6 +492,13 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
         progress.step("composite", "start", f"inside {opts.around}", total=1)
         enu, mesh, s, composite = compose(inner, enu, mesh, s, opts.blend_m)
         progress.step("composite", "done", f"ICP shift {np.linalg.norm(composite['icp_translation_m']):.2f} m")
+    if s.kind == "pointcloud" and len(enu) > opts.max_points:
+        # The surface came from every point; the splats from an even subset (the renderer's budget).
+        pick = thin(enu, opts.max_points, opts.seed)
+        enu = enu[pick]
+        s = Samples(s.xyz[pick], s.rgb[pick], s.normals[pick], s.spacing[pick], s.crs, s.kind,
+                    {**s.source, "splat_points": int(len(pick))},
+                    None if s.opacity is None else s.opacity[pick])
     _atomic(out / "surface.ply", lambda tmp: mesh.export(tmp, file_type="ply"))
     _atomic(out / "surface.glb", lambda tmp: mesh.export(tmp, file_type="glb"))
     write_samples(out / "samples.ply", enu, s)
