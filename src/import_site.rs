@@ -317,7 +317,7 @@ fn copy_dir(from: &Path, to: &Path) -> Result<()> {
 }
 
 /// Whether the site in `dir` was imported (its site.toml names a source).
-fn imported(dir: &Path) -> bool {
+pub fn imported(dir: &Path) -> bool {
     std::fs::read_to_string(site::SiteManifest::path(dir))
         .ok()
         .and_then(|t| toml::from_str::<site::SiteManifest>(&t).ok())

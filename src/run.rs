@@ -12,8 +12,9 @@ use glam::Vec3;
 /// How `run` and `validate` build a site from photos (the flags both commands share).
 #[derive(clap::Args, Clone)]
 pub struct SiteOptions {
-    /// Folder of photos.
-    pub images: PathBuf,
+    /// Folder of photos. Not needed when the site folder already holds an imported site (`swarmtwin import-site -o
+    /// OUT/site`): it is flown as it is.
+    pub images: Option<PathBuf>,
     /// Longest image side in pixels the photos are downscaled to before reconstruction (0 = full size).
     #[arg(long, default_value_t = 1600)]
     pub max_image_size: u32,
@@ -104,12 +105,27 @@ fn site_splats(site: &Path) -> Result<PathBuf> {
 pub fn build_site(site: &Path, j: &SiteOptions, verbose: u8) -> Result<Vec<(&'static str, f64)>> {
     let site = site.to_path_buf();
     let mut seconds = Vec::new();
+    if crate::import_site::imported(&site) {
+        eprintln!(
+            "site {}: imported from a survey product (import-site); flown as it is",
+            site.display()
+        );
+        return Ok(seconds);
+    }
+    let Some(images) = &j.images else {
+        bail!(
+            "give the folder of photos to build {} from (or import a site into it first: `swarmtwin import-site \
+             -o {} --pointcloud FILE`)",
+            site.display(),
+            site.display()
+        );
+    };
     let t = std::time::Instant::now();
     crate::reconstruct::run(
         crate::reconstruct::Args {
             max_image_size: j.max_image_size,
             seed: j.seed,
-            ..crate::reconstruct::Args::defaults(&j.images, &site)
+            ..crate::reconstruct::Args::defaults(images, &site)
         },
         verbose,
     )?;

@@ -619,6 +619,12 @@ def compose(inner: dict, enu: np.ndarray, surface, s: "Samples", blend_m: float)
     pick = pick[rng.permutation(len(pick))[:200_000]]
     shift = align_translation(enu[pick], inner_v)
     enu = enu + shift
+    # How well the two agree where both cover, after the shift: the surround's samples' distance to the site's
+    # collision surface (sampled densely).
+    from scipy.spatial import cKDTree
+
+    dense, _ = trimesh.sample.sample_surface(inner["mesh"], 1_000_000, seed=0)
+    d_in, _ = cKDTree(dense).query(enu[pick], workers=-1)
     surface.apply_translation(shift)
     d = outside(enu[:, :2])
     keep = d > 0
@@ -635,5 +641,7 @@ def compose(inner: dict, enu: np.ndarray, surface, s: "Samples", blend_m: float)
     report = {"around": str(inner["dir"]), "icp_translation_m": [float(x) for x in shift],
               "overlap_samples": int(overlap.sum()), "footprint_m2": float(mask.sum() * cell * cell),
               "surround_samples_dropped": int((~keep).sum()), "surround_triangles_dropped": int((~faces).sum()),
-              "blend_m": blend_m, "inner_triangles": int(len(inner["mesh"].faces))}
+              "blend_m": blend_m, "inner_triangles": int(len(inner["mesh"].faces)),
+              "accuracy_0_5m": float((d_in <= 0.5).mean()), "accuracy_1m": float((d_in <= 1.0).mean()),
+              "median_distance_m": float(np.median(d_in))}
     return enu[keep], joined, s, report
