@@ -31,6 +31,18 @@ pub fn run_err(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+/// `simulate fission_fusion --site SITE -o RUN` (no plots); the run's metrics.json.
+pub fn simulate_in(site: &Path, run: &Path) -> serde_json::Value {
+    run_ok(
+        swarmtwin()
+            .args(["simulate", "fission_fusion", "--no-plots", "--site"])
+            .arg(site)
+            .arg("-o")
+            .arg(run),
+    );
+    serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap()
+}
+
 /// The project's Python (`make setup` creates `.venv`; CI sets SWARMTWIN_PYTHON).
 pub fn python() -> PathBuf {
     if let Some(p) = std::env::var_os("SWARMTWIN_PYTHON") {

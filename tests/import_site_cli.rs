@@ -79,16 +79,7 @@ fn a_point_cloud_becomes_a_site_that_flies_and_renders() {
     );
 
     // The simulator flies in it, above the surface.
-    let run = d.path().join("run");
-    run_ok(
-        swarmtwin()
-            .args(["simulate", "fission_fusion", "--no-plots", "--site"])
-            .arg(&site_dir)
-            .arg("-o")
-            .arg(&run),
-    );
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
+    let m = common::simulate_in(&site_dir, &d.path().join("run"));
     assert_eq!(m["site_collisions"], 0, "{m}");
 
     // The renderer draws it from a camera given (an imported site has no photos to take cameras from): red box

@@ -264,16 +264,7 @@ fn synthetic_site_comes_back_as_its_surfaces() {
     assert!(g.line_of_sight(Vec3::new(0.0, 4.0, 6.0), Vec3::new(10.0, 4.0, 6.0)));
 
     // The simulator flies in it: placed above the surface, no contact at the default altitude.
-    let run = d.path().join("run");
-    run_ok(
-        swarmtwin()
-            .args(["simulate", "fission_fusion", "--no-plots", "--site"])
-            .arg(&site_dir)
-            .arg("-o")
-            .arg(&run),
-    );
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
+    let m = common::simulate_in(&site_dir, &d.path().join("run"));
     assert_eq!(m["site_collisions"], 0, "{m}");
     assert!(
         m["min_height_above_ground_m"].as_f64().unwrap() > 5.0,

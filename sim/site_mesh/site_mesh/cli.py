@@ -94,20 +94,23 @@ def main(argv=None) -> int:
                                  crs=args.crs,
                                  origin=_origin(args.origin), cell_m=args.cell_m, fill_m=args.fill_m,
                                  max_points=args.max_points, max_triangles=args.max_triangles, seed=args.seed)
-            report = import_site(args.site, opts, progress)
+            return _report(progress, lambda: import_site(args.site, opts, progress))
         except MeshError as e:
             progress.error(e)
             return 2
-        progress.done(str(report))
-        return 0
     from .pipeline import BuildOptions, build
 
     opts = BuildOptions(
         voxel_m=args.voxel_m, sdf_trunc_voxels=args.sdf_trunc_voxels, max_triangles=args.max_triangles,
         min_component=args.min_component, min_weight=args.min_weight, reference=args.reference, seed=args.seed,
     )
+    return _report(progress, lambda: build(args.site, opts, progress))
+
+
+def _report(progress, stage) -> int:
+    """Run a stage: its report's path as the `done` event (exit 0), or its error as the `error` event (exit 2)."""
     try:
-        report = build(args.site, opts, progress)
+        report = stage()
     except MeshError as e:
         progress.error(e)
         return 2

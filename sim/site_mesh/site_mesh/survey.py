@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MeshError
+from .pipeline import _atomic
 
 
 @dataclass
@@ -409,12 +410,6 @@ def write_samples(path: Path, enu: np.ndarray, s: Samples) -> None:
     header = ("ply\nformat binary_little_endian 1.0\ncomment swarmtwin import-site surface samples, site ENU metres\n"
               f"element vertex {n}\n{props}end_header\n")
     _atomic(path, lambda tmp: tmp.write_bytes(header.encode() + rec.tobytes()))
-
-
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp" + path.suffix)
-    write(tmp)
-    os.replace(tmp, path)
 
 
 def import_site(site: Path, opts: ImportOptions, progress) -> Path:
