@@ -55,8 +55,9 @@ def test_driving_one_uav_moves_it():
     for _ in range(5):
         oa, *_ = a.step({})
         ob, *_ = b.step({"uav_7": np.array([0.0, 1.0, 0.0], np.float32)})
-    # Its velocity (the first three values, over v_max) points further north than the controller's alone.
-    assert ob["uav_7"][1] > oa["uav_7"][1] + 0.1
+    # Its velocity (the first three values, over v_max) points further north than the controller's alone (by less
+    # than the push: the autopilot-rate avoidance, on in fission_fusion, trims it where it would crowd a neighbour).
+    assert ob["uav_7"][1] > oa["uav_7"][1] + 0.03
 
 
 def test_bad_actions_and_order():
