@@ -67,7 +67,7 @@ pub struct Args {
     /// The ENU origin as LAT,LON,ALT (degrees, degrees, metres); default the source's centre at its median height.
     #[arg(long)]
     pub origin: Option<String>,
-    /// Grid cell of the collision surface and of the heightfield, metres.
+    /// Grid cell of the collision surface of a cloud or a DEM, metres; the heightfield is sampled at half of it.
     #[arg(long, default_value_t = 0.5)]
     pub cell_m: f64,
     /// Holes in the surface up to this far from a sample are filled from the nearest one, metres; beyond, the
@@ -242,6 +242,9 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     zs.sort_by(f32::total_cmp);
     let ground_z = zs[zs.len() / 2];
     let mut renderer = SceneRenderer::new(a.renderer, &splats, Vec::new())?;
+    // The heightfield at half the surface's cell, so that it follows the surface's steps (a roof's edge, a tree's)
+    // rather than smearing them over a whole cell.
+    let hf_cell = a.cell_m / 2.0;
     let source = SiteSource {
         kind: kind.clone(),
         path: source_path.clone(),
@@ -255,7 +258,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let done = crate::mesh::finish_site(
         &site,
         frame,
-        a.cell_m,
+        hf_cell,
         ground_z,
         (&mut renderer, a.renderer),
         sparse_model,
@@ -273,7 +276,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         "surface": survey["surface"],
         "enu_bounds": survey["enu_bounds"],
         "composite": survey.get("composite").cloned().unwrap_or(Value::Null),
-        "heightfield": {"cell": a.cell_m, "nx": hf.nx, "ny": hf.ny, "unknown_cells": hf.unknown_cells(),
+        "heightfield": {"cell": hf_cell, "nx": hf.nx, "ny": hf.ny, "unknown_cells": hf.unknown_cells(),
                         "z_min": z_min, "z_max": z_max},
         "seconds": {"python": seconds_python, "splats": seconds_splats,
                     "heightfield": done.seconds_heightfield, "total": total},

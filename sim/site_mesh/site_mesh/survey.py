@@ -353,9 +353,10 @@ def drape(ortho: Path, xyz: np.ndarray, crs) -> np.ndarray:
     return out
 
 
-def surface_grid(enu: np.ndarray, cell: float, fill_m: float):
-    """The top surface over the samples as a 2.5-D grid: per cell the highest sample, spikes removed (a 3x3 median
-    where a cell stands more than 3 cells' width above it), holes up to `fill_m` filled from the nearest cell.
+def surface_grid(enu: np.ndarray, cell: float, fill_m: float, despike: bool = True):
+    """The top surface over the samples as a 2.5-D grid: per cell the highest sample, spikes removed with `despike`
+    (a 3x3 median where a cell stands more than 3 cells' width above it: a cloud's stray points; a DEM is a surface
+    already and keeps its posts), holes up to `fill_m` filled from the nearest cell.
     Returns (z grid with NaN where unknown, x0, y0)."""
     from scipy import ndimage
 
@@ -367,7 +368,7 @@ def surface_grid(enu: np.ndarray, cell: float, fill_m: float):
     z = z.reshape(nx, ny)
     known = np.isfinite(z)
     med = ndimage.median_filter(np.where(known, z, np.nan), size=3, mode="nearest")
-    spike = known & np.isfinite(med) & (z - med > 3 * cell)
+    spike = known & np.isfinite(med) & (z - med > 3 * cell) & despike
     z[spike] = med[spike]
     dist, (ii, jj) = ndimage.distance_transform_edt(~known, return_indices=True)
     filled = np.where(known, z, z[ii, jj])
@@ -466,7 +467,7 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
     t1 = time.monotonic()
     if surface is None:
         progress.step("surface", "start", f"grid {opts.cell_m:g} m", total=1)
-        z, x0, y0 = surface_grid(enu, opts.cell_m, opts.fill_m)
+        z, x0, y0 = surface_grid(enu, opts.cell_m, opts.fill_m, despike=s.kind != "dem")
         mesh = grid_mesh(z, x0, y0, opts.cell_m)
         grid = {"grid": list(z.shape), "known_cells": int(np.isfinite(z).sum())}
         if len(mesh.faces) == 0:
