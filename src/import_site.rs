@@ -37,8 +37,9 @@ pub struct Args {
     /// A GeoTIFF orthophoto draped on --dem (any CRS: its pixels are looked up through it).
     #[arg(long, requires = "dem")]
     pub ortho: Option<PathBuf>,
-    /// A textured or vertex-coloured mesh (OBJ, glTF/GLB, PLY; a photogrammetry export): its vertices in --crs, or
-    /// local metres east, north and up of --origin (one of the two is required). It is its own collision mesh.
+    /// A textured or vertex-coloured mesh (OBJ, glTF/GLB, PLY; a photogrammetry export), georeferenced by the
+    /// metadata.xml beside it (its SRS and SRSOrigin), else by --crs (its vertices in that CRS) or --origin (local
+    /// metres east, north and up of it). It is its own collision mesh.
     #[arg(long, required_unless_present_any = ["pointcloud", "dem", "tiles"], conflicts_with = "tiles")]
     pub mesh: Option<PathBuf>,
     /// The mesh's up axis: y or z (default: y for glTF, as its specification has it; z for OBJ and PLY).

@@ -175,3 +175,18 @@ def write_tileset(folder: Path) -> Path:
     path.write_text(json.dumps(ts))
     assert trimesh  # the meshes above are trimesh's
     return path
+
+
+def write_georeferenced_obj(folder: Path, enu_origin: tuple[float, float] | None = None) -> Path:
+    """The textured scene as a photogrammetry export: OBJ vertices as offsets, and `metadata.xml` beside it (the
+    ContextCapture convention) naming the SRS and the offsets' origin: EPSG:32615 at (E0, N0, Z0), or with
+    `enu_origin` (lat, lon) an `ENU:lat,lon` SRS with the origin at height Z0."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = write_mesh(folder / "scene.obj")
+    if enu_origin is None:
+        srs, origin = CRS, f"{E0},{N0},{Z0}"
+    else:
+        srs, origin = f"ENU:{enu_origin[0]},{enu_origin[1]}", f"0,0,{Z0}"
+    (folder / "metadata.xml").write_text(f"<?xml version='1.0'?>\n<ModelMetadata version=\"1\">\n  <SRS>{srs}</SRS>\n"
+                                         f"  <SRSOrigin>{origin}</SRSOrigin>\n</ModelMetadata>\n")
+    return path

@@ -275,10 +275,11 @@ def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_poin
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise MeshError("bad_source", f"{path}: a mesh is read from {', '.join(MESH_SUFFIXES)}",
                         "export the mesh as OBJ or glTF", p)
-    if crs_text is None and origin is None:
-        raise MeshError("no_georeference", f"{path} is a mesh without a georeference we can read",
-                        "give --crs EPSG:n (its vertices in that CRS) or --origin LAT,LON,ALT (its vertices in "
-                        "metres east, north and up of that point)", p)
+    meta = read_metadata_xml(path) if crs_text is None and origin is None else None
+    if crs_text is None and origin is None and meta is None:
+        raise MeshError("no_georeference", f"{path} is a mesh without a georeference we can read (no metadata.xml "
+                        "beside it)", "give --crs EPSG:n (its vertices in that CRS) or --origin LAT,LON,ALT (its "
+                        "vertices in metres east, north and up of that point)", p)
     try:
         m = trimesh.load(p, force="mesh", process=False)
     except Exception as e:
@@ -290,6 +291,11 @@ def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_poin
         m.apply_transform(np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=np.float64))
     if not np.isfinite(m.vertices).all():
         raise MeshError("bad_source", f"{path} has vertices that are not finite", "repair the mesh", p)
+    file_origin = None
+    if meta is not None:
+        srs, offset, file_origin = meta
+        m.apply_translation(offset)
+        crs_text = srs
     area = float(m.area)
     n = int(min(max_points, max(100, area / 0.01)))  # at least 10 cm spacing where the budget allows
     textured = getattr(m.visual, "kind", None) == "texture"
@@ -299,8 +305,43 @@ def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_poin
     crs = parse_crs(crs_text, p) if crs_text else None
     info = {"path": p, "up": axis, "triangles_in_file": int(len(m.faces)), "area_m2": area, "samples": n,
             "colour": "texture" if textured else ("vertex" if coloured else "none"),
-            "coordinates": crs.name if crs is not None else "local metres east, north, up of --origin"}
+            "coordinates": crs.name if crs is not None else "local metres east, north, up of the origin",
+            "georeference": str(path.parent / "metadata.xml") if meta is not None else "the options"}
+    if file_origin is not None:
+        info["origin_from_file"] = list(file_origin)
     return Samples(np.asarray(pts, dtype=np.float64), rgb, normals, spacing, crs, "mesh", info), m
+
+
+def read_metadata_xml(path: Path):
+    """The georeference a photogrammetry export writes beside its mesh (ContextCapture's `metadata.xml`): `<SRS>`
+    and `<SRSOrigin>`, the vertices being offsets from that origin in that SRS. Returns (SRS for pyproj or None,
+    the offset, the ENU origin for an `ENU:lat,lon` SRS or None), or None without the file."""
+    import xml.etree.ElementTree as ET
+
+    meta = path.parent / "metadata.xml"
+    if not meta.is_file():
+        return None
+    q = str(meta)
+    try:
+        root = ET.parse(meta).getroot()
+    except ET.ParseError as e:
+        raise MeshError("bad_source", f"{meta} is not XML: {e}", "repair it, or give --crs or --origin", q) from e
+    srs = (root.findtext(".//SRS") or "").strip()
+    if not srs:
+        raise MeshError("no_georeference", f"{meta} has no <SRS>", "give --crs or --origin", q)
+    try:
+        text = (root.findtext(".//SRSOrigin") or "0,0,0").replace(" ", "")
+        offset = np.array([float(v) for v in text.split(",")], dtype=np.float64)
+        assert offset.shape == (3,)
+    except (ValueError, AssertionError) as e:
+        raise MeshError("bad_source", f"{meta}: <SRSOrigin> is not x,y,z", "repair it", q) from e
+    if srs.upper().startswith("ENU:"):
+        try:
+            lat, lon = (float(v) for v in srs[4:].split(","))
+        except ValueError as e:
+            raise MeshError("bad_source", f"{meta}: <SRS>{srs}</SRS> is not ENU:lat,lon", "repair it", q) from e
+        return None, np.array([offset[0], offset[1], 0.0]), (lat, lon, float(offset[2]))
+    return srs, offset, None
 
 
 def sample_mesh(m, n: int, seed: int, path: str, progress):
@@ -446,6 +487,8 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
     progress.step("frame", "start", "source CRS -> WGS84 -> local ENU", total=1)
     if s.crs is None:
         # A local mesh, or tiles already taken to ENU: the samples are in the frame about the origin.
+        if origin is None:
+            origin = tuple(s.source["origin_from_file"])
         enu = s.xyz
     else:
         lon, lat = crs_to_lonlat(s.xyz[:, :2], s.crs, s.source["path"])

@@ -201,3 +201,20 @@ def test_a_surround_must_cover_the_site_it_goes_around(tmp_path):
     with pytest.raises(MeshError) as e:
         import_site(tmp_path / "site", ImportOptions(pointcloud=las, around=inner), Progress("text"))
     assert e.value.code == "no_georeference"
+
+
+@pytest.mark.parametrize("srs", ["epsg", "enu"])
+def test_a_mesh_reads_its_georeference_from_metadata_xml(tmp_path, srs):
+    import pyproj
+
+    lon, lat = pyproj.Transformer.from_crs(fx.CRS, "EPSG:4326", always_xy=True).transform(fx.E0, fx.N0)
+    mesh = fx.write_georeferenced_obj(tmp_path / "export", None if srs == "epsg" else (lat, lon))
+    report = json.loads(import_site(tmp_path / "site", ImportOptions(mesh=mesh), Progress("text")).read_text())
+    assert report["source"]["georeference"].endswith("metadata.xml")
+    s = read_samples(tmp_path / "site/import/samples.ply")
+    red = s["red"] > 200
+    top = np.column_stack([s["x"], s["y"], s["z"]])[red]
+    # Where the cloud fixture's box lands through the same CRS (or, in ENU, where it was drawn).
+    c = box_centre_enu(report) if srs == "epsg" else np.array([5.0, 4.0, 0.0])
+    assert np.allclose(top[:, :2].mean(axis=0), c[:2], atol=0.1)
+    assert top[:, 2].max() == pytest.approx(fx.BOX[2], abs=0.01)
