@@ -67,15 +67,17 @@ impl Avoider {
         a.r_safe + 2.0 * cfg.autopilot.v_max * (cfg.time.dt_swarm + a.horizon_s)
     }
 
-    /// The neighbours UAV `links` belongs to knows at `t` seconds into the step: those heard this step, from
-    /// `now` (every UAV's position and velocity at this check) when `beacons` is on, else from `start` (at the
-    /// step's start) flown on at their velocity; those remembered from older news, flown on likewise.
+    /// The neighbours UAV `links` belongs to (now at `s`) knows at `t` seconds into the step and that could come
+    /// within r_safe of it over the horizon: those heard this step, from `now` (every UAV's position and velocity
+    /// at this check) when `beacons` is on, else from `start` (at the step's start) flown on at their velocity;
+    /// those remembered from older news, flown on likewise.
     pub fn gather(
         &self,
         links: &UavLinks,
         start: &[(V3, V3)],
         now: &[(V3, V3)],
         t: f64,
+        s: &AirState,
         out: &mut Vec<Known>,
     ) {
         out.clear();
@@ -93,26 +95,22 @@ impl Avoider {
             v,
             margin: 2.0 * sigma,
         }));
+        // Only those that could come within r_safe over the horizon.
+        let (c, p) = (&self.cfg, s.position());
+        out.retain(|k| {
+            let closing = s.v.max(self.v_max) + norm(k.v);
+            norm(sub(k.p, p)) < c.r_safe + k.margin + closing * c.horizon_s
+        });
     }
 
     /// The command to hold until the next check: `nominal` (the controller's) unless an alternative intrudes less
-    /// into the `known` neighbours' `r_safe` by more than its deviation costs.
-    pub fn choose(&self, s: &AirState, nominal: &Command, known: &[Known]) -> Command {
+    /// into the `near` neighbours' `r_safe` (as [`Avoider::gather`] leaves them) by more than its deviation costs.
+    pub fn choose(&self, s: &AirState, nominal: &Command, near: &[Known]) -> Command {
         let c = &self.cfg;
-        let p = s.position();
-        // Only neighbours that could come within r_safe over the horizon.
-        let near: Vec<Known> = known
-            .iter()
-            .filter(|k| {
-                let closing = s.v.max(self.v_max) + norm(k.v);
-                norm(sub(k.p, p)) < c.r_safe + k.margin + closing * c.horizon_s
-            })
-            .copied()
-            .collect();
         if near.is_empty() {
             return *nominal;
         }
-        let keep = self.intrusion(s, nominal, &near);
+        let keep = self.intrusion(s, nominal, near);
         if keep == 0.0 {
             return *nominal;
         }
@@ -136,7 +134,7 @@ impl Avoider {
                     let cost = (v_c - nominal.v_c).abs() / self.v_max.max(1e-9)
                         + wrap_pi(turn).abs() / PI
                         + dz_cost;
-                    let score = self.intrusion(s, &cand, &near) + c.deviation_cost * cost;
+                    let score = self.intrusion(s, &cand, near) + c.deviation_cost * cost;
                     if score < best.0 {
                         best = (score, cand);
                     }
@@ -260,34 +258,41 @@ mod tests {
     #[test]
     fn heard_neighbours_come_from_this_check_or_are_flown_on() {
         let mut c = cfg();
+        // Heard: UAV 1 (its neighbourhood) and UAVs 2 and 3 (other groups); 3 is too far to matter.
         let links = UavLinks {
             heard: vec![1],
-            others: vec![2],
-            stale: vec![([5.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.1)],
+            others: vec![2, 3],
+            stale: vec![([1.2, 0.0, 0.0], [1.0, 0.0, 0.0], 0.1)],
             ..UavLinks::default()
         };
         let start = [
             ([0.0; 3], [0.0; 3]),
-            ([1.0, 0.0, 0.0], [1.0, 0.0, 0.0]),
-            ([2.0, 0.0, 0.0], [0.0; 3]),
+            ([0.5, 0.0, 0.0], [1.0, 0.0, 0.0]),
+            ([1.0, 0.0, 0.0], [0.0; 3]),
+            ([20.0, 0.0, 0.0], [0.0; 3]),
         ];
         let now = [
             ([0.0; 3], [0.0; 3]),
-            ([9.0, 0.0, 0.0], [0.0; 3]),
-            ([2.0, 1.0, 0.0], [0.0; 3]),
+            ([0.8, 0.0, 0.0], [0.0; 3]),
+            ([1.0, 0.5, 0.0], [0.0; 3]),
+            ([20.0, 0.0, 0.0], [0.0; 3]),
         ];
+        let me = AirState {
+            h: 0.0,
+            ..state(0.0, 0.0)
+        };
         let mut out = Vec::new();
         Avoider::new(&c)
             .unwrap()
-            .gather(&links, &start, &now, 0.5, &mut out);
+            .gather(&links, &start, &now, 0.5, &me, &mut out);
         let p: Vec<V3> = out.iter().map(|k| k.p).collect();
-        assert_eq!(p, [[9.0, 0.0, 0.0], [2.0, 1.0, 0.0], [5.5, 0.0, 0.0]]);
+        assert_eq!(p, [[0.8, 0.0, 0.0], [1.0, 0.5, 0.0], [1.7, 0.0, 0.0]]);
         assert_eq!(out[2].margin, 0.2);
         c.avoidance.beacons = false;
         Avoider::new(&c)
             .unwrap()
-            .gather(&links, &start, &now, 0.5, &mut out);
+            .gather(&links, &start, &now, 0.5, &me, &mut out);
         let p: Vec<V3> = out.iter().map(|k| k.p).collect();
-        assert_eq!(p, [[1.5, 0.0, 0.0], [2.0, 0.0, 0.0], [5.5, 0.0, 0.0]]);
+        assert_eq!(p, [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.7, 0.0, 0.0]]);
     }
 }

@@ -91,7 +91,7 @@ fn fly_autopilots(
         let t = done as f64 * cfg.time.dt_autopilot;
         let now = states(uavs);
         uavs.par_iter_mut().for_each_with(Vec::new(), |known, u| {
-            a.gather(&links[u.id], &start, &now, t, known);
+            a.gather(&links[u.id], &start, &now, t, &u.s, known);
             let cmd = a.choose(&u.s, &commands[u.id], known);
             u.path += ap.run(&mut u.s, &cmd, n);
         });
@@ -158,7 +158,7 @@ fn fly_quadrotors(
                 };
                 for (id, s, nominal, cmd) in refs.iter_mut() {
                     if let (Some(a), Some(start), Some(now)) = (avoider, &start, &now) {
-                        a.gather(&links[*id], start, now, i as f64 * dt_ap, &mut known);
+                        a.gather(&links[*id], start, now, i as f64 * dt_ap, s, &mut known);
                         *cmd = a.choose(s, nominal, &known);
                     }
                     let before = *s;
