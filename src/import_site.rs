@@ -195,10 +195,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     }
     crate::python::run_stage(cmd, &import_dir.join("import.log"), verbose > 1, "import")?;
     let survey_path = import_dir.join("survey.json");
-    let survey: Value = serde_json::from_str(
-        &std::fs::read_to_string(&survey_path)
-            .with_context(|| format!("reading {}", survey_path.display()))?,
-    )?;
+    let survey = crate::python::read_report(&survey_path)?;
     let frame: sparse_model::SiteFrame = serde_json::from_value(survey["frame"].clone())
         .with_context(|| format!("{}: its `frame`", survey_path.display()))?;
     let seconds_python = t_py.elapsed().as_secs_f64();
@@ -236,8 +233,11 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         ("surface.ply", "collision.ply"),
         ("surface.glb", "collision.glb"),
     ] {
-        std::fs::copy(import_dir.join(from), site.join(to))
-            .with_context(|| format!("copying {from} to {}", site.join(to).display()))?;
+        // Under a temporary name, then renamed: an interrupted import leaves no half-copied mesh.
+        let (tmp, dst) = (site.join(format!("{to}.tmp")), site.join(to));
+        std::fs::copy(import_dir.join(from), &tmp)
+            .and_then(|_| std::fs::rename(&tmp, &dst))
+            .with_context(|| format!("copying {from} to {}", dst.display()))?;
     }
     let mut zs: Vec<f32> = samples.vertices.iter().map(|p| p.z).collect();
     zs.sort_by(f32::total_cmp);
@@ -332,10 +332,13 @@ pub fn imported(dir: &Path) -> bool {
 /// along the surface. Opacity 0.9: they are the site's final appearance, not a training start.
 pub fn splats_from_samples(kind: &str, s: &site::ply::PlyVertices) -> gaussians::Gaussians {
     let mut g = splats_of(kind, s);
-    // A composite's seam: the sample's opacity multiplier (1 elsewhere).
-    for (logit, row) in g.opacity_logits.iter_mut().zip(&s.extra) {
-        let o = (OPACITY * row[7].clamp(0.0, 1.0)).clamp(1e-4, 1.0 - 1e-4);
-        *logit = (o / (1.0 - o)).ln();
+    // A composite's seam: the sample's opacity multiplier (1 elsewhere) on the splat's own opacity.
+    for (i, row) in s.extra.iter().enumerate() {
+        let fade = row[7].clamp(0.0, 1.0);
+        if fade < 1.0 {
+            let o = (g.opacity(i) * fade).clamp(1e-4, 1.0 - 1e-4);
+            g.opacity_logits[i] = (o / (1.0 - o)).ln();
+        }
     }
     g
 }
@@ -358,7 +361,10 @@ fn splats_of(kind: &str, s: &site::ply::PlyVertices) -> gaussians::Gaussians {
             &normals,
             &colours,
             &spacing,
-            &gaussians::init::FlatSettings::default(),
+            &gaussians::init::FlatSettings {
+                opacity: OPACITY,
+                ..Default::default()
+            },
         )
     } else {
         let settings = gaussians::init::InitSettings {

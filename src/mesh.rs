@@ -471,10 +471,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     }
     crate::python::run_stage(cmd, &mesh_dir.join("mesh.log"), verbose > 1, "mesh")?;
     let fusion_path = mesh_dir.join("fusion.json");
-    let fusion: Value = serde_json::from_str(
-        &std::fs::read_to_string(&fusion_path)
-            .with_context(|| format!("reading {}", fusion_path.display()))?,
-    )?;
+    let fusion = crate::python::read_report(&fusion_path)?;
 
     // 3. Heightfield, pictures, manifest.
     let cell = if a.cell_m > 0.0 {

@@ -87,6 +87,13 @@ impl Bars {
     }
 }
 
+/// The JSON report a Python stage wrote (`run_stage` returned: it is there).
+pub fn read_report(path: &Path) -> Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))
+}
+
 /// Run a Python stage (`cmd` without stdout/stderr set), drawing its progress events; its other output goes to
 /// `log_path`, and to the terminal as well with `echo`. An `error` event becomes the error (message and hint).
 pub fn run_stage(mut cmd: Command, log_path: &Path, echo: bool, what: &str) -> Result<()> {

@@ -89,11 +89,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     }
     crate::python::run_stage(cmd, &log_path, verbose > 1, "reconstruction")?;
     let report_path = a.output.join("reconstruct.json");
-    let report: Value = serde_json::from_str(
-        &std::fs::read_to_string(&report_path)
-            .with_context(|| format!("reading {}", report_path.display()))?,
-    )
-    .with_context(|| format!("parsing {}", report_path.display()))?;
+    let report = crate::python::read_report(&report_path)?;
     let g = |k: &str| report.get(k).cloned().unwrap_or(Value::Null);
     println!(
         "reconstructed {}/{} images, {} points, reprojection {:.2} px, {} ({} / {}, {:.0} s)",

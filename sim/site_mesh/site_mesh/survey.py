@@ -298,13 +298,11 @@ def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_poin
         crs_text = srs
     area = float(m.area)
     n = int(min(max_points, max(100, area / 0.01)))  # at least 10 cm spacing where the budget allows
-    textured = getattr(m.visual, "kind", None) == "texture"
-    coloured = textured or getattr(m.visual, "kind", None) == "vertex"
-    pts, rgb, normals = sample_mesh(m, n, seed, p, progress)
+    pts, rgb, normals, colour = sample_mesh(m, n, seed, p, progress)
     spacing = np.full(n, np.sqrt(area / n), dtype=np.float32)
     crs = parse_crs(crs_text, p) if crs_text else None
     info = {"path": p, "up": axis, "triangles_in_file": int(len(m.faces)), "area_m2": area, "samples": n,
-            "colour": "texture" if textured else ("vertex" if coloured else "none"),
+            "colour": colour,
             "coordinates": crs.name if crs is not None else "local metres east, north, up of the origin",
             "georeference": str(path.parent / "metadata.xml") if meta is not None else "the options"}
     if file_origin is not None:
@@ -346,20 +344,23 @@ def read_metadata_xml(path: Path):
 
 def sample_mesh(m, n: int, seed: int, path: str, progress):
     """`n` surface samples uniform by area: positions, colours (from the texture at their UV, or the vertex colours;
-    grey without either) and their faces' normals."""
+    grey without either), their faces' normals, and where the colours came from (`texture`, `vertex` or `none`)."""
     import trimesh
 
     if hasattr(m.visual, "material") and hasattr(m.visual.material, "to_simple"):
         m.visual.material = m.visual.material.to_simple()  # glTF's PBR material: its base colour texture
     kind = getattr(m.visual, "kind", None)
-    coloured = kind == "vertex" or (kind == "texture" and getattr(m.visual.material, "image", None) is not None)
-    pts, face, col = trimesh.sample.sample_surface(m, n, sample_color=coloured, seed=seed)
-    if coloured and col is not None:
+    if kind == "texture" and getattr(m.visual.material, "image", None) is None:
+        kind = None
+    source = kind if kind in ("texture", "vertex") else "none"
+    pts, face, col = trimesh.sample.sample_surface(m, n, sample_color=source != "none", seed=seed)
+    if source != "none" and col is not None:
         rgb = np.asarray(col)[:, :3].astype(np.uint8)
     else:
         progress.warn(f"{path} has neither a texture nor vertex colours: its splats are grey")
         rgb = np.full((n, 3), 160, dtype=np.uint8)
-    return np.asarray(pts, dtype=np.float64), rgb, np.asarray(m.face_normals)[face].astype(np.float32)
+        source = "none"
+    return np.asarray(pts, dtype=np.float64), rgb, np.asarray(m.face_normals)[face].astype(np.float32), source
 
 
 def drape(ortho: Path, xyz: np.ndarray, crs) -> np.ndarray:

@@ -161,7 +161,7 @@ def read_tiles(tileset: Path, region, max_error, origin, max_points: int, seed: 
     for k, (path, mesh, lon, lat, h) in enumerate(meshes):
         mesh.vertices = lonlat_to_enu(lon, lat, h, origin)
         n = max(1, int(round(total * float(mesh.area) / area)))
-        a, b, c = sample_mesh(mesh, n, seed + k, str(path), progress)
+        a, b, c, _ = sample_mesh(mesh, n, seed + k, str(path), progress)
         pts.append(a)
         rgb.append(b)
         nrm.append(c)
