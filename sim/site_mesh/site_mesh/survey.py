@@ -155,6 +155,13 @@ class Samples:
     source: dict
     opacity: np.ndarray | None = None  # (n,) float32 multiplier in 0..1 (the seam's blend); None: 1
 
+    def subset(self, idx: np.ndarray, **changes) -> "Samples":
+        """The samples at `idx` (indices or a mask), with `changes` to other fields."""
+        fields = {"xyz": self.xyz[idx], "rgb": self.rgb[idx], "normals": self.normals[idx],
+                  "spacing": self.spacing[idx], "crs": self.crs, "kind": self.kind, "source": self.source,
+                  "opacity": None if self.opacity is None else self.opacity[idx]}
+        return Samples(**{**fields, **changes})
+
 
 def read_pointcloud(path: Path, crs_text: str | None, max_points: int, seed: int, progress) -> Samples:
     import laspy
@@ -535,10 +542,10 @@ def import_site(site: Path, opts: ImportOptions, progress) -> Path:
     if s.kind == "pointcloud" and len(enu) > opts.max_points:
         # The surface came from every point; the splats from an even subset (the renderer's budget).
         pick = thin(enu, opts.max_points, opts.seed)
+        thinned = np.sqrt(len(enu) / len(pick))  # the spacing grows as the points thin out
         enu = enu[pick]
-        s = Samples(s.xyz[pick], s.rgb[pick], s.normals[pick], s.spacing[pick], s.crs, s.kind,
-                    {**s.source, "splat_points": int(len(pick))},
-                    None if s.opacity is None else s.opacity[pick])
+        s = s.subset(pick, spacing=s.spacing[pick] * np.float32(thinned),
+                     source={**s.source, "splat_points": int(len(pick))})
     _atomic(out / "surface.ply", lambda tmp: mesh.export(tmp, file_type="ply"))
     _atomic(out / "surface.glb", lambda tmp: mesh.export(tmp, file_type="glb"))
     write_samples(out / "samples.ply", enu, s)
@@ -669,8 +676,7 @@ def compose(inner: dict, enu: np.ndarray, surface, s: "Samples", blend_m: float)
     d = outside(enu[:, :2])
     keep = d > 0
     fade = np.clip(d[keep] / blend_m, 0.0, 1.0) if blend_m > 0 else np.ones(int(keep.sum()))
-    s = Samples(s.xyz[keep], s.rgb[keep], s.normals[keep], s.spacing[keep], s.crs, s.kind, s.source,
-                fade.astype(np.float32))
+    s = s.subset(keep, opacity=fade.astype(np.float32))
     centroids = np.asarray(surface.triangles_center)
     faces = outside(centroids[:, :2]) > 0
     surface.update_faces(faces)
