@@ -30,7 +30,8 @@ pub enum Command {
     Train(train::Args),
     /// Stage 3: render splats (and meshes) offscreen for a set of cameras: RGB + depth PNGs and render.json.
     Render(render::Args),
-    /// Stage 4: the site's collision mesh (TSDF of depth renders) -> SITE_DIR/collision.ply, heightfield, site.toml.
+    /// Stage 4: the site's collision mesh (TSDF of depth renders) -> SITE_DIR/collision.ply, heightfield, the splats
+    /// without their floaters (splats_clean.ply), site.toml.
     Mesh(mesh::Args),
     /// A site from a survey product instead of photos: a LAS/LAZ point cloud, a GeoTIFF DEM (+ orthophoto), a
     /// textured mesh or a 3D Tiles tileset -> SITE_DIR/site.toml, splats.ply, collision mesh, heightfield,

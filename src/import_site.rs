@@ -262,8 +262,11 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         hf_cell,
         ground_z,
         (&mut renderer, a.renderer),
-        sparse_model,
-        Some(source),
+        crate::mesh::Origin {
+            sparse_model,
+            source: Some(source),
+            cull: None,
+        },
     )?;
     let hf = &done.heightfield;
     let (z_min, z_max) = hf.height_range();

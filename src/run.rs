@@ -54,16 +54,13 @@ pub struct Args {
     pub render_width: u32,
 }
 
-/// The site's trained splats, else splats initialised from its sparse points (written once, atomically).
+/// The site's splats ([`site::splats_file`]), else splats initialised from its sparse points (written once,
+/// atomically).
 fn site_splats(site: &Path) -> Result<PathBuf> {
-    let trained = site.join("splats.ply");
-    if trained.is_file() {
-        return Ok(trained);
+    if let Some(p) = site::splats_file(site) {
+        return Ok(p);
     }
     let init = site.join("splats_init.ply");
-    if init.is_file() {
-        return Ok(init);
-    }
     let model_dir = site.join("sparse/0");
     let model = sparse_model::SparseModel::read(&model_dir)
         .with_context(|| format!("reading the site model {}", model_dir.display()))?;

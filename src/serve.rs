@@ -76,11 +76,7 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         let splats = match &a.site {
             Some(dir) => {
-                let p = if site::Site::exists(dir) {
-                    site::Site::open(dir)?.splats_path()
-                } else {
-                    dir.join("splats.ply")
-                };
+                let p = site::splats_file(dir).unwrap_or_else(|| dir.join("splats.ply"));
                 Some(gaussians::read_ply(&p).with_context(|| format!("reading {}", p.display()))?)
             }
             None => None,

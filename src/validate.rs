@@ -75,6 +75,10 @@ pub struct Args {
     /// seeds and checks.
     #[arg(long)]
     pub policy: Option<PathBuf>,
+    /// How many seeds of one run fly at once (0: one per core for the ground-truth runs; one at a time for the
+    /// camera runs, whose renderer already takes every core). The report is the same whatever the number.
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
 }
 
 /// A finished validation: its report (`report.json`) and whether every check passed.
@@ -381,6 +385,9 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
             name: s.name.clone(),
             seeds: Vec::new(),
         };
+        let mut todo = Vec::new();
+        let mut dirs = Vec::new();
+        let mut jobs = 1;
         for (k, &seed) in seeds.iter().enumerate() {
             let dir = seed_dir(&runs, &s.name, seed, several);
             // The camera's size and rate are camera runs' settings: the others' configuration (and so their key)
@@ -406,14 +413,20 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
             } else {
                 s.name.clone()
             };
+            if k == 0 {
+                jobs = crate::simulate::parallel_jobs(&sim, a.jobs)?;
+            }
             if !a.rerun && crate::simulate::is_finished(&dir, &key) {
                 println!("validate: reusing {label} ({})", dir.display());
                 reused.push(label);
             } else {
-                println!("validate: simulating {label} ...");
-                crate::simulate::run(sim).with_context(|| format!("the {label} run"))?;
-                flown.push(label);
+                flown.push(label.clone());
+                todo.push((label, sim));
             }
+            dirs.push((seed, dir));
+        }
+        crate::simulate::fly_all("validate", todo, jobs)?;
+        for (seed, dir) in dirs {
             group
                 .seeds
                 .push((seed, crate::read_json(&dir.join("metrics.json"))?));

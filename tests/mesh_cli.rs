@@ -89,8 +89,19 @@ fn splats() -> gaussians::Gaussians {
             add(Vec3::new(BOX_HI.x, y, z), Vec3::X);
         }
     }
+    // Floaters: blobs in free air over the ground, as a trainer leaves them between survey cameras and the scene.
+    for p in FLOATERS {
+        add(p, Vec3::Z);
+    }
     g
 }
+
+/// Splats in free air, 5 m and more over the ground (the box's roof is at 4 m, 3 m away).
+const FLOATERS: [Vec3; 3] = [
+    Vec3::new(-6.0, -6.0, 8.0),
+    Vec3::new(10.0, -8.0, 9.0),
+    Vec3::new(-8.0, 6.0, 5.0),
+];
 
 /// COLMAP camera-from-world looking from `c` at `t` (z up in the world, image y down).
 fn look_at(c: DVec3, t: DVec3) -> CamFromWorld {
@@ -245,8 +256,22 @@ fn synthetic_site_comes_back_as_its_surfaces() {
         );
     }
 
+    // The floaters are left out of what the site renders, and only they.
+    let floaters = &report["floaters"];
+    assert_eq!(floaters["removed"], 3, "{report}");
+    assert_eq!(floaters["rendered"], "splats_clean.ply", "{report}");
+    let trained = gaussians::read_ply(&site_dir.join("splats.ply")).unwrap();
+    let clean = gaussians::read_ply(&site_dir.join("splats_clean.ply")).unwrap();
+    assert_eq!(clean.len(), trained.len() - 3);
+    assert!(FLOATERS.iter().all(|f| !clean.means.contains(f)));
+    assert_eq!(
+        site::splats_file(&site_dir),
+        Some(site_dir.join("splats_clean.ply"))
+    );
+
     // The site loads as one validated whole; the heightfield follows the roof and the ground.
     let s = site::Site::open(&site_dir).unwrap();
+    assert_eq!(s.splats_path(), site_dir.join("splats_clean.ply"));
     assert!(s.is_metric());
     let g = s.geometry();
     use site::Obstacles;
@@ -290,6 +315,18 @@ fn synthetic_site_comes_back_as_its_surfaces() {
 
     // The Python package's `Site` answers as the library does, and renders what `swarmtwin render` renders.
     python_site_matches_the_library(&site_dir, d.path());
+
+    // Trained again after the mesh: the new splats render (floaters and all) until `mesh` runs again.
+    let retrained = site_dir.join("splats.ply");
+    let kept = std::fs::read(&retrained).unwrap();
+    gaussians::write_ply(&retrained, &trained, &["trained again"]).unwrap();
+    assert_eq!(site::splats_file(&site_dir), Some(retrained.clone()));
+    std::fs::write(&retrained, &kept).unwrap();
+    assert_eq!(
+        site::splats_file(&site_dir),
+        Some(site_dir.join("splats_clean.ply")),
+        "a copy of the same splats (a new modification time) is no retraining"
+    );
 
     // A manifest that no longer agrees with the site is refused, naming the file and the fix.
     let manifest = site_dir.join("site.toml");

@@ -339,4 +339,29 @@ fn seeds_give_intervals_and_pass_rates() {
         .unwrap();
         assert_eq!(m["values"][k], one["min_parent_distance_m"]);
     }
+
+    // Two seeds at a time: the same metrics, seed for seed, as one after the other.
+    let one_at_a_time = d.path().join("serial");
+    let both = d.path().join("parallel");
+    for (dir, jobs) in [(&one_at_a_time, "1"), (&both, "2")] {
+        common::run_ok(
+            swarmtwin()
+                .args(["simulate", "fission_fusion", "--seeds", "4", "--no-plots"])
+                .args(["--jobs", jobs, "-o"])
+                .arg(dir),
+        );
+    }
+    for k in 0..4 {
+        let read = |dir: &std::path::Path| {
+            std::fs::read_to_string(dir.join(format!("seed_{k}/metrics.json"))).unwrap()
+        };
+        assert_eq!(read(&one_at_a_time), read(&both), "seed {k}");
+    }
+    let summary = |dir: &std::path::Path| {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        v["metrics"].clone()
+    };
+    assert_eq!(summary(&one_at_a_time), summary(&both));
 }

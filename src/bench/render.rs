@@ -5,7 +5,7 @@ use anyhow::{Result, bail};
 use super::args::Args;
 
 pub(super) fn bench_render(a: &Args) -> Result<()> {
-    let site_splats = a.site.join("splats.ply");
+    let site_splats = site::splats_file(&a.site).unwrap_or_else(|| a.site.join("splats.ply"));
     let site = if site_splats.is_file() {
         Some(gaussians::read_ply(&site_splats)?)
     } else {

@@ -95,6 +95,22 @@ impl Gaussians {
         self.sh.extend_from_slice(sh);
     }
 
+    /// The splats whose `keep` is true, in order (`keep` has one entry per splat).
+    pub fn select(&self, keep: &[bool]) -> Gaussians {
+        assert_eq!(keep.len(), self.len(), "one keep flag per splat");
+        let mut out = Gaussians::with_degree(self.sh_degree);
+        for (i, _) in keep.iter().enumerate().filter(|(_, k)| **k) {
+            out.push(
+                self.means[i],
+                self.log_scales[i],
+                self.rotations[i],
+                self.opacity_logits[i],
+                self.sh_of(i),
+            );
+        }
+        out
+    }
+
     /// Append every splat of `other`, its SH coefficients padded with zeros (or cut) to this set's degree.
     pub fn extend_from(&mut self, other: &Gaussians) {
         let k = self.coeffs_per_splat();
@@ -128,6 +144,10 @@ mod tests {
         full.extend_from(&dc);
         assert_eq!(full.len(), 2);
         assert_eq!(full.sh_of(1), &[[0.5; 3], [0.0; 3], [0.0; 3], [0.0; 3]]);
+        let second = full.select(&[false, true]);
+        assert_eq!(second.len(), 1);
+        assert_eq!(second.means, vec![Vec3::X]);
+        assert_eq!(second.sh_of(0), full.sh_of(1));
         dc.extend_from(&full);
         assert_eq!(dc.sh_of(1), &[[1.0; 3]]);
         assert_eq!(dc.means[1], Vec3::Y);

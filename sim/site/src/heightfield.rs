@@ -103,6 +103,28 @@ impl Heightfield {
         p.z - self.ground_z(p.x as f64, p.y as f64)
     }
 
+    /// How far `p` lies above the highest known top surface of its cell and the eight around it (a splat on a
+    /// roof's edge may lie over the ground cell beside the roof); `None` outside the grid or where none of those
+    /// cells was hit (nothing is known there).
+    pub fn height_above_known_top(&self, p: Vec3) -> Option<f32> {
+        let fi = ((p.x as f64 - self.x0) / self.cell).round();
+        let fj = ((p.y as f64 - self.y0) / self.cell).round();
+        if !(fi >= 0.0 && fj >= 0.0 && fi < self.nx as f64 && fj < self.ny as f64) {
+            return None;
+        }
+        let (i, j) = (fi as usize, fj as usize);
+        let mut top = f32::NEG_INFINITY;
+        for jj in j.saturating_sub(1)..=(j + 1).min(self.ny - 1) {
+            for ii in i.saturating_sub(1)..=(i + 1).min(self.nx - 1) {
+                let k = jj * self.nx + ii;
+                if self.known[k] {
+                    top = top.max(self.z[k]);
+                }
+            }
+        }
+        top.is_finite().then_some(p.z - top)
+    }
+
     pub fn unknown_cells(&self) -> usize {
         self.known.iter().filter(|k| !**k).count()
     }

@@ -6,10 +6,13 @@
 //! * [`Heightfield`]: the ground model, O(1) `ground_z(x, y)` and `height_above_ground(p)`.
 //! * [`SiteManifest`] (`site.toml`) and [`Site`]: one whole site, loaded and validated.
 //! * [`ply`]: PLY triangle meshes.
+//! * [`floaters`]: the trained splats in free air over the site, which `swarmtwin mesh` leaves out of the splats
+//!   the cameras render.
 //!
 //! The mesh itself is built by `swarmtwin mesh` (depth renders of the splats fused by `sim/site_mesh`, Python).
 
 mod error;
+mod floaters;
 mod geometry;
 mod ground;
 pub mod heightfield;
@@ -18,12 +21,13 @@ mod mesh;
 pub mod ply;
 mod site;
 
+pub use floaters::floaters;
 pub use geometry::SiteGeometry;
 pub use ground::GroundPlane;
 pub use heightfield::{Heightfield, HeightfieldError};
 pub use manifest::{Bounds, GroundRange, SiteFiles, SiteManifest};
 pub use mesh::{RayHit, SiteMesh, SiteMeshError};
-pub use site::{Site, SiteError};
+pub use site::{SITE_SPLATS, Site, SiteError, TRAINED_SPLATS, file_sha256, splats_file};
 
 use glam::Vec3;
 

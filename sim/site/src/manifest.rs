@@ -11,7 +11,8 @@
 //! origin_alt = 190.0
 //! [files]
 //! sparse_model = "sparse/0"        # none for an imported site (`swarmtwin import-site`)
-//! splats = "splats.ply"
+//! splats = "splats_clean.ply"     # the trained splats less the floaters (`swarmtwin mesh`)
+//! splats_from_sha256 = "9f2c..."  # of the trainer's splats.ply they were made from
 //! collision_mesh = "collision.ply"
 //! collision_glb = "collision.glb"
 //! heightfield = "heightfield.bin"
@@ -72,6 +73,10 @@ pub struct SiteFiles {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sparse_model: Option<PathBuf>,
     pub splats: PathBuf,
+    /// The SHA-256 (hex) of the trainer's `splats.ply` that `splats` was made from, when they differ (`mesh`
+    /// leaves the floaters out): a site trained again since renders its new splats.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub splats_from_sha256: Option<String>,
     pub collision_mesh: PathBuf,
     pub collision_glb: Option<PathBuf>,
     pub heightfield: PathBuf,

@@ -54,6 +54,84 @@ pub enum SiteError {
     Heightfield(#[from] HeightfieldError),
 }
 
+/// The trainer's splats in a site folder (`swarmtwin train` writes them).
+pub const TRAINED_SPLATS: &str = "splats.ply";
+/// The splats `swarmtwin mesh` writes beside them for rendering: the trained ones less the floaters
+/// ([`crate::floaters`]).
+pub const SITE_SPLATS: &str = "splats_clean.ply";
+
+/// `DIR/site.toml`, parsed and of this format.
+fn read_manifest(dir: &Path) -> Result<(PathBuf, SiteManifest), SiteError> {
+    let mpath = dir.join(MANIFEST_FILE);
+    let text = std::fs::read_to_string(&mpath).map_err(|_| SiteError::NoManifest {
+        path: mpath.clone(),
+        dir: dir.to_path_buf(),
+    })?;
+    let manifest: SiteManifest = toml::from_str(&text).map_err(|e| SiteError::Manifest {
+        path: mpath.clone(),
+        message: e.to_string(),
+    })?;
+    if manifest.format != crate::manifest::FORMAT {
+        return Err(SiteError::Manifest {
+            path: mpath,
+            message: format!(
+                "format {} is not {}; rebuild it with `swarmtwin mesh {}`",
+                manifest.format,
+                crate::manifest::FORMAT,
+                dir.display()
+            ),
+        });
+    }
+    Ok((mpath, manifest))
+}
+
+/// The SHA-256 of a file, in hex; `None` when it cannot be read.
+pub fn file_sha256(path: &Path) -> Option<String> {
+    use sha2::Digest as _;
+    let bytes = std::fs::read(path).ok()?;
+    let digest = sha2::Sha256::digest(&bytes);
+    Some(digest.iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// The manifest's splats, unless they were made from a `splats.ply` the trainer has since replaced (trained again
+/// after `mesh`): then the new ones, with a warning that the floaters are back until `swarmtwin mesh` runs again.
+fn rendered_splats(dir: &Path, manifest: &SiteManifest) -> PathBuf {
+    let named = dir.join(&manifest.files.splats);
+    let trained = dir.join(TRAINED_SPLATS);
+    if let Some(from) = &manifest.files.splats_from_sha256
+        && named != trained
+        && trained.is_file()
+        && file_sha256(&trained).as_ref() != Some(from)
+    {
+        tracing::warn!(
+            "{} changed since {} was made from it (the site was trained again after its mesh): rendering the new \
+             splats, floaters and all; run `swarmtwin mesh {}` to rebuild the mesh and leave the floaters out",
+            trained.display(),
+            named.display(),
+            dir.display()
+        );
+        return trained;
+    }
+    named
+}
+
+/// The splats a site folder is rendered from: with a manifest, its `files.splats` (a site from `mesh` names
+/// [`SITE_SPLATS`]; an older one, or an imported one, `splats.ply`), unless the trainer wrote `splats.ply` after
+/// them; without one, `splats.ply`, else `splats_init.ply` (the initial splats of a site not trained yet). `None`
+/// when none of them exists.
+pub fn splats_file(dir: &Path) -> Option<PathBuf> {
+    if let Ok((_, manifest)) = read_manifest(dir) {
+        let p = rendered_splats(dir, &manifest);
+        if p.is_file() {
+            return Some(p);
+        }
+    }
+    [TRAINED_SPLATS, "splats_init.ply"]
+        .into_iter()
+        .map(|n| dir.join(n))
+        .find(|p| p.is_file())
+}
+
 pub struct Site {
     pub dir: PathBuf,
     pub manifest: SiteManifest,
@@ -67,26 +145,7 @@ impl Site {
                 dir: dir.to_path_buf(),
             });
         }
-        let mpath = dir.join(MANIFEST_FILE);
-        let text = std::fs::read_to_string(&mpath).map_err(|_| SiteError::NoManifest {
-            path: mpath.clone(),
-            dir: dir.to_path_buf(),
-        })?;
-        let manifest: SiteManifest = toml::from_str(&text).map_err(|e| SiteError::Manifest {
-            path: mpath.clone(),
-            message: e.to_string(),
-        })?;
-        if manifest.format != crate::manifest::FORMAT {
-            return Err(SiteError::Manifest {
-                path: mpath,
-                message: format!(
-                    "format {} is not {}; rebuild it with `swarmtwin mesh {}`",
-                    manifest.format,
-                    crate::manifest::FORMAT,
-                    dir.display()
-                ),
-            });
-        }
+        let (mpath, manifest) = read_manifest(dir)?;
         let f = &manifest.files;
         let check = |field: &'static str, p: &Path, fix: &'static str| {
             let full = dir.join(p);
@@ -183,8 +242,9 @@ impl Site {
         self.geometry.clone()
     }
 
+    /// The splats the site is rendered from ([`splats_file`]).
     pub fn splats_path(&self) -> PathBuf {
-        self.dir.join(&self.manifest.files.splats)
+        rendered_splats(&self.dir, &self.manifest)
     }
 
     /// The photo site's COLMAP model; none for an imported site.

@@ -1,7 +1,7 @@
 //! Scene queries against analytic answers: a ground quad with a box (the "building") on it.
 
 use glam::Vec3;
-use site::{Heightfield, Obstacles, SiteMesh};
+use site::{Heightfield, Obstacles, SiteMesh, floaters};
 
 /// Ground z = 0 over [-20, 20]², a box [4, 6] x [-1, 1] x [0, 2].
 fn scene() -> SiteMesh {
@@ -145,6 +145,35 @@ fn heightfield_matches_the_mesh() {
             .contains("magic")
     );
     assert!(Heightfield::from_mesh(&m, 0.0).is_err());
+}
+
+#[test]
+fn floaters_are_splats_in_free_air_over_the_known_surface() {
+    let m = scene();
+    let hf = Heightfield::from_mesh(&m, 0.5).unwrap();
+    let at = |x: f32, y: f32, z: f32| Vec3::new(x, y, z);
+    // Over the roof (2 m), its edge (a roof cell beside the point's ground cell), the open ground, and off the grid.
+    assert_eq!(hf.height_above_known_top(at(5.0, 0.0, 3.0)), Some(1.0));
+    assert_eq!(hf.height_above_known_top(at(6.2, 0.0, 2.5)), Some(0.5));
+    assert_eq!(hf.height_above_known_top(at(-10.0, 3.0, 4.0)), Some(4.0));
+    assert_eq!(hf.height_above_known_top(at(50.0, 0.0, 4.0)), None);
+    let means = [
+        at(5.0, 0.0, 2.1),    // on the roof
+        at(6.2, 0.0, 2.5),    // on the roof's edge
+        at(-10.0, 3.0, 0.3),  // on the ground
+        at(-10.0, 3.0, 9.0),  // 9 m up over the ground: a floater
+        at(5.0, 0.0, 6.0),    // 4 m over the roof: a floater
+        at(80.0, 0.0, 30.0),  // the far shore, beyond the grid: kept
+        at(-10.0, 3.0, -4.0), // under the ground: not a floater (the mesh's own filter keeps those out)
+    ];
+    assert_eq!(
+        floaters(&hf, &means, 2.0),
+        [false, false, false, true, true, false, false]
+    );
+    // Where nothing was hit, nothing is known: kept.
+    let mut holes = hf.clone();
+    holes.known.iter_mut().for_each(|k| *k = false);
+    assert!(floaters(&holes, &means, 2.0).iter().all(|f| !f));
 }
 
 #[test]

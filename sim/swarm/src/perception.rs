@@ -190,6 +190,12 @@ pub struct EgoMotionConfig {
     /// A grown region whose changed pixels are fewer than this fraction of it is dropped (a few false changes
     /// spreading over a patch of the scene; a mover's leading edge is a good part of it).
     pub min_seed_fraction: f32,
+    /// A region is a target only where it stands in front of what surrounds it: the median distance of the
+    /// pixels just outside its box (the sky counts as far) beyond its own range by more than this fraction. A
+    /// flying body hides a farther background; a false change on the scene's own surface (a patch of ground or
+    /// roof whose splats look different from the new viewpoint) lies at the distance of the surface around it.
+    /// Negative: no test.
+    pub figure_margin: f32,
 }
 
 impl Default for EgoMotionConfig {
@@ -200,6 +206,7 @@ impl Default for EgoMotionConfig {
             cue: MotionCue::Colour,
             grow_tolerance: 0.03,
             min_seed_fraction: 0.15,
+            figure_margin: 0.1,
         }
     }
 }

@@ -4,8 +4,10 @@
 //! are carried by rotation alone); where the colours disagree by more than a threshold, something moved. Two
 //! safeguards against false motion: the best match within one pixel of the warped position is taken (sub-pixel
 //! misregistration and resampling are not motion), and a pixel the previous frame could not see (something nearer
-//! stood in front of that point: a disocclusion, or the old place of a mover) is not compared. A camera's first
-//! frame has nothing to compare with and gives no blobs.
+//! stood in front of that point: a disocclusion, or the old place of a mover) is not compared. A region of changed
+//! pixels is a target only where it stands in front of its surroundings in the depth (a false change on the
+//! scene's own surface lies at the surface's distance). A camera's first frame has nothing to compare with and
+//! gives no blobs.
 
 use std::collections::BTreeMap;
 
@@ -118,6 +120,36 @@ fn motion_mask(
     mask
 }
 
+/// Whether `blob` stands in front of its surroundings: the median distance of the pixels on the outline one to
+/// two pixels outside its box (`dist` row-major, `width` wide; the sky, 0, counts as infinitely far; pixels off the
+/// frame are skipped) exceeds its range by more than `margin` of it. A blob without a range (on the sky) or
+/// without a surrounding pixel passes.
+fn stands_out(blob: &Blob, dist: &[f32], width: usize, margin: f32) -> bool {
+    if margin < 0.0 || blob.range <= 0.0 {
+        return true;
+    }
+    let height = (dist.len() / width.max(1)) as i64;
+    let [x0, y0, x1, y1] = blob.bbox.map(|v| v as i64);
+    let mut ring = Vec::new();
+    for pad in 1..=2i64 {
+        let (a, b, c, d) = (x0 - pad, y0 - pad, x1 - 1 + pad, y1 - 1 + pad);
+        for y in b..=d {
+            for x in a..=c {
+                let on_outline = x == a || x == c || y == b || y == d;
+                if on_outline && x >= 0 && y >= 0 && x < width as i64 && y < height {
+                    let v = dist[(y * width as i64 + x) as usize];
+                    ring.push(if v > 0.0 { v } else { f32::INFINITY });
+                }
+            }
+        }
+    }
+    if ring.is_empty() {
+        return true;
+    }
+    ring.sort_by(f32::total_cmp);
+    ring[ring.len() / 2] > blob.range * (1.0 + margin)
+}
+
 /// The blobs of a changed-pixel `mask` (row-major, `width` wide), on surfaces: changed pixels join a region, and
 /// the region grows into its 4-neighbours, only across a distance step under `tol` of the pixel it grows from
 /// (so a mover is not joined to the ground behind it, and its parts whose colour did not change, since only its
@@ -161,14 +193,17 @@ impl Detector for EgoMotionDetector {
                 Some(p) => {
                     let mask = motion_mask(f.camera, f.rgb, f.distance, p, &self.cfg);
                     let cap = (self.max_fraction * f.rgb.len() as f32) as usize;
-                    surface_blobs(
+                    let width = f.camera.width as usize;
+                    let mut blobs = surface_blobs(
                         &mask,
-                        f.camera.width as usize,
+                        width,
                         f.distance,
                         self.cfg.grow_tolerance,
                         cap,
                         self.cfg.min_seed_fraction,
-                    )
+                    );
+                    blobs.retain(|b| stands_out(b, f.distance, width, self.cfg.figure_margin));
+                    blobs
                 }
                 None => Vec::new(),
             })
@@ -184,5 +219,45 @@ impl Detector for EgoMotionDetector {
             );
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 3 x 3 blob at pixels (4..7, 4..7) of a 12 x 12 frame whose distances are `inside` on the blob and
+    /// `around` elsewhere.
+    fn frame(inside: f32, around: f32) -> (Blob, Vec<f32>) {
+        let mut dist = vec![around; 144];
+        for y in 4..7 {
+            for x in 4..7 {
+                dist[y * 12 + x] = inside;
+            }
+        }
+        let blob = Blob {
+            pixels: 9,
+            centroid: (5.5, 5.5),
+            range: inside,
+            bbox: [4.0, 4.0, 7.0, 7.0],
+        };
+        (blob, dist)
+    }
+
+    #[test]
+    fn a_target_stands_in_front_of_its_surroundings_and_a_patch_of_surface_does_not() {
+        let (b, d) = frame(10.0, 30.0);
+        assert!(stands_out(&b, &d, 12, 0.1), "a body before the far ground");
+        let (b, d) = frame(10.0, 0.0);
+        assert!(stands_out(&b, &d, 12, 0.1), "a body against the sky");
+        let (b, d) = frame(20.0, 20.5);
+        assert!(!stands_out(&b, &d, 12, 0.1), "a patch of the ground");
+        assert!(stands_out(&b, &d, 12, -1.0), "no test");
+        // Only the outline outside the box counts: a nearer surface under most of it hides the body.
+        let (b, mut d) = frame(10.0, 30.0);
+        for v in d.iter_mut().filter(|v| **v == 30.0).take(100) {
+            *v = 9.0;
+        }
+        assert!(!stands_out(&b, &d, 12, 0.1));
     }
 }

@@ -5,11 +5,17 @@
 //!    (`.npy` float32 camera z, 0 = no surface; `.png` colour) with `SITE/mesh/views.json`.
 //! 2. Fuse them (`python -m site_mesh build`: open3d TSDF, marching cubes, trimesh clean-up, decimation) into
 //!    `SITE/collision.ply` and `SITE/collision.glb`; with `--reference`, score against a reference cloud.
-//! 3. Sample the heightfield (`SITE/heightfield.bin`), render a top view and an orthophoto (`SITE/mesh/`), and write
-//!    `SITE/site.toml` and `SITE/mesh.json`.
+//! 3. Sample the heightfield (`SITE/heightfield.bin`), leave the floaters out of the splats the site renders
+//!    (`SITE/splats_clean.ply`), render a top view and an orthophoto (`SITE/mesh/`), and write `SITE/site.toml` and
+//!    `SITE/mesh.json` ([`finish`]).
 //!
 //! Frames: everything is in the site frame (metric ENU for georeferenced sites); cameras are COLMAP
 //! camera-from-world with OpenCV axes, pixel centres at i + 0.5.
+
+mod finish;
+
+pub use finish::orthographic_camera;
+pub(crate) use finish::{Cull, Origin, finish_site};
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -20,7 +26,6 @@ use anyhow::{Context, Result, bail};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
-use site::{Bounds, GroundRange, Heightfield, SiteFiles, SiteManifest, SiteMesh};
 use splat_render::cameras::{NamedCamera, read_colmap_cameras};
 use splat_render::{Camera, Intrinsics, RenderSettings, RendererKind, SceneRenderer};
 
@@ -52,6 +57,11 @@ pub struct Args {
     /// Drop connected components with less than this share of the largest one's area.
     #[arg(long, default_value_t = 0.02)]
     pub min_component: f64,
+    /// Splats whose centre lies more than this far above the collision mesh's top surface around them are floaters
+    /// (blobs in free air that the few survey views left; a UAV at flying height sees them): the site renders
+    /// SITE/splats_clean.ply without them. Site units; a negative value keeps every splat.
+    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true)]
+    pub floater_clearance_m: f64,
     /// Heightfield cell in site units; 0 = 0.5 m on metric sites, 1/300 of the extent otherwise.
     #[arg(long, default_value_t = 0.0)]
     pub cell_m: f64,
@@ -235,41 +245,6 @@ fn sanitize(name: &str) -> String {
         .collect()
 }
 
-/// A high nadir camera whose image covers `[lo, hi]` (x east to the right, north up): near-orthographic (the
-/// camera stands 20 extents above the ground, so a 15 m tree 75 m from the centre leans by 0.4 m).
-pub fn orthographic_camera(lo: glam::Vec2, hi: glam::Vec2, ground_z: f32, max_side: u32) -> Camera {
-    let size = (hi - lo).max(glam::Vec2::splat(1e-3));
-    let (w, h) = if size.x >= size.y {
-        (
-            max_side,
-            ((max_side as f32 * size.y / size.x).round() as u32).max(1),
-        )
-    } else {
-        (
-            ((max_side as f32 * size.x / size.y).round() as u32).max(1),
-            max_side,
-        )
-    };
-    let dist = 20.0 * size.max_element();
-    let f = w as f32 * dist / size.x;
-    let centre = (lo + hi) * 0.5;
-    let intr = Intrinsics {
-        fx: f,
-        fy: h as f32 * dist / size.y,
-        cx: w as f32 * 0.5,
-        cy: h as f32 * 0.5,
-        width: w,
-        height: h,
-    };
-    Camera::look_at(
-        Vec3::new(centre.x, centre.y, ground_z + dist),
-        Vec3::new(centre.x, centre.y, ground_z),
-        Vec3::Y,
-        intr,
-    )
-    .expect("a nadir camera with north up is well defined")
-}
-
 pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let t0 = Instant::now();
     let site = a.site.clone();
@@ -435,7 +410,7 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     let frame_json = serde_json::to_value(recon.frame)?;
     let views_json = json!({
         "frame": frame_json,
-        "units": SiteManifest::units_for(&recon.frame),
+        "units": site::SiteManifest::units_for(&recon.frame),
         "depth_trunc": depth_trunc,
         "bounds": [box_lo.to_array(), box_hi.to_array()],
         "views": entries,
@@ -481,17 +456,31 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     } else {
         extent as f64 / 300.0
     };
+    if !a.floater_clearance_m.is_finite() {
+        bail!(
+            "--floater-clearance-m {}: give a height in site units (negative: keep every splat)",
+            a.floater_clearance_m
+        );
+    }
+    let cull = (a.floater_clearance_m >= 0.0).then_some(Cull {
+        splats: &splats,
+        clearance: a.floater_clearance_m as f32,
+    });
     let done = finish_site(
         &site,
         recon.frame,
         cell,
         s.ground_z,
         (&mut renderer, a.renderer),
-        Some("sparse/0".into()),
-        None,
+        Origin {
+            sparse_model: Some("sparse/0".into()),
+            source: None,
+            cull,
+        },
     )?;
     let (hf, top_path, seconds_heightfield) =
         (done.heightfield, done.top_view, done.seconds_heightfield);
+    let floaters = done.floaters;
     let (z_min, z_max) = hf.height_range();
 
     let mut report = fusion.as_object().cloned().unwrap_or_default();
@@ -520,6 +509,11 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
         json!({"ground_z": s.ground_z, "altitude": s.altitude, "extent": extent,
                "looks_down": s.looks_down, "virtual_views": which}),
     );
+    report.insert(
+        "floaters".into(),
+        json!({"clearance_m": a.floater_clearance_m, "removed": floaters, "splats": splats.len(),
+               "rendered": done.splats_file}),
+    );
     report.insert("adapter".into(), json!(renderer.description()));
     report.insert("options".into(), serde_json::to_value(&a)?);
     let report = Value::Object(report);
@@ -547,131 +541,21 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
             f("icp_translation_m")
         );
     }
+    if let Some(n) = floaters {
+        print!(
+            "; {n} of {} splats were floaters more than {} m above the surface ({} renders without them)",
+            splats.len(),
+            a.floater_clearance_m,
+            done.splats_file
+        );
+    }
     println!();
     println!(
-        "site: {} (collision.ply, collision.glb, heightfield.bin, site.toml, mesh.json; top view {})",
+        "site: {} (collision.ply, collision.glb, heightfield.bin, {}, site.toml, mesh.json; top view {})",
         site.display(),
+        done.splats_file,
         top_path.display()
     );
     std::io::stdout().flush().ok();
     Ok(report)
-}
-
-/// What [`finish_site`] made.
-pub(crate) struct Finished {
-    pub heightfield: Heightfield,
-    pub top_view: PathBuf,
-    pub orthophoto: PathBuf,
-    pub seconds_heightfield: f64,
-}
-
-/// The last step of building a site, shared by `mesh` and `import-site`, once SITE/collision.ply exists: the
-/// heightfield sampled from the collision mesh, an orthophoto (a nadir render of the splats over the mesh's
-/// extent, looking down from above `ground_z`) and the mesh's top view in SITE/mesh/, and SITE/site.toml.
-pub(crate) fn finish_site(
-    site: &Path,
-    frame: sparse_model::SiteFrame,
-    cell: f64,
-    ground_z: f32,
-    (renderer, kind): (&mut SceneRenderer, RendererKind),
-    sparse_model: Option<PathBuf>,
-    source: Option<site::manifest::SiteSource>,
-) -> Result<Finished> {
-    let t_hf = Instant::now();
-    let collision = site.join("collision.ply");
-    let mesh = SiteMesh::load(&collision)?;
-    let hf = Heightfield::from_mesh(&mesh, cell)?;
-    let hf_path = site.join("heightfield.bin");
-    hf.write(&hf_path)
-        .with_context(|| format!("writing {}", hf_path.display()))?;
-    let seconds_heightfield = t_hf.elapsed().as_secs_f64();
-    let (lo, hi) = mesh.bounds();
-    let (z_min, z_max) = hf.height_range();
-    let mesh_dir = site.join("mesh");
-    std::fs::create_dir_all(&mesh_dir)
-        .with_context(|| format!("creating {}", mesh_dir.display()))?;
-    let ortho = orthographic_camera(lo.truncate(), hi.truncate(), ground_z, 1024);
-    let frames = renderer.render(&[ortho], &RenderSettings::default(), &[])?;
-    let ortho_path = mesh_dir.join("orthophoto.png");
-    splat_render::image_io::write_rgb_png(&frames[0], &ortho_path)?;
-    let top_path = mesh_dir.join("top_view.png");
-    write_top_view(kind, &mesh, ortho, &top_path)?;
-    let manifest = SiteManifest {
-        format: site::manifest::FORMAT,
-        units: SiteManifest::units_for(&frame).into(),
-        frame,
-        files: SiteFiles {
-            sparse_model,
-            splats: "splats.ply".into(),
-            collision_mesh: "collision.ply".into(),
-            collision_glb: Some("collision.glb".into()),
-            heightfield: "heightfield.bin".into(),
-            orthophoto: Some("mesh/orthophoto.png".into()),
-        },
-        bounds: Bounds {
-            min: lo.to_array(),
-            max: hi.to_array(),
-        },
-        ground: GroundRange { z_min, z_max, cell },
-        source,
-    };
-    manifest
-        .write(site)
-        .with_context(|| format!("writing {}", SiteManifest::path(site).display()))?;
-    Ok(Finished {
-        heightfield: hf,
-        top_view: top_path,
-        orthophoto: ortho_path,
-        seconds_heightfield,
-    })
-}
-
-/// The collision mesh seen from above, flat-shaded and coloured by height (blue low, through green and yellow, to
-/// red high, between the 2nd and 98th percentile of the vertex heights), as a screenshot of the mesh.
-fn write_top_view(
-    renderer: RendererKind,
-    mesh: &SiteMesh,
-    camera: Camera,
-    path: &Path,
-) -> Result<()> {
-    const BANDS: usize = 12;
-    let (positions, triangles) = mesh.triangles();
-    let mut zs: Vec<f32> = positions.iter().map(|p| p.z).collect();
-    let (z0, z1) = (percentile(&mut zs, 0.02), percentile(&mut zs, 0.98));
-    let mut bands: Vec<Vec<[u32; 3]>> = vec![Vec::new(); BANDS];
-    for t in &triangles {
-        let z = t.iter().map(|&i| positions[i as usize].z).sum::<f32>() / 3.0;
-        let b = (((z - z0) / (z1 - z0).max(1e-6)) * BANDS as f32).clamp(0.0, BANDS as f32 - 1.0);
-        bands[b as usize].push(*t);
-    }
-    let ramp = |u: f32| {
-        let stops = [
-            Vec3::new(0.2, 0.35, 0.8),
-            Vec3::new(0.2, 0.7, 0.5),
-            Vec3::new(0.95, 0.9, 0.35),
-            Vec3::new(0.85, 0.3, 0.2),
-        ];
-        let x = u.clamp(0.0, 1.0) * 3.0;
-        let k = (x.floor() as usize).min(2);
-        stops[k].lerp(stops[k + 1], x - k as f32)
-    };
-    let meshes: Vec<splat_render::TriangleMesh> = bands
-        .into_iter()
-        .enumerate()
-        .filter(|(_, t)| !t.is_empty())
-        .map(|(k, triangles)| splat_render::TriangleMesh {
-            positions: positions.clone(),
-            triangles,
-            colour: ramp((k as f32 + 0.5) / BANDS as f32),
-        })
-        .collect();
-    let empty = gaussians::Gaussians::placeholder(camera.centre());
-    let mut r = SceneRenderer::new(renderer, &empty, meshes)?;
-    let settings = RenderSettings {
-        background: Vec3::new(1.0, 1.0, 1.0),
-        ..Default::default()
-    };
-    let frames = r.render(&[camera], &settings, &[])?;
-    splat_render::image_io::write_rgb_png(&frames[0], path)
-        .with_context(|| format!("writing {}", path.display()))
 }

@@ -7,6 +7,12 @@ use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use site::{GroundPlane, Obstacles, Site, SiteMesh};
 
+mod key;
+mod seeds;
+
+pub use key::{RUN_KEY_FILE, is_finished, run_key};
+pub use seeds::{metric_names, seed_list, spreads_json};
+
 #[derive(clap::Args, Clone)]
 pub struct Args {
     /// A built-in scenario (fission_fusion, sea_reconnaissance) or a .toml scenario file (`base = "..."` + overrides).
@@ -69,6 +75,13 @@ pub struct Args {
     /// dotted keys); the Python package's `config=`.
     #[arg(skip)]
     pub overrides: toml::Table,
+    /// With --seeds N: how many seeds fly at once (0: one per core for ground-truth runs; one at a time for camera
+    /// runs, whose renderer already takes every core). The metrics are the same whatever the number.
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// No progress bar of its own (a run flown beside others).
+    #[arg(skip)]
+    pub no_progress: bool,
 }
 
 /// Makes a detector for a run (each run gets its own: detectors keep per-run state).
@@ -107,6 +120,8 @@ impl Args {
             detector: None,
             custom_detector: None,
             overrides: toml::Table::new(),
+            jobs: 0,
+            no_progress: false,
         }
     }
 }
@@ -118,17 +133,16 @@ pub struct Simulated {
     pub backdrop: Option<swarm::plots::Backdrop>,
 }
 
-/// The splats camera perception renders: the site's trained splats, else its initial ones.
+/// The splats camera perception renders ([`site::splats_file`]): those `mesh` left the floaters out of, else the
+/// site's trained splats, else its initial ones.
 pub fn site_splats(site: Option<&PathBuf>) -> Result<PathBuf> {
     let Some(dir) = site else {
         anyhow::bail!(
             "camera perception renders the site: pass --site SITE_DIR (with splats.ply from `swarmtwin train`)"
         );
     };
-    for name in ["splats.ply", "splats_init.ply"] {
-        if dir.join(name).is_file() {
-            return Ok(dir.join(name));
-        }
+    if let Some(p) = site::splats_file(dir) {
+        return Ok(p);
     }
     anyhow::bail!(
         "camera perception needs the site's splats: {} has no splats.ply; run `swarmtwin train {}` first",
@@ -334,98 +348,6 @@ pub fn resolve(a: &Args) -> Result<Box<dyn swarm::Scenario>> {
     Ok(scenario.with_config(cfg))
 }
 
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// SHA-256 of a file's contents (hex), read once per process while its size and modification time stay the same:
-/// `validate --seeds N` keys every run on the same site files.
-fn file_digest(path: &std::path::Path) -> Option<String> {
-    use sha2::Digest as _;
-    type Seen = std::collections::BTreeMap<PathBuf, (u64, std::time::SystemTime, String)>;
-    static DIGESTS: std::sync::Mutex<Seen> = std::sync::Mutex::new(Seen::new());
-    let m = std::fs::metadata(path).ok()?;
-    let stamp = (m.len(), m.modified().ok()?);
-    let mut seen = DIGESTS.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some((len, t, h)) = seen.get(path)
-        && (*len, *t) == stamp
-    {
-        return Some(h.clone());
-    }
-    let h = hex(&sha2::Sha256::digest(std::fs::read(path).ok()?));
-    seen.insert(path.to_path_buf(), (stamp.0, stamp.1, h.clone()));
-    Some(h)
-}
-
-/// SHA-256 of the contents of each file directly in `dir` (those named in `only`, when given), sorted by name,
-/// as text: what says a site or a policy folder changed (rewritten with the same bytes is the same).
-fn folder_fingerprint(dir: &std::path::Path, only: Option<&[&str]>) -> String {
-    let mut rows: Vec<String> = std::fs::read_dir(dir)
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter(|e| only.is_none_or(|names| names.iter().any(|n| e.file_name() == *n)))
-        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
-        .filter_map(|e| {
-            let h = file_digest(&e.path())?;
-            Some(format!("{} {h}", e.file_name().to_string_lossy()))
-        })
-        .collect();
-    rows.sort();
-    rows.join("\n")
-}
-
-/// The key of a finished run: SHA-256 of everything that decides its outcome (the resolved config with its seed,
-/// perception, camera size and rate, conditions, channel; the scenario's name; the site folder and its files; the
-/// policy folder and its files; whether frames are recorded; for camera runs the renderer asked for). A run folder
-/// whose `run_key.txt` holds the same key is reused.
-pub fn run_key(a: &Args, scenario: &dyn swarm::Scenario) -> Result<String> {
-    use sha2::Digest as _;
-    let mut h = sha2::Sha256::new();
-    h.update(scenario.name().as_bytes());
-    h.update(toml::to_string(scenario.config())?.as_bytes());
-    if let Some(site) = &a.site {
-        h.update(format!("site {}\n", site.display()).as_bytes());
-        // What a run reads of the site: its manifest, splats and mesh folder (the reconstruction stage's logs
-        // and reports are rewritten by every `validate` call and change nothing).
-        let read = [
-            "site.toml",
-            "splats.ply",
-            "splats_init.ply",
-            "collision.ply",
-            "collision.obj",
-            "heightfield.bin",
-        ];
-        h.update(folder_fingerprint(site, Some(&read)).as_bytes());
-        h.update(folder_fingerprint(&site.join("mesh"), Some(&["orthophoto.png"])).as_bytes());
-    }
-    if let Some(policy) = &a.policy {
-        h.update(format!("policy {}\n", policy.display()).as_bytes());
-        h.update(folder_fingerprint(policy, None).as_bytes());
-    }
-    h.update(format!("record {}", a.record_frames).as_bytes());
-    if scenario.config().perception.mode == swarm::threats::ThreatSource::Camera {
-        // The paths agree to f32 rounding, which can still move a detection across a threshold.
-        h.update(format!("renderer {}", a.renderer).as_bytes());
-        // A model file's contents decide the detections as much as its path.
-        if let Ok(swarm::perception::DetectorSpec::Onnx(p)) =
-            scenario.config().perception.detection.detector.parse()
-        {
-            h.update(format!("model {}\n", file_digest(&p).unwrap_or_default()).as_bytes());
-        }
-    }
-    Ok(hex(&h.finalize()))
-}
-
-/// The file in a run folder that holds its [`run_key`].
-pub const RUN_KEY_FILE: &str = "run_key.txt";
-
-/// Whether `dir` holds a finished run with `key` (its `metrics.json` and the same key).
-pub fn is_finished(dir: &std::path::Path, key: &str) -> bool {
-    dir.join("metrics.json").is_file()
-        && std::fs::read_to_string(dir.join(RUN_KEY_FILE)).is_ok_and(|k| k.trim() == key)
-}
-
 /// Fly the run `a` describes (scenario, overrides, flags, site, sensor, policy) with a progress bar; `stop()` and
 /// [`crate::interrupt::requested`] are asked after every step and end the run early with an error. With camera perception the
 /// sensor's outputs are written to `a.output`.
@@ -460,7 +382,11 @@ pub fn simulate(a: &Args, mut stop: impl FnMut() -> bool) -> Result<Simulated> {
     };
     let policy = trained.as_ref().map(|p| p as &dyn swarm::ConfrontPolicy);
     let n = (scenario.config().time.duration / scenario.config().time.dt_swarm).round() as u64;
-    let bar = ProgressBar::new(n);
+    let bar = if a.no_progress {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(n)
+    };
     bar.set_style(
         ProgressStyle::with_template(
             "simulate [{bar:30}] {pos}/{len} steps {elapsed_precise} {msg}",
@@ -525,50 +451,63 @@ pub fn write(a: &Args, s: &Simulated) -> Result<serde_json::Value> {
     Ok(summary)
 }
 
-/// `--seeds N`: the seeds to fly, from `--seed` (or the scenario's own) on; an error for N = 0.
-pub fn seed_list(first: Option<u64>, scenario: &str, n: u64) -> Result<Vec<u64>> {
-    if n == 0 {
-        anyhow::bail!("--seeds 0: fly at least one seed (--seeds 1 or more)");
+/// How many runs of `a` fly at once for `jobs` (`--jobs`; 0: one per core for ground-truth runs, one for camera
+/// runs, whose renderer already takes every core).
+pub fn parallel_jobs(a: &Args, jobs: usize) -> Result<usize> {
+    if jobs > 0 {
+        return Ok(jobs);
     }
-    let first = match first {
-        Some(s) => s,
-        None => swarm::load(scenario, None)?.config().seed,
+    let camera = resolve(a)?.config().perception.mode == swarm::threats::ThreatSource::Camera;
+    Ok(if camera {
+        1
+    } else {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    })
+}
+
+/// Fly every run of `runs` (each one seed of one run, into its own folder, with its label), `jobs` at once, and
+/// give each one's metrics in the order of `runs` whatever the order they finish in: each run is a function of
+/// its arguments and seed alone, so the metrics are the same as one after the other. `stage` names the command in
+/// the line each run prints as it starts. Beside others a run draws no progress bar of its own. The first failure
+/// stops the runs not yet started and is returned, naming its run.
+pub fn fly_all(
+    stage: &str,
+    runs: Vec<(String, Args)>,
+    jobs: usize,
+) -> Result<Vec<serde_json::Value>> {
+    use rayon::prelude::*;
+    let fly = |(label, a): (String, Args)| {
+        println!("{stage}: simulating {label} ...");
+        run(a).with_context(|| format!("the {label} run"))
     };
-    Ok((first..first + n).collect())
-}
-
-/// The numeric metrics a run of `scenario` writes (`swarm::output::metric_names`), with camera perception's
-/// `detection.<key>` figures when `detection`: what acceptance checks and spreads may name.
-pub fn metric_names(scenario: &dyn swarm::Scenario, detection: bool) -> Vec<String> {
-    let mut names = swarm::output::metric_names(scenario);
-    if detection {
-        names.extend(
-            perception::DETECTION_METRICS
-                .iter()
-                .map(|k| format!("detection.{k}")),
-        );
+    if jobs <= 1 || runs.len() <= 1 {
+        return runs.into_iter().map(fly).collect();
     }
-    names
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .context("starting the worker threads")?;
+    pool.install(|| {
+        runs.into_par_iter()
+            .map(|(label, a)| {
+                fly((
+                    label,
+                    Args {
+                        no_progress: true,
+                        ..a
+                    },
+                ))
+            })
+            .collect()
+    })
 }
 
-/// Each metric's spread over `runs` (their `metrics.json`).
-pub fn spreads_json(
-    scenario: &dyn swarm::Scenario,
-    runs: &[serde_json::Value],
-) -> serde_json::Value {
-    let detection = runs.iter().any(|m| m.get("detection").is_some());
-    serde_json::to_value(verdict::metric_spreads(
-        runs,
-        &metric_names(scenario, detection),
-    ))
-    .expect("serialisable")
-}
-
-/// `simulate --seeds N`: every seed into its own folder (a finished one with the same key is reused), then
-/// `summary.json` over them.
+/// `simulate --seeds N`: every seed into its own folder (a finished one with the same key is reused), flown
+/// `--jobs` at once ([`fly_all`]), then `summary.json` over them.
 fn run_seeds(a: Args, n: u64) -> Result<serde_json::Value> {
     let seeds = seed_list(a.seed, &a.scenario, n)?;
-    let mut runs = Vec::new();
+    let mut runs: Vec<Option<serde_json::Value>> = Vec::new();
+    let mut todo = Vec::new();
     for &seed in &seeds {
         let one = Args {
             seed: Some(seed),
@@ -579,11 +518,21 @@ fn run_seeds(a: Args, n: u64) -> Result<serde_json::Value> {
         let key = run_key(&one, resolve(&one)?.as_ref())?;
         if is_finished(&one.output, &key) {
             println!("simulate: reusing {}", one.output.display());
-            runs.push(crate::read_json(&one.output.join("metrics.json"))?);
+            runs.push(Some(crate::read_json(&one.output.join("metrics.json"))?));
         } else {
-            runs.push(run(one)?);
+            runs.push(None);
+            todo.push((format!("seed {seed}"), one));
         }
     }
+    let jobs = parallel_jobs(&a, a.jobs)?;
+    let mut flown = fly_all("simulate", todo, jobs)?.into_iter();
+    let runs: Vec<serde_json::Value> = runs
+        .into_iter()
+        .map(|r| {
+            r.or_else(|| flown.next())
+                .expect("one result per run flown")
+        })
+        .collect();
     let scenario = resolve(&a)?;
     let summary = serde_json::json!({
         "scenario": scenario.name(),
