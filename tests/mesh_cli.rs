@@ -328,6 +328,17 @@ fn synthetic_site_comes_back_as_its_surfaces() {
         "a copy of the same splats (a new modification time) is no retraining"
     );
 
+    // Its floater-free splats gone: refused, naming the field and the stage that writes them.
+    let clean = site_dir.join("splats_clean.ply");
+    let bytes = std::fs::read(&clean).unwrap();
+    std::fs::remove_file(&clean).unwrap();
+    let e = site::Site::open(&site_dir).err().unwrap().to_string();
+    assert!(
+        e.contains("files.splats") && e.contains("swarmtwin mesh"),
+        "{e}"
+    );
+    std::fs::write(&clean, bytes).unwrap();
+
     // A manifest that no longer agrees with the site is refused, naming the file and the fix.
     let manifest = site_dir.join("site.toml");
     let text = std::fs::read_to_string(&manifest).unwrap();

@@ -1,33 +1,12 @@
 //! Run keys: what says a finished run folder is the run asked for again (its resolved configuration, the site's
 //! and the policy's files, the renderer), so `simulate --seeds` and `validate` reuse it.
 
-use std::path::PathBuf;
-
 use anyhow::Result;
 
 use super::Args;
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// SHA-256 of a file's contents (hex), read once per process while its size and modification time stay the same:
-/// `validate --seeds N` keys every run on the same site files.
-fn file_digest(path: &std::path::Path) -> Option<String> {
-    use sha2::Digest as _;
-    type Seen = std::collections::BTreeMap<PathBuf, (u64, std::time::SystemTime, String)>;
-    static DIGESTS: std::sync::Mutex<Seen> = std::sync::Mutex::new(Seen::new());
-    let m = std::fs::metadata(path).ok()?;
-    let stamp = (m.len(), m.modified().ok()?);
-    let mut seen = DIGESTS.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some((len, t, h)) = seen.get(path)
-        && (*len, *t) == stamp
-    {
-        return Some(h.clone());
-    }
-    let h = hex(&sha2::Sha256::digest(std::fs::read(path).ok()?));
-    seen.insert(path.to_path_buf(), (stamp.0, stamp.1, h.clone()));
-    Some(h)
 }
 
 /// SHA-256 of the contents of each file directly in `dir` (those named in `only`, when given), sorted by name,
@@ -40,7 +19,7 @@ fn folder_fingerprint(dir: &std::path::Path, only: Option<&[&str]>) -> String {
         .filter(|e| only.is_none_or(|names| names.iter().any(|n| e.file_name() == *n)))
         .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
         .filter_map(|e| {
-            let h = file_digest(&e.path())?;
+            let h = site::file_sha256(&e.path())?;
             Some(format!("{} {h}", e.file_name().to_string_lossy()))
         })
         .collect();
@@ -63,7 +42,7 @@ pub fn run_key(a: &Args, scenario: &dyn swarm::Scenario) -> Result<String> {
         // and reports are rewritten by every `validate` call and change nothing).
         let read = [
             "site.toml",
-            "splats.ply",
+            site::TRAINED_SPLATS,
             site::SITE_SPLATS,
             "splats_init.ply",
             "collision.ply",
@@ -85,7 +64,7 @@ pub fn run_key(a: &Args, scenario: &dyn swarm::Scenario) -> Result<String> {
         if let Ok(swarm::perception::DetectorSpec::Onnx(p)) =
             scenario.config().perception.detection.detector.parse()
         {
-            h.update(format!("model {}\n", file_digest(&p).unwrap_or_default()).as_bytes());
+            h.update(format!("model {}\n", site::file_sha256(&p).unwrap_or_default()).as_bytes());
         }
     }
     Ok(hex(&h.finalize()))

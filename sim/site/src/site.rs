@@ -85,12 +85,25 @@ fn read_manifest(dir: &Path) -> Result<(PathBuf, SiteManifest), SiteError> {
     Ok((mpath, manifest))
 }
 
-/// The SHA-256 of a file, in hex; `None` when it cannot be read.
+/// The SHA-256 of a file's contents, in hex (`None` when it cannot be read), read once per process while its size
+/// and modification time stay the same: `validate --seeds N` keys every run on the same site files, and every run
+/// checks its site's splats against the digest in `site.toml`.
 pub fn file_sha256(path: &Path) -> Option<String> {
     use sha2::Digest as _;
-    let bytes = std::fs::read(path).ok()?;
-    let digest = sha2::Sha256::digest(&bytes);
-    Some(digest.iter().map(|b| format!("{b:02x}")).collect())
+    type Seen = std::collections::BTreeMap<PathBuf, (u64, std::time::SystemTime, String)>;
+    static DIGESTS: std::sync::Mutex<Seen> = std::sync::Mutex::new(Seen::new());
+    let m = std::fs::metadata(path).ok()?;
+    let stamp = (m.len(), m.modified().ok()?);
+    let mut seen = DIGESTS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((len, t, h)) = seen.get(path)
+        && (*len, *t) == stamp
+    {
+        return Some(h.clone());
+    }
+    let digest = sha2::Sha256::digest(std::fs::read(path).ok()?);
+    let h: String = digest.iter().map(|b| format!("{b:02x}")).collect();
+    seen.insert(path.to_path_buf(), (stamp.0, stamp.1, h.clone()));
+    Some(h)
 }
 
 /// The manifest's splats, unless they were made from a `splats.ply` the trainer has since replaced (trained again
@@ -167,7 +180,12 @@ impl Site {
                 "run `swarmtwin reconstruct` on the site again",
             )?;
         }
-        check("files.splats", &f.splats, "run `swarmtwin train SITE_DIR`")?;
+        let splats_fix = if f.splats == Path::new(TRAINED_SPLATS) {
+            "run `swarmtwin train SITE_DIR`"
+        } else {
+            "run `swarmtwin mesh SITE_DIR` (it writes them from the trained splats.ply)"
+        };
+        check("files.splats", &f.splats, splats_fix)?;
         let mesh_path = check(
             "files.collision_mesh",
             &f.collision_mesh,
