@@ -520,4 +520,12 @@ fn a_site_without_splats_says_to_train() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("swarmtwin train"), "{err}");
     assert!(!d.path().join("collision.ply").exists());
+    // A clearance that is no height is refused before any work, naming the flag.
+    let out = mesh_cmd(d.path())
+        .args(["--floater-clearance-m", "nan"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--floater-clearance-m"), "{err}");
 }

@@ -263,6 +263,12 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     if a.voxel_m < 0.0 || a.cell_m < 0.0 || !a.voxel_m.is_finite() || !a.cell_m.is_finite() {
         bail!("--voxel-m and --cell-m take a positive length (or 0 for auto)");
     }
+    if !a.floater_clearance_m.is_finite() {
+        bail!(
+            "--floater-clearance-m {}: give a height in site units (negative: keep every splat)",
+            a.floater_clearance_m
+        );
+    }
     if let Some(r) = &a.reference
         && !r.is_file()
     {
@@ -456,12 +462,6 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     } else {
         extent as f64 / 300.0
     };
-    if !a.floater_clearance_m.is_finite() {
-        bail!(
-            "--floater-clearance-m {}: give a height in site units (negative: keep every splat)",
-            a.floater_clearance_m
-        );
-    }
     let cull = (a.floater_clearance_m >= 0.0).then_some(Cull {
         splats: &splats,
         clearance: a.floater_clearance_m as f32,
