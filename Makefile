@@ -15,7 +15,7 @@ SB3_VENV := .venv-sb3
 PEER_OUT ?= out/sb3_peer
 COSYS_VENV := .venv-cosys
 
-.PHONY: docs reference policy detector sb3-peer setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim clients clean runtime-dir
+.PHONY: docs reference policy detector sb3-peer setup apt venv build package wheel demo validate test lint test-rust test-python test-package test-airsim test-tutorials clients clean runtime-dir
 
 setup: apt venv build package
 
@@ -181,7 +181,11 @@ test-airsim: build clients runtime-dir
 	SWARMTWIN_BIN=$(abspath $(BIN)) $(AIRSIM_VENV)/bin/python -m pytest -q sim/airsim/tests/python
 	SWARMTWIN_BIN=$(abspath $(BIN)) $(COSYS_VENV)/bin/python -m pytest -q sim/airsim/tests/python
 
-test: setup lint test-rust test-python test-package test-airsim docs
+# Every command of the tutorials (docs/src/tutorials), run as a reader runs them, on a synthetic survey.
+test-tutorials: build package clients runtime-dir
+	SWARMTWIN_BIN=$(abspath $(BIN)) SWARMTWIN_PYTHON=$(abspath $(PY)) $(PY) -m pytest -q -rs tests/test_tutorials.py
+
+test: setup lint test-rust test-python test-package test-airsim test-tutorials docs
 
 # The user's guide (docs/, an mdBook) -> target/book/index.html. mdbook is installed from crates.io into .tools/ on
 # first use. The book's links and its generated reference pages are checked first (tests/docs.rs,

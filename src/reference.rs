@@ -20,6 +20,9 @@ pub struct ConfigRoot {
     pub title: &'static str,
     pub used_by: &'static str,
     pub schema: Value,
+    /// The allowed range of each field its validation checks (dotted path, range as the check's error states it);
+    /// empty where the root's checks do not state them this way.
+    pub ranges: Vec<(String, String)>,
 }
 
 /// The config files a user writes, each with its schema.
@@ -33,30 +36,35 @@ pub fn config_roots() -> Vec<ConfigRoot> {
             used_by: "A scenario file (`base = \"fission_fusion\"`, then any of these tables, and `[expect]`: see \
                       [Validate a swarm](../how-to/validate.md)), `--config` overrides, a sweep's grid keys.",
             schema: schema::<swarm::config::SimConfig>(),
+            ranges: swarm::config::SimConfig::allowed_ranges(),
         },
         ConfigRoot {
             title: "Splat training (`train --config FILE.toml`)",
             used_by: "`swarmtwin train SITE --config FILE.toml` (flags given explicitly win); the resolved table is \
                       `config` in `train.json`.",
             schema: schema::<splat_train::TrainConfig>(),
+            ranges: Vec::new(),
         },
         ConfigRoot {
             title: "PPO (`train-policy --config FILE.toml`)",
             used_by: "`swarmtwin train-policy --config FILE.toml`: these fields at the top level, the confrontation \
                       environment in `[env]` (also the Gymnasium env's keyword arguments).",
             schema: schema::<policy::PpoConfig>(),
+            ranges: Vec::new(),
         },
         ConfigRoot {
             title: "Labelled dataset (`dataset --config FILE.toml`)",
             used_by: "`swarmtwin dataset SITE -o OUT --config FILE.toml` (flags win); the resolved options are \
                       `dataset.toml` in the output.",
             schema: schema::<perception::dataset::DatasetOptions>(),
+            ranges: Vec::new(),
         },
         ConfigRoot {
             title: "Detector training (`train-detector --config FILE.toml`)",
             used_by: "`swarmtwin train-detector DATASET -o DET_DIR --config FILE.toml` (flags win); the resolved \
                       config is `det.toml` in the detector folder and `config` in `det.json`.",
             schema: schema::<detnet::TrainConfig>(),
+            ranges: Vec::new(),
         },
     ]
 }
@@ -72,6 +80,13 @@ pub fn config_markdown() -> String {
     );
     for root in config_roots() {
         out.push_str(&format!("\n## {}\n\n{}\n", root.title, root.used_by));
+        let with_ranges = !root.ranges.is_empty();
+        if with_ranges {
+            out.push_str(
+                "\n`allowed`: what reading the config checks, in the words its error uses (from the checks \
+                 themselves); `-` where any value of the type goes.\n",
+            );
+        }
         for (path, rows) in config_tables(&root.schema) {
             if rows.is_empty() {
                 continue;
@@ -81,21 +96,59 @@ pub fn config_markdown() -> String {
             } else {
                 format!("`[{path}]`")
             };
-            out.push_str(&format!(
-                "\n### {heading}\n\n| field | type | default | description |\n|---|---|---|---|\n"
-            ));
-            for r in rows {
+            if with_ranges {
                 out.push_str(&format!(
-                    "| `{}` | {} | {} | {} |\n",
-                    r.name,
-                    cell(&r.kind),
-                    cell(&r.default),
-                    cell(&r.description)
+                    "\n### {heading}\n\n| field | type | default | allowed | description |\n|---|---|---|---|---|\n"
                 ));
+            } else {
+                out.push_str(&format!(
+                    "\n### {heading}\n\n| field | type | default | description |\n|---|---|---|---|\n"
+                ));
+            }
+            for r in rows {
+                if with_ranges {
+                    let full = field_path(&path, &r.name);
+                    let allowed: Vec<&str> = root
+                        .ranges
+                        .iter()
+                        .filter(|(f, _)| *f == full)
+                        .map(|(_, a)| a.as_str())
+                        .collect();
+                    let allowed = if allowed.is_empty() {
+                        "-".to_string()
+                    } else {
+                        allowed.join("; ")
+                    };
+                    out.push_str(&format!(
+                        "| `{}` | {} | {} | {} | {} |\n",
+                        r.name,
+                        cell(&r.kind),
+                        cell(&r.default),
+                        cell(&allowed),
+                        cell(&r.description)
+                    ));
+                } else {
+                    out.push_str(&format!(
+                        "| `{}` | {} | {} | {} |\n",
+                        r.name,
+                        cell(&r.kind),
+                        cell(&r.default),
+                        cell(&r.description)
+                    ));
+                }
             }
         }
     }
     out
+}
+
+/// A field's dotted path: `table.name` (`name` at the top level).
+pub fn field_path(table: &str, name: &str) -> String {
+    if table.is_empty() {
+        name.to_string()
+    } else {
+        format!("{table}.{name}")
+    }
 }
 
 /// One field of a table.

@@ -79,6 +79,11 @@ pub struct Args {
     /// camera runs, whose renderer already takes every core). The report is the same whatever the number.
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
+    /// Fly the plan (every run times every seed) as tasks on the Ray cluster whose head is at HOST:PORT (as `ray
+    /// start --head --port PORT` prints), through the runner sweeps use. Every node needs the site at the same
+    /// path (OUT/site on a shared folder); the run folders come back here. The report is the same as here.
+    #[arg(long)]
+    pub address: Option<String>,
 }
 
 /// A finished validation: its report (`report.json`) and whether every check passed.
@@ -376,18 +381,14 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
         overrides: toml::Table::new(),
     });
     let runs = a.output.join("runs");
-    let mut groups: Vec<verdict::RunGroup> = Vec::new();
+    // The plan: every run times every seed, the finished ones reused, built once and flown as one.
     let mut reused: Vec<String> = Vec::new();
     let mut flown: Vec<String> = Vec::new();
+    let mut todo = Vec::new();
+    // Per run: (seed, folder, index into the flown results when flown now).
+    let mut planned: Vec<Vec<(u64, PathBuf, Option<usize>)>> = Vec::new();
     for s in &specs {
-        let t = std::time::Instant::now();
-        let mut group = verdict::RunGroup {
-            name: s.name.clone(),
-            seeds: Vec::new(),
-        };
-        let mut todo = Vec::new();
-        let mut dirs = Vec::new();
-        let mut jobs = 1;
+        let mut mine = Vec::new();
         for (k, &seed) in seeds.iter().enumerate() {
             let dir = seed_dir(&runs, &s.name, seed, several);
             // The camera's size and rate are camera runs' settings: the others' configuration (and so their key)
@@ -413,25 +414,39 @@ pub fn run(a: Args, verbose: u8) -> Result<Validated> {
             } else {
                 s.name.clone()
             };
-            if k == 0 {
-                jobs = crate::simulate::parallel_jobs(&sim, a.jobs)?;
-            }
             if !a.rerun && crate::simulate::is_finished(&dir, &key) {
                 println!("validate: reusing {label} ({})", dir.display());
                 reused.push(label);
+                mine.push((seed, dir, None));
             } else {
                 flown.push(label.clone());
+                mine.push((seed, dir, Some(todo.len())));
                 todo.push((label, sim));
             }
-            dirs.push((seed, dir));
         }
-        crate::simulate::fly_all("validate", todo, jobs)?;
-        for (seed, dir) in dirs {
+        planned.push(mine);
+    }
+    let t = std::time::Instant::now();
+    let runner = crate::simulate::Runner::new(a.address.as_deref(), a.jobs);
+    let results = crate::simulate::fly_plan("validate", todo, &runner, &runs.join("plan.jsonl"))?;
+    seconds.push(("simulate".into(), t.elapsed().as_secs_f64()));
+    let mut groups: Vec<verdict::RunGroup> = Vec::new();
+    for (s, mine) in specs.iter().zip(planned) {
+        let mut group = verdict::RunGroup {
+            name: s.name.clone(),
+            seeds: Vec::new(),
+        };
+        // Each run's own seconds, its seeds' summed (they may have flown side by side).
+        let mut own = 0.0;
+        for (seed, dir, index) in mine {
+            if let Some(i) = index {
+                own += results[i].seconds;
+            }
             group
                 .seeds
                 .push((seed, crate::read_json(&dir.join("metrics.json"))?));
         }
-        seconds.push((format!("simulate_{}", s.name), t.elapsed().as_secs_f64()));
+        seconds.push((format!("simulate_{}", s.name), own));
         groups.push(group);
     }
     // The negative control stands apart: its checks should fail, and it is no part of the verdict.

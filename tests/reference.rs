@@ -106,3 +106,34 @@ fn every_config_field_is_described() {
         undocumented.len()
     );
 }
+
+#[test]
+fn every_allowed_range_names_a_field() {
+    for root in swarmtwin::reference::config_roots() {
+        let fields: std::collections::BTreeSet<String> =
+            swarmtwin::reference::config_tables(&root.schema)
+                .into_iter()
+                .flat_map(|(table, rows)| {
+                    rows.into_iter()
+                        .map(move |r| swarmtwin::reference::field_path(&table, &r.name))
+                })
+                .collect();
+        let stray: Vec<&String> = root
+            .ranges
+            .iter()
+            .map(|(f, _)| f)
+            .filter(|f| !fields.contains(*f))
+            .collect();
+        assert!(
+            stray.is_empty(),
+            "{}: checks name fields the schema does not have: {stray:?}",
+            root.title
+        );
+    }
+    let scenario = &swarmtwin::reference::config_roots()[0];
+    assert!(
+        scenario.ranges.len() > 80,
+        "only {} ranges",
+        scenario.ranges.len()
+    );
+}

@@ -164,6 +164,19 @@ pub(crate) fn simulate<'py>(
     ))
 }
 
+/// One run of a plan (`swarmtwin::simulate::fly_plan` on Ray): `args` is the run's arguments as the plan file's
+/// JSON carries them; the run folder is written to `output` (in place of the one in `args`, which is the driver's).
+/// Returns `metrics.json`'s text.
+#[pyfunction]
+pub(crate) fn fly(py: Python<'_>, args: &str, output: PathBuf) -> PyResult<String> {
+    let mut a: swarmtwin::simulate::Args =
+        serde_json::from_str(args).map_err(|e| value_error(format!("a run of the plan: {e}")))?;
+    a.output = output;
+    a.no_progress = true;
+    let metrics = interruptible(py, move || swarmtwin::simulate::run(a))?;
+    serde_json::to_string(&metrics).map_err(value_error)
+}
+
 #[derive(Parser)]
 #[command(name = "swarmtwin.validate", no_binary_name = true)]
 pub(crate) struct ValidateCli {

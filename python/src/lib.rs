@@ -32,6 +32,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(jobs::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(detector::colour_detector_onnx, m)?)?;
     m.add_function(wrap_pyfunction!(jobs::validate, m)?)?;
+    m.add_function(wrap_pyfunction!(jobs::fly, m)?)?;
     m.add_function(wrap_pyfunction!(policy::episode_seed, m)?)?;
     m.add_function(wrap_pyfunction!(scenarios::builtin_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(jobs::private_runtime_dir, m)?)?;

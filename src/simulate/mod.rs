@@ -8,12 +8,16 @@ use indicatif::{ProgressBar, ProgressStyle};
 use site::{GroundPlane, Obstacles, Site, SiteMesh};
 
 mod key;
+mod plan;
 mod seeds;
 
 pub use key::{RUN_KEY_FILE, is_finished, run_key};
+pub use plan::{Flown, Runner, fly_all, fly_plan, parallel_jobs};
 pub use seeds::{metric_names, seed_list, spreads_json};
 
-#[derive(clap::Args, Clone)]
+/// One run's arguments: the CLI's flags, and what the library's callers set in code. A plan on Ray carries them
+/// as JSON (the code-only detector and the flags of the plan itself are not carried).
+#[derive(clap::Args, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Args {
     /// A built-in scenario (fission_fusion, sea_reconnaissance) or a .toml scenario file (`base = "..."` + overrides).
     pub scenario: String,
@@ -70,6 +74,7 @@ pub struct Args {
     /// A detector built in code (the Python package's callable): used in place of `perception.detection.detector`,
     /// which then reads `python`.
     #[arg(skip)]
+    #[serde(skip)]
     pub custom_detector: Option<DetectorFactory>,
     /// Config overrides merged over the scenario's (`swarm::with_overrides`: `{section: {field: value}}` or
     /// dotted keys); the Python package's `config=`.
@@ -78,7 +83,13 @@ pub struct Args {
     /// With --seeds N: how many seeds fly at once (0: one per core for ground-truth runs; one at a time for camera
     /// runs, whose renderer already takes every core). The metrics are the same whatever the number.
     #[arg(long, default_value_t = 0)]
+    #[serde(skip)]
     pub jobs: usize,
+    /// With --seeds N: fly the seeds as tasks on the Ray cluster whose head is at HOST:PORT (as `ray start --head
+    /// --port PORT` prints; every node needs the site at the same path). The metrics are the same as here.
+    #[arg(long)]
+    #[serde(skip)]
+    pub address: Option<String>,
     /// No progress bar of its own (a run flown beside others).
     #[arg(skip)]
     pub no_progress: bool,
@@ -87,13 +98,19 @@ pub struct Args {
 /// Makes a detector for a run (each run gets its own: detectors keep per-run state).
 pub type DetectorFactory = Arc<dyn Fn() -> Box<dyn perception::Detector> + Send + Sync>;
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(
+    clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
 pub enum ChannelArg {
     Paper,
     Realistic,
 }
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(
+    clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
 pub enum PerceptionMode {
     GroundTruth,
     Camera,
@@ -121,6 +138,7 @@ impl Args {
             custom_detector: None,
             overrides: toml::Table::new(),
             jobs: 0,
+            address: None,
             no_progress: false,
         }
     }
@@ -451,57 +469,6 @@ pub fn write(a: &Args, s: &Simulated) -> Result<serde_json::Value> {
     Ok(summary)
 }
 
-/// How many runs of `a` fly at once for `jobs` (`--jobs`; 0: one per core for ground-truth runs, one for camera
-/// runs, whose renderer already takes every core).
-pub fn parallel_jobs(a: &Args, jobs: usize) -> Result<usize> {
-    if jobs > 0 {
-        return Ok(jobs);
-    }
-    let camera = resolve(a)?.config().perception.mode == swarm::threats::ThreatSource::Camera;
-    Ok(if camera {
-        1
-    } else {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    })
-}
-
-/// Fly every run of `runs` (each one seed of one run, into its own folder, with its label), `jobs` at once, and
-/// give each one's metrics in the order of `runs` whatever the order they finish in: each run is a function of
-/// its arguments and seed alone, so the metrics are the same as one after the other. `stage` names the command in
-/// the line each run prints as it starts. Beside others a run draws no progress bar of its own. The first failure
-/// stops the runs not yet started and is returned, naming its run.
-pub fn fly_all(
-    stage: &str,
-    runs: Vec<(String, Args)>,
-    jobs: usize,
-) -> Result<Vec<serde_json::Value>> {
-    use rayon::prelude::*;
-    let fly = |(label, a): (String, Args)| {
-        println!("{stage}: simulating {label} ...");
-        run(a).with_context(|| format!("the {label} run"))
-    };
-    if jobs <= 1 || runs.len() <= 1 {
-        return runs.into_iter().map(fly).collect();
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .context("starting the worker threads")?;
-    pool.install(|| {
-        runs.into_par_iter()
-            .map(|(label, a)| {
-                fly((
-                    label,
-                    Args {
-                        no_progress: true,
-                        ..a
-                    },
-                ))
-            })
-            .collect()
-    })
-}
-
 /// `simulate --seeds N`: every seed into its own folder (a finished one with the same key is reused), flown
 /// `--jobs` at once ([`fly_all`]), then `summary.json` over them.
 fn run_seeds(a: Args, n: u64) -> Result<serde_json::Value> {
@@ -524,12 +491,13 @@ fn run_seeds(a: Args, n: u64) -> Result<serde_json::Value> {
             todo.push((format!("seed {seed}"), one));
         }
     }
-    let jobs = parallel_jobs(&a, a.jobs)?;
-    let mut flown = fly_all("simulate", todo, jobs)?.into_iter();
+    let runner = Runner::new(a.address.as_deref(), a.jobs);
+    let plan = a.output.join("plan.jsonl");
+    let mut flown = fly_plan("simulate", todo, &runner, &plan)?.into_iter();
     let runs: Vec<serde_json::Value> = runs
         .into_iter()
         .map(|r| {
-            r.or_else(|| flown.next())
+            r.or_else(|| flown.next().map(|f| f.metrics))
                 .expect("one result per run flown")
         })
         .collect();
@@ -565,6 +533,11 @@ fn run_seeds(a: Args, n: u64) -> Result<serde_json::Value> {
 pub fn run(a: Args) -> Result<serde_json::Value> {
     if let Some(n) = a.seeds {
         return run_seeds(a, n);
+    }
+    if a.address.is_some() {
+        anyhow::bail!(
+            "--address flies the seeds of --seeds N on a Ray cluster: add --seeds N, or leave --address out"
+        );
     }
     let s = simulate(&a, || false)?;
     let summary = write(&a, &s)?;

@@ -36,7 +36,6 @@ import json
 import math
 import os
 import random
-import socket
 import sys
 import time
 import tomllib
@@ -44,7 +43,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import _native
+from . import _native, _ray
 
 #: Keys a grid may vary besides config paths: run options of ``simulate``.
 RUN_OPTIONS = ("perception", "conditions", "channel", "policy")
@@ -259,32 +258,14 @@ def write_tables(out: Path, rows: list[dict[str, Any]]) -> None:
     _atomic(out / "results.csv", csv_write)
 
 
-def _check_address(address: str) -> None:
-    """Fail within seconds when a Ray address does not answer (ray.init would wait much longer)."""
-    if address == "auto":
-        return
-    hostport = address.removeprefix("ray://")
-    host, _, port = hostport.rpartition(":")
-    try:
-        with socket.create_connection((host, int(port)), timeout=3):
-            pass
-    except (OSError, ValueError) as e:
-        raise SweepError(
-            f"--address {address}: no Ray head answers there ({e}); start one with `ray start --head --port "
-            f"{port or 6379}` on the head machine, or leave --address out to run on this machine"
-        ) from None
-
-
 def run(sweep_file: str | os.PathLike, output: str | os.PathLike, *, address: str | None = None,
         workers: int | None = None, progress: bool = True) -> dict[str, Any]:
     """Run (or resume) a sweep; returns the summary. See the module doc."""
-    import ray
-
     sweep = load(sweep_file)
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
     if address:
-        _check_address(address)
+        _ray.check_address(address)
     (out / "sweep.toml").write_text(Path(sweep_file).read_text())
     rows = read_rows(out)
     done = {(r["cell"], r["seed"]) for r in rows if r["status"] == "ok"}
@@ -300,53 +281,46 @@ def run(sweep_file: str | os.PathLike, output: str | os.PathLike, *, address: st
           f"before, {n_todo} to fly in {len(todo)} tasks", flush=True)
     seconds = {"ray_init": 0.0, "runs": 0.0}
     if todo:
-        init = {"address": address} if address else {"num_cpus": workers or os.cpu_count() or 1}
+        seconds["ray_init"] = _ray.init(address, workers, messages=out / "ray_messages.log")
         t0 = time.perf_counter()
-        # One run per CPU: the library's own thread pool stays at one thread inside a task.
-        ray.init(**init, runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}}, include_dashboard=False,
-                 log_to_driver=False, ignore_reinit_error=True, logging_level="ERROR")
-        seconds["ray_init"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        task = ray.remote(num_cpus=1, max_retries=sweep.max_retries, retry_exceptions=True)(run_task)
-        pending = {task.remote(sweep.scenario, sweep.site, cells[cid], seeds): (cid, seeds) for cid, seeds in todo}
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=n_todo, unit="run", desc="sweep", file=sys.stderr)
         journal = open(out / "results.jsonl", "a")
         if journal.tell() > 0 and not (out / "results.jsonl").read_bytes().endswith(b"\n"):
             journal.write("\n")  # after the torn last line of a killed driver
         last_write = time.monotonic()
+
+        def record(new: list[dict[str, Any]]) -> None:
+            nonlocal last_write
+            rows.extend(new)
+            for r in new:
+                journal.write(json.dumps(r) + "\n")
+            journal.flush()
+            os.fsync(journal.fileno())
+            if time.monotonic() - last_write > 5:
+                write_tables(out, rows)
+                last_write = time.monotonic()
+
+        def done(t: _ray.Task, result: list[dict[str, Any]]) -> None:
+            cid = t.key
+            record([_row(sweep, cid, cells[cid], r["seed"], "ok", metrics=r["metrics"], seconds=r["seconds"])
+                    for r in result])
+
+        def failed(t: _ray.Task, error: str) -> None:
+            cid, seeds = t.key, t.args[3]
+            record([_row(sweep, cid, cells[cid], s, "error", error=error) for s in seeds])
+
+        def label(cid: str, seeds: list[int]) -> str:
+            params = ", ".join(f"{k}={v}" for k, v in cells[cid].items()) or cid
+            return f"({params}) seeds {seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"({params}) seed {seeds[0]}"
+
+        tasks = [_ray.Task(label(cid, seeds), (sweep.scenario, sweep.site, cells[cid], seeds), runs=len(seeds),
+                           key=cid) for cid, seeds in todo]
         try:
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                for ref in ready:
-                    cid, seeds = pending.pop(ref)
-                    try:
-                        new = [_row(sweep, cid, cells[cid], r["seed"], "ok", metrics=r["metrics"],
-                                    seconds=r["seconds"]) for r in ray.get(ref)]
-                    except Exception as e:  # the task failed on every try: record it, go on
-                        msg = str(getattr(e, "cause", None) or e).strip().splitlines()
-                        new = [_row(sweep, cid, cells[cid], s, "error", error=msg[-1] if msg else repr(e))
-                               for s in seeds]
-                    rows += new
-                    for r in new:
-                        journal.write(json.dumps(r) + "\n")
-                    journal.flush()
-                    os.fsync(journal.fileno())
-                    if bar is not None:
-                        bar.update(len(new))
-                if time.monotonic() - last_write > 5:
-                    write_tables(out, rows)
-                    last_write = time.monotonic()
+            _ray.run_tasks(run_task, tasks, on_result=done, on_error=failed, max_retries=sweep.max_retries,
+                           progress=progress, desc="sweep")
             seconds["runs"] = time.perf_counter() - t0
         finally:
             journal.close()
-            if bar is not None:
-                bar.close()
-            if not address:
-                ray.shutdown()
+            _ray.shutdown(address)
     write_tables(out, rows)
     summary = summarize(sweep, rows)
     summary["seconds"] = seconds
@@ -516,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         run(a.sweep, a.output, address=a.address, workers=a.workers, progress=not a.no_progress)
-    except SweepError as e:
+    except (SweepError, _ray.ClusterError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     return 0

@@ -27,7 +27,7 @@ pub use reward::*;
 pub use time::*;
 pub use world::*;
 
-use crate::error::{SimError, check};
+use crate::error::{Ranges, SimError};
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -54,49 +54,65 @@ pub struct SimConfig {
 impl SimConfig {
     /// Check every field against its allowed range; the error names the field.
     pub fn validate(&self) -> Result<(), SimError> {
+        self.validate_into(&mut Ranges::default())
+    }
+
+    /// The allowed range of every field [`validate`](Self::validate) checks (on the defaults, where every check is
+    /// made), as its checks state it: the text an out-of-range error prints is the text the config reference
+    /// shows. Fields as dotted paths (`time.dt_swarm`; a list's entries as the list), in check order; a field
+    /// with several checks has several entries.
+    pub fn allowed_ranges() -> Vec<(String, String)> {
+        let mut ranges = Ranges::default();
+        SimConfig::default()
+            .validate_into(&mut ranges)
+            .expect("the default config is valid");
+        ranges.0
+    }
+
+    fn validate_into(&self, ck: &mut Ranges) -> Result<(), SimError> {
         let t = &self.time;
         self.vehicle.validate(t.dt_swarm, t.dt_autopilot)?;
-        check(
+        ck.check(
             "time.dt_swarm",
             t.dt_swarm,
             t.dt_swarm > 0.0 && t.dt_swarm <= 10.0,
             "0 < dt_swarm <= 10 s",
         )?;
-        check(
+        ck.check(
             "time.dt_autopilot",
             t.dt_autopilot,
             t.dt_autopilot > 0.0,
             "> 0 s",
         )?;
         let ratio = t.dt_swarm / t.dt_autopilot;
-        check(
+        ck.check(
             "time.dt_autopilot",
             t.dt_autopilot,
             (ratio - ratio.round()).abs() < 1e-6 && ratio >= 1.0,
             "an integer divisor of time.dt_swarm",
         )?;
-        check(
+        ck.check(
             "time.duration",
             t.duration,
             t.duration > 0.0 && t.duration <= 1e6,
             "0 < duration <= 1e6 s",
         )?;
-        check(
+        ck.check(
             "units.length_scale",
             self.units.length_scale,
             self.units.length_scale > 0.0,
             "> 0",
         )?;
         let av = &self.avoidance;
-        check("avoidance.r_safe", av.r_safe, av.r_safe > 0.0, "> 0")?;
-        check(
+        ck.check("avoidance.r_safe", av.r_safe, av.r_safe > 0.0, "> 0")?;
+        ck.check(
             "avoidance.horizon_s",
             av.horizon_s,
             av.horizon_s > 0.0 && av.horizon_s <= 10.0,
             "0 < horizon_s <= 10 s",
         )?;
         let per = av.every_s / t.dt_autopilot;
-        check(
+        ck.check(
             "avoidance.every_s",
             av.every_s,
             av.every_s <= t.dt_swarm + 1e-9
@@ -104,54 +120,54 @@ impl SimConfig {
                 && (per - per.round()).abs() < 1e-6,
             "a multiple of time.dt_autopilot, at most time.dt_swarm",
         )?;
-        check("avoidance.dz", av.dz, av.dz >= 0.0, ">= 0")?;
-        check(
+        ck.check("avoidance.dz", av.dz, av.dz >= 0.0, ">= 0")?;
+        ck.check(
             "avoidance.deviation_cost",
             av.deviation_cost,
             av.deviation_cost >= 0.0,
             ">= 0",
         )?;
         let w = &self.world;
-        check(
+        ck.check(
             "world.n_uavs",
             w.n_uavs as f64,
             w.n_uavs >= 1 && w.n_uavs <= 10_000_000,
             "1..=10000000",
         )?;
-        check(
+        ck.check(
             "world.grid_cols",
             w.grid_cols as f64,
             w.grid_cols >= 1,
             ">= 1",
         )?;
-        check("world.spread", w.spread, w.spread > 0.0, "> 0")?;
-        check(
+        ck.check("world.spread", w.spread, w.spread > 0.0, "> 0")?;
+        ck.check(
             "world.altitude_jitter",
             w.altitude_jitter,
             w.altitude_jitter >= 0.0 && w.altitude_jitter < w.altitude,
             "0 <= altitude_jitter < altitude",
         )?;
-        check(
+        ck.check(
             "world.uav_radius",
             w.uav_radius,
             w.uav_radius >= 0.0,
             ">= 0",
         )?;
         let a = &self.autopilot;
-        check("autopilot.v_max", a.v_max, a.v_max > 0.0, "> 0")?;
-        check(
+        ck.check("autopilot.v_max", a.v_max, a.v_max > 0.0, "> 0")?;
+        ck.check(
             "autopilot.v_min",
             a.v_min,
             a.v_min >= 0.0 && a.v_min <= a.v_max,
             "0 <= v_min <= v_max",
         )?;
-        check("autopilot.n_max", a.n_max, a.n_max > 0.0, "> 0")?;
-        check("autopilot.g", a.g, a.g > 0.0, "> 0")?;
-        check("autopilot.v_eps", a.v_eps, a.v_eps > 0.0, "> 0")?;
-        check("autopilot.climb_max", a.climb_max, a.climb_max > 0.0, "> 0")?;
-        check("autopilot.sink_max", a.sink_max, a.sink_max > 0.0, "> 0")?;
+        ck.check("autopilot.n_max", a.n_max, a.n_max > 0.0, "> 0")?;
+        ck.check("autopilot.g", a.g, a.g > 0.0, "> 0")?;
+        ck.check("autopilot.v_eps", a.v_eps, a.v_eps > 0.0, "> 0")?;
+        ck.check("autopilot.climb_max", a.climb_max, a.climb_max > 0.0, "> 0")?;
+        ck.check("autopilot.sink_max", a.sink_max, a.sink_max > 0.0, "> 0")?;
         for (i, p) in a.params.iter().enumerate() {
-            check(
+            ck.check(
                 &format!("autopilot.params[{i}]"),
                 *p,
                 *p > 0.0,
@@ -159,155 +175,157 @@ impl SimConfig {
             )?;
         }
         let s = &self.swarm;
-        check("swarm.k", s.k as f64, s.k >= 1, ">= 1")?;
-        check(
+        ck.check("swarm.k", s.k as f64, s.k >= 1, ">= 1")?;
+        ck.check(
             "swarm.p_keep",
             s.p_keep,
             s.p_keep > 0.0 && s.p_keep <= 1.0,
             "0 < p_keep <= 1",
         )?;
-        check(
+        ck.check(
             "swarm.r_neighbour",
             s.r_neighbour,
             s.r_neighbour > 0.0,
             "> 0",
         )?;
-        check("swarm.d0", s.d0, s.d0 > 0.0, "> 0")?;
-        check("swarm.lambda", s.lambda, s.lambda >= 0.0, ">= 0")?;
-        check("swarm.r_c", s.r_c, s.r_c > 0.0, "> 0")?;
-        check("swarm.k_e", s.k_e, s.k_e >= 0.0, ">= 0")?;
-        check(
+        ck.check("swarm.d0", s.d0, s.d0 > 0.0, "> 0")?;
+        ck.check("swarm.lambda", s.lambda, s.lambda >= 0.0, ">= 0")?;
+        ck.check("swarm.r_c", s.r_c, s.r_c > 0.0, "> 0")?;
+        ck.check("swarm.k_e", s.k_e, s.k_e >= 0.0, ">= 0")?;
+        ck.check(
             "swarm.separation_gain",
             s.separation_gain,
             s.separation_gain >= 0.0,
             ">= 0",
         )?;
-        check(
+        ck.check(
             "swarm.separation_radius",
             s.separation_radius,
             s.separation_radius >= 0.0,
             ">= 0",
         )?;
-        check("swarm.noise", s.noise, s.noise >= 0.0, ">= 0")?;
-        check(
+        ck.check("swarm.noise", s.noise, s.noise >= 0.0, ">= 0")?;
+        ck.check(
             "swarm.inertia",
             s.inertia,
             (0.0..1.0).contains(&s.inertia),
             "0 <= inertia < 1",
         )?;
         for (i, v) in s.control_ratio.iter().enumerate() {
-            check(&format!("swarm.control_ratio[{i}]"), *v, *v >= 0.0, ">= 0")?;
+            ck.check(&format!("swarm.control_ratio[{i}]"), *v, *v >= 0.0, ">= 0")?;
         }
-        for (i, v) in s.f_nav.iter().chain(s.goal.iter()).enumerate() {
-            check(&format!("swarm.f_nav/goal[{i}]"), *v, true, "finite")?;
+        for (i, v) in s.f_nav.iter().enumerate() {
+            ck.check(&format!("swarm.f_nav[{i}]"), *v, true, "finite")?;
+        }
+        for (i, v) in s.goal.iter().enumerate() {
+            ck.check(&format!("swarm.goal[{i}]"), *v, true, "finite")?;
         }
         let d = &self.disturbance;
-        check("disturbance.r_p", d.r_p, d.r_p > 0.0, "> 0")?;
-        check("disturbance.speed", d.speed, d.speed >= 0.0, ">= 0")?;
-        check("disturbance.r_hit", d.r_hit, d.r_hit >= 0.0, ">= 0")?;
-        if let Some(s) = d.neutralise_after_s {
-            check(
-                "disturbance.neutralise_after_s",
-                s,
-                s > 0.0,
-                "> 0 (or left out: never)",
-            )?;
-        }
-        check(
+        ck.check("disturbance.r_p", d.r_p, d.r_p > 0.0, "> 0")?;
+        ck.check("disturbance.speed", d.speed, d.speed >= 0.0, ">= 0")?;
+        ck.check("disturbance.r_hit", d.r_hit, d.r_hit >= 0.0, ">= 0")?;
+        // Left out is fine; the range is stated either way.
+        let s = d.neutralise_after_s.unwrap_or(1.0);
+        ck.check(
+            "disturbance.neutralise_after_s",
+            s,
+            s > 0.0,
+            "> 0 (or left out: never)",
+        )?;
+        ck.check(
             "disturbance.fw_v_min",
             d.fw_v_min,
             d.fw_v_min > 0.0 && d.fw_v_min <= d.fw_v_max,
             "0 < fw_v_min <= fw_v_max",
         )?;
         let f = &self.fission;
-        check(
+        ck.check(
             "fission.n_sub",
             f.n_sub as f64,
             f.n_sub >= 1 && f.n_sub < w.n_uavs.max(2),
             "1 <= n_sub < world.n_uavs",
         )?;
-        check(
+        ck.check(
             "fission.n_min",
             f.n_min as f64,
             f.n_min >= 1 && f.n_min <= f.n_max,
             "1 <= n_min <= n_max",
         )?;
-        check(
+        ck.check(
             "fission.group_radius",
             f.group_radius,
             f.group_radius >= 0.0,
             ">= 0",
         )?;
-        check(
+        ck.check(
             "fission.lure_distance",
             f.lure_distance,
             f.lure_distance >= 0.0,
             ">= 0",
         )?;
-        check(
+        ck.check(
             "fission.lure_rearward",
             f.lure_rearward,
             (-2.0..=2.0).contains(&f.lure_rearward),
             "-2..=2 (negative tilts the lure forward)",
         )?;
-        check(
+        ck.check(
             "fission.t_confront_max",
             f.t_confront_max,
             f.t_confront_max > 0.0,
             "> 0 s",
         )?;
-        check("fission.d_join", f.d_join, f.d_join > 0.0, "> 0")?;
-        if let Some(t) = f.rearm_after_s {
-            check(
-                "fission.rearm_after_s",
-                t,
-                t >= 0.0,
-                ">= 0 (or leave it out)",
-            )?;
-        }
-        check(
+        ck.check("fission.d_join", f.d_join, f.d_join > 0.0, "> 0")?;
+        let t = f.rearm_after_s.unwrap_or(0.0);
+        ck.check(
+            "fission.rearm_after_s",
+            t,
+            t >= 0.0,
+            ">= 0 (or leave it out)",
+        )?;
+        ck.check(
             "fission.detect_margin",
             f.detect_margin,
             f.detect_margin >= 0.0,
             ">= 0",
         )?;
-        check(
+        ck.check(
             "fission.parent_nav_scale_fuse",
             f.parent_nav_scale_fuse,
             (0.0..=1.0).contains(&f.parent_nav_scale_fuse),
             "0..=1",
         )?;
-        check(
+        ck.check(
             "fission.parent_nav_scale_split",
             f.parent_nav_scale_split,
             (0.0..=1.0).contains(&f.parent_nav_scale_split),
             "0..=1",
         )?;
         let m = &self.metrics;
-        check("metrics.r_safe", m.r_safe, m.r_safe >= 0.0, ">= 0")?;
-        check("metrics.r_cluster", m.r_cluster, m.r_cluster > 0.0, "> 0")?;
-        check("metrics.r_coll", m.r_coll, m.r_coll >= 0.0, ">= 0")?;
-        check(
+        ck.check("metrics.r_safe", m.r_safe, m.r_safe >= 0.0, ">= 0")?;
+        ck.check("metrics.r_cluster", m.r_cluster, m.r_cluster > 0.0, "> 0")?;
+        ck.check("metrics.r_coll", m.r_coll, m.r_coll >= 0.0, ">= 0")?;
+        ck.check(
             "metrics.trajectory_every",
             m.trajectory_every as f64,
             m.trajectory_every >= 1,
             ">= 1",
         )?;
         let c = &self.channel;
-        check("channel.paper.pn", c.paper.pn, c.paper.pn > 0.0, "> 0")?;
-        check(
+        ck.check("channel.paper.pn", c.paper.pn, c.paper.pn > 0.0, "> 0")?;
+        ck.check(
             "channel.paper.alpha",
             c.paper.alpha,
             c.paper.alpha > 0.0,
             "> 0",
         )?;
-        check(
+        ck.check(
             "channel.link_threshold_db",
             c.link_threshold_db,
             c.link_threshold_db.is_finite(),
             "a finite number of dB",
         )?;
-        check(
+        ck.check(
             "channel.link_width_db",
             c.link_width_db,
             c.link_width_db > 0.0 && c.link_width_db.is_finite(),
@@ -321,48 +339,48 @@ impl SimConfig {
             ("reward.w_risk", r.w_risk),
             ("reward.w_cost", r.w_cost),
         ] {
-            check(name, w, w.is_finite(), "a finite number")?;
+            ck.check(name, w, w.is_finite(), "a finite number")?;
         }
         let p = &self.perception;
-        check(
+        ck.check(
             "perception.rate_hz",
             p.rate_hz,
             p.rate_hz > 0.0 && p.rate_hz.is_finite(),
             "> 0 (at most one tick happens per swarm step)",
         )?;
         let cam = &p.camera;
-        check(
+        ck.check(
             "perception.camera.width",
             cam.width as f64,
             (8..=4096).contains(&cam.width),
             "8..=4096 pixels",
         )?;
-        check(
+        ck.check(
             "perception.camera.height",
             cam.height as f64,
             (8..=4096).contains(&cam.height),
             "8..=4096 pixels",
         )?;
-        check(
+        ck.check(
             "perception.camera.hfov_deg",
             cam.hfov_deg,
             cam.hfov_deg > 1.0 && cam.hfov_deg < 170.0,
             "1 < hfov_deg < 170",
         )?;
-        check(
+        ck.check(
             "perception.camera.tilt_down_deg",
             cam.tilt_down_deg,
             (-89.0..=89.0).contains(&cam.tilt_down_deg),
             "-89..=89 degrees",
         )?;
         let d = &p.detection;
-        check(
+        ck.check(
             "perception.detection.colour_threshold",
             d.colour_threshold as f64,
             d.colour_threshold > 0.0 && d.colour_threshold < 1.0,
             "0 < threshold < 1",
         )?;
-        check(
+        ck.check(
             "perception.detection.max_range_m",
             d.max_range_m,
             d.max_range_m > 0.0,
@@ -376,187 +394,187 @@ impl SimConfig {
             });
         }
         let (em, ox) = (&d.egomotion, &d.onnx);
-        check(
+        ck.check(
             "perception.detection.egomotion.colour_threshold",
             em.colour_threshold as f64,
             em.colour_threshold > 0.0 && em.colour_threshold < 1.0,
             "0 < threshold < 1",
         )?;
-        check(
+        ck.check(
             "perception.detection.egomotion.occlusion_tolerance",
             em.occlusion_tolerance as f64,
             em.occlusion_tolerance > 0.0 && em.occlusion_tolerance < 1.0,
             "0 < tolerance < 1",
         )?;
         if let Some(c) = ox.confidence {
-            check(
+            ck.check(
                 "perception.detection.onnx.confidence",
                 c as f64,
                 (0.0..1.0).contains(&c),
                 "0 <= confidence < 1",
             )?;
         }
-        check(
+        ck.check(
             "perception.detection.onnx.iou",
             ox.iou as f64,
             ox.iou > 0.0 && ox.iou <= 1.0,
             "0 < iou <= 1",
         )?;
-        check(
+        ck.check(
             "perception.detection.onnx.pixel_scale",
             ox.pixel_scale as f64,
             ox.pixel_scale.is_finite() && ox.pixel_scale > 0.0,
             "> 0 (1 for inputs in 0..1, 255 for 0..255)",
         )?;
         for (k, s) in ox.std.iter().enumerate() {
-            check(
+            ck.check(
                 &format!("perception.detection.onnx.std[{k}]"),
                 *s as f64,
                 s.is_finite() && *s > 0.0,
                 "> 0",
             )?;
         }
-        check(
+        ck.check(
             "perception.detection.egomotion.grow_tolerance",
             em.grow_tolerance as f64,
             (0.0..1.0).contains(&em.grow_tolerance),
             "0 <= tolerance < 1 (0: no growing)",
         )?;
-        check(
+        ck.check(
             "perception.detection.egomotion.min_seed_fraction",
             em.min_seed_fraction as f64,
             (0.0..=1.0).contains(&em.min_seed_fraction),
             "0..=1",
         )?;
         let c = &p.conditions;
-        check(
+        ck.check(
             "perception.conditions.fog_beta",
             c.fog_beta as f64,
             c.fog_beta >= 0.0 && c.fog_beta.is_finite(),
             ">= 0 per metre",
         )?;
-        check(
+        ck.check(
             "perception.conditions.brightness",
             c.brightness as f64,
             c.brightness > 0.0 && c.brightness <= 4.0,
             "0 < brightness <= 4",
         )?;
-        check(
+        ck.check(
             "perception.conditions.noise_sigma",
             c.noise_sigma as f64,
             (0.0..=0.5).contains(&c.noise_sigma),
             "0..=0.5",
         )?;
         let t = &p.tracker;
-        check("perception.tracker.q", t.q, t.q > 0.0, "> 0")?;
-        check(
+        ck.check("perception.tracker.q", t.q, t.q > 0.0, "> 0")?;
+        ck.check(
             "perception.tracker.gate_chi2",
             t.gate_chi2,
             t.gate_chi2 > 0.0,
             "> 0",
         )?;
-        check(
+        ck.check(
             "perception.tracker.max_coast_s",
             t.max_coast_s,
             t.max_coast_s > 0.0,
             "> 0",
         )?;
-        check(
+        ck.check(
             "perception.tracker.confirm_n",
             t.confirm_n as f64,
             (1..=32).contains(&t.confirm_n),
             "1..=32 ticks",
         )?;
-        check(
+        ck.check(
             "perception.tracker.confirm_m",
             t.confirm_m as f64,
             t.confirm_m >= 1 && t.confirm_m <= t.confirm_n,
             "1..=confirm_n (M of N)",
         )?;
-        check(
+        ck.check(
             "perception.tracker.friend_fraction",
             t.friend_fraction,
             t.friend_fraction > 0.0 && t.friend_fraction <= 1.0,
             "0 < fraction <= 1",
         )?;
-        check(
+        ck.check(
             "perception.tracker.extent",
             t.extent,
             t.extent >= 0.0,
             ">= 0",
         )?;
         let sw = &self.swarm;
-        check(
+        ck.check(
             "swarm.neighbour_memory_s",
             sw.neighbour_memory_s,
             sw.neighbour_memory_s >= 0.0,
             ">= 0 s",
         )?;
-        check(
+        ck.check(
             "swarm.neighbour_sigma_per_s",
             sw.neighbour_sigma_per_s,
             sw.neighbour_sigma_per_s >= 0.0,
             ">= 0",
         )?;
         let ri = &t.reid;
-        check(
+        ck.check(
             "perception.tracker.reid.memory_s",
             ri.memory_s,
             ri.memory_s >= 0.0,
             ">= 0 s",
         )?;
-        check(
+        ck.check(
             "perception.tracker.reid.max_speed",
             ri.max_speed,
             ri.max_speed >= 0.0,
             ">= 0",
         )?;
-        check(
+        ck.check(
             "perception.tracker.reid.gate",
             ri.gate,
             ri.gate >= 0.0,
             ">= 0",
         )?;
-        check(
+        ck.check(
             "perception.ground_truth_sigma",
             p.ground_truth_sigma,
             p.ground_truth_sigma >= 0.0,
             ">= 0",
         )?;
         let d = &p.detection;
-        check(
+        ck.check(
             "perception.detection.friend_gate_chi2",
             d.friend_gate_chi2,
             d.friend_gate_chi2 > 0.0,
             "> 0",
         )?;
-        check(
+        ck.check(
             "perception.detection.friend_sigma",
             d.friend_sigma,
             d.friend_sigma >= 0.0,
             ">= 0",
         )?;
-        check(
+        ck.check(
             "perception.detection.friend_sigma_per_s",
             d.friend_sigma_per_s,
             d.friend_sigma_per_s >= 0.0,
             ">= 0",
         )?;
         let g = &d.degrade;
-        check(
+        ck.check(
             "perception.detection.degrade.miss_rate",
             g.miss_rate,
             (0.0..=1.0).contains(&g.miss_rate),
             "0..=1",
         )?;
-        check(
+        ck.check(
             "perception.detection.degrade.false_alarms_per_frame",
             g.false_alarms_per_frame,
             g.false_alarms_per_frame >= 0.0 && g.false_alarms_per_frame <= 100.0,
             "0..=100",
         )?;
-        check("reward.y_max", r.y_max, r.y_max > 0.0, "> 0")?;
-        check("reward.x_max", r.x_max, r.x_max > 0.0, "> 0")?;
+        ck.check("reward.y_max", r.y_max, r.y_max > 0.0, "> 0")?;
+        ck.check("reward.x_max", r.x_max, r.x_max > 0.0, "> 0")?;
         Ok(())
     }
 

@@ -29,6 +29,27 @@ pub enum SimError {
     Site(#[from] site::SiteMeshError),
 }
 
+/// The allowed ranges a validation states as it checks: (field, range) per check.
+#[derive(Default, Debug)]
+pub(crate) struct Ranges(pub Vec<(String, String)>);
+
+impl Ranges {
+    /// [`check`], noting `field`'s `allowed` range (a list's `[i]` dropped: one range for the list).
+    pub(crate) fn check(
+        &mut self,
+        field: &str,
+        value: f64,
+        ok: bool,
+        allowed: &str,
+    ) -> Result<(), SimError> {
+        let name = field.split('[').next().unwrap_or(field);
+        if !self.0.iter().any(|(f, a)| f == name && a == allowed) {
+            self.0.push((name.to_string(), allowed.to_string()));
+        }
+        check(field, value, ok, allowed)
+    }
+}
+
 pub(crate) fn check(field: &str, value: f64, ok: bool, allowed: &str) -> Result<(), SimError> {
     if ok && value.is_finite() {
         Ok(())
