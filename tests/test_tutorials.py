@@ -125,6 +125,10 @@ def home(tmp_path_factory):
 
 def env_for(home: Path) -> dict[str, str]:
     e = dict(os.environ)
+    # The toolchains stay where the real HOME has them.
+    real = Path.home()
+    e.setdefault("RUSTUP_HOME", str(real / ".rustup"))
+    e.setdefault("CARGO_HOME", str(real / ".cargo"))
     e["HOME"] = str(home)
     e["PATH"] = f"{BIN.parent}:{e['PATH']}"
     e.setdefault("SWARMTWIN_PYTHON", str(REPO / ".venv/bin/python"))
