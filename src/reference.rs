@@ -43,28 +43,28 @@ pub fn config_roots() -> Vec<ConfigRoot> {
             used_by: "`swarmtwin train SITE --config FILE.toml` (flags given explicitly win); the resolved table is \
                       `config` in `train.json`.",
             schema: schema::<splat_train::TrainConfig>(),
-            ranges: Vec::new(),
+            ranges: splat_train::TrainConfig::allowed_ranges(),
         },
         ConfigRoot {
             title: "PPO (`train-policy --config FILE.toml`)",
             used_by: "`swarmtwin train-policy --config FILE.toml`: these fields at the top level, the confrontation \
                       environment in `[env]` (also the Gymnasium env's keyword arguments).",
             schema: schema::<policy::PpoConfig>(),
-            ranges: Vec::new(),
+            ranges: policy::PpoConfig::allowed_ranges(),
         },
         ConfigRoot {
             title: "Labelled dataset (`dataset --config FILE.toml`)",
             used_by: "`swarmtwin dataset SITE -o OUT --config FILE.toml` (flags win); the resolved options are \
                       `dataset.toml` in the output.",
             schema: schema::<perception::dataset::DatasetOptions>(),
-            ranges: Vec::new(),
+            ranges: perception::dataset::DatasetOptions::allowed_ranges(),
         },
         ConfigRoot {
             title: "Detector training (`train-detector --config FILE.toml`)",
             used_by: "`swarmtwin train-detector DATASET -o DET_DIR --config FILE.toml` (flags win); the resolved \
                       config is `det.toml` in the detector folder and `config` in `det.json`.",
             schema: schema::<detnet::TrainConfig>(),
-            ranges: Vec::new(),
+            ranges: detnet::TrainConfig::allowed_ranges(),
         },
     ]
 }

@@ -334,25 +334,45 @@ impl Default for TrainConfig {
 impl TrainConfig {
     /// Reject impossible values, naming the field and its allowed range.
     pub fn validate(&self) -> Result<(), TrainError> {
-        let bad = |field: &'static str, why: String| Err(TrainError::Config { field, why });
-        if self.steps == 0 {
-            return bad("steps", "must be at least 1".into());
-        }
-        if !(8..=16_384).contains(&self.max_resolution) {
-            return bad(
-                "max_resolution",
-                format!("{} is outside 8..=16384 pixels", self.max_resolution),
-            );
-        }
-        if self.sh_degree > 3 {
-            return bad("sh_degree", format!("{} is above 3", self.sh_degree));
-        }
-        if !(0.0..=1.0).contains(&self.lambda_dssim) {
-            return bad("lambda_dssim", "must be in 0..=1".into());
-        }
-        if !(self.init_opacity > 0.0 && self.init_opacity < 1.0) {
-            return bad("init_opacity", "must be in (0, 1)".into());
-        }
+        self.validate_into(&mut ranges::Ranges::default())
+    }
+
+    /// The allowed range of every field [`validate`](Self::validate) checks, as its error states it (checked on the
+    /// defaults, where every check is made): what the config reference prints.
+    pub fn allowed_ranges() -> Vec<(String, String)> {
+        let mut ranges = ranges::Ranges::default();
+        TrainConfig::default()
+            .validate_into(&mut ranges)
+            .expect("the default training config is valid");
+        ranges.into_vec()
+    }
+
+    fn validate_into(&self, ck: &mut ranges::Ranges) -> Result<(), TrainError> {
+        ck.check("steps", self.steps.to_string(), self.steps >= 1, ">= 1")?;
+        ck.check(
+            "max_resolution",
+            self.max_resolution.to_string(),
+            (8..=16_384).contains(&self.max_resolution),
+            "8..=16384 pixels",
+        )?;
+        ck.check(
+            "sh_degree",
+            self.sh_degree.to_string(),
+            self.sh_degree <= 3,
+            "0..=3",
+        )?;
+        ck.check(
+            "lambda_dssim",
+            self.lambda_dssim.to_string(),
+            (0.0..=1.0).contains(&self.lambda_dssim),
+            "0..=1",
+        )?;
+        ck.check(
+            "init_opacity",
+            self.init_opacity.to_string(),
+            self.init_opacity > 0.0 && self.init_opacity < 1.0,
+            "(0, 1)",
+        )?;
         for (field, v) in [
             ("lr_position", self.lr_position),
             ("lr_position_final", self.lr_position_final),
@@ -364,43 +384,50 @@ impl TrainConfig {
             ("init_scale", self.init_scale),
             ("appearance.lr", self.appearance.lr),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(field, format!("{v} must be a positive number"));
-            }
+            ck.check(field, v.to_string(), v.is_finite() && v > 0.0, "> 0")?;
         }
-        if !(0.0..1.0).contains(&self.adam_beta1) || !(0.0..1.0).contains(&self.adam_beta2) {
-            return bad("adam_beta1/adam_beta2", "must be in [0, 1)".into());
+        for (field, v) in [
+            ("adam_beta1", self.adam_beta1),
+            ("adam_beta2", self.adam_beta2),
+        ] {
+            ck.check(field, v.to_string(), (0.0..1.0).contains(&v), "[0, 1)")?;
         }
-        if self.eval_max_resolution != 0 && !(8..=16_384).contains(&self.eval_max_resolution) {
-            return bad(
-                "eval_max_resolution",
-                format!(
-                    "{} is outside 8..=16384 pixels (0: the training resolution)",
-                    self.eval_max_resolution
-                ),
-            );
+        ck.check(
+            "eval_max_resolution",
+            self.eval_max_resolution.to_string(),
+            self.eval_max_resolution == 0 || (8..=16_384).contains(&self.eval_max_resolution),
+            "0 (the training resolution) or 8..=16384 pixels",
+        )?;
+        ck.check(
+            "keep_best_margin_db",
+            self.keep_best_margin_db.to_string(),
+            self.keep_best_margin_db.is_finite() && self.keep_best_margin_db >= 0.0,
+            ">= 0 dB",
+        )?;
+        ck.check(
+            "checkpoint_every",
+            self.checkpoint_every.to_string(),
+            self.checkpoint_every >= 1,
+            ">= 1",
+        )?;
+        for (field, v) in [
+            ("densify.refine_every", self.densify.refine_every),
+            ("mcmc.refine_every", self.mcmc.refine_every),
+        ] {
+            ck.check(field, v.to_string(), v >= 1, ">= 1")?;
         }
-        if !(self.keep_best_margin_db.is_finite() && self.keep_best_margin_db >= 0.0) {
-            return bad(
-                "keep_best_margin_db",
-                format!("{} must be >= 0 dB", self.keep_best_margin_db),
-            );
-        }
-        if self.checkpoint_every == 0 {
-            return bad("checkpoint_every", "must be at least 1".into());
-        }
-        if self.densify.refine_every == 0 || self.mcmc.refine_every == 0 {
-            return bad("refine_every", "must be at least 1".into());
-        }
-        if !(self.appearance.reg.is_finite() && self.appearance.reg >= 0.0) {
-            return bad(
-                "appearance.reg",
-                format!("{} must be 0 or more", self.appearance.reg),
-            );
-        }
-        if self.mcmc.grow_rate < 1.0 {
-            return bad("mcmc.grow_rate", "must be at least 1".into());
-        }
+        ck.check(
+            "appearance.reg",
+            self.appearance.reg.to_string(),
+            self.appearance.reg.is_finite() && self.appearance.reg >= 0.0,
+            ">= 0",
+        )?;
+        ck.check(
+            "mcmc.grow_rate",
+            self.mcmc.grow_rate.to_string(),
+            self.mcmc.grow_rate >= 1.0,
+            ">= 1",
+        )?;
         Ok(())
     }
 }

@@ -4,6 +4,9 @@ use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
+    /// A config field outside its allowed range (the range as the config reference states it).
+    #[error(transparent)]
+    Range(#[from] ranges::OutOfRange),
     #[error(
         "training interrupted after step {step}; the last checkpoint is {checkpoint} (resume with --resume)"
     )]

@@ -3,6 +3,9 @@ use std::path::PathBuf;
 /// What can go wrong training, exporting or evaluating a detector; each names the file or field and the fix.
 #[derive(Debug, thiserror::Error)]
 pub enum DetError {
+    /// A config field outside its allowed range (the range as the config reference states it).
+    #[error(transparent)]
+    Range(#[from] ranges::OutOfRange),
     #[error("dataset {path}: {message}")]
     Dataset { path: PathBuf, message: String },
     #[error("{path}: {message}")]

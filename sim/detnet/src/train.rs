@@ -103,55 +103,62 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// Reject impossible values, naming the field and what it allows (the network's last).
     pub fn check(&self) -> Result<(), DetError> {
-        let bad = |field: &'static str, message: String| Err(DetError::Config { field, message });
-        if self.steps == 0 {
-            return bad("steps", "0: train at least one step".into());
-        }
-        if self.batch == 0 {
-            return bad("batch", "0: at least one crop per step".into());
-        }
-        let m = SIZE_MULTIPLE;
-        if self.crop.iter().any(|&c| c == 0 || !c.is_multiple_of(m)) {
-            return bad(
-                "crop",
-                format!(
-                    "{:?}: give a width and height that are multiples of {m}",
-                    self.crop
-                ),
-            );
-        }
-        if !(0.0..=1.0).contains(&self.positive_fraction) {
-            return bad(
-                "positive_fraction",
-                format!("{}: give 0..=1", self.positive_fraction),
-            );
-        }
-        if !(self.lr > 0.0 && self.lr.is_finite()) {
-            return bad("lr", format!("{}: give > 0", self.lr));
-        }
-        if !(0.0..=1.0).contains(&self.final_lr_fraction) {
-            return bad(
-                "final_lr_fraction",
-                format!("{}: give 0..=1", self.final_lr_fraction),
-            );
-        }
-        if !(0.0..1.0).contains(&self.confidence) {
-            return bad(
-                "confidence",
-                format!("{}: give 0 <= confidence < 1", self.confidence),
-            );
-        }
-        if self.checkpoint_every == 0 || self.log_every == 0 {
-            return bad(
-                "checkpoint_every",
-                "give at least 1 (and log_every too)".into(),
-            );
-        }
+        self.check_into(&mut ranges::Ranges::default())?;
         self.net.check().map_err(|e| DetError::Config {
             field: "net",
             message: e.to_string(),
         })
+    }
+
+    /// What each top-level field [`check`](Self::check) checks allows, as its error states it (checked on the
+    /// defaults): what the config reference prints.
+    pub fn allowed_ranges() -> Vec<(String, String)> {
+        let mut ranges = ranges::Ranges::default();
+        TrainConfig::default()
+            .check_into(&mut ranges)
+            .expect("the default detector training config is valid");
+        ranges.into_vec()
+    }
+
+    fn check_into(&self, ck: &mut ranges::Ranges) -> Result<(), DetError> {
+        ck.check("steps", self.steps.to_string(), self.steps >= 1, ">= 1")?;
+        ck.check("batch", self.batch.to_string(), self.batch >= 1, ">= 1")?;
+        const _: () = assert!(SIZE_MULTIPLE == 8, "the crop's stated range below");
+        ck.check(
+            "crop",
+            format!("{:?}", self.crop),
+            self.crop
+                .iter()
+                .all(|&c| c > 0 && c.is_multiple_of(SIZE_MULTIPLE)),
+            "a width and height that are multiples of 8",
+        )?;
+        for (field, v) in [
+            ("positive_fraction", self.positive_fraction),
+            ("final_lr_fraction", self.final_lr_fraction),
+        ] {
+            ck.check(field, v.to_string(), (0.0..=1.0).contains(&v), "0..=1")?;
+        }
+        ck.check(
+            "lr",
+            self.lr.to_string(),
+            self.lr > 0.0 && self.lr.is_finite(),
+            "> 0",
+        )?;
+        ck.check(
+            "confidence",
+            self.confidence.to_string(),
+            (0.0..1.0).contains(&self.confidence),
+            "[0, 1)",
+        )?;
+        for (field, v) in [
+            ("checkpoint_every", self.checkpoint_every),
+            ("log_every", self.log_every),
+        ] {
+            ck.check(field, v.to_string(), v >= 1, ">= 1")?;
+        }
+        Ok(())
     }
 
     /// The learning rate at `step` (0-based).
@@ -477,7 +484,7 @@ mod tests {
             ),
         ] {
             match c.check() {
-                Err(DetError::Config { field: f, .. }) => assert_eq!(f, field),
+                Err(DetError::Range(e)) => assert_eq!(e.field, field),
                 other => panic!("{other:?}"),
             }
         }

@@ -70,6 +70,9 @@ impl Default for DatasetOptions {
 
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
+    /// A config field outside its allowed range (the range as the config reference states it).
+    #[error(transparent)]
+    Range(#[from] ranges::OutOfRange),
     #[error("dataset option {field}: {message}")]
     Option {
         field: &'static str,
@@ -85,53 +88,65 @@ pub enum DatasetError {
 }
 
 impl DatasetOptions {
+    /// Reject impossible options, naming the field and what it allows.
     pub fn check(&self) -> Result<(), DatasetError> {
-        let bad = |field, message: String| Err(DatasetError::Option { field, message });
-        if self.frames == 0 {
-            return bad("frames", "ask for at least one frame".into());
-        }
-        if self.conditions.is_empty() {
-            return bad("conditions", "name at least one of clear, fog, dusk".into());
-        }
-        for c in &self.conditions {
-            if Conditions::preset(c).is_none() {
-                return bad(
-                    "conditions",
-                    format!(
-                        "unknown condition {c:?}: use {}",
-                        Conditions::PRESETS.join(", ")
-                    ),
-                );
-            }
-        }
+        self.check_into(&mut ranges::Ranges::default())
+    }
+
+    /// What each field [`check`](Self::check) checks allows, as its error states it (checked on the defaults): what
+    /// the config reference prints.
+    pub fn allowed_ranges() -> Vec<(String, String)> {
+        let mut ranges = ranges::Ranges::default();
+        DatasetOptions::default()
+            .check_into(&mut ranges)
+            .expect("the default dataset options are valid");
+        ranges.into_vec()
+    }
+
+    fn check_into(&self, ck: &mut ranges::Ranges) -> Result<(), DatasetError> {
+        ck.check("frames", self.frames.to_string(), self.frames >= 1, ">= 1")?;
+        let unknown = self
+            .conditions
+            .iter()
+            .find(|c| Conditions::preset(c).is_none());
+        ck.check(
+            "conditions",
+            format!("{:?}", self.conditions),
+            !self.conditions.is_empty() && unknown.is_none(),
+            "one or more of clear, fog, dusk",
+        )?;
         let range =
             |v: [f64; 2]| v[0].is_finite() && v[1].is_finite() && 0.0 < v[0] && v[0] <= v[1];
-        if !range(self.height_m) {
-            return bad(
-                "height_m",
-                format!("{:?}: give 0 < low <= high", self.height_m),
-            );
-        }
-        if !range(self.distance_m) {
-            return bad(
-                "distance_m",
-                format!("{:?}: give 0 < near <= far", self.distance_m),
-            );
-        }
-        if self.objects[0] > self.objects[1] {
-            return bad("objects", format!("{:?}: give low <= high", self.objects));
-        }
+        ck.check(
+            "height_m",
+            format!("{:?}", self.height_m),
+            range(self.height_m),
+            "[low, high] with 0 < low <= high",
+        )?;
+        ck.check(
+            "distance_m",
+            format!("{:?}", self.distance_m),
+            range(self.distance_m),
+            "[near, far] with 0 < near <= far",
+        )?;
+        ck.check(
+            "objects",
+            format!("{:?}", self.objects),
+            self.objects[0] <= self.objects[1],
+            "[low, high] with low <= high",
+        )?;
         for (field, f) in [
             ("friend_fraction", self.friend_fraction),
             ("fixed_wing_fraction", self.fixed_wing_fraction),
         ] {
-            if !(0.0..=1.0).contains(&f) {
-                return bad(field, format!("{f}: give 0..=1"));
-            }
+            ck.check(field, f.to_string(), (0.0..=1.0).contains(&f), "0..=1")?;
         }
-        if self.depth_units_m.is_nan() || self.depth_units_m <= 0.0 {
-            return bad("depth_units_m", format!("{}: give > 0", self.depth_units_m));
-        }
+        ck.check(
+            "depth_units_m",
+            self.depth_units_m.to_string(),
+            self.depth_units_m > 0.0,
+            "> 0",
+        )?;
         Ok(())
     }
 }

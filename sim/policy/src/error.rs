@@ -2,6 +2,9 @@ use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
+    /// A config field outside its allowed range (the range as the config reference states it).
+    #[error(transparent)]
+    Range(#[from] ranges::OutOfRange),
     #[error("tensor computation failed: {0}")]
     Candle(#[from] candle_core::Error),
     #[error("{path}: {message}")]

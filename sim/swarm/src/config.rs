@@ -66,7 +66,7 @@ impl SimConfig {
         SimConfig::default()
             .validate_into(&mut ranges)
             .expect("the default config is valid");
-        ranges.0
+        ranges.0.into_vec()
     }
 
     fn validate_into(&self, ck: &mut Ranges) -> Result<(), SimError> {

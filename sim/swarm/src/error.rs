@@ -29,12 +29,11 @@ pub enum SimError {
     Site(#[from] site::SiteMeshError),
 }
 
-/// The allowed ranges a validation states as it checks: (field, range) per check.
+/// A validation's range-stating checks ([`ranges::Ranges`]) over f64 values, which must also be finite.
 #[derive(Default, Debug)]
-pub(crate) struct Ranges(pub Vec<(String, String)>);
+pub(crate) struct Ranges(pub ranges::Ranges);
 
 impl Ranges {
-    /// [`check`], noting `field`'s `allowed` range (a list's `[i]` dropped: one range for the list).
     pub(crate) fn check(
         &mut self,
         field: &str,
@@ -42,22 +41,18 @@ impl Ranges {
         ok: bool,
         allowed: &str,
     ) -> Result<(), SimError> {
-        let name = field.split('[').next().unwrap_or(field);
-        if !self.0.iter().any(|(f, a)| f == name && a == allowed) {
-            self.0.push((name.to_string(), allowed.to_string()));
-        }
-        check(field, value, ok, allowed)
+        Ok(self
+            .0
+            .check(field, value, ok && value.is_finite(), allowed)?)
     }
 }
 
-pub(crate) fn check(field: &str, value: f64, ok: bool, allowed: &str) -> Result<(), SimError> {
-    if ok && value.is_finite() {
-        Ok(())
-    } else {
-        Err(SimError::OutOfRange {
-            field: field.to_string(),
-            value: value.to_string(),
-            allowed: allowed.to_string(),
-        })
+impl From<ranges::OutOfRange> for SimError {
+    fn from(e: ranges::OutOfRange) -> Self {
+        SimError::OutOfRange {
+            field: e.field,
+            value: e.value,
+            allowed: e.allowed,
+        }
     }
 }

@@ -150,66 +150,86 @@ impl PpoConfig {
         (self.total_steps as usize / self.batch_size().max(1)).max(1)
     }
 
+    /// Reject impossible values, naming the field and its allowed range (the environment's and the constraint's
+    /// first).
     pub fn validate(&self) -> Result<(), PolicyError> {
         self.env.validate()?;
         if let Some(c) = &self.constraint {
             c.validate()?;
         }
-        let bad = |field: &'static str, value: String, allowed: &'static str| {
-            Err(PolicyError::Config {
-                field,
-                value,
-                allowed,
-            })
-        };
-        if self.num_envs == 0 {
-            return bad("num_envs", "0".into(), ">= 1");
-        }
-        if self.num_steps == 0 {
-            return bad("num_steps", "0".into(), ">= 1");
-        }
-        if self.num_minibatches == 0 || self.num_minibatches > self.batch_size() {
-            return bad(
-                "num_minibatches",
-                self.num_minibatches.to_string(),
-                "between 1 and num_envs * num_steps",
-            );
-        }
-        if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return bad(
-                "hidden",
-                format!("{:?}", self.hidden),
-                "non-empty sizes >= 1",
-            );
-        }
-        for (field, v, ok) in [
+        self.validate_into(&mut ranges::Ranges::default())
+    }
+
+    /// The allowed range of every top-level field [`validate`](Self::validate) checks, as its error states it
+    /// (checked on the defaults): what the config reference prints.
+    pub fn allowed_ranges() -> Vec<(String, String)> {
+        let mut ranges = ranges::Ranges::default();
+        PpoConfig::default()
+            .validate_into(&mut ranges)
+            .expect("the default PPO config is valid");
+        ranges.into_vec()
+    }
+
+    fn validate_into(&self, ck: &mut ranges::Ranges) -> Result<(), PolicyError> {
+        ck.check(
+            "num_envs",
+            self.num_envs.to_string(),
+            self.num_envs >= 1,
+            ">= 1",
+        )?;
+        ck.check(
+            "num_steps",
+            self.num_steps.to_string(),
+            self.num_steps >= 1,
+            ">= 1",
+        )?;
+        ck.check(
+            "num_minibatches",
+            self.num_minibatches.to_string(),
+            self.num_minibatches >= 1 && self.num_minibatches <= self.batch_size(),
+            "between 1 and num_envs * num_steps",
+        )?;
+        ck.check(
+            "hidden",
+            format!("{:?}", self.hidden),
+            !self.hidden.is_empty() && !self.hidden.contains(&0),
+            "non-empty sizes >= 1",
+        )?;
+        for (field, v, ok, allowed) in [
             (
                 "learning_rate",
                 self.learning_rate,
                 self.learning_rate > 0.0,
+                "> 0",
             ),
-            ("gamma", self.gamma, (0.0..=1.0).contains(&self.gamma)),
+            (
+                "gamma",
+                self.gamma,
+                (0.0..=1.0).contains(&self.gamma),
+                "0..=1",
+            ),
             (
                 "gae_lambda",
                 self.gae_lambda,
                 (0.0..=1.0).contains(&self.gae_lambda),
+                "0..=1",
             ),
-            ("clip_coef", self.clip_coef, self.clip_coef > 0.0),
+            ("clip_coef", self.clip_coef, self.clip_coef > 0.0, "> 0"),
             (
                 "max_grad_norm",
                 self.max_grad_norm,
                 self.max_grad_norm > 0.0,
+                "> 0",
             ),
-            ("obs_clip", self.obs_clip, self.obs_clip > 0.0),
-            ("reward_clip", self.reward_clip, self.reward_clip > 0.0),
+            ("obs_clip", self.obs_clip, self.obs_clip > 0.0, "> 0"),
+            (
+                "reward_clip",
+                self.reward_clip,
+                self.reward_clip > 0.0,
+                "> 0",
+            ),
         ] {
-            if !ok || !v.is_finite() {
-                return bad(
-                    field,
-                    v.to_string(),
-                    "positive and finite (gamma, gae_lambda in [0, 1])",
-                );
-            }
+            ck.check(field, v.to_string(), ok && v.is_finite(), allowed)?;
         }
         Ok(())
     }
