@@ -38,8 +38,8 @@ pub struct Args {
     #[arg(long, requires = "dem")]
     pub ortho: Option<PathBuf>,
     /// A textured or vertex-coloured mesh (OBJ, glTF/GLB, PLY; a photogrammetry export), georeferenced by the
-    /// metadata.xml beside it (its SRS and SRSOrigin), else by --crs (its vertices in that CRS) or --origin (local
-    /// metres east, north and up of it). It is its own collision mesh.
+    /// metadata.xml beside it (its SRS and SRSOrigin) or a glTF's CESIUM_RTC centre (ECEF), else by --crs (its
+    /// vertices in that CRS) or --origin (local metres east, north and up of it). It is its own collision mesh.
     #[arg(long, required_unless_present_any = ["pointcloud", "dem", "tiles"], conflicts_with = "tiles")]
     pub mesh: Option<PathBuf>,
     /// The mesh's up axis: y or z (default: y for glTF, as its specification has it; z for OBJ and PLY).

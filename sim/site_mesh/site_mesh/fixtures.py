@@ -147,6 +147,32 @@ def _b3dm(glb: bytes, rtc) -> bytes:
     return b"b3dm" + struct.pack("<6I", 1, 28 + len(ft) + len(glb), len(ft), 0, 0, 0) + ft + glb
 
 
+def write_rtc_glb(path: Path) -> Path:
+    """The textured scene as one glb georeferenced by the `CESIUM_RTC` extension: drawn in ENU about `TILES_ORIGIN`,
+    its vertices taken to ECEF, stored as offsets from the ECEF point of that origin (the extension's `center`),
+    y up as glTF has it."""
+    import json
+    import struct
+
+    m = textured_scene()
+    to_ecef = enu_to_ecef(*TILES_ORIGIN)
+    centre = to_ecef[:3, 3].copy()
+    offsets = to_ecef.copy()
+    offsets[:3, 3] = 0.0  # the rotation to ECEF axes; the translation is the extension's centre
+    m.apply_transform(offsets)
+    glb = _glb(m)
+    length, _ = struct.unpack_from("<I4s", glb, 12)
+    doc = json.loads(glb[20:20 + length])
+    doc.setdefault("extensions", {})["CESIUM_RTC"] = {"center": centre.tolist()}
+    doc.setdefault("extensionsUsed", []).append("CESIUM_RTC")
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    rest = glb[20 + length:]
+    body = struct.pack("<I4s", len(text), b"JSON") + text + rest
+    path.write_bytes(b"glTF" + struct.pack("<II", 2, 12 + len(body)) + body)
+    return path
+
+
 def write_tileset(folder: Path) -> Path:
     """The textured scene as a 3D Tiles tileset about `TILES_ORIGIN`: a root (geometric error 10) whose content is
     the bare ground (glb, 3D Tiles 1.1) and, to REPLACE it, two leaves (error 0): the ground (glb) and the box

@@ -270,9 +270,11 @@ MESH_SUFFIXES = (".obj", ".glb", ".gltf", ".ply")
 
 def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_points: int, seed: int, progress):
     """A textured or vertex-coloured mesh (OBJ, glTF/GLB, PLY; a scene is flattened with its node transforms).
-    Its vertices are in `--crs` (x easting, y northing, z height) or, without one, local metres east, north and up
-    of `--origin`: a mesh file carries no georeference we read, so one of the two is required. glTF is y-up by its
-    specification; OBJ and PLY are taken as z-up unless `--up y`. Returns the samples (source CRS, or ENU when
+    Its georeference, in this order: `--crs` (vertices as x easting, y northing, z height); a `metadata.xml`
+    beside it (ContextCapture's SRS and origin); a glTF's `CESIUM_RTC` centre (its z-up vertices are ECEF offsets
+    from it; ENU about `--origin`, else about the content's centre); else local metres east, north and up of
+    `--origin`. Without any of them it is refused. glTF is y-up by its specification; OBJ and PLY are taken as z-up
+    unless `--up y`. Returns the samples (source CRS, or ENU when
     local) and the mesh in the same coordinates, z up."""
     import trimesh
 
@@ -283,9 +285,14 @@ def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_poin
         raise MeshError("bad_source", f"{path}: a mesh is read from {', '.join(MESH_SUFFIXES)}",
                         "export the mesh as OBJ or glTF", p)
     meta = read_metadata_xml(path) if crs_text is None and origin is None else None
-    if crs_text is None and origin is None and meta is None:
+    rtc = None
+    if crs_text is None and meta is None and path.suffix.lower() in (".glb", ".gltf"):
+        from .tiles import gltf_rtc_center
+
+        rtc = gltf_rtc_center(path.read_bytes(), p)
+    if crs_text is None and origin is None and meta is None and rtc is None:
         raise MeshError("no_georeference", f"{path} is a mesh without a georeference we can read (no metadata.xml "
-                        "beside it)", "give --crs EPSG:n (its vertices in that CRS) or --origin LAT,LON,ALT (its "
+                        "beside it, no CESIUM_RTC in a glTF)", "give --crs EPSG:n (its vertices in that CRS) or --origin LAT,LON,ALT (its "
                         "vertices in metres east, north and up of that point)", p)
     try:
         m = trimesh.load(p, force="mesh", process=False)
@@ -303,6 +310,14 @@ def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_poin
         srs, offset, file_origin = meta
         m.apply_translation(offset)
         crs_text = srs
+    if rtc is not None:
+        # Offsets from an ECEF point: to WGS84, then to ENU about --origin or the content's centre.
+        from .tiles import ecef_to_lonlath
+
+        lon, lat, h = ecef_to_lonlath(np.asarray(m.vertices) + rtc)
+        file_origin = origin or (float(0.5 * (lat.min() + lat.max())), float(0.5 * (lon.min() + lon.max())),
+                                 float(np.median(h)))
+        m.vertices = lonlat_to_enu(lon, lat, h, file_origin)
     area = float(m.area)
     n = int(min(max_points, max(100, area / 0.01)))  # at least 10 cm spacing where the budget allows
     pts, rgb, normals, colour = sample_mesh(m, n, seed, p, progress)
@@ -311,7 +326,9 @@ def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_poin
     info = {"path": p, "up": axis, "triangles_in_file": int(len(m.faces)), "area_m2": area, "samples": n,
             "colour": colour,
             "coordinates": crs.name if crs is not None else "local metres east, north, up of the origin",
-            "georeference": str(path.parent / "metadata.xml") if meta is not None else "the options"}
+            **({"rtc_center_ecef": rtc.tolist()} if rtc is not None else {}),
+            "georeference": (str(path.parent / "metadata.xml") if meta is not None
+                             else "the glTF's CESIUM_RTC centre (ECEF)" if rtc is not None else "the options")}
     if file_origin is not None:
         info["origin_from_file"] = list(file_origin)
     return Samples(np.asarray(pts, dtype=np.float64), rgb, normals, spacing, crs, "mesh", info), m

@@ -1,6 +1,6 @@
 """A small 3D Tiles reader (`swarmtwin import-site --tiles tileset.json`): 3D Tiles 1.0 (b3dm content) and 1.1
 (glb content), with each tile's `transform` chained down the tree, the glTF's y-up turned to the tileset's z-up as
-the specification says, and b3dm's `RTC_CENTER` added. Coordinates come out in ECEF (EPSG:4978), the tileset's frame.
+the specification says, and b3dm's `RTC_CENTER` (and a glTF's own `CESIUM_RTC` centre) added. Coordinates come out in ECEF (EPSG:4978), the tileset's frame.
 
 Which tiles: with `refine: REPLACE`, a tile's content is taken when its `geometricError` is at most `max_error` (or
 it has no children: without `max_error`, the finest level), and nothing below it; with `refine: ADD` every tile's
@@ -44,6 +44,29 @@ def read_b3dm(data: bytes, path: str):
     return data[start:], rtc
 
 
+def gltf_rtc_center(data: bytes, path: str) -> np.ndarray | None:
+    """The `CESIUM_RTC` extension's `center` of a glTF (binary, or JSON text): the ECEF point (EPSG:4978) its
+    z-up positions are offsets from, as Cesium and older 3D Tiles exporters write it. None without the extension."""
+    try:
+        if data[:4] == b"glTF":
+            length, kind = struct.unpack_from("<I4s", data, 12)
+            if kind != b"JSON":
+                return None
+            doc = json.loads(data[20:20 + length].decode("utf-8"))
+        else:
+            doc = json.loads(data.decode("utf-8"))
+    except (ValueError, struct.error, UnicodeDecodeError) as e:
+        raise MeshError("bad_source", f"{path}: its glTF JSON cannot be read: {e}", "re-export the glTF", path) from e
+    rtc = (doc.get("extensions") or {}).get("CESIUM_RTC")
+    if rtc is None:
+        return None
+    c = np.asarray(rtc.get("center", []), dtype=np.float64)
+    if c.shape != (3,) or not np.isfinite(c).all():
+        raise MeshError("bad_source", f"{path}: its CESIUM_RTC center is not three numbers (ECEF metres)",
+                        "repair the glTF's extensions.CESIUM_RTC.center", path)
+    return c
+
+
 def load_content(path: Path):
     """A tile's content as one trimesh in the tile's frame (z up), its texture kept."""
     import trimesh
@@ -59,6 +82,9 @@ def load_content(path: Path):
     elif path.suffix.lower() != ".glb":
         raise MeshError("bad_source", f"{path}: only b3dm and glb tile content is read (not {path.suffix})",
                         "convert the tileset's content to glb", p)
+    inner = gltf_rtc_center(data, p)  # a glTF's own RTC centre, added to the b3dm's
+    if inner is not None:
+        rtc = rtc + inner
     try:
         m = trimesh.load(io.BytesIO(data), file_type="glb", force="mesh", process=False)
     except Exception as e:

@@ -218,3 +218,25 @@ def test_a_mesh_reads_its_georeference_from_metadata_xml(tmp_path, srs):
     c = box_centre_enu(report) if srs == "epsg" else np.array([5.0, 4.0, 0.0])
     assert np.allclose(top[:, :2].mean(axis=0), c[:2], atol=0.1)
     assert top[:, 2].max() == pytest.approx(fx.BOX[2], abs=0.01)
+
+
+def test_a_gltf_reads_its_georeference_from_cesium_rtc(tmp_path):
+    glb = fx.write_rtc_glb(tmp_path / "scene.glb")
+    (e0, n0), (e1, n1), top = fx.BOX
+    # About the origin it was drawn at, the box comes back where it was drawn.
+    at = json.loads(import_site(tmp_path / "site", ImportOptions(mesh=glb, origin=fx.TILES_ORIGIN),
+                                Progress("text")).read_text())
+    assert at["source"]["georeference"].startswith("the glTF's CESIUM_RTC")
+    s = read_samples(tmp_path / "site/import/samples.ply")
+    xyz = np.column_stack([s["x"], s["y"], s["z"]])
+    red = s["red"] > 200
+    assert xyz[red, 0].min() == pytest.approx(e0, abs=0.05) and xyz[red, 0].max() == pytest.approx(e1, abs=0.05)
+    assert xyz[red, 1].min() == pytest.approx(n0, abs=0.05) and xyz[red, 1].max() == pytest.approx(n1, abs=0.05)
+    assert xyz[red, 2].max() == pytest.approx(top, abs=0.01)
+    assert np.abs(xyz[~red, 2]).max() < 0.01, "the ground, flat in ENU"
+    # Without --origin: the frame is the content's centre at its median height, which is where it was drawn.
+    own = json.loads(import_site(tmp_path / "own", ImportOptions(mesh=glb), Progress("text")).read_text())
+    lat, lon, h = fx.TILES_ORIGIN
+    f = own["frame"]
+    assert f["origin_lat"] == pytest.approx(lat, abs=1e-7) and f["origin_lon"] == pytest.approx(lon, abs=1e-7)
+    assert f["origin_alt"] == pytest.approx(h, abs=0.01)
