@@ -16,7 +16,8 @@ use splat_train::{Preset, StrategyKind, TrainConfig};
 pub struct Args {
     /// A site folder written by `swarmtwin reconstruct` (sparse/0 + images).
     pub site: PathBuf,
-    /// Training budget: demo (600 steps at 320 px, MCMC densification from step 100), default (3000 at 640 px),
+    /// Training budget: demo (600 steps at 320 px, MCMC densification from step 100), default (1500 at 320 px: the
+    /// same MCMC with less position noise and less D-SSIM, which generalise on sparse surveys),
     /// quality (30000 at 1600 px)
     /// [default: default, or the --config file's steps and resolution].
     #[arg(long)]
@@ -39,7 +40,7 @@ pub struct Args {
     /// Continue from SITE/train/checkpoint.bin.
     #[arg(long)]
     pub resume: bool,
-    /// default | mcmc [default: the preset's: mcmc for demo, default for the others].
+    /// default | mcmc [default: the preset's: mcmc for demo and default, default for quality].
     #[arg(long)]
     pub strategy: Option<String>,
     /// Hyper-parameters from a TOML file (fields of the `config` table in train.json); flags given explicitly

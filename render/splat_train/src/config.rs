@@ -88,12 +88,12 @@ impl Preset {
     pub fn budget(self) -> (u32, u32) {
         match self {
             Preset::Demo => (600, 320),
-            Preset::Default => (3_000, 640),
+            Preset::Default => (1_500, 320),
             Preset::Quality => (30_000, 1_600),
         }
     }
 
-    /// Set the preset's steps and resolution, and for `demo` its densification: MCMC refining from step 100
+    /// Set the preset's steps and resolution, and for `demo` and `default` their densification: MCMC refining from step 100
     /// (gsplat's 500 would leave one refinement in 600 steps) without the opacity and scale regularisers (meant
     /// to keep long runs compact; in 600 steps they cost 0.9 dB). Every other field stays. Measured on brighton at
     /// the demo budget (README, Stage 2): 17.19 dB held out with the default strategy, 18.59 dB with MCMC and its
@@ -101,17 +101,25 @@ impl Preset {
     pub fn apply(self, cfg: &mut TrainConfig) {
         (cfg.steps, cfg.max_resolution) = self.budget();
         cfg.eval_max_resolution = 320;
-        // A held-out curve of about ten points (six for the short demo run).
+        // A held-out curve every 100 steps for the short runs (six and fifteen points), ten points for quality.
         cfg.eval_every = match self {
-            Preset::Demo => 100,
-            Preset::Default => 250,
+            Preset::Demo | Preset::Default => 100,
             Preset::Quality => 1_000,
         };
-        if self == Preset::Demo {
+        if matches!(self, Preset::Demo | Preset::Default) {
             cfg.strategy = StrategyKind::Mcmc;
             cfg.mcmc.refine_start = 100;
             cfg.mcmc.opacity_reg = 0.0;
             cfg.mcmc.scale_reg = 0.0;
+        }
+        if self == Preset::Default {
+            // What makes more steps generalise on a sparse survey (issue 39; brighton, 15 training views, seeds 0-2,
+            // held out at 320 px): MCMC's position noise at a tenth of gsplat's 5e5 (it kept moving splats the
+            // few views do not pin: +0.4 dB at 1 000 steps, seed 0), and D-SSIM at 0.05 of the loss instead of 0.2
+            // (+0.7 dB PSNR with SSIM unchanged, 0.550 against 0.548). 3 000 steps at 640 px with the default
+            // strategy gave 0.98 dB less than `demo` held out; this gives 0.9 dB more (0.7 at the last step).
+            cfg.lambda_dssim = 0.05;
+            cfg.mcmc.noise_lr = 5.0e4;
         }
     }
 }
