@@ -264,7 +264,7 @@ def run(sweep_file: str | os.PathLike, output: str | os.PathLike, *, address: st
     sweep = load(sweep_file)
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
-    if address:
+    if address:  # before anything is written (init checks again only when there is work)
         _ray.check_address(address)
     (out / "sweep.toml").write_text(Path(sweep_file).read_text())
     rows = read_rows(out)

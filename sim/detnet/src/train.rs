@@ -125,14 +125,13 @@ impl TrainConfig {
     fn check_into(&self, ck: &mut ranges::Ranges) -> Result<(), DetError> {
         ck.check("steps", self.steps.to_string(), self.steps >= 1, ">= 1")?;
         ck.check("batch", self.batch.to_string(), self.batch >= 1, ">= 1")?;
-        const _: () = assert!(SIZE_MULTIPLE == 8, "the crop's stated range below");
         ck.check(
             "crop",
             format!("{:?}", self.crop),
             self.crop
                 .iter()
                 .all(|&c| c > 0 && c.is_multiple_of(SIZE_MULTIPLE)),
-            "a width and height that are multiples of 8",
+            &format!("a width and height that are multiples of {SIZE_MULTIPLE}"),
         )?;
         for (field, v) in [
             ("positive_fraction", self.positive_fraction),

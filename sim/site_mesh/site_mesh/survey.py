@@ -290,7 +290,10 @@ def read_mesh(path: Path, crs_text: str | None, origin, up: str | None, max_poin
     if crs_text is None and meta is None and path.suffix.lower() in (".glb", ".gltf"):
         from .tiles import gltf_rtc_center
 
-        rtc = gltf_rtc_center(path.read_bytes(), p)
+        with open(path, "rb") as f:  # the header and JSON chunk only: the buffers are trimesh's to read
+            head = f.read(20)
+            head += f.read(int.from_bytes(head[12:16], "little")) if head[:4] == b"glTF" else f.read()
+        rtc = gltf_rtc_center(head, p)
     if crs_text is None and origin is None and meta is None and rtc is None:
         raise MeshError("no_georeference", f"{path} is a mesh without a georeference we can read (no metadata.xml "
                         "beside it, no CESIUM_RTC in a glTF)", "give --crs EPSG:n (its vertices in that CRS) or --origin LAT,LON,ALT (its "
