@@ -57,8 +57,16 @@ impl Args {
     }
 }
 
-/// Run the stage; returns the parsed report.
+/// Run the stage and print its summary and where the site is; returns the parsed report.
 pub fn run(a: Args, verbose: u8) -> Result<Value> {
+    let output = a.output.clone();
+    let report = run_quiet(a, verbose)?;
+    println!("{}", summary(&report, &output));
+    Ok(report)
+}
+
+/// [`run`] without printing (a benchmark's stdout is its JSON rows): the parsed report.
+pub fn run_quiet(a: Args, verbose: u8) -> Result<Value> {
     let python = crate::python::interpreter()?;
     crate::python::check(&python, "drone_sfm, pycolmap")?;
     std::fs::create_dir_all(&a.output)
@@ -89,10 +97,14 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
     }
     crate::python::run_stage(cmd, &log_path, verbose > 1, "reconstruction")?;
     let report_path = a.output.join("reconstruct.json");
-    let report = crate::python::read_report(&report_path)?;
+    crate::python::read_report(&report_path)
+}
+
+/// The two lines `reconstruct` prints: what it registered and in which frame, and where the site and report are.
+pub fn summary(report: &Value, output: &std::path::Path) -> String {
     let g = |k: &str| report.get(k).cloned().unwrap_or(Value::Null);
-    println!(
-        "reconstructed {}/{} images, {} points, reprojection {:.2} px, {} ({} / {}, {:.0} s)",
+    format!(
+        "reconstructed {}/{} images, {} points, reprojection {:.2} px, {} ({} / {}, {:.0} s)\nsite: {} (report: {})",
         g("images_registered"),
         g("images_total"),
         g("points3d"),
@@ -104,13 +116,9 @@ pub fn run(a: Args, verbose: u8) -> Result<Value> {
             .get("total")
             .and_then(Value::as_f64)
             .unwrap_or(0.0),
-    );
-    println!(
-        "site: {} (report: {})",
-        a.output.display(),
-        report_path.display()
-    );
-    Ok(report)
+        output.display(),
+        output.join("reconstruct.json").display()
+    )
 }
 
 /// The frame `reconstruct` chose and the figure the choice rests on, rounded, with its unit: the 3-D GPS fit for a

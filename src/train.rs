@@ -18,8 +18,8 @@ pub struct Args {
     pub site: PathBuf,
     /// Training budget: demo (600 steps at 320 px, MCMC densification from step 100), default (1500 at 320 px: the
     /// same MCMC with less position noise and less D-SSIM, which generalise on sparse surveys),
-    /// quality (30000 at 1600 px)
-    /// [default: default, or the --config file's steps and resolution].
+    /// quality (3000 at 320 px: default's recipe for twice the steps at half the position learning rate, the
+    /// held-out guard keeping the peak) [default: default, or the --config file's steps and resolution].
     #[arg(long)]
     pub preset: Option<Preset>,
     /// Training steps [default: the preset's].
@@ -40,7 +40,7 @@ pub struct Args {
     /// Continue from SITE/train/checkpoint.bin.
     #[arg(long)]
     pub resume: bool,
-    /// default | mcmc [default: the preset's: mcmc for demo and default, default for quality].
+    /// default | mcmc [default: the preset's: mcmc].
     #[arg(long)]
     pub strategy: Option<String>,
     /// Hyper-parameters from a TOML file (fields of the `config` table in train.json); flags given explicitly
@@ -304,12 +304,18 @@ mod tests {
 
     #[test]
     fn the_estimate_suggests_a_preset_that_fits_on_a_cpu() {
-        let mut cfg = TrainConfig::default();
-        Preset::Quality.apply(&mut cfg);
-        // 1 step/s at 1600 px: 30 000 steps are ~8 h; demo (600 steps, 320 px: 1/25 the pixels) takes ~24 s.
+        // The published 3DGS budget, asked for with flags.
+        let mut cfg = TrainConfig {
+            steps: 30_000,
+            max_resolution: 1_600,
+            ..Default::default()
+        };
+        // 1 step/s at 1600 px: 30 000 steps are ~8 h; quality (3 000 steps, 320 px: 1/25 the pixels) takes ~2 min.
         let m = duration_estimate(&cfg, 20, 1.0, true);
         assert!(m.contains("8.3 h"), "{m}");
-        assert!(m.contains("--preset default"), "{m}");
+        assert!(m.contains("--preset quality"), "{m}");
+        // At 0.05 steps/s quality (40 min) does not fit in 30 min, default (20 min) does.
+        assert!(duration_estimate(&cfg, 20, 0.05, true).contains("--preset default"));
         // On a GPU, or when the run is short, no suggestion.
         assert!(!duration_estimate(&cfg, 20, 1.0, false).contains("--preset"));
         Preset::Demo.apply(&mut cfg);

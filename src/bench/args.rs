@@ -28,9 +28,16 @@ pub struct Args {
     /// Also train the banana photos from our own reconstruction (train).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub banana_ours: bool,
-    /// Train the shipped brighton survey at the demo preset (600 steps, 320 px) from our own reconstruction (train).
-    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
-    pub brighton: bool,
+    /// Drone surveys to reconstruct and train at each of --presets (train): brighton (18 photos, shipped in
+    /// `datasets/`) and caliterra (75 photos, `../shared/datasets`, reconstructed at 800 px); `none` for neither.
+    #[arg(long, value_delimiter = ',', default_values_t = ["brighton".to_string(), "caliterra".into()])]
+    pub surveys: Vec<String>,
+    /// Training presets each survey is trained at, on one reconstruction (train): demo, default, quality.
+    #[arg(long, value_delimiter = ',', default_values_t = ["demo".to_string(), "default".into(), "quality".into()])]
+    pub presets: Vec<String>,
+    /// Seed of the survey rows' training (train).
+    #[arg(long, default_value_t = 0)]
+    pub survey_seed: u64,
     /// The site whose collision mesh is measured (mesh) or whose splats the cameras render (perception, and the last
     /// row of render); default: the
     /// demo's site.

@@ -88,34 +88,59 @@ pub(super) fn bench_train_on(a: &Args, device: splat_train::Device<'_>) -> Resul
         // End to end as a user runs it: our own reconstruction of the photos (800 px), then the same training.
         if a.banana_ours {
             let ours = tmp.path().join("banana_ours");
-            let rep = crate::reconstruct::run(
-                crate::reconstruct::Args {
-                    max_image_size: 800,
-                    ..crate::reconstruct::Args::defaults(&shared_dataset("banana/images")?, &ours)
-                },
-                0,
-            )?;
+            let rep = reconstruct(crate::reconstruct::Args {
+                max_image_size: 800,
+                ..crate::reconstruct::Args::defaults(&shared_dataset("banana/images")?, &ours)
+            })?;
             let mut r = train_row(device, "banana (our reconstruction, 800 px)", &ours, &cfg)?;
             r["images_registered"] = rep["images_registered"].clone();
             print(&r);
         }
     }
-    if a.brighton {
-        // The drone survey users bring: the shipped photos, our reconstruction, the demo budget.
+    for survey in surveys(&a.surveys)? {
+        // The drone surveys users bring, end to end: the photos, our reconstruction, then each preset on it.
         let tmp = tempfile::tempdir()?;
-        let site = tmp.path().join("brighton");
-        let images = crate::repo_root().join("datasets/brighton_beach/images");
-        crate::reconstruct::run(crate::reconstruct::Args::defaults(&images, &site), 0)?;
-        let mut cfg = splat_train::TrainConfig::default();
-        splat_train::Preset::Demo.apply(&mut cfg);
-        print(&train_row(
-            device,
-            "brighton (our reconstruction, demo preset)",
-            &site,
-            &cfg,
-        )?);
+        let site = tmp.path().join(survey.name);
+        let mut args = crate::reconstruct::Args::defaults(&survey.images()?, &site);
+        args.max_image_size = survey.max_image_size.unwrap_or(args.max_image_size);
+        let rep = reconstruct(args)?;
+        for preset in presets(&a.presets)? {
+            let mut cfg = splat_train::TrainConfig {
+                seed: a.survey_seed,
+                ..Default::default()
+            };
+            preset.apply(&mut cfg);
+            let mut r = train_row(
+                device,
+                &format!(
+                    "{} (our reconstruction, {} preset)",
+                    survey.name,
+                    preset.name()
+                ),
+                &site,
+                &cfg,
+            )?;
+            r["survey"] = survey.name.into();
+            r["preset"] = preset.name().into();
+            r["seed"] = a.survey_seed.into();
+            r["images_registered"] = rep["images_registered"].clone();
+            print(&r);
+            // Each preset starts from the reconstruction, not from the previous preset's splats.
+            for f in ["splats.ply", "train.json", "train.toml"] {
+                let _ = std::fs::remove_file(site.join(f));
+            }
+            let _ = std::fs::remove_dir_all(site.join("train"));
+        }
     }
     Ok(())
+}
+
+/// Reconstruct a survey for a row, its summary on stderr (stdout holds the rows).
+fn reconstruct(args: crate::reconstruct::Args) -> Result<serde_json::Value> {
+    let output = args.output.clone();
+    let report = crate::reconstruct::run_quiet(args, 0)?;
+    eprintln!("{}", crate::reconstruct::summary(&report, &output));
+    Ok(report)
 }
 
 /// Train `site` with `cfg` and return the benchmark row (the keys of `train.json` that compare runs).
@@ -147,4 +172,62 @@ pub(super) fn train_row(
         row[k] = r[k].clone();
     }
     Ok(row)
+}
+
+/// A shipped drone survey `bench train` reconstructs and trains.
+struct Survey {
+    name: &'static str,
+    /// Inside the repository (`true`) or in `../shared/datasets` (`false`).
+    in_repo: bool,
+    rel: &'static str,
+    /// The reconstruction's `--max-image-size` (None: the command's default).
+    max_image_size: Option<u32>,
+}
+
+impl Survey {
+    fn images(&self) -> Result<std::path::PathBuf> {
+        if self.in_repo {
+            Ok(crate::repo_root().join(self.rel))
+        } else {
+            shared_dataset(self.rel)
+        }
+    }
+}
+
+const SURVEYS: [Survey; 2] = [
+    Survey {
+        name: "brighton",
+        in_repo: true,
+        rel: "datasets/brighton_beach/images",
+        max_image_size: None,
+    },
+    // 75 photos: 800 px keeps its reconstruction near two minutes here (75/75 registered).
+    Survey {
+        name: "caliterra",
+        in_repo: false,
+        rel: "caliterra/images",
+        max_image_size: Some(800),
+    },
+];
+
+fn surveys(names: &[String]) -> Result<Vec<&'static Survey>> {
+    names
+        .iter()
+        .filter(|n| !n.is_empty() && n.as_str() != "none")
+        .map(|n| {
+            SURVEYS.iter().find(|s| s.name == n).ok_or_else(|| {
+                anyhow::anyhow!("--surveys: unknown survey {n:?}; use brighton, caliterra or none")
+            })
+        })
+        .collect()
+}
+
+fn presets(names: &[String]) -> Result<Vec<splat_train::Preset>> {
+    names
+        .iter()
+        .map(|n| {
+            n.parse()
+                .map_err(|e: String| anyhow::anyhow!("--presets: {e}"))
+        })
+        .collect()
 }

@@ -67,9 +67,12 @@ impl OptimizerDevice {
 pub enum Preset {
     /// 600 steps at 320 px: what `make demo` trains (minutes on a CPU adapter).
     Demo,
-    /// 3 000 steps at 640 px: a usable site (about an hour on a 2-core CPU adapter, a minute on a GPU).
+    /// 1 500 steps at 320 px: `demo`'s MCMC with less position noise and less D-SSIM, which generalise on sparse
+    /// surveys (about 1.5 min on brighton on a 2-core CPU adapter).
     Default,
-    /// 30 000 steps at 1 600 px: the published 3DGS budget (a GPU job).
+    /// 3 000 steps at 320 px: `default`'s recipe for twice the steps at half the position learning rate, the
+    /// held-out guard keeping the peak (about 4.5 min on brighton here). Not the published 3DGS budget (30 000 steps
+    /// at 1 600 px): on a 15-photo survey that overfits (`--steps` and `--max-resolution` still give it).
     Quality,
 }
 
@@ -89,11 +92,11 @@ impl Preset {
         match self {
             Preset::Demo => (600, 320),
             Preset::Default => (1_500, 320),
-            Preset::Quality => (30_000, 1_600),
+            Preset::Quality => (3_000, 320),
         }
     }
 
-    /// Set the preset's steps and resolution, and for `demo` and `default` their densification: MCMC refining from step 100
+    /// Set the preset's steps and resolution, and for every preset its densification: MCMC refining from step 100
     /// (gsplat's 500 would leave one refinement in 600 steps) without the opacity and scale regularisers (meant
     /// to keep long runs compact; in 600 steps they cost 0.9 dB). Every other field stays. Measured on brighton at
     /// the demo budget (README, Stage 2): 17.19 dB held out with the default strategy, 18.59 dB with MCMC and its
@@ -101,18 +104,13 @@ impl Preset {
     pub fn apply(self, cfg: &mut TrainConfig) {
         (cfg.steps, cfg.max_resolution) = self.budget();
         cfg.eval_max_resolution = 320;
-        // A held-out curve every 100 steps for the short runs (six and fifteen points), ten points for quality.
-        cfg.eval_every = match self {
-            Preset::Demo | Preset::Default => 100,
-            Preset::Quality => 1_000,
-        };
-        if matches!(self, Preset::Demo | Preset::Default) {
-            cfg.strategy = StrategyKind::Mcmc;
-            cfg.mcmc.refine_start = 100;
-            cfg.mcmc.opacity_reg = 0.0;
-            cfg.mcmc.scale_reg = 0.0;
-        }
-        if self == Preset::Default {
+        // A held-out curve every 100 steps (six, fifteen and thirty points): the guard's choices.
+        cfg.eval_every = 100;
+        cfg.strategy = StrategyKind::Mcmc;
+        cfg.mcmc.refine_start = 100;
+        cfg.mcmc.opacity_reg = 0.0;
+        cfg.mcmc.scale_reg = 0.0;
+        if matches!(self, Preset::Default | Preset::Quality) {
             // What makes more steps generalise on a sparse survey (issue 39; brighton, 15 training views, seeds 0-2,
             // held out at 320 px): MCMC's position noise at a tenth of gsplat's 5e5 (it kept moving splats the
             // few views do not pin: +0.4 dB at 1 000 steps, seed 0), and D-SSIM at 0.05 of the loss instead of 0.2
@@ -120,6 +118,15 @@ impl Preset {
             // strategy gave 0.98 dB less than `demo` held out; this gives 0.9 dB more (0.7 at the last step).
             cfg.lambda_dssim = 0.05;
             cfg.mcmc.noise_lr = 5.0e4;
+        }
+        if self == Preset::Quality {
+            // `default` for twice the steps, with the position learning rate halved (8e-5 x the scene scale): on 15
+            // views more steps overfit (brighton peaks at 1 100-1 300 steps), and the slower splats hold the peak
+            // and the interior views longer (seed 0, last step 19.52 dB against 19.31 at the full rate). The guard
+            // keeps the peak. Tried and worse, scored at 320 px: 640 px (3 000 steps peaked at 19.21 dB on seed 0,
+            // against 19.80 at 320 px, with three times the splats, in 16 min), less position noise (1e4: 19.73),
+            // a budget of 25 000 splats (the same peak, 19.80).
+            cfg.lr_position = 8.0e-5;
         }
     }
 }
@@ -147,8 +154,7 @@ pub struct TrainConfig {
     /// training.
     pub holdout_every: usize,
     /// Evaluate on the held-out views every this many steps (0: only at the end): the held-out curve in
-    /// `train.json` (`evaluations`) and `train/heldout.png`. The presets set it (demo 100, default 250, quality
-    /// 1 000).
+    /// `train.json` (`evaluations`) and `train/heldout.png`. The presets set it (100 each).
     pub eval_every: u32,
     /// Longest side (px) of the held-out views the evaluations score, 0: the training resolution. The presets
     /// score at 320 px, the UAV cameras' scale, so that their held-out figures compare (a blur costs more PSNR at

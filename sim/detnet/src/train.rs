@@ -103,13 +103,9 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
-    /// Reject impossible values, naming the field and what it allows (the network's last).
+    /// Reject impossible values, naming the field and what it allows.
     pub fn check(&self) -> Result<(), DetError> {
-        self.check_into(&mut ranges::Ranges::default())?;
-        self.net.check().map_err(|e| DetError::Config {
-            field: "net",
-            message: e.to_string(),
-        })
+        self.check_into(&mut ranges::Ranges::default())
     }
 
     /// What each top-level field [`check`](Self::check) checks allows, as its error states it (checked on the
@@ -123,6 +119,13 @@ impl TrainConfig {
     }
 
     fn check_into(&self, ck: &mut ranges::Ranges) -> Result<(), DetError> {
+        for (field, v) in [
+            ("net.stem", self.net.stem),
+            ("net.fine", self.net.fine),
+            ("net.coarse", self.net.coarse),
+        ] {
+            ck.check(field, v.to_string(), v >= 1, ">= 1 channel")?;
+        }
         ck.check("steps", self.steps.to_string(), self.steps >= 1, ">= 1")?;
         ck.check("batch", self.batch.to_string(), self.batch >= 1, ">= 1")?;
         ck.check(
@@ -480,6 +483,16 @@ mod tests {
                     ..Default::default()
                 },
                 "lr",
+            ),
+            (
+                TrainConfig {
+                    net: crate::net::NetConfig {
+                        fine: 0,
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                },
+                "net.fine",
             ),
         ] {
             match c.check() {

@@ -53,22 +53,25 @@ impl EnvConfig {
     }
 
     pub fn validate(&self) -> Result<(), crate::PolicyError> {
-        if !(self.risk_after_fusion_s >= 0.0 && self.risk_after_fusion_s.is_finite()) {
-            return Err(crate::PolicyError::Config {
-                field: "env.risk_after_fusion_s",
-                value: self.risk_after_fusion_s.to_string(),
-                allowed: ">= 0 s",
-            });
-        }
-        if let Some(dt) = self.dt_autopilot
-            && !(dt > 0.0 && dt.is_finite())
-        {
-            return Err(crate::PolicyError::Config {
-                field: "env.dt_autopilot",
-                value: dt.to_string(),
-                allowed: "a positive step in seconds that divides time.dt_swarm (or leave it out)",
-            });
-        }
+        self.validate_into(&mut ranges::Ranges::default())
+    }
+
+    /// [`EnvConfig::validate`], noting each field's range in `ck` (the config reference's `env.*` rows).
+    pub(crate) fn validate_into(&self, ck: &mut ranges::Ranges) -> Result<(), crate::PolicyError> {
+        ck.check(
+            "env.risk_after_fusion_s",
+            self.risk_after_fusion_s.to_string(),
+            self.risk_after_fusion_s >= 0.0 && self.risk_after_fusion_s.is_finite(),
+            ">= 0 s",
+        )?;
+        ck.check(
+            "env.dt_autopilot",
+            self.dt_autopilot
+                .map_or("none".to_string(), |dt| dt.to_string()),
+            self.dt_autopilot
+                .is_none_or(|dt| dt > 0.0 && dt.is_finite()),
+            "a positive step in seconds that divides time.dt_swarm (or leave it out)",
+        )?;
         Ok(())
     }
 

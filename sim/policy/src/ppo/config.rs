@@ -153,19 +153,23 @@ impl PpoConfig {
     /// Reject impossible values, naming the field and its allowed range (the environment's and the constraint's
     /// first).
     pub fn validate(&self) -> Result<(), PolicyError> {
-        self.env.validate()?;
+        let mut ck = ranges::Ranges::default();
+        self.env.validate_into(&mut ck)?;
         if let Some(c) = &self.constraint {
             c.validate()?;
         }
-        self.validate_into(&mut ranges::Ranges::default())
+        self.validate_into(&mut ck)
     }
 
-    /// The allowed range of every top-level field [`validate`](Self::validate) checks, as its error states it
+    /// The allowed range of every top-level and `env` field [`validate`](Self::validate) checks, as its error states it
     /// (checked on the defaults): what the config reference prints.
     pub fn allowed_ranges() -> Vec<(String, String)> {
         let mut ranges = ranges::Ranges::default();
-        PpoConfig::default()
+        let defaults = PpoConfig::default();
+        defaults
+            .env
             .validate_into(&mut ranges)
+            .and_then(|()| defaults.validate_into(&mut ranges))
             .expect("the default PPO config is valid");
         ranges.into_vec()
     }
