@@ -124,12 +124,9 @@ pub(super) fn bench_train_on(a: &Args, device: splat_train::Device<'_>) -> Resul
             r["preset"] = preset.name().into();
             r["seed"] = a.survey_seed.into();
             r["images_registered"] = rep["images_registered"].clone();
+            // Each preset starts from the reconstruction: training reads only sparse/0 and the photos (and a
+            // checkpoint only when resuming), so the previous preset's outputs are overwritten, not built on.
             print(&r);
-            // Each preset starts from the reconstruction, not from the previous preset's splats.
-            for f in ["splats.ply", "train.json", "train.toml"] {
-                let _ = std::fs::remove_file(site.join(f));
-            }
-            let _ = std::fs::remove_dir_all(site.join("train"));
         }
     }
     Ok(())
@@ -175,6 +172,7 @@ pub(super) fn train_row(
 }
 
 /// A shipped drone survey `bench train` reconstructs and trains.
+#[derive(Debug)]
 struct Survey {
     name: &'static str,
     /// Inside the repository (`true`) or in `../shared/datasets` (`false`).
@@ -230,4 +228,35 @@ fn presets(names: &[String]) -> Result<Vec<splat_train::Preset>> {
                 .map_err(|e: String| anyhow::anyhow!("--presets: {e}"))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn survey_and_preset_names_parse_or_say_what_is_allowed() {
+        let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let got: Vec<_> = surveys(&names(&["caliterra", "brighton"]))
+            .unwrap()
+            .iter()
+            .map(|s| s.name)
+            .collect();
+        assert_eq!(got, ["caliterra", "brighton"]);
+        assert!(surveys(&names(&["none"])).unwrap().is_empty());
+        let e = surveys(&names(&["lund"])).unwrap_err().to_string();
+        assert!(
+            e.contains("--surveys") && e.contains("\"lund\"") && e.contains("caliterra"),
+            "{e}"
+        );
+        assert_eq!(
+            presets(&names(&["quality", "demo"])).unwrap(),
+            [splat_train::Preset::Quality, splat_train::Preset::Demo]
+        );
+        let e = presets(&names(&["fast"])).unwrap_err().to_string();
+        assert!(
+            e.contains("--presets") && e.contains("demo, default or quality"),
+            "{e}"
+        );
+    }
 }

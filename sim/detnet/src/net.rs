@@ -100,9 +100,23 @@ impl NetConfig {
         ]
     }
 
+    /// Every width at least one channel (the `net.*` rows of the config reference).
     pub fn check(&self) -> Result<()> {
-        if self.stem == 0 || self.fine == 0 || self.coarse == 0 {
-            candle_core::bail!("net: every width (stem, fine, coarse) must be at least 1");
+        self.check_into(&mut ranges::Ranges::default())
+            .map_err(candle_core::Error::wrap)
+    }
+
+    /// [`check`](Self::check), noting each field's range in `ck`.
+    pub fn check_into(
+        &self,
+        ck: &mut ranges::Ranges,
+    ) -> std::result::Result<(), ranges::OutOfRange> {
+        for (field, v) in [
+            ("net.stem", self.stem),
+            ("net.fine", self.fine),
+            ("net.coarse", self.coarse),
+        ] {
+            ck.check(field, v.to_string(), v >= 1, ">= 1 channel")?;
         }
         Ok(())
     }

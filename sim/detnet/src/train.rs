@@ -119,13 +119,7 @@ impl TrainConfig {
     }
 
     fn check_into(&self, ck: &mut ranges::Ranges) -> Result<(), DetError> {
-        for (field, v) in [
-            ("net.stem", self.net.stem),
-            ("net.fine", self.net.fine),
-            ("net.coarse", self.net.coarse),
-        ] {
-            ck.check(field, v.to_string(), v >= 1, ">= 1 channel")?;
-        }
+        self.net.check_into(ck)?;
         ck.check("steps", self.steps.to_string(), self.steps >= 1, ">= 1")?;
         ck.check("batch", self.batch.to_string(), self.batch >= 1, ">= 1")?;
         ck.check(
